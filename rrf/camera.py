@@ -1,0 +1,135 @@
+"""Pinhole cameras: ray generation at exact pixel centres and world-to-screen projection in JAX.
+
+Conventions (DESIGN.md): pixel (row i, column j) has its centre at screen (x, y) = (j + 0.5, i + 0.5),
+x to the right, y down, in pixels. ``fov`` is the horizontal field of view in degrees. View depth is
+the distance along the camera's forward axis (not along the ray). The frame matches Mitsuba's
+``perspective`` sensor with ``fov_axis='x'`` and ``to_world = look_at(origin, target, up)``.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+
+class Camera(NamedTuple):
+    """A pinhole camera; a pytree of arrays so it can be passed to jitted code."""
+
+    origin: np.ndarray  # (3,) world
+    target: np.ndarray  # (3,) world
+    up: np.ndarray  # (3,) world, need not be orthogonal to the view axis
+    fov: float  # horizontal, degrees
+    width: int
+    height: int
+
+
+def make_camera(origin, target, up=(0.0, 1.0, 0.0), fov=40.0, width=64, height=64) -> Camera:
+    """Build a validated Camera; raises ValueError with a one-line reason on degenerate input."""
+    o = np.asarray(origin, np.float64).reshape(3)
+    t = np.asarray(target, np.float64).reshape(3)
+    u = np.asarray(up, np.float64).reshape(3)
+    if not (np.isfinite(o).all() and np.isfinite(t).all() and np.isfinite(u).all()):
+        raise ValueError("camera origin, target and up must be finite")
+    if np.linalg.norm(t - o) < 1e-9:
+        raise ValueError("camera target equals its origin")
+    f = (t - o) / np.linalg.norm(t - o)
+    if np.linalg.norm(np.cross(u, f)) < 1e-6 * max(np.linalg.norm(u), 1e-30):
+        raise ValueError("camera up is parallel to the view direction")
+    if not (0.0 < float(fov) < 180.0):
+        raise ValueError(f"camera fov must be in (0, 180) degrees, got {fov}")
+    if int(width) < 1 or int(height) < 1:
+        raise ValueError(f"camera size must be at least 1x1, got {width}x{height}")
+    return Camera(o, t, u, float(fov), int(width), int(height))
+
+
+def basis(cam: Camera, xp=np):
+    """(right, true_up, forward) unit vectors in world space."""
+    o, t, u = (xp.asarray(a, dtype=xp.float64 if xp is np else None) for a in (cam.origin, cam.target, cam.up))
+    f = t - o
+    f = f / xp.linalg.norm(f)
+    left = xp.cross(u, f)
+    left = left / xp.linalg.norm(left)
+    true_up = xp.cross(f, left)
+    return -left, true_up, f
+
+
+def tan_half_fov(cam: Camera) -> tuple[float, float]:
+    """(tan of half the horizontal fov, tan of half the vertical fov)."""
+    tx = float(np.tan(np.radians(cam.fov) / 2.0))
+    return tx, tx * cam.height / cam.width
+
+
+def pixel_centres(width: int, height: int) -> np.ndarray:
+    """(H, W, 2) screen positions (x, y) of pixel centres."""
+    ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    return np.stack([xs, ys], axis=-1)
+
+
+def screen_directions(cam: Camera, screen_xy: np.ndarray) -> np.ndarray:
+    """Unit world directions (..., 3) of rays through screen positions (..., 2) in pixels (float64)."""
+    r, u, f = basis(cam)
+    tx, ty = tan_half_fov(cam)
+    sx = (2.0 * screen_xy[..., 0] / cam.width - 1.0) * tx
+    sy = (1.0 - 2.0 * screen_xy[..., 1] / cam.height) * ty
+    d = sx[..., None] * r + sy[..., None] * u + f
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def primary_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins (H*W, 3) and unit directions (H*W, 3) through every pixel centre, row-major."""
+    d = screen_directions(cam, pixel_centres(cam.width, cam.height)).reshape(-1, 3)
+    o = np.broadcast_to(cam.origin, d.shape).copy()
+    return o, d
+
+
+def project(cam: Camera, points, xp=jnp):
+    """World points (..., 3) to (screen x, screen y, view depth). Works with jnp (jittable) or np.
+
+    Points behind the camera get depth <= 0 and a screen position that callers must mask.
+    """
+    r, u, f = (xp.asarray(v) for v in basis(cam))
+    tx, ty = tan_half_fov(cam)
+    d = points - xp.asarray(cam.origin)
+    z = d @ f
+    safe = xp.where(xp.abs(z) > 1e-12, z, 1e-12)
+    x = (1.0 + (d @ r) / (safe * tx)) * (0.5 * cam.width)
+    y = (1.0 - (d @ u) / (safe * ty)) * (0.5 * cam.height)
+    return xp.stack([x, y, z], axis=-1)
+
+
+def project_direction(cam: Camera, dirs, xp=jnp):
+    """Directions at infinity (..., 3) to screen (x, y); the third output is the forward cosine."""
+    r, u, f = (xp.asarray(v) for v in basis(cam))
+    tx, ty = tan_half_fov(cam)
+    z = dirs @ f
+    safe = xp.where(xp.abs(z) > 1e-12, z, 1e-12)
+    x = (1.0 + (dirs @ r) / (safe * tx)) * (0.5 * cam.width)
+    y = (1.0 - (dirs @ u) / (safe * ty)) * (0.5 * cam.height)
+    return xp.stack([x, y, z], axis=-1)
+
+
+def mitsuba_sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:
+    """The equivalent Mitsuba perspective sensor description (for mi.render and cross-checks)."""
+    from .backend import mitsuba_module
+
+    mi = mitsuba_module()
+    return {
+        "type": "perspective",
+        "fov_axis": "x",
+        "fov": cam.fov,
+        "near_clip": 1e-3,
+        "far_clip": 1e5,
+        "to_world": mi.ScalarTransform4f().look_at(
+            origin=[float(v) for v in cam.origin], target=[float(v) for v in cam.target], up=[float(v) for v in cam.up]
+        ),
+        "sampler": {"type": "independent", "sample_count": int(spp)},
+        "film": {
+            "type": "hdrfilm",
+            "width": cam.width,
+            "height": cam.height,
+            "rfilter": {"type": rfilter},
+            "pixel_format": "rgb",
+            "component_format": "float32",
+        },
+    }

@@ -1,0 +1,153 @@
+"""Exact pixel-centre G-buffers and direct light from Mitsuba ray casts.
+
+Each pixel's primary ray goes through its centre (j + 0.5, i + 0.5) (no jitter, no filter). Outputs
+are numpy arrays in a ``GBuffer`` pytree; background pixels (no hit) have depth +inf, object id -1,
+position/normal/albedo 0 and a view vector equal to minus the ray direction.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .backend import is_vectorized, mitsuba_module
+from .camera import Camera, primary_rays
+from .scene import LoadedScene
+
+
+class GBuffer(NamedTuple):
+    """Per-pixel surface attributes, each (H, W, C) float32 (object_id (H, W) int32).
+
+    position: world hit point; normal: unit shading normal (world); depth: view depth (H, W);
+    view: unit vector from the surface point toward the camera; ray_dir: unit primary ray direction;
+    diffuse: diffuse albedo (linear RGB); specular: normal-incidence specular albedo; roughness:
+    GGX alpha (H, W); object_id: index into LoadedScene.object_ids, -1 for background.
+    """
+
+    position: np.ndarray
+    normal: np.ndarray
+    depth: np.ndarray
+    view: np.ndarray
+    ray_dir: np.ndarray
+    diffuse: np.ndarray
+    specular: np.ndarray
+    roughness: np.ndarray
+    object_id: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.object_id >= 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.depth.shape
+
+
+def _np3(v) -> np.ndarray:
+    return np.array(v, dtype=np.float64).reshape(3, -1).T
+
+
+def trace_surface(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray):
+    """Cast rays (N, 3) and return the Mitsuba SurfaceInteraction and ray (vectorised variant)."""
+    mi = mitsuba_module()
+    o = mi.Point3f(*(origins[:, i].astype(np.float32) for i in range(3)))
+    d = mi.Vector3f(*(dirs[:, i].astype(np.float32) for i in range(3)))
+    ray = mi.Ray3f(o, d)
+    si = scene.mi_scene.ray_intersect(ray)
+    return si, ray
+
+
+def _object_index(scene: LoadedScene, si, valid: np.ndarray) -> np.ndarray:
+    mi = mitsuba_module()
+    import drjit as dr
+
+    reg = np.array(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64).ravel()
+    lut = -np.ones(int(max(scene.registry_ids.max(), reg.max(initial=0))) + 1, np.int64)
+    lut[scene.registry_ids] = np.arange(len(scene.registry_ids))
+    idx = lut[reg]
+    idx[~valid] = -1
+    return idx
+
+
+def _surface_attributes(scene: LoadedScene, origins, dirs):
+    """Vectorised: per-ray (position, normal, t, diffuse, object index, direct light)."""
+    mi = mitsuba_module()
+    import drjit as dr
+
+    si, ray = trace_surface(scene, origins, dirs)
+    valid = np.array(si.is_valid(), bool).ravel()
+    bsdf = si.bsdf(ray)
+    diffuse = _np3(bsdf.eval_diffuse_reflectance(si, si.is_valid()))
+    # Direct light: one deterministic shadow ray to the point light, times BSDF * cosine.
+    ctx = mi.BSDFContext()
+    ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
+    wo = si.to_local(ds.d)
+    f = bsdf.eval(ctx, si, wo, si.is_valid())
+    direct = _np3(f * em)
+    pos = _np3(si.p)
+    nrm = _np3(si.sh_frame.n)
+    t = np.array(si.t, np.float64).ravel()
+    oid = _object_index(scene, si, valid)
+    return valid, pos, nrm, t, diffuse, oid, direct
+
+
+def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
+    """Scalar-variant fallback: the same quantities, one ray at a time (slow; small images only)."""
+    mi = mitsuba_module()
+    n = len(origins)
+    valid = np.zeros(n, bool)
+    pos, nrm, diffuse, direct = (np.zeros((n, 3)) for _ in range(4))
+    t = np.full(n, np.inf)
+    oid = -np.ones(n, np.int64)
+    shapes = list(scene.mi_scene.shapes())
+    ctx = mi.BSDFContext()
+    for k in range(n):
+        ray = mi.Ray3f(mi.Point3f(*origins[k]), mi.Vector3f(*dirs[k]))
+        si = scene.mi_scene.ray_intersect(ray)
+        if not si.is_valid():
+            continue
+        valid[k] = True
+        bsdf = si.bsdf(ray)
+        diffuse[k] = np.array(bsdf.eval_diffuse_reflectance(si, True)).ravel()
+        ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, True)
+        direct[k] = np.array(bsdf.eval(ctx, si, si.to_local(ds.d), True) * em).ravel()
+        pos[k], nrm[k], t[k] = np.array(si.p).ravel(), np.array(si.sh_frame.n).ravel(), float(si.t)
+        oid[k] = next(i for i, s in enumerate(shapes) if s == si.shape)
+    return valid, pos, nrm, t, diffuse, oid, direct
+
+
+def surface_attributes(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray):
+    """(valid, position, normal, t, diffuse, object index, direct) for rays; float64 numpy."""
+    if is_vectorized():
+        return _surface_attributes(scene, origins, dirs)
+    return _surface_attributes_scalar(scene, origins, dirs)
+
+
+def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) -> tuple[GBuffer, np.ndarray | None]:
+    """The pixel-centre G-buffer of ``cam`` and, if asked, the direct-only image (H, W, 3).
+
+    Direct light: the point light's radiance through one shadow ray per pixel (exact for a point
+    light at the pixel centre; no Monte Carlo noise).
+    """
+    H, W = cam.height, cam.width
+    o, d = primary_rays(cam)
+    valid, pos, nrm, t, diffuse, oid, direct = surface_attributes(scene, o, d)
+    fwd = (np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64))
+    fwd /= np.linalg.norm(fwd)
+    depth = np.where(valid, t * (d @ fwd), np.inf)
+    spec = np.where(valid[:, None], scene.specular[np.maximum(oid, 0)], 0.0)
+    rough = np.where(valid, scene.roughness[np.maximum(oid, 0)], 0.0)
+    zero = lambda a: np.where(valid[:, None], a, 0.0)
+    g = GBuffer(
+        position=zero(pos).reshape(H, W, 3).astype(np.float32),
+        normal=zero(nrm).reshape(H, W, 3).astype(np.float32),
+        depth=depth.reshape(H, W).astype(np.float32),
+        view=(-d).reshape(H, W, 3).astype(np.float32),
+        ray_dir=d.reshape(H, W, 3).astype(np.float32),
+        diffuse=zero(diffuse).reshape(H, W, 3).astype(np.float32),
+        specular=spec.reshape(H, W, 3).astype(np.float32),
+        roughness=rough.reshape(H, W).astype(np.float32),
+        object_id=oid.reshape(H, W).astype(np.int32),
+    )
+    direct_img = zero(direct).reshape(H, W, 3).astype(np.float32) if with_direct else None
+    return g, direct_img
