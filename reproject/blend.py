@@ -1,0 +1,96 @@
+"""Visibility and shading of a B-frame from the forward and backward search results.
+
+Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and backward result
+(q^b, e^b, z^b) in frame t + 1 (see search.py):
+- converged: e < eps1 (pixels) and q on the screen.
+- same surface: z^f == z^b (covers both +inf) or |z^f - z^b| < eps2 * max(|z^f|, |z^b|); the
+  test never forms inf - inf, and one infinite depth against a finite one is "different".
+- both converged, same surface: the seed slide's blend, using the pair of the lower-residual
+  direction (ties: forward for alpha <= 0.5, backward above, so alpha = 0 / 1 give I_t / I_{t+1}):
+      forward:  (1 - alpha) I_t[q^f] + alpha I_{t+1}[q^f + V^f_t[q^f].xy]
+      backward: (1 - alpha) I_t[q^b + V^b_{t+1}[q^b].xy] + alpha I_{t+1}[q^b]
+- both converged, different surfaces: the nearer (smaller z) one alone, I_t[q^f] or I_{t+1}[q^b];
+- one converged: that one alone; none: failed, filled by the fallback. Built in here is the
+  "residual" fallback, the lower-residual direction's own colour; a caller's re-render callback
+  is composited on the host (interpolate.py).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from .sample import bilinear, nearest
+from .search import SearchResult
+
+# Codes of the ``source`` map: where each pixel's colour came from.
+BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD, FAILED = 0, 1, 2, 3, 4
+
+
+class Shading(NamedTuple):
+    rgb: jnp.ndarray  # (H, W, 3) linear radiance; failed pixels hold the residual fallback
+    fail: jnp.ndarray  # (H, W) bool: neither search converged
+    source: jnp.ndarray  # (H, W) int32 code, see BLEND_FORWARD ... FAILED
+
+
+def depth_agree(zf: jnp.ndarray, zb: jnp.ndarray, eps2) -> jnp.ndarray:
+    """Same surface test |zf - zb| < eps2 * max(|zf|, |zb|), or zf == zb; NaN-free for infinite depths."""
+    same = zf == zb
+    diff = jnp.abs(jnp.where(same, 0.0, zf) - jnp.where(same, 0.0, zb))  # never inf - inf
+    scale = jnp.maximum(jnp.abs(zf), jnp.abs(zb))
+    tol = jnp.where(eps2 > 0, eps2 * jnp.where(jnp.isfinite(scale), scale, 0.0), 0.0)
+    return same | (diff < tol)
+
+
+def converged(res: SearchResult, eps1) -> jnp.ndarray:
+    return res.inside & (res.residual < eps1)
+
+
+def shade(
+    rgb0: jnp.ndarray,
+    rgb1: jnp.ndarray,
+    vf: jnp.ndarray,
+    vb: jnp.ndarray,
+    fwd: SearchResult,
+    bwd: SearchResult,
+    alpha,
+    eps1,
+    eps2,
+    color_filter: str = "bilinear",
+) -> Shading:
+    """Combine the two searches into the B-frame colour (see module docstring)."""
+    look = bilinear if color_filter == "bilinear" else nearest
+    a = jnp.asarray(alpha, rgb0.dtype)
+    cf = converged(fwd, eps1)
+    cb = converged(bwd, eps1)
+    agree = depth_agree(fwd.depth, bwd.depth, eps2)
+    tie_fwd = a <= 0.5
+    fwd_better = (fwd.residual < bwd.residual) | ((fwd.residual == bwd.residual) & tie_fwd)
+
+    c0_f = look(rgb0, fwd.pos)  # I_t[q^f]
+    c1_b = look(rgb1, bwd.pos)  # I_{t+1}[q^b]
+    c1_f = look(rgb1, fwd.pos + bilinear(vf[..., :2], fwd.pos))  # I_{t+1}[q^f + V^f_t[q^f]]
+    c0_b = look(rgb0, bwd.pos + bilinear(vb[..., :2], bwd.pos))  # I_t[q^b + V^b_{t+1}[q^b]]
+    blend_f = (1.0 - a) * c0_f + a * c1_f
+    blend_b = (1.0 - a) * c0_b + a * c1_b
+
+    both = cf & cb
+    nearer_f = fwd.depth <= bwd.depth  # inf <= inf is True: harmless, equal depths agree anyway
+    use_blend = both & agree
+    only_f = (both & ~agree & nearer_f) | (cf & ~cb)
+    only_b = (both & ~agree & ~nearer_f) | (cb & ~cf)
+    fail = ~cf & ~cb
+
+    w = lambda m: m[..., None]
+    fallback = jnp.where(w(fwd_better), c0_f, c1_b)
+    rgb = jnp.where(
+        w(use_blend),
+        jnp.where(w(fwd_better), blend_f, blend_b),
+        jnp.where(w(only_f), c0_f, jnp.where(w(only_b), c1_b, fallback)),
+    )
+    source = jnp.select(
+        [use_blend & fwd_better, use_blend, only_f, only_b],
+        [BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
+        FAILED,
+    ).astype(jnp.int32)
+    return Shading(rgb=rgb, fail=fail, source=source)

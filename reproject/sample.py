@@ -1,0 +1,80 @@
+"""Texture lookups of (H, W, C) buffers at continuous screen positions.
+
+Conventions (DESIGN.md, Contracts): pixel (row i, col j) has its centre at screen position
+(x, y) = (j + 0.5, i + 0.5), x to the right, y down, in pixels. Positions are arrays of shape
+(..., 2) holding (x, y). Lookups clamp to the edge texel (clamp-to-edge); ``inside_screen`` says
+whether a position lies on the screen, 0 <= x < W and 0 <= y < H.
+
+Which lookup where (used by search.py, blend.py):
+- flow xy and colour: ``bilinear``. The fixed-point search needs a continuous flow field, and
+  bilinear colour reproduces sub-pixel motion (exact for images linear in x, y).
+- depth and flow z: ``nearest``. Depth is +inf on background, and interpolating across a depth
+  edge invents surfaces in mid-air; nearest never mixes texels and never forms inf * 0 = NaN.
+
+Every lookup is finite for any finite or infinite position (positions are clamped before they
+are turned into indices); a NaN position is not allowed.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+
+def pixel_centers(height: int, width: int, dtype=jnp.float32) -> jnp.ndarray:
+    """(H, W, 2) array of the screen positions (x, y) = (j + 0.5, i + 0.5) of all pixel centres."""
+    y, x = jnp.meshgrid(jnp.arange(height, dtype=dtype) + 0.5, jnp.arange(width, dtype=dtype) + 0.5, indexing="ij")
+    return jnp.stack([x, y], axis=-1)
+
+
+def inside_screen(pos: jnp.ndarray, height: int, width: int) -> jnp.ndarray:
+    """Boolean (...) array: position (x, y) lies on the screen, 0 <= x < W and 0 <= y < H."""
+    x, y = pos[..., 0], pos[..., 1]
+    return (x >= 0) & (x < width) & (y >= 0) & (y < height)
+
+
+def _as_hwc(buf: jnp.ndarray) -> tuple[jnp.ndarray, bool]:
+    if buf.ndim == 2:
+        return buf[..., None], True
+    if buf.ndim != 3:
+        raise ValueError(f"lookup: buffer must be (H, W) or (H, W, C), got shape {buf.shape}")
+    return buf, False
+
+
+def nearest(buf: jnp.ndarray, pos: jnp.ndarray) -> jnp.ndarray:
+    """Value of the texel containing ``pos`` (clamped to the edge). buf (H, W[, C]) -> (...[, C])."""
+    b, squeeze = _as_hwc(buf)
+    h, w, c = b.shape
+    # Clamp in float first so that huge or infinite positions never overflow the integer cast.
+    j = jnp.clip(jnp.floor(jnp.clip(pos[..., 0], -1.0, w + 1.0)), 0, w - 1).astype(jnp.int32)
+    i = jnp.clip(jnp.floor(jnp.clip(pos[..., 1], -1.0, h + 1.0)), 0, h - 1).astype(jnp.int32)
+    out = b.reshape(h * w, c)[i * w + j]
+    return out[..., 0] if squeeze else out
+
+
+def bilinear(buf: jnp.ndarray, pos: jnp.ndarray) -> jnp.ndarray:
+    """Bilinear interpolation of texel centres at ``pos``, clamp-to-edge. buf (H, W[, C]) -> (...[, C]).
+
+    At a pixel centre the result is that texel exactly (the other three weights are 0). The buffer
+    must be finite (an inf texel would give inf * 0 = NaN); use ``nearest`` for depth.
+    """
+    b, squeeze = _as_hwc(buf)
+    h, w, c = b.shape
+    # Texel coordinates: texel centre (j, i) sits at u = x - 0.5 = j, v = y - 0.5 = i.
+    u = jnp.clip(pos[..., 0] - 0.5, 0.0, w - 1.0)
+    v = jnp.clip(pos[..., 1] - 0.5, 0.0, h - 1.0)
+    j0f = jnp.clip(jnp.floor(u), 0.0, max(w - 2, 0))
+    i0f = jnp.clip(jnp.floor(v), 0.0, max(h - 2, 0))
+    fu = (u - j0f)[..., None]
+    fv = (v - i0f)[..., None]
+    j0 = j0f.astype(jnp.int32)
+    i0 = i0f.astype(jnp.int32)
+    j1 = jnp.minimum(j0 + 1, w - 1)
+    i1 = jnp.minimum(i0 + 1, h - 1)
+    flat = b.reshape(h * w, c)
+    t00 = flat[i0 * w + j0]
+    t01 = flat[i0 * w + j1]
+    t10 = flat[i1 * w + j0]
+    t11 = flat[i1 * w + j1]
+    top = (1.0 - fu) * t00 + fu * t01
+    bot = (1.0 - fu) * t10 + fu * t11
+    out = (1.0 - fv) * top + fv * bot
+    return out[..., 0] if squeeze else out
