@@ -1,0 +1,13 @@
+defaults:
+  - schema
+  - scene: cornell_box
+  - optional preset: none
+  - override hydra/job_logging: stdout
+  - _self_
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

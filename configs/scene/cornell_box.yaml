@@ -1,0 +1,1 @@
+name: cornell_box

@@ -1,0 +1,156 @@
+"""Shared glue for the command-line entry points: config to library objects, run records, errors."""
+from __future__ import annotations
+
+import functools
+import json
+import os
+import platform
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+PACKAGES = ("jax", "jaxlib", "optax", "flax", "mitsuba", "drjit", "numpy", "hydra-core", "OpenEXR", "flip-evaluator")
+
+
+def write_json_atomic(path: str | os.PathLike, obj) -> None:
+    """Write ``obj`` as JSON to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=2, default=_json_default)
+        from frames.exr import _default_mode
+
+        os.chmod(tmp, _default_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def package_versions() -> dict:
+    out = {"python": platform.python_version()}
+    for p in PACKAGES:
+        try:
+            out[p] = metadata.version(p)
+        except metadata.PackageNotFoundError:
+            out[p] = None
+    return out
+
+
+def resolved_config(cfg) -> dict:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+
+
+def one_line_errors(fn):
+    """Turn expected failures (bad input) into ``error: ...`` on stderr and exit status 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (ValueError, FileNotFoundError, RuntimeError, KeyError) as exc:
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            print(f"error: {msg}", file=sys.stderr)
+            sys.exit(2)
+
+    return wrapper
+
+
+def init_backend(cfg):
+    from rrf.backend import init_mitsuba
+
+    return init_mitsuba(cfg.backend.variant, cfg.backend.threads)
+
+
+def load_scene_from_config(scfg):
+    from rrf.scene import load_scene
+
+    return load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box)
+
+
+def camera_from_config(ccfg, scene):
+    """A Camera from config keys, the scene's default camera filling what is unset."""
+    from rrf.camera import make_camera
+
+    d = scene.defaults
+    return make_camera(
+        ccfg.origin if ccfg.origin is not None else d.camera_origin,
+        ccfg.target if ccfg.target is not None else d.camera_target,
+        ccfg.up if ccfg.up is not None else d.camera_up,
+        ccfg.fov if ccfg.fov is not None else d.camera_fov,
+        ccfg.width,
+        ccfg.height,
+    )
+
+
+def light_from_config(light, scene) -> np.ndarray:
+    pos = np.asarray(light if light is not None else scene.defaults.light, np.float64)
+    if pos.shape != (3,) or not np.isfinite(pos).all():
+        raise ValueError(f"light must be [x,y,z] with finite values, got {light}")
+    return pos
+
+
+def require_output_path(out, suffix: str = ".exr") -> Path:
+    if not out:
+        raise ValueError(f"out=FILE{suffix} is required")
+    p = Path(out)
+    if p.suffix.lower() != suffix:
+        raise ValueError(f"out must end in {suffix}, got {out}")
+    return p
+
+
+def check_overrides(argv: list[str]) -> None:
+    """Reject command-line overrides naming keys outside the schema, with one line on stderr.
+
+    Hydra itself rejects them too, but with a multi-line message; this runs first. Keys under
+    ``hydra.``, group selections (``scene=``, ``preset=``) and ``+``/``~`` overrides are left to Hydra.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    from experiments.config import Config
+
+    groups = {p.name for p in (Path(__file__).resolve().parent.parent / "configs").iterdir() if p.is_dir()}
+    schema = OmegaConf.structured(Config)
+    args = [a for a in argv if "=" in a and not a.startswith("-")]
+    try:
+        parsed = OverridesParser.create().parse_overrides(args)
+    except Exception as exc:
+        print(f"error: bad override: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
+        sys.exit(2)
+    for ov in parsed:
+        key = ov.key_or_group
+        if ov.package or key.startswith("hydra") or key in groups or ov.is_add() or ov.is_delete():
+            continue
+        node, parts = schema, key.split(".")
+        for i, part in enumerate(parts):
+            if not OmegaConf.is_dict(node) or part not in node:
+                where = ".".join(parts[:i]) or "the config"
+                print(f"error: unknown config key {key!r} (no {part!r} in {where})", file=sys.stderr)
+                sys.exit(2)
+            node = node[part] if OmegaConf.is_dict(node[part]) else None
+            if node is None and i < len(parts) - 1:
+                print(f"error: unknown config key {key!r} ({'.'.join(parts[: i + 1])} is not a section)", file=sys.stderr)
+                sys.exit(2)
+
+
+def entry(main_fn) -> None:
+    """Run a Hydra main after checking overrides (``if __name__ == '__main__': entry(main)``)."""
+    check_overrides(sys.argv[1:])
+    main_fn()

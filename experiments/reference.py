@@ -1,0 +1,58 @@
+"""Path-traced reference frame: ``python -m experiments.reference scene=NAME light=[..] camera.origin=[..]
+camera.target=[..] camera.up=[..] camera.fov=DEG camera.width=W camera.height=H spp=N out=FILE.exr``.
+
+Writes a frame file with R,G,B, direct.*, indirect.*, Z and ``FILE.exr.json`` (seconds, spp, config,
+backend, package versions).
+"""
+from __future__ import annotations
+
+import hydra
+
+from experiments import config as _schema  # noqa: F401  (registers the structured config)
+from experiments.common import entry, one_line_errors
+
+
+def run_reference(cfg) -> dict:
+    """Render the reference described by ``cfg`` into ``cfg.out``; returns the run record."""
+    from tqdm import tqdm
+
+    from experiments.common import (camera_from_config, init_backend, light_from_config, load_scene_from_config,
+                                    package_versions, require_output_path, resolved_config, write_json_atomic)
+    from rrf.frames_out import reference_channels
+    from rrf.reference import render_reference
+    from frames.exr import write_frame
+    from rrf.gbuffer import render_gbuffer
+
+    out = require_output_path(cfg.out)
+    if cfg.spp < 1:
+        raise ValueError(f"spp must be >= 1, got {cfg.spp}")
+    info = init_backend(cfg)
+    scene = load_scene_from_config(cfg.scene)
+    cam = camera_from_config(cfg.camera, scene)
+    scene.set_light(light_from_config(cfg.light, scene))
+    g, _ = render_gbuffer(scene, cam, with_direct=False)
+    with tqdm(total=cfg.spp, desc="reference", unit="spp") as bar:
+        ref = render_reference(scene, cam, cfg.spp, cfg.seed, progress=bar.update)
+    write_frame(out, reference_channels(ref, g.depth))
+    record = {
+        "seconds": ref.seconds,
+        "spp": ref.spp,
+        "width": cam.width,
+        "height": cam.height,
+        "backend": info.variant,
+        "versions": package_versions(),
+        "config": resolved_config(cfg),
+    }
+    write_json_atomic(str(out) + ".json", record)
+    print(f"wrote {out} ({cam.width}x{cam.height}, {cfg.spp} spp, {ref.seconds:.2f} s, {info.variant})")
+    return record
+
+
+@hydra.main(config_path="../configs", config_name="reference", version_base=None)
+@one_line_errors
+def main(cfg) -> None:
+    run_reference(cfg)
+
+
+if __name__ == "__main__":
+    entry(main)
