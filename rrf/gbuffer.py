@@ -69,26 +69,34 @@ def _object_index(scene: LoadedScene, si, valid: np.ndarray) -> np.ndarray:
     return idx
 
 
-def _surface_attributes(scene: LoadedScene, origins, dirs):
-    """Vectorised: per-ray (position, normal, t, diffuse, object index, direct light)."""
-    mi = mitsuba_module()
-    import drjit as dr
-
+def _trace_attributes(scene: LoadedScene, origins, dirs):
+    """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state."""
     si, ray = trace_surface(scene, origins, dirs)
     valid = np.array(si.is_valid(), bool).ravel()
     bsdf = si.bsdf(ray)
     diffuse = _np3(bsdf.eval_diffuse_reflectance(si, si.is_valid()))
-    # Direct light: one deterministic shadow ray to the point light, times BSDF * cosine.
-    ctx = mi.BSDFContext()
-    ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
-    wo = si.to_local(ds.d)
-    f = bsdf.eval(ctx, si, wo, si.is_valid())
-    direct = _np3(f * em)
     pos = _np3(si.p)
     nrm = _np3(si.sh_frame.n)
     t = np.array(si.t, np.float64).ravel()
     oid = _object_index(scene, si, valid)
-    return valid, pos, nrm, t, diffuse, oid, direct
+    return (valid, pos, nrm, t, diffuse, oid), (si, ray)
+
+
+def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:
+    """Direct light (N, 3) at traced hits: one deterministic shadow ray to the point light times
+    BSDF * cosine (exact for a point light)."""
+    mi = mitsuba_module()
+    si, ray = state
+    bsdf = si.bsdf(ray)
+    ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
+    f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
+    return _np3(f * em)
+
+
+def _surface_attributes(scene: LoadedScene, origins, dirs):
+    """Vectorised: per-ray (position, normal, t, diffuse, object index, direct light)."""
+    attrs, state = _trace_attributes(scene, origins, dirs)
+    return (*attrs, _direct_from_state(scene, state))
 
 
 def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
@@ -123,22 +131,24 @@ def surface_attributes(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray
     return _surface_attributes_scalar(scene, origins, dirs)
 
 
-def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) -> tuple[GBuffer, np.ndarray | None]:
-    """The pixel-centre G-buffer of ``cam`` and, if asked, the direct-only image (H, W, 3).
+class TracedView(NamedTuple):
+    """A traced G-buffer plus what direct lighting needs (hit state, or rays for scalar mode)."""
 
-    Direct light: the point light's radiance through one shadow ray per pixel (exact for a point
-    light at the pixel centre; no Monte Carlo noise).
-    """
+    gbuffer: GBuffer
+    state: object
+    origins: np.ndarray
+    dirs: np.ndarray
+
+
+def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
     H, W = cam.height, cam.width
-    o, d = primary_rays(cam)
-    valid, pos, nrm, t, diffuse, oid, direct = surface_attributes(scene, o, d)
-    fwd = (np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64))
+    fwd = np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64)
     fwd /= np.linalg.norm(fwd)
     depth = np.where(valid, t * (d @ fwd), np.inf)
     spec = np.where(valid[:, None], scene.specular[np.maximum(oid, 0)], 0.0)
     rough = np.where(valid, scene.roughness[np.maximum(oid, 0)], 0.0)
     zero = lambda a: np.where(valid[:, None], a, 0.0)
-    g = GBuffer(
+    return GBuffer(
         position=zero(pos).reshape(H, W, 3).astype(np.float32),
         normal=zero(nrm).reshape(H, W, 3).astype(np.float32),
         depth=depth.reshape(H, W).astype(np.float32),
@@ -149,5 +159,35 @@ def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) ->
         roughness=rough.reshape(H, W).astype(np.float32),
         object_id=oid.reshape(H, W).astype(np.int32),
     )
-    direct_img = zero(direct).reshape(H, W, 3).astype(np.float32) if with_direct else None
-    return g, direct_img
+
+
+def trace_gbuffer(scene: LoadedScene, cam: Camera) -> TracedView:
+    """Stage 1 of a frame: the pixel-centre G-buffer (no lighting)."""
+    o, d = primary_rays(cam)
+    if is_vectorized():
+        attrs, state = _trace_attributes(scene, o, d)
+    else:
+        valid, pos, nrm, t, diffuse, oid, _ = _surface_attributes_scalar(scene, o, d)
+        attrs, state = (valid, pos, nrm, t, diffuse, oid), None
+    return TracedView(_assemble(scene, cam, *attrs, d), state, o, d)
+
+
+def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
+    """Stage 2: the direct-only image (H, W, 3) for the scene's current light, from the traced hits."""
+    H, W = view.gbuffer.shape
+    if view.state is not None:
+        direct = _direct_from_state(scene, view.state)
+    else:
+        direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1]
+    direct = np.where(view.gbuffer.hit.reshape(-1)[:, None], direct, 0.0)
+    return direct.reshape(H, W, 3).astype(np.float32)
+
+
+def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) -> tuple[GBuffer, np.ndarray | None]:
+    """The pixel-centre G-buffer of ``cam`` and, if asked, the direct-only image (H, W, 3).
+
+    Direct light: the point light's radiance through one shadow ray per pixel (exact for a point
+    light at the pixel centre; no Monte Carlo noise).
+    """
+    view = trace_gbuffer(scene, cam)
+    return view.gbuffer, (direct_light(scene, view) if with_direct else None)
