@@ -41,8 +41,9 @@ def flip(x: np.ndarray, ref: np.ndarray) -> float:
     """Mean HDR-FLIP error between linear radiance images, computed by the flip-evaluator package."""
     import flip_evaluator as flip_mod
 
-    a = np.ascontiguousarray(np.asarray(x, np.float32))
-    b = np.ascontiguousarray(np.asarray(ref, np.float32))
+    # Writable C-contiguous copies: flip-evaluator's binding rejects read-only arrays (e.g. views of JAX arrays).
+    a = np.array(x, dtype=np.float32, order="C", copy=True)
+    b = np.array(ref, dtype=np.float32, order="C", copy=True)
     if a.shape != b.shape:
         raise ValueError(f"flip: shapes differ: {a.shape} vs {b.shape}")
     _, mean_err, _ = flip_mod.evaluate(b, a, "HDR")
