@@ -14,6 +14,8 @@ from typing import Iterable, Mapping, NamedTuple
 
 import numpy as np
 
+from .atomic import default_mode
+
 RGB = ("R", "G", "B")
 FWD = ("fwd.X", "fwd.Y", "fwd.Z")
 BWD = ("bwd.X", "bwd.Y", "bwd.Z")
@@ -76,19 +78,12 @@ def write_frame(path: str | os.PathLike, channels: Mapping[str, np.ndarray]) -> 
     os.close(fd)
     try:
         OpenEXR.File(header, arrays).write(tmp)
-        os.chmod(tmp, _default_mode())
+        os.chmod(tmp, default_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-def _default_mode() -> int:
-    """Permission bits of a new file under the current umask (mkstemp would give 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 def _check_values(path, name: str, a: np.ndarray) -> None:
