@@ -1,0 +1,125 @@
+"""The real-time RRF renderer: G-buffer, direct light, leaf lookup, RRF evaluation (DESIGN.md).
+
+A frame for a camera and K point lights (position, RGB colour relative to the light the model was
+trained with, i.e. colour (1, 1, 1) = the scene's light): Mitsuba traces the pixel-centre G-buffer
+and one shadow ray per pixel and light (direct), JAX looks up each hit pixel's kd-tree leaf
+(traversal) and evaluates the leaves' networks grouped by leaf (rrf), summing ``c_k * Phi(.., l_k)``
+over lights by linearity. Stage times are wall-clock seconds measured after each stage's result is
+in host or device memory (LLVM and XLA run asynchronously).
+"""
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from . import ensemble, features, partition
+from .camera import Camera
+from .gbuffer import GBuffer, direct_light, trace_gbuffer
+from .scene import LoadedScene
+
+STAGES = ("gbuffer", "direct", "traversal", "rrf", "total")
+
+
+class RenderedFrame(NamedTuple):
+    """Linear RGB images (H, W, 3) float32, the G-buffer, and stage times in milliseconds."""
+
+    direct: np.ndarray
+    indirect: np.ndarray
+    gbuffer: GBuffer
+    times_ms: dict
+
+    @property
+    def rgb(self) -> np.ndarray:
+        return self.direct + self.indirect
+
+
+def pixel_attributes(g: GBuffer, light: np.ndarray | None = None) -> dict:
+    """Per-hit-pixel attribute arrays {name: (N, w)} in the layout of rrf.features."""
+    hit = g.hit.reshape(-1)
+    flat = lambda a, w: a.reshape(-1, w)[hit]
+    arrays = {
+        "position": flat(g.position, 3),
+        "view": flat(g.view, 3),
+        "normal": flat(g.normal, 3),
+        "diffuse": flat(g.diffuse, 3),
+        "specular": flat(g.specular, 3),
+        "roughness": flat(g.roughness, 1),
+    }
+    if light is not None:
+        arrays["light"] = np.broadcast_to(np.asarray(light, np.float32), (int(hit.sum()), 3))
+    return arrays
+
+
+def predict_from_leaves(model, X, leaf, lights=None, colors=None, light_col: int = -1):
+    """Grouped RRF evaluation for samples whose leaves are already known (the renderer's rrf stage)."""
+    pred = ensemble._grouped(model, X, leaf, None, None if lights is None else np.asarray(lights, np.float32),
+                             None if colors is None else np.asarray(colors, np.float32), light_col=light_col)
+    return pred.block_until_ready()
+
+
+def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
+    L = np.asarray(lights, np.float64).reshape(-1, 3)
+    C = np.ones_like(L) if colors is None else np.asarray(colors, np.float64).reshape(-1, 3)
+    if len(L) == 0:
+        raise ValueError("render needs at least one light")
+    if L.shape != C.shape:
+        raise ValueError(f"{len(L)} light positions but {len(C)} light colours")
+    if not (np.isfinite(L).all() and np.isfinite(C).all()):
+        raise ValueError("light positions and colours must be finite")
+    return L, C
+
+
+def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None) -> RenderedFrame:
+    """Render one frame; ``lights`` (K, 3) world positions, ``colors`` (K, 3) relative RGB."""
+    L, C = _check_lights(lights, colors)
+    base_intensity = np.array(scene.light_intensity, np.float64)
+    base_position = np.array(scene.light_position, np.float64)
+    t0 = time.perf_counter()
+    view = trace_gbuffer(scene, cam)
+    g = view.gbuffer
+    t1 = time.perf_counter()
+    direct = np.zeros((*g.shape, 3), np.float32)
+    try:
+        for pos, col in zip(L, C):
+            scene.set_light(pos, base_intensity * col)
+            direct += direct_light(scene, view)
+    finally:
+        scene.set_light(base_position, base_intensity)
+    t2 = time.perf_counter()
+    names = [n for n, _ in model.attributes]
+    hit = g.hit.reshape(-1)
+    indirect = np.zeros((hit.size, 3), np.float32)
+    if hit.any():
+        uses_light = "light" in names
+        arrays = pixel_attributes(g, L[0] if uses_light else None)
+        attrs = features.without(model.attributes, "light") if uses_light else model.attributes
+        X = jax.device_put(features.assemble(arrays, attrs).astype(np.float32))
+        leaf = partition.lookup(model.tree, X[:, :3]).block_until_ready()
+        t3 = time.perf_counter()
+        if uses_light:
+            col = features.slices(model.attributes)["light"].start
+            pred = predict_from_leaves(model, X, leaf, L, C, col)
+        else:
+            if len(L) != 1:
+                raise ValueError("this model was trained for a fixed light: render it with exactly one light")
+            pred = predict_from_leaves(model, X, leaf) * C[0].astype(np.float32)
+        indirect[hit] = np.asarray(pred)
+        t4 = time.perf_counter()
+    else:
+        t3 = t4 = time.perf_counter()
+    times = {"gbuffer": t1 - t0, "direct": t2 - t1, "traversal": t3 - t2, "rrf": t4 - t3, "total": t4 - t0}
+    return RenderedFrame(direct, indirect.reshape(*g.shape, 3), g, {k: 1e3 * v for k, v in times.items()})
+
+
+def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5) -> tuple[RenderedFrame, dict]:
+    """One warm-up render, then ``repeats`` timed ones; per-stage median, min and max in ms."""
+    render_frame(scene, model, cam, lights, colors)
+    frames = [render_frame(scene, model, cam, lights, colors) for _ in range(max(1, repeats))]
+    stats = {}
+    for s in STAGES:
+        v = np.array([f.times_ms[s] for f in frames])
+        stats[s] = {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+    return frames[-1], stats
