@@ -67,7 +67,8 @@ class Dataset(NamedTuple):
     view_id: np.ndarray
     light_id: np.ndarray
     camera_id: np.ndarray
-    seconds: float  # generation time of the shards made by this call (0 when all were cached)
+    seconds: float  # generation time of all its shards (when they were made)
+    fresh_seconds: float  # generation time spent by this call (0 when every shard was cached)
 
     @property
     def size(self) -> int:
@@ -179,13 +180,15 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
                 rows.append(s)
                 bar.update(1)
             shard = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
+            shard["seconds"] = np.array(time.perf_counter() - t0)
             _save_npz_atomic(path, shard)
-            made_s += time.perf_counter() - t0
+            made_s += float(shard["seconds"])
         else:
             bar.update(len(chunk))
         parts.append(shard)
     bar.close()
-    cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    gen_s = float(sum(float(p.get("seconds", 0.0)) for p in parts))
+    cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0] if key != "seconds"}
     names = ("position", "view", "light", "normal", "diffuse", "specular", "roughness")
     return Dataset(
         arrays={n: cat[n] for n in names},
@@ -193,7 +196,8 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
         view_id=cat["view_id"],
         light_id=cat["light_id"],
         camera_id=cat["camera_id"],
-        seconds=made_s,
+        seconds=gen_s,
+        fresh_seconds=made_s,
     )
 
 

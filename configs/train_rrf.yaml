@@ -1,0 +1,16 @@
+defaults:
+  - schema
+  - scene: cornell_box
+  - optional preset: none
+  - override hydra/job_logging: stdout
+  - _self_
+
+hydra:
+  run:
+    dir: runs/train_rrf/${scene.name}
+  sweep:
+    dir: runs/sweeps/${now:%Y%m%d-%H%M%S}
+    subdir: ${hydra.job.num}
+  output_subdir: .hydra
+  job:
+    chdir: false

@@ -1,0 +1,48 @@
+"""Train an RRF: ``python -m experiments.train_rrf scene=NAME`` (or ``scene=xml scene.path=FILE.xml
+scene.light_box=.. scene.camera_box=.. scene.target_box=..``).
+
+The run directory (Hydra's, default ``runs/train_rrf/<scene>``) receives the model, ``metrics.json``
+and the resolved ``config.yaml``; rerunning the same command reuses the cached dataset and resumes an
+interrupted fit.
+"""
+from __future__ import annotations
+
+import hydra
+
+from experiments import config as _schema  # noqa: F401  (registers the structured config)
+from experiments.common import entry, one_line_errors
+
+
+def run_train(cfg, run_dir: str) -> dict:
+    from omegaconf import OmegaConf
+
+    from experiments.common import init_backend, load_scene_from_config, package_versions, resolved_config
+    from frames.atomic import write_atomic
+    from rrf.pipeline import train_scene
+
+    info = init_backend(cfg)
+    scene = load_scene_from_config(cfg.scene)
+    write_atomic(f"{run_dir}/config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
+    metrics = train_scene(
+        scene, cfg, run_dir, scene_config=resolved_config(cfg.scene),
+        extra_meta={"seed": int(cfg.seed), "backend": info.variant, "versions": package_versions(), "config": resolved_config(cfg)},
+    )
+    print(
+        f"trained {metrics['num_partitions']} partitions, {metrics['num_params']} parameters "
+        f"({metrics['model_bytes'] / 1e6:.3f} MB), attributes {metrics['attributes']}; "
+        f"val relMSE {metrics['val_relmse_indirect']:.4f}, test relMSE {metrics['test_relmse_indirect']:.4f}; "
+        f"data {metrics['datagen_s']:.1f} s, training {metrics['train_s']:.1f} s -> {run_dir}"
+    )
+    return metrics
+
+
+@hydra.main(config_path="../configs", config_name="train_rrf", version_base=None)
+@one_line_errors
+def main(cfg) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    run_train(cfg, HydraConfig.get().runtime.output_dir)
+
+
+if __name__ == "__main__":
+    entry(main)

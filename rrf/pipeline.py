@@ -1,0 +1,170 @@
+"""End-to-end RRF training for a scene: data, attribute choice, adaptive fit, evaluation, model files.
+
+``train_scene`` is what ``python -m experiments.train_rrf`` runs. The run directory receives
+``model.npz`` (+ its JSON sidecar, via rrf.checkpoint), ``metrics.json`` and, while training,
+``train_state.npz``: the model at the end of the last finished partition round, from which an
+interrupted run resumes when started again with the same configuration.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from frames.atomic import write_json_atomic
+
+from . import checkpoint, ensemble, features
+from .datagen import Dataset, generate_split, spec_from_config
+from .scene import LoadedScene
+
+MODEL_FILE = "model.npz"
+STATE_FILE = "train_state.npz"
+
+
+def relmse_samples(pred: np.ndarray, ref: np.ndarray) -> float:
+    """DESIGN.md relMSE over samples (hit pixels) and channels."""
+    pred = np.asarray(pred, np.float64)
+    ref = np.asarray(ref, np.float64)
+    return float(np.mean((pred - ref) ** 2 / (ref**2 + 0.01)))
+
+
+def design_matrix(ds: Dataset, attributes) -> np.ndarray:
+    return features.assemble(ds.arrays, attributes).astype(np.float32)
+
+
+def choose_attributes(scene: LoadedScene, train: Dataset, override=None):
+    """The scene's input attributes: from the data and materials, or the validated override."""
+    return features.select_attributes(train.arrays, override, all_diffuse=scene.all_diffuse)
+
+
+def _config_hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def fit_options(cfg) -> dict:
+    """Keyword arguments of ensemble.fit_rrf from the model/partition/train config sections."""
+    opt = str(cfg.train.optimizer)
+    if opt not in ("lm", "adam"):
+        raise ValueError(f"train.optimizer must be lm or adam, got {opt!r}")
+    hidden = [list(cfg.model.hidden)] + [list(h) for h in (cfg.model.grow or [])]
+    for h in hidden:
+        if not h or any(int(u) < 1 for u in h):
+            raise ValueError(f"model sizes must be lists of positive widths, got {h}")
+    if not 0.0 < float(cfg.partition.error_threshold):
+        raise ValueError(f"partition.error_threshold must be > 0, got {cfg.partition.error_threshold}")
+    return dict(
+        hidden=[tuple(int(u) for u in h) for h in hidden] if len(hidden) > 1 else tuple(int(u) for u in hidden[0]),
+        optimizer=opt,
+        error_threshold=float(cfg.partition.error_threshold),
+        min_samples=int(cfg.partition.min_samples),
+        max_depth=int(cfg.partition.max_depth),
+        max_leaves=int(cfg.partition.max_leaves),
+        overlap=float(cfg.partition.overlap),
+        max_samples_per_leaf=int(cfg.train.max_samples_per_leaf),
+        lm_iterations=int(cfg.train.iterations),
+        adam_steps=int(cfg.train.iterations),
+        adam_lr=float(cfg.train.learning_rate),
+        seed=int(cfg.seed),
+    )
+
+
+def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_config: dict | None = None,
+                extra_meta: dict | None = None) -> dict:
+    """Generate (or reuse) the data, fit the RRF, evaluate it and write the run directory.
+
+    ``scene_config`` (name, path, boxes) is stored with the model so a renderer can reload the
+    scene. Returns the metrics dict (also written to ``run_dir/metrics.json``).
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    spec = spec_from_config(cfg.data, int(cfg.seed))
+    opts = fit_options(cfg)
+    t0 = time.perf_counter()
+    splits = {s: generate_split(scene, spec, s, cfg.data.cache_dir) for s in ("train", "val", "test")}
+    datagen_wall = time.perf_counter() - t0
+    for s, ds in splits.items():
+        if ds.size == 0:
+            raise ValueError(f"the {s} views see no surface: check scene.camera_box and scene.target_box")
+    attributes = choose_attributes(scene, splits["train"], cfg.model.attributes)
+    X = {s: design_matrix(ds, attributes) for s, ds in splits.items()}
+
+    state_key = _config_hash({"scene": scene.fingerprint, "data": spec.__dict__, "fit": opts, "attrs": attributes})
+    state_path = run_dir / STATE_FILE
+    init_model = None
+    if bool(cfg.resume) and state_path.exists():
+        try:
+            init_model, meta = checkpoint.load(state_path, expected_fingerprint=scene.fingerprint)
+            if meta.get("state_key") != state_key:
+                init_model = None
+        except ValueError:
+            init_model = None
+
+    def on_round(model, info):
+        checkpoint.save(state_path, model, scene_fingerprint=scene.fingerprint, meta={"state_key": state_key, "round": info})
+
+    t1 = time.perf_counter()
+    model, report = ensemble.fit_rrf(
+        X["train"], splits["train"].target, X["val"], splits["val"].target, attributes,
+        init_model=init_model, on_round=on_round, return_report=True, **opts,
+    )
+    train_s = time.perf_counter() - t1
+    pred = {s: np.asarray(ensemble.predict_grouped(model, X[s])) for s in ("val", "test")}
+    metrics = {
+        "scene": scene.name,
+        "attributes": [n for n, _ in attributes],
+        "num_partitions": int(model.num_leaves),
+        "num_params": int(model.num_params),
+        "model_bytes": int(model.model_bytes),
+        "hidden": list(model.hidden),
+        "optimizer": opts["optimizer"],
+        "datagen_s": float(sum(ds.seconds for ds in splits.values())),
+        "datagen_wall_s": float(datagen_wall),
+        "train_s": float(train_s),
+        "val_relmse_indirect": relmse_samples(pred["val"], splits["val"].target),
+        "test_relmse_indirect": relmse_samples(pred["test"], splits["test"].target),
+        "val_rel_l2": float(report.get("val_rel_l2", float("nan"))),
+        "samples": {s: int(ds.size) for s, ds in splits.items()},
+        "views": {s: int(spec.lights[s] * spec.cameras[s]) for s in splits},
+        "spp": spec.spp,
+        "resumed": init_model is not None,
+        "fit_report": _jsonable(report),
+    }
+    if extra_meta:
+        metrics.update(extra_meta)
+    checkpoint.save(
+        run_dir / MODEL_FILE, model, scene_fingerprint=scene.fingerprint,
+        meta={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
+    )
+    write_json_atomic(run_dir / "metrics.json", metrics)
+    if state_path.exists():
+        state_path.unlink()
+    return metrics
+
+
+def _scene_meta(scene: LoadedScene) -> dict:
+    return {
+        "name": scene.name,
+        "fingerprint": scene.fingerprint,
+        "light_box": scene.light_box.tolist(),
+        "camera_box": scene.camera_box.tolist(),
+        "target_box": scene.target_box.tolist(),
+        "light_intensity": np.asarray(scene.light_intensity).tolist(),
+    }
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist() if obj.size <= 4096 else f"array{obj.shape}"
+    if isinstance(obj, (np.generic,)):
+        return obj.item()
+    if isinstance(obj, (int, float, str, bool)) or obj is None:
+        return obj
+    return str(obj)
