@@ -34,7 +34,7 @@ class SearchParams:
     """
 
     eps1: float = 0.5
-    eps2: float = 0.02
+    eps2: float = 0.05
     iterations: int = 3
     plain: bool = True
     dual: bool = True

@@ -1,0 +1,169 @@
+"""Benchmark table: the bidirectional method and every baseline against ground-truth B-frames.
+
+``evaluate(prev, next, ground_truth)`` takes I-frame buffers at t (with fwd) and t + 1 (with bwd)
+and ground-truth linear rgb frames at alpha = k / n, k = 1..n-1 (n = len(ground_truth) + 1), and
+returns one row per (method, k): method, k, alpha, psnr (dB, sRGB clamped), flip (mean HDR-FLIP),
+relmse, fail_fraction, ms (median over ``repeats`` timed runs after a warm-up), ms_min, ms_max.
+Renderer-neutral: whoever renders the ground truth (e.g. Mitsuba) calls this.
+
+``python -m reproject.evaluate`` prints the table, an eps1 / eps2 sweep and an initialisation
+ablation on the procedural demo scene (reproject.synthetic.demo_scene).
+"""
+from __future__ import annotations
+
+import statistics
+import time
+import warnings
+from typing import Callable, Mapping, Sequence
+
+import jax
+import numpy as np
+
+from frames.exr import FrameBuffers
+from frames.metrics import flip as flip_metric
+from frames.metrics import psnr, relmse
+
+from . import baselines as bl
+from .interpolate import Fallback, check_pair, interpolate
+from .params import SearchParams
+
+METHODS = ("bidirectional", "reverse", "splat", "crossfade", "minterpolate")
+
+
+def _stats(ms: Sequence[float]) -> dict:
+    return {"ms": float(statistics.median(ms)), "ms_min": float(min(ms)), "ms_max": float(max(ms))}
+
+
+def _row(method, k, alpha, rgb, gt, fail_fraction, ms, with_flip) -> dict:
+    rgb = np.asarray(rgb, np.float32)
+    return {
+        "method": method, "k": k, "alpha": alpha,
+        "psnr": psnr(rgb, gt), "flip": flip_metric(rgb, gt) if with_flip else None, "relmse": relmse(rgb, gt),
+        "fail_fraction": float(fail_fraction), **_stats(ms),
+    }
+
+
+def _time_jitted(fn: Callable, args: tuple, repeats: int):
+    out = jax.block_until_ready(fn(*args))  # warm-up (compiles)
+    ms = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        ms.append((time.perf_counter() - t0) * 1e3)
+    return out, ms
+
+
+def _bidirectional_rows(name, prev, nxt, gts, n, params, fallback, repeats, with_flip) -> list[dict]:
+    runs = [interpolate(prev, nxt, n, params, fallback=fallback, warmup=(r == 0)) for r in range(repeats)]
+    rows = []
+    for k in range(1, n):
+        f = runs[-1][k - 1]
+        rows.append(_row(name, k, k / n, f.rgb, gts[k - 1], f.fail_fraction, [r[k - 1].ms for r in runs], with_flip))
+    return rows
+
+
+def evaluate(prev: FrameBuffers, next: FrameBuffers, ground_truth: Sequence[np.ndarray],
+             params: SearchParams = SearchParams(), methods: Sequence[str] = METHODS, repeats: int = 5,
+             fallback: Fallback = "residual", with_flip: bool = True) -> list[dict]:
+    """Rows {method, k, alpha, psnr, flip, relmse, fail_fraction, ms, ms_min, ms_max} (see module doc).
+
+    minterpolate is skipped with a warning when ffmpeg is unavailable; its ms is the wall time of
+    one ffmpeg process (PNG encode, run, decode) divided by n - 1.
+    """
+    rgb0, z0, vf, rgb1, z1, vb = check_pair(prev, next)
+    gts = [np.asarray(g, np.float32) for g in ground_truth]
+    for k, g in enumerate(gts, start=1):
+        if g.shape != rgb0.shape:
+            raise ValueError(f"ground truth frame {k} has shape {g.shape}, expected {rgb0.shape}")
+    unknown = set(methods) - set(METHODS)
+    if unknown:
+        raise ValueError(f"unknown methods {sorted(unknown)}; choose from {METHODS}")
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    n = len(gts) + 1
+    if n < 2:
+        return []
+    rows: list[dict] = []
+    for method in methods:
+        if method == "bidirectional":
+            rows += _bidirectional_rows(method, prev, next, gts, n, params, fallback, repeats, with_flip)
+        elif method == "minterpolate":
+            try:
+                ms, out = [], None
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    out = bl.ffmpeg_minterpolate(rgb0, rgb1, n)
+                    ms.append((time.perf_counter() - t0) * 1e3 / (n - 1))
+            except bl.FFmpegUnavailable as exc:
+                warnings.warn(f"minterpolate skipped: {exc}")
+                continue
+            rows += [_row(method, k, k / n, out[k - 1], gts[k - 1], 0.0, ms, with_flip) for k in range(1, n)]
+        else:
+            for k in range(1, n):
+                a = np.float32(k / n)
+                if method == "reverse":
+                    fn, args = bl.reverse_reprojection, (rgb0, z0, vf, a, np.float32(params.eps1))
+                elif method == "splat":
+                    fn, args = bl.forward_splat, (rgb0, z0, vf, a)
+                else:
+                    fn, args = bl.crossfade, (rgb0, rgb1, a)
+                out, ms = _time_jitted(fn, args, repeats)
+                rows.append(_row(method, k, k / n, out.rgb, gts[k - 1], float(np.mean(np.asarray(out.fail))), ms, with_flip))
+    return rows
+
+
+def sweep(prev: FrameBuffers, next: FrameBuffers, ground_truth: Sequence[np.ndarray],
+          variants: Mapping[str, SearchParams], repeats: int = 1, with_flip: bool = False) -> list[dict]:
+    """The bidirectional method under several named parameter sets (rows as in ``evaluate``)."""
+    gts = [np.asarray(g, np.float32) for g in ground_truth]
+    n = len(gts) + 1
+    rows = []
+    for name, params in variants.items():
+        rows += _bidirectional_rows(name, prev, next, gts, n, params, "residual", repeats, with_flip)
+    return rows
+
+
+def summarize(rows: Sequence[dict]) -> list[dict]:
+    """Mean over k of each metric, one row per method (in first-seen order)."""
+    out = []
+    for m in dict.fromkeys(r["method"] for r in rows):
+        rs = [r for r in rows if r["method"] == m]
+        mean = lambda key: (float(np.mean([r[key] for r in rs])) if all(r.get(key) is not None for r in rs) else None)
+        out.append({"method": m, **{k: mean(k) for k in ("psnr", "flip", "relmse", "fail_fraction", "ms")}})
+    return out
+
+
+def format_table(rows: Sequence[dict], keys: Sequence[str] | None = None) -> str:
+    """Plain-text table of rows (floats with 4 significant digits)."""
+    if not rows:
+        return "(no rows)"
+    keys = list(keys or rows[0].keys())
+    fmt = lambda v: "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+    cells = [[fmt(r.get(k)) for k in keys] for r in rows]
+    widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
+    line = lambda vals: "  ".join(v.rjust(wd) for v, wd in zip(vals, widths))
+    return "\n".join([line(keys)] + [line(c) for c in cells])
+
+
+def _main() -> None:
+    from .synthetic import demo_scene
+
+    scene = demo_scene()
+    prev, nxt = scene.frames()
+    n = 4
+    gts = scene.ground_truth(n)
+    print(f"demo scene {scene.width}x{scene.height}, n={n}, CPU={jax.devices()[0]}")
+    rows = evaluate(prev, nxt, gts, repeats=5)
+    print(format_table(summarize(rows)))
+    print("\neps1 sweep (eps2=0.02):")
+    print(format_table(summarize(sweep(prev, nxt, gts, {f"eps1={e}": SearchParams(eps1=e) for e in (0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 4.0)}))))
+    print("\neps2 sweep (eps1=0.5):")
+    print(format_table(summarize(sweep(prev, nxt, gts, {f"eps2={e}": SearchParams(eps2=e) for e in (0.0, 0.005, 0.02, 0.05, 0.2, 1.0)}))))
+    print("\ninitialisations:")
+    inits = {"plain": dict(dual=False, latest=False), "dual": dict(plain=False, latest=False), "plain+dual": dict(latest=False),
+             "plain+latest": dict(dual=False), "all": {}}
+    print(format_table(summarize(sweep(prev, nxt, gts, {k: SearchParams(**v) for k, v in inits.items()}))))
+
+
+if __name__ == "__main__":
+    _main()

@@ -1,0 +1,120 @@
+"""Frame files in, B-frame files out: the library side of ``python -m experiments.interpolate``.
+
+``run_interpolation(prev_path, next_path, n, out_dir, params)`` reads I-frame ``prev_path``
+(R, G, B, Z, fwd.*) and ``next_path`` (R, G, B, Z, bwd.*), validates everything (files,
+channels, values, sizes, n, params) before writing anything, then writes ``out_dir/b_K.exr``
+(R, G, B, fail) for K = 1..n-1 and ``out_dir/interpolate.json`` =
+{"n", "frames": [{"k", "alpha", "ms", "fail_fraction"}, ...], ...}; every file atomically, and
+on a failure while writing it removes what it wrote. Bad input raises ValueError (FrameFileError
+is one) with a one-line message. JAX is imported only after the frame files have been checked.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from frames.exr import FrameFileError, read_buffers, write_frame
+
+#: Keys of the ``reproject`` config section (experiments/config.py ReprojectConfig) -> SearchParams fields.
+CONFIG_KEYS = {"iterations": "iterations", "eps1": "eps1", "eps2": "eps2",
+               "init_plain": "plain", "init_dual": "dual", "init_latest": "latest"}
+
+
+def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
+    """SearchParams keyword arguments and the fallback name from a ``reproject`` config section (no JAX needed)."""
+    section = dict(section or {})
+    fallback = str(section.pop("fallback", "residual"))
+    unknown = sorted(set(section) - set(CONFIG_KEYS))
+    if unknown:
+        raise ValueError(f"unknown reproject config keys {unknown}; known: {sorted(CONFIG_KEYS) + ['fallback']}")
+    if fallback != "residual":
+        raise ValueError(f"reproject.fallback={fallback} needs a renderer callback; the interpolate command supports only 'residual'")
+    kwargs = {CONFIG_KEYS[k]: v for k, v in section.items()}
+    return kwargs, fallback
+
+
+def _write_json_atomic(path: Path, obj) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2)
+            f.write("\n")
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="residual") -> dict:
+    """Interpolate the frame files and write the B-frames; returns the interpolate.json record.
+
+    params: a reproject.params.SearchParams, a dict of its keyword arguments, or None (defaults).
+    """
+    for key, val in (("prev", prev_path), ("next", next_path), ("out_dir", out_dir)):
+        if val is None or str(val) == "":
+            raise ValueError(f"{key}= is required (python -m experiments.interpolate prev=A.exr next=B.exr n=N out_dir=DIR)")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer >= 1 (number of frame intervals), got {n!r}")
+    n = int(n)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {out} exists and is not a directory")
+    prev = read_buffers(prev_path, need_fwd=True)
+    nxt = read_buffers(next_path, need_bwd=True)
+    if prev.depth.shape != nxt.depth.shape:
+        (h0, w0), (h1, w1) = prev.depth.shape, nxt.depth.shape
+        raise FrameFileError(f"frame sizes differ: {prev_path} is {w0}x{h0}, {next_path} is {w1}x{h1} (WxH)")
+
+    from .interpolate import interpolate  # JAX from here on
+    from .params import SearchParams
+
+    if params is None:
+        params = SearchParams()
+    elif isinstance(params, Mapping):
+        params = SearchParams(**params)
+    frames = interpolate(prev, nxt, n, params, fallback=fallback)
+    record = {
+        "n": n,
+        "frames": [{"k": f.k, "alpha": f.alpha, "ms": f.ms, "fail_fraction": f.fail_fraction} for f in frames],
+        "prev": str(prev_path), "next": str(next_path),
+        "width": int(prev.depth.shape[1]), "height": int(prev.depth.shape[0]),
+        "params": {"iterations": params.iterations, "eps1": float(params.eps1), "eps2": float(params.eps2),
+                   "init_plain": params.plain, "init_dual": params.dual, "init_latest": params.latest,
+                   "fallback": fallback if isinstance(fallback, str) else "callback"},
+    }
+
+    created_dir = not out.exists()
+    written: list[Path] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for f in frames:
+            path = out / f"b_{f.k}.exr"
+            write_frame(path, {"R": f.rgb[..., 0], "G": f.rgb[..., 1], "B": f.rgb[..., 2], "fail": f.fail.astype(np.float32)})
+            written.append(path)
+        _write_json_atomic(out / "interpolate.json", record)
+    except BaseException:
+        for path in written:
+            path.unlink(missing_ok=True)
+        if created_dir:
+            try:
+                out.rmdir()
+            except OSError:
+                pass
+        raise
+    return record
+
+
+def run_from_config(cfg) -> dict:
+    """``run_interpolation`` from a Hydra config with keys prev, next, n, out_dir and a reproject section."""
+    section = cfg.get("reproject") if hasattr(cfg, "get") else None
+    kwargs, fallback = params_from_config(section)
+    return run_interpolation(cfg.get("prev"), cfg.get("next"), cfg.get("n"), cfg.get("out_dir"), kwargs, fallback)
