@@ -1,0 +1,12 @@
+defaults:
+  - schema
+  - optional preset: none
+  - override hydra/job_logging: stdout
+  - _self_
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,84 @@
+"""Render one RRF frame: ``python -m experiments.render_rrf run_dir=DIR light=[x,y,z] camera.origin=[..]
+camera.target=[..] camera.up=[..] camera.fov=DEG camera.width=W camera.height=H out=FILE.exr``.
+
+Writes R,G,B, direct.*, indirect.*, Z to FILE.exr and stage times in ms (medians of
+``render.repeats`` renders after a warm-up; min/max beside them) to FILE.exr.json. Several lights:
+``lights=[[x,y,z],..] light_colors=[[r,g,b],..]`` (colours relative to the trained light).
+"""
+from __future__ import annotations
+
+import hydra
+
+from experiments import config as _schema  # noqa: F401
+from experiments.common import entry, one_line_errors
+
+
+def load_run(run_dir: str):
+    """(scene, model, meta) of a trained run directory; the scene reloads from the stored config."""
+    from pathlib import Path
+
+    from rrf import checkpoint
+    from rrf.pipeline import MODEL_FILE
+    from rrf.scene import load_scene
+
+    path = Path(run_dir) / MODEL_FILE
+    if not path.is_file():
+        raise ValueError(f"run_dir {run_dir}: no {MODEL_FILE} (train with experiments.train_rrf first)")
+    model, meta = checkpoint.load(path)
+    sc = meta.get("scene_config") or {}
+    scene = load_scene(sc.get("name", meta.get("scene")), sc.get("path"), sc.get("light_box"), sc.get("camera_box"), sc.get("target_box"))
+    if scene.fingerprint != checkpoint.fingerprint_of(path):
+        raise ValueError(f"run_dir {run_dir}: the model was trained on another version of scene {scene.name}")
+    return scene, model, meta
+
+
+def run_render(cfg) -> dict:
+    import numpy as np
+
+    from experiments.common import (camera_from_config, init_backend, light_from_config, package_versions,
+                                    require_output_path, resolved_config, write_json_atomic)
+    from frames.exr import write_frame
+    from rrf.frames_out import split_channels
+    from rrf.renderer import render_timed
+
+    out = require_output_path(cfg.out)
+    if not cfg.run_dir:
+        raise ValueError("run_dir=DIR is required")
+    info = init_backend(cfg)
+    scene, model, meta = load_run(cfg.run_dir)
+    cam = camera_from_config(cfg.camera, scene)
+    if cfg.lights is not None:
+        lights = np.asarray(cfg.lights, np.float64).reshape(-1, 3)
+        colors = None if cfg.light_colors is None else np.asarray(cfg.light_colors, np.float64).reshape(-1, 3)
+    else:
+        lights, colors = light_from_config(cfg.light, scene)[None], None
+    frame, stats = render_timed(scene, model, cam, lights, colors, repeats=int(cfg.render.repeats))
+    write_frame(out, split_channels(frame.direct, frame.indirect, frame.gbuffer.depth))
+    record = {s: stats[s]["median"] for s in stats}
+    record.update({
+        "stats_ms": stats,
+        "repeats": int(cfg.render.repeats),
+        "width": cam.width,
+        "height": cam.height,
+        "num_lights": int(len(lights)),
+        "num_partitions": int(model.num_leaves),
+        "model_bytes": int(model.model_bytes),
+        "attributes": [n for n, _ in model.attributes],
+        "backend": info.variant,
+        "versions": package_versions(),
+        "config": resolved_config(cfg),
+    })
+    write_json_atomic(str(out) + ".json", record)
+    print(f"wrote {out}: total {record['total']:.1f} ms (gbuffer {record['gbuffer']:.1f}, direct {record['direct']:.1f}, "
+          f"traversal {record['traversal']:.1f}, rrf {record['rrf']:.1f})")
+    return record
+
+
+@hydra.main(config_path="../configs", config_name="render_rrf", version_base=None)
+@one_line_errors
+def main(cfg) -> None:
+    run_render(cfg)
+
+
+if __name__ == "__main__":
+    entry(main)
