@@ -1,0 +1,186 @@
+"""kd-tree over surface position (world units) for the per-leaf RRFs.
+
+Arrays-based: node m has a box ``lo[m], hi[m]`` (3,), a split ``axis[m]`` (-1 for a leaf) and
+``split[m]`` (the midpoint of the node box's longest axis, float32), children ``left[m]``,
+``right[m]``, and ``leaf[m]`` (leaf id, -1 for internal nodes). ``leaf_node[l]`` is the node of leaf l.
+
+Tie rule: a point whose coordinate is < split goes left, otherwise right, so a leaf covers
+[lo, split) x ... (half-open) except at the root's upper faces. Points outside the root box descend
+the same way, which equals clamping them to the root box first: they land in the nearest leaf.
+Trees are built and grown on the host (numpy); :func:`lookup` is jitted.
+
+Splitting keeps leaf ids stable: when leaf l splits, its left child keeps id l and its right child
+gets the next free id, so existing per-leaf arrays only need new rows appended.
+"""
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+@partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth", "leaf_node"],
+    meta_fields=["depth"],
+)
+@dataclasses.dataclass(frozen=True)
+class KDTree:
+    """Node arrays (M nodes, L leaves); ``depth`` = max leaf depth (static, root = 0)."""
+
+    lo: np.ndarray  # (M, 3) float32
+    hi: np.ndarray  # (M, 3) float32
+    axis: np.ndarray  # (M,) int32, -1 at leaves
+    split: np.ndarray  # (M,) float32
+    left: np.ndarray  # (M,) int32, -1 at leaves
+    right: np.ndarray  # (M,) int32, -1 at leaves
+    leaf: np.ndarray  # (M,) int32, -1 at internal nodes
+    node_depth: np.ndarray  # (M,) int32
+    leaf_node: np.ndarray  # (L,) int32
+    depth: int
+
+    @property
+    def num_nodes(self) -> int:
+        return int(np.shape(self.axis)[0])
+
+    @property
+    def num_leaves(self) -> int:
+        return int(np.shape(self.leaf_node)[0])
+
+    def leaf_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of every leaf, (L, 3) each."""
+        ln = np.asarray(self.leaf_node)
+        return np.asarray(self.lo)[ln], np.asarray(self.hi)[ln]
+
+    def leaf_depths(self) -> np.ndarray:
+        return np.asarray(self.node_depth)[np.asarray(self.leaf_node)]
+
+    def nbytes(self) -> int:
+        return int(sum(np.asarray(getattr(self, f)).nbytes for f in
+                       ("lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth", "leaf_node")))
+
+
+def root_tree(lo, hi) -> KDTree:
+    """A one-leaf tree over the box [lo, hi] (3,)."""
+    lo = np.asarray(lo, np.float32).reshape(1, 3)
+    hi = np.asarray(hi, np.float32).reshape(1, 3)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi >= lo)):
+        raise ValueError(f"bad root box lo={lo.ravel().tolist()} hi={hi.ravel().tolist()}")
+    i = lambda v: np.array([v], np.int32)  # noqa: E731
+    return KDTree(lo, hi, i(-1), np.zeros(1, np.float32), i(-1), i(-1), i(0), i(0), i(0), 0)
+
+
+def split_plane(lo: np.ndarray, hi: np.ndarray) -> tuple[int, np.float32]:
+    """(axis, value): midpoint of the longest axis of the box (first axis on ties), float32."""
+    lo = np.asarray(lo, np.float32)
+    hi = np.asarray(hi, np.float32)
+    ax = int(np.argmax(hi - lo))
+    return ax, np.float32(lo[ax] + (hi[ax] - lo[ax]) * np.float32(0.5))
+
+
+def child_boxes(tree: KDTree, leaf_id: int):
+    """((lo_l, hi_l), (lo_r, hi_r)) the two children of a leaf would get."""
+    n = int(tree.leaf_node[leaf_id])
+    lo, hi = np.asarray(tree.lo[n]), np.asarray(tree.hi[n])
+    ax, s = split_plane(lo, hi)
+    hl, lr = hi.copy(), lo.copy()
+    hl[ax] = s
+    lr[ax] = s
+    return (lo.copy(), hl), (lr, hi.copy())
+
+
+def split_leaves(tree: KDTree, leaf_ids) -> tuple[KDTree, np.ndarray]:
+    """Split the given leaves at their midpoints.
+
+    Returns (new tree, origin) with origin[l_new] = the old leaf whose box contains leaf l_new.
+    Leaf l keeps id l (as its left child); right children get ids L, L+1, ... in the given order.
+    """
+    leaf_ids = [int(l) for l in leaf_ids]
+    if len(set(leaf_ids)) != len(leaf_ids):
+        raise ValueError("split_leaves: duplicate leaf ids")
+    f = {k: np.asarray(getattr(tree, k)).copy() for k in
+         ("lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth", "leaf_node")}
+    L = tree.num_leaves
+    origin = list(range(L))
+    for l in leaf_ids:
+        if not 0 <= l < L:
+            raise ValueError(f"split_leaves: leaf id {l} out of range [0, {L})")
+        n = int(f["leaf_node"][l])
+        (lo_l, hi_l), (lo_r, hi_r) = child_boxes(tree, l)
+        ax, s = split_plane(f["lo"][n], f["hi"][n])
+        m = f["axis"].shape[0]
+        new_r = len(origin)
+        d = f["node_depth"][n] + 1
+        f["lo"] = np.concatenate([f["lo"], lo_l[None], lo_r[None]])
+        f["hi"] = np.concatenate([f["hi"], hi_l[None], hi_r[None]])
+        f["axis"] = np.concatenate([f["axis"], [-1, -1]]).astype(np.int32)
+        f["split"] = np.concatenate([f["split"], [0, 0]]).astype(np.float32)
+        f["left"] = np.concatenate([f["left"], [-1, -1]]).astype(np.int32)
+        f["right"] = np.concatenate([f["right"], [-1, -1]]).astype(np.int32)
+        f["leaf"] = np.concatenate([f["leaf"], [l, new_r]]).astype(np.int32)
+        f["node_depth"] = np.concatenate([f["node_depth"], [d, d]]).astype(np.int32)
+        f["axis"][n], f["split"][n] = ax, s
+        f["left"][n], f["right"][n], f["leaf"][n] = m, m + 1, -1
+        f["leaf_node"][l] = m
+        f["leaf_node"] = np.concatenate([f["leaf_node"], [m + 1]]).astype(np.int32)
+        origin.append(l)
+    depth = int(f["node_depth"][f["leaf_node"]].max())
+    return KDTree(**f, depth=depth), np.asarray(origin, np.int32)
+
+
+def uniform_tree(lo, hi, depth: int) -> KDTree:
+    """A complete tree of the given depth (2**depth leaves), for tests and baselines."""
+    t = root_tree(lo, hi)
+    for _ in range(depth):
+        t, _ = split_leaves(t, range(t.num_leaves))
+    return t
+
+
+@partial(jax.jit, static_argnames=("depth",))
+def _lookup(axis, split, left, right, leaf, points, depth: int):
+    node = jnp.zeros(points.shape[0], jnp.int32)
+
+    def body(_, node):
+        a = axis[node]
+        c = jnp.take_along_axis(points, jnp.maximum(a, 0)[:, None], axis=1)[:, 0]
+        nxt = jnp.where(c < split[node], left[node], right[node])
+        return jnp.where(a < 0, node, nxt)
+
+    node = jax.lax.fori_loop(0, depth, body, node)
+    return leaf[node]
+
+
+def lookup(tree: KDTree, points) -> jax.Array:
+    """Leaf id (N,) int32 of each point (N, 3); jitted descent, ``tree.depth`` steps of gathers."""
+    points = jnp.asarray(points, jnp.float32)
+    return _lookup(tree.axis, tree.split, tree.left, tree.right, tree.leaf, points, depth=tree.depth)
+
+
+def lookup_bruteforce(tree: KDTree, points) -> np.ndarray:
+    """Numpy reference for :func:`lookup`: clamp to the root box, then half-open box tests."""
+    p = np.asarray(points, np.float32)
+    rlo, rhi = np.asarray(tree.lo[0]), np.asarray(tree.hi[0])
+    p = np.minimum(np.maximum(p, rlo), rhi)
+    lo, hi = tree.leaf_boxes()
+    inside = (p[:, None, :] >= lo[None]) & ((p[:, None, :] < hi[None]) | (hi[None] == rhi[None, None]))
+    inside = inside.all(axis=2)
+    if not np.all(inside.sum(axis=1) == 1):
+        raise AssertionError("brute-force lookup: a point is in zero or several leaves")
+    return np.argmax(inside, axis=1).astype(np.int32)
+
+
+def expand_boxes(lo, hi, overlap: float = 0.1, pad: float = 0.0):
+    """Grow boxes (.., 3) by ``overlap`` times their extent per side, plus ``pad`` (absolute)."""
+    lo = np.asarray(lo, np.float64)
+    hi = np.asarray(hi, np.float64)
+    g = overlap * (hi - lo) + pad
+    return lo - g, hi + g
+
+
+def in_box(points, lo, hi) -> np.ndarray:
+    """(N,) bool: points (N, 3) inside the closed box [lo, hi]."""
+    p = np.asarray(points)
+    return np.all((p >= lo) & (p <= hi), axis=1)
