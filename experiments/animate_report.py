@@ -1,0 +1,172 @@
+"""Figures, video and the Markdown report of an animated run (``experiments.animate``)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from frames import metrics
+
+
+def write_video(out_dir: Path, shown: dict, fps: int) -> str:
+    """MP4 through imageio-ffmpeg when available, else an animated GIF; returns the file name."""
+    import imageio.v2 as iio2
+
+    from frames.atomic import write_atomic
+
+    imgs = [metrics.to_png_uint8(shown[f]) for f in sorted(shown)]
+    h, w = imgs[0].shape[:2]
+    # H.264 wants even sizes: pad by edge replication.
+    ph, pw = h + (h % 2), w + (w % 2)
+    imgs = [np.pad(im, ((0, ph - h), (0, pw - w), (0, 0)), mode="edge") for im in imgs]
+    try:
+        import imageio_ffmpeg  # noqa: F401
+
+        def _mp4(tmp):
+            with iio2.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=8, macro_block_size=1) as wr:
+                for im in imgs:
+                    wr.append_data(im)
+
+        write_atomic(out_dir / "sequence.mp4", _mp4, suffix=".mp4")
+        return "sequence.mp4"
+    except Exception:
+        write_atomic(out_dir / "sequence.gif", lambda tmp: iio2.mimsave(tmp, imgs, format="GIF", duration=1.0 / fps), suffix=".gif")
+        return "sequence.gif"
+
+
+def contact_sheet(out_dir: Path, shown: dict, records: list, columns: int = 6) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fs = sorted(shown)
+    step = max(1, len(fs) // 12)
+    pick = fs[::step][:12]
+    rows = int(np.ceil(len(pick) / columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.3 * rows), squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, f in zip(axes.ravel(), pick):
+        ax.imshow(metrics.to_png_uint8(shown[f]))
+        ax.set_title(f"{f} ({records[f]['kind']})", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "contact_sheet.png", dpi=110)
+    plt.close(fig)
+    return "contact_sheet.png"
+
+
+def metric_plots(out_dir: Path, records: list) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rs = [r for r in records if "relmse" in r]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
+    for ax, key, label in zip(axes, ("relmse", "psnr", "flip"), ("relMSE (linear)", "PSNR (dB, sRGB)", "FLIP")):
+        for kind, marker in (("I", "o"), ("B", "s")):
+            pts = [(r["frame"], r[key]) for r in rs if r["kind"] == kind]
+            if pts:
+                x, y = zip(*pts)
+                ax.plot(x, y, marker, label=f"{kind}-frames")
+        if key in ("relmse", "psnr"):
+            every = [(r["frame"], r[f"rrf_{key}"]) for r in rs]
+            x, y = zip(*every)
+            ax.plot(x, y, "k.", alpha=0.5, label="RRF every frame")
+        ax.set_xlabel("frame")
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "metrics_over_time.png", dpi=110)
+    plt.close(fig)
+    return "metrics_over_time.png"
+
+
+def error_maps(out_dir: Path, records: list) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rs = [r for r in records if "relmse" in r]
+    pick = [next((r for r in rs if r["kind"] == k), None) for k in ("I", "B")]
+    pick = [r for r in pick if r is not None]
+    fig, axes = plt.subplots(1, len(pick), figsize=(4.2 * len(pick), 3.6), squeeze=False)
+    for ax, r in zip(axes.ravel(), pick):
+        m = np.load(out_dir / "frames" / f"relmse_map_{r['frame']:04d}.npy")
+        im = ax.imshow(m, cmap="magma", vmin=0, vmax=max(float(np.percentile(m, 99)), 1e-6))
+        ax.set_title(f"relMSE map, frame {r['frame']} ({r['kind']})", fontsize=9)
+        ax.axis("off")
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    fig.savefig(out_dir / "error_maps.png", dpi=110)
+    plt.close(fig)
+    return "error_maps.png"
+
+
+def timing_table(scene_name: str, model_bytes: int, stats: dict, bframe_ms: dict) -> str:
+    """The paper's per-scene table, on this machine: medians (min-max) in ms."""
+    fmt = lambda s: f"{stats[s]['median']:.2f} ({stats[s]['min']:.2f}-{stats[s]['max']:.2f})"
+    fps = 1000.0 / stats["total"]["median"]
+    head = "| Scene | RRF size | FPS (I-frames) | G-buffer ms | Dir. shading ms | Tree trav. ms | RRF eval. ms | Total ms | B-frame ms |"
+    sep = "|" + "---|" * 9
+    row = (f"| {scene_name} | {model_bytes / 1e6:.3f} MB | {fps:.1f} | {fmt('gbuffer')} | {fmt('direct')} | {fmt('traversal')} | "
+           f"{fmt('rrf')} | {fmt('total')} | {bframe_ms['median']:.2f} ({bframe_ms['min']:.2f}-{bframe_ms['max']:.2f}) |")
+    return "\n".join([head, sep, row])
+
+
+def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
+    from frames.atomic import write_atomic
+
+    s = summary
+    lines = [
+        f"# Animated sequence: {s['scene']}",
+        "",
+        f"{s['num_frames']} frames at {s['width']}x{s['height']}, an RRF I-frame every {s['n']} frames, "
+        f"{s['n'] - 1} reprojected B-frames between. Backend {s['backend']}; seed {s['seed']}.",
+        "",
+        f"Video: [{files['video']}]({files['video']})",
+        "",
+        f"![contact sheet]({files['contact']})",
+        "",
+        "## Timings (this machine; median (min-max) of several runs after a warm-up)",
+        "",
+        table,
+        "",
+        f"- Effective frame rate (frames shown per second of compute): **{s['effective_fps']:.1f} fps**",
+        f"- Rendering every frame with the RRF: {s['rrf_every_frame_fps']:.1f} fps",
+        f"- Path tracing at equal error (relMSE {s['equal_error']['target_relmse']:.4f}): "
+        f"{s['path_tracing_equal_error_fps']:.3f} fps ({s['equal_error']['seconds_at_target']:.2f} s per frame"
+        f"{'' if s['equal_error']['reached'] else ', extrapolated'})",
+        "",
+        "## Model",
+        "",
+        f"- Attributes: {', '.join(s['attributes'])}",
+        f"- Partitions: {s['num_partitions']}, parameters: {s['num_params']}, size {s['model_bytes'] / 1e6:.3f} MB",
+        f"- Training: data {s['datagen_s']:.1f} s, fit {s['train_s']:.1f} s; validation indirect relMSE {s['val_relmse_indirect']:.4f}",
+        "",
+        "## Error against path-traced references",
+        "",
+        f"References: {s['reference_spp']} spp at pixel centres. Mean over the checked frames:",
+        "",
+        "| frames | relMSE | PSNR dB | FLIP |",
+        "|---|---|---|---|",
+    ]
+    for kind in ("I", "B"):
+        if kind in s["error_by_kind"]:
+            e = s["error_by_kind"][kind]
+            lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} |")
+    lines += [
+        "",
+        f"![metrics]({files['plots']})",
+        "",
+        f"![error maps]({files['errors']})",
+        "",
+        f"Mean B-frame fail fraction: {s['mean_fail_fraction']:.4%}.",
+        "",
+    ]
+    path = out_dir / "report.md"
+    write_atomic(path, lambda tmp: Path(tmp).write_text("\n".join(lines)))
+    return path

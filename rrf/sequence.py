@@ -1,0 +1,159 @@
+"""Animated sequences: RRF I-frames every n-th frame, reprojected B-frames between, checked against
+path-traced references (the main job, ``python -m experiments.animate``).
+
+Frame f of F = m * n + 1 frames shows time u = f / (F - 1) of a ``Motion``. Frames f = 0, n, 2n, ...
+are I-frames rendered by the RRF renderer (direct light + RRF indirect) with forward/backward flows
+to their neighbouring I-frames; the n - 1 frames between are B-frames from rrf-independent
+``reproject.interpolate``. Every ``reference_every``-th frame also gets a path-traced reference and
+an RRF render of its own (what rendering every frame with the RRF would show).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from frames import metrics
+from frames.exr import FrameBuffers, write_frame
+from frames.exr import unstack
+
+from .animation import Motion, apply_state, flows_between, object_pivot, state_at
+from .frames_out import split_channels
+from .reference import render_reference, trace_paths
+from .renderer import render_frame
+from .camera import primary_rays
+
+
+def frame_count(frames: int, n: int) -> int:
+    """Smallest m * n + 1 >= frames (the sequence must end on an I-frame)."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    if frames < 2:
+        raise ValueError(f"animate.frames must be >= 2, got {frames}")
+    m = max(1, int(np.ceil((frames - 1) / n)))
+    return m * n + 1
+
+
+def _png(path: Path, rgb: np.ndarray) -> None:
+    import imageio.v3 as iio
+
+    from frames.atomic import write_atomic
+
+    write_atomic(path, lambda tmp: iio.imwrite(tmp, metrics.to_png_uint8(rgb), extension=".png"), suffix=".png")
+
+
+def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, search_params, reference_every: int,
+                    reference_spp: int, seed: int = 0, progress: bool = True) -> dict:
+    """Render, interpolate, write frames (EXR + PNG) and evaluate; returns the per-frame records."""
+    from tqdm import tqdm
+
+    from reproject.interpolate import interpolate
+
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    F = frame_count(frames, n)
+    pivot = object_pivot(scene, motion.object_id)
+    times = np.linspace(0.0, 1.0, F)
+    i_idx = list(range(0, F, n))
+    records = [dict(frame=f, u=float(times[f]), kind="I" if f % n == 0 else "B") for f in range(F)]
+    shown: dict[int, np.ndarray] = {}
+
+    # I-frames (one warm-up render first so the timings exclude compilation).
+    s0 = state_at(motion, 0.0, pivot)
+    apply_state(scene, s0)
+    render_frame(scene, model, s0.camera, s0.light[None])
+    iframes = {}
+    bar = tqdm(total=F, desc="frames", unit="frame", disable=not progress)
+    for f in i_idx:
+        st = state_at(motion, float(times[f]), pivot)
+        poses = apply_state(scene, st)
+        fr = render_frame(scene, model, st.camera, st.light[None])
+        iframes[f] = (st, poses, fr)
+        records[f].update(ms=fr.times_ms["total"], stages_ms=fr.times_ms)
+        shown[f] = fr.rgb
+        bar.update(1)
+    # Flows between neighbouring I-frames, then B-frames.
+    flows = {}
+    for a, b in zip(i_idx[:-1], i_idx[1:]):
+        (sa, pa, fa), (sb, pb, fb) = iframes[a], iframes[b]
+        flows[a, b] = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
+    for a, b in zip(i_idx[:-1], i_idx[1:]):
+        fwd, bwd = flows[a, b]
+        fa, fb = iframes[a][2], iframes[b][2]
+        prev = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
+        nxt = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
+        for bf in interpolate(prev, nxt, n, search_params):
+            f = a + bf.k
+            shown[f] = bf.rgb
+            records[f].update(ms=bf.ms, fail_fraction=bf.fail_fraction, alpha=bf.alpha)
+            ch = unstack(("R", "G", "B"), bf.rgb)
+            ch["fail"] = bf.fail.astype(np.float32)
+            write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
+            bar.update(1)
+    bar.close()
+    for f in i_idx:
+        st, poses, fr = iframes[f]
+        k = i_idx.index(f)
+        fwd = flows[f, i_idx[k + 1]][0] if k + 1 < len(i_idx) else None
+        bwd = flows[i_idx[k - 1], f][1] if k > 0 else None
+        write_frame(out / "frames" / f"frame_{f:04d}.exr", split_channels(fr.direct, fr.indirect, fr.gbuffer.depth, fwd, bwd))
+    for f in range(F):
+        _png(out / "frames" / f"frame_{f:04d}.png", shown[f])
+
+    # References and every-frame RRF renders for a subset of frames.
+    ref_frames = sorted(set(range(0, F, max(1, reference_every))) | {F // 2 if F > 2 else 0})
+    refs = {}
+    for f in tqdm(ref_frames, desc="references", unit="frame", disable=not progress):
+        st = state_at(motion, float(times[f]), pivot)
+        apply_state(scene, st)
+        ref = render_reference(scene, st.camera, reference_spp, seed=seed + 7919 * f)
+        rrf_every = render_frame(scene, model, st.camera, st.light[None]).rgb
+        refs[f] = ref
+        r = records[f]
+        r.update(
+            relmse=metrics.relmse(shown[f], ref.full), psnr=metrics.psnr(shown[f], ref.full), flip=metrics.flip(shown[f], ref.full),
+            rrf_relmse=metrics.relmse(rrf_every, ref.full), rrf_psnr=metrics.psnr(rrf_every, ref.full),
+            reference_s=ref.seconds,
+        )
+        _png(out / "frames" / f"reference_{f:04d}.png", ref.full)
+        np.save(out / "frames" / f"relmse_map_{f:04d}.npy", metrics.relmse_map(shown[f], ref.full).astype(np.float32))
+    apply_state(scene, state_at(motion, 0.0, pivot))
+    return {"frames": records, "num_frames": F, "n": n, "i_frames": i_idx, "reference_frames": ref_frames,
+            "shown": shown, "references": refs}
+
+
+def equal_error_path_tracing(scene, cam, target_relmse: float, reference: np.ndarray, seed: int = 1,
+                             spps=(1, 2, 4, 8, 16, 32, 64, 128), repeats: int = 3) -> dict:
+    """Time Mitsuba needs to reach ``target_relmse`` against ``reference`` (an independent high-spp
+    render): median time and relMSE at each spp, then log-log interpolation at the target."""
+    o, d = primary_rays(cam)
+    rows = []
+    for spp in spps:
+        ts, errs = [], []
+        trace_paths(scene, o[:16], d[:16], 1, seed, -1)  # warm-up
+        for r in range(repeats):
+            t0 = time.perf_counter()
+            img = trace_paths(scene, o, d, spp, seed + 1000 * r + spp, -1)
+            ts.append(time.perf_counter() - t0)
+            errs.append(metrics.relmse(img.reshape(reference.shape), reference))
+        rows.append({"spp": spp, "seconds": float(np.median(ts)), "seconds_min": float(min(ts)),
+                     "seconds_max": float(max(ts)), "relmse": float(np.median(errs))})
+        if rows[-1]["relmse"] < target_relmse:
+            break
+    err = np.array([r["relmse"] for r in rows])
+    sec = np.array([r["seconds"] for r in rows])
+    if err[-1] > target_relmse:
+        # Not reached: extrapolate with relMSE ~ 1/spp.
+        t = sec[-1] * err[-1] / max(target_relmse, 1e-12)
+        reached = False
+    elif err[0] <= target_relmse:
+        t = sec[0]
+        reached = True
+    else:
+        i = int(np.argmax(err <= target_relmse))
+        le, ls = np.log(err[i - 1 : i + 1]), np.log(sec[i - 1 : i + 1])
+        w = (np.log(target_relmse) - le[0]) / (le[1] - le[0])
+        t = float(np.exp(ls[0] + w * (ls[1] - ls[0])))
+        reached = True
+    return {"ladder": rows, "seconds_at_target": float(t), "reached": reached, "target_relmse": float(target_relmse)}
