@@ -34,7 +34,7 @@ def box_affine(lo, hi, floor):
 
 def apply_inputs(x, center, inv_half, clip: float | None = DEFAULT_CLIP):
     """Normalise inputs (..., D) with (center, inv_half) (D,) (jnp; works in jit)."""
-    y = (x - center) * inv_half
+    y = (jnp.asarray(x) - center) * inv_half
     if clip is not None:
         y = jnp.clip(y, -clip, clip)
     return y

@@ -260,6 +260,18 @@ def lm_train(state: LMState, data: LeafData, *, iterations: int, lam_dec: float 
     return (out, hist) if return_history else out
 
 
+def train_leaves(state, data: LeafData, *, n: int, keys=None, **hyper):
+    """Continue training from a state: AdamState -> n Adam steps (needs per-leaf ``keys``),
+    LMState -> up to n LM iterations. ``hyper`` goes to adam_train / lm_train."""
+    if isinstance(state, AdamState):
+        if keys is None:
+            raise ValueError("Adam training needs per-leaf keys")
+        return adam_train(state, data, keys, steps=n, **hyper)
+    if isinstance(state, LMState):
+        return lm_train(state, data, iterations=n, **hyper)
+    raise TypeError(f"unsupported train state {type(state).__name__}")
+
+
 # ----------------------------------------------------------------------------------- metrics
 def rel_l2(pred, ref, weight=None) -> float:
     """||pred - ref|| / ||ref|| over all samples and channels (optionally sample-weighted)."""
