@@ -1,0 +1,50 @@
+"""Shared fixtures of the foundation tests: one Mitsuba initialisation per session, cached scenes,
+tiny cameras, and the fixture folder ``tests/data``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="session")
+def mi():
+    """The mitsuba module, initialised once (LLVM when a libLLVM >= 16 exists, else scalar)."""
+    from rrf.backend import init_mitsuba, mitsuba_module
+
+    init_mitsuba()
+    return mitsuba_module()
+
+
+@pytest.fixture(scope="session")
+def scenes(mi):
+    """``scenes(name)``: a session-cached built-in LoadedScene. Tests that move the light or an
+    object must restore it (or load their own copy with rrf.scene.load_scene)."""
+    from rrf.scene import load_scene
+
+    cache: dict = {}
+
+    def get(name: str):
+        if name not in cache:
+            cache[name] = load_scene(name)
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def tiny_camera():
+    """``tiny_camera(origin, target, up, fov, width, height)`` with 24x20 defaults (non-square)."""
+    from rrf.camera import make_camera
+
+    def make(origin=(0.0, 0.0, 3.9), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=39.3077, width=24, height=20):
+        return make_camera(origin, target, up, fov, width, height)
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    return DATA_DIR
