@@ -42,7 +42,7 @@ def obtain_model(cfg, scene):
         return model, json.loads((Path(run_dir) / "metrics.json").read_text()), run_dir
     metrics = train_scene(scene, cfg, run_dir, scene_config=resolved_config(cfg.scene),
                           extra_meta={"seed": int(cfg.seed), "versions": package_versions()})
-    model, _ = checkpoint.load(path, expected_fingerprint=scene.fingerprint)
+    model = checkpoint.load_checkpoint(path, expected_fingerprint=scene.fingerprint).model
     return model, metrics, run_dir
 
 

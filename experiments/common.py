@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import logging
 import json
 import os
 import platform
@@ -12,6 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from frames.atomic import write_json_atomic  # noqa: F401  (re-exported for entry points)
+
+logging.getLogger("jax._src.xla_bridge").setLevel(logging.ERROR)  # no "no TPU" warning on CPU machines
 
 PACKAGES = ("jax", "jaxlib", "optax", "flax", "mitsuba", "drjit", "numpy", "hydra-core", "OpenEXR", "flip-evaluator")
 

@@ -24,10 +24,12 @@ def load_run(run_dir: str):
     path = Path(run_dir) / MODEL_FILE
     if not path.is_file():
         raise ValueError(f"run_dir {run_dir}: no {MODEL_FILE} (train with experiments.train_rrf first)")
-    model, meta = checkpoint.load(path)
+    ck = checkpoint.load_checkpoint(path)
+    meta = ck.meta.get("extra") or {}
     sc = meta.get("scene_config") or {}
-    scene = load_scene(sc.get("name", meta.get("scene")), sc.get("path"), sc.get("light_box"), sc.get("camera_box"), sc.get("target_box"))
-    if scene.fingerprint != checkpoint.fingerprint_of(path):
+    scene = load_scene(sc.get("name", ck.meta.get("scene_name")), sc.get("path"), sc.get("light_box"), sc.get("camera_box"), sc.get("target_box"))
+    model = ck.model
+    if scene.fingerprint != ck.meta.get("scene_fingerprint"):
         raise ValueError(f"run_dir {run_dir}: the model was trained on another version of scene {scene.name}")
     return scene, model, meta
 

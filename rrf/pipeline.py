@@ -97,14 +97,16 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     init_model = None
     if bool(cfg.resume) and state_path.exists():
         try:
-            init_model, meta = checkpoint.load(state_path, expected_fingerprint=scene.fingerprint)
-            if meta.get("state_key") != state_key:
+            ck = checkpoint.load_checkpoint(state_path, expected_fingerprint=scene.fingerprint)
+            init_model = ck.model
+            if (ck.meta.get("extra") or {}).get("state_key") != state_key:
                 init_model = None
         except ValueError:
             init_model = None
 
     def on_round(model, info):
-        checkpoint.save(state_path, model, scene_fingerprint=scene.fingerprint, meta={"state_key": state_key, "round": info})
+        checkpoint.save_checkpoint(state_path, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
+                                   extra={"state_key": state_key, "round": _jsonable(info)})
 
     t1 = time.perf_counter()
     model, report = ensemble.fit_rrf(
@@ -135,9 +137,9 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     }
     if extra_meta:
         metrics.update(extra_meta)
-    checkpoint.save(
-        run_dir / MODEL_FILE, model, scene_fingerprint=scene.fingerprint,
-        meta={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
+    checkpoint.save_checkpoint(
+        run_dir / MODEL_FILE, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
+        extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
     )
     write_json_atomic(run_dir / "metrics.json", metrics)
     if state_path.exists():

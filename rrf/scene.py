@@ -84,10 +84,19 @@ class LoadedScene:
         if not np.isfinite(pos).all():
             raise SceneError(f"light position must be finite, got {pos.tolist()}")
         key = self._light_key
-        self._params[key + ".position"] = mi.Point3f(*[float(v) for v in pos]) if mi.variant().startswith("llvm") else mi.ScalarPoint3f(*pos)
+        vec = mi.variant().startswith("llvm")
+        p = mi.Point3f(*[float(v) for v in pos])
+        if vec:
+            import drjit as dr
+
+            dr.make_opaque(p)  # an opaque value: moving the light does not recompile kernels
+        self._params[key + ".position"] = p
         if intensity is not None:
             inten = np.asarray(intensity, np.float64).reshape(3)
-            self._params[key + ".intensity.value"] = mi.Color3f(*[float(v) for v in inten])
+            c = mi.Color3f(*[float(v) for v in inten])
+            if vec:
+                dr.make_opaque(c)
+            self._params[key + ".intensity.value"] = c
             self.light_intensity = inten
         self._params.update()
         self.light_position = pos
