@@ -12,6 +12,7 @@ import numpy as np
 
 from .backend import is_vectorized, mitsuba_module
 from .camera import Camera, primary_rays
+from .materials import has_diffuse_albedo
 from .scene import LoadedScene
 
 
@@ -69,6 +70,13 @@ def _object_index(scene: LoadedScene, si, valid: np.ndarray) -> np.ndarray:
     return idx
 
 
+def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.ndarray) -> np.ndarray:
+    """Conductors have no diffuse albedo (Mitsuba's fallback estimate for them is view-dependent)."""
+    no_diffuse = np.array([not has_diffuse_albedo(sh.bsdf()) for sh in scene.mi_scene.shapes()] + [False])
+    diffuse[no_diffuse[oid]] = 0.0  # oid -1 (background) picks the trailing False
+    return diffuse
+
+
 def _trace_attributes(scene: LoadedScene, origins, dirs):
     """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state."""
     si, ray = trace_surface(scene, origins, dirs)
@@ -79,6 +87,7 @@ def _trace_attributes(scene: LoadedScene, origins, dirs):
     nrm = _np3(si.sh_frame.n)
     t = np.array(si.t, np.float64).ravel()
     oid = _object_index(scene, si, valid)
+    diffuse = _zero_conductor_diffuse(scene, diffuse, oid)
     return (valid, pos, nrm, t, diffuse, oid), (si, ray)
 
 
@@ -121,6 +130,7 @@ def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
         direct[k] = np.array(bsdf.eval(ctx, si, si.to_local(ds.d), True) * em).ravel()
         pos[k], nrm[k], t[k] = np.array(si.p).ravel(), np.array(si.sh_frame.n).ravel(), float(si.t)
         oid[k] = next(i for i, s in enumerate(shapes) if s == si.shape)
+    diffuse = _zero_conductor_diffuse(scene, diffuse, oid)
     return valid, pos, nrm, t, diffuse, oid, direct
 
 

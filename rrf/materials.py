@@ -33,12 +33,24 @@ def _dielectric_f0(eta: float) -> float:
     return float(((eta - 1.0) / (eta + 1.0)) ** 2)
 
 
-def bsdf_parameters(bsdf, mi) -> tuple[np.ndarray, float, bool]:
-    """(specular albedo (3,), roughness alpha, is_glossy) of one Mitsuba BSDF object."""
+def _bsdf_name(bsdf) -> str:
+    """Class name of a BSDF, looking inside ``twosided``."""
     name = bsdf.class_name()
-    params = mi.traverse(bsdf)
     if name.startswith("TwoSided"):
         name = str(bsdf).split("brdf[0] = ")[-1].split("[")[0].strip() or name
+    return name
+
+
+def has_diffuse_albedo(bsdf) -> bool:
+    """False for conductors: they have no diffuse lobe, and Mitsuba's default
+    ``eval_diffuse_reflectance`` (pi * f(wi, normal)) gives them a view-dependent value above 1."""
+    return "Conductor" not in _bsdf_name(bsdf)
+
+
+def bsdf_parameters(bsdf, mi) -> tuple[np.ndarray, float, bool]:
+    """(specular albedo (3,), roughness alpha, is_glossy) of one Mitsuba BSDF object."""
+    params = mi.traverse(bsdf)
+    name = _bsdf_name(bsdf)
     if "Diffuse" in name:
         return np.zeros(3), 1.0, False
     if "Plastic" in name:
