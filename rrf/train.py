@@ -106,7 +106,7 @@ def adam_init(params) -> AdamState:
     return AdamState(params, opt, jnp.zeros(L, jnp.int32))
 
 
-def _adam_one(params, opt_state, step, X, Y, W, count, key, lr, n_steps: int, batch: int | None):
+def _adam_one(params, opt_state, step, X, Y, W, count, key, lr, n_steps, batch: int | None):
     tx = optax.adam(lr)
 
     def body(_, c):
@@ -124,10 +124,11 @@ def _adam_one(params, opt_state, step, X, Y, W, count, key, lr, n_steps: int, ba
     return jax.lax.fori_loop(0, n_steps, body, (params, opt_state, step))
 
 
-@partial(jax.jit, static_argnames=("n_steps", "batch"))
-def _adam_many(params, opt_state, step, X, Y, W, count, keys, lr, n_steps: int, batch):
-    f = partial(_adam_one, n_steps=n_steps, batch=batch)
-    return jax.vmap(f, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None))(params, opt_state, step, X, Y, W, count, keys, lr)
+@partial(jax.jit, static_argnames=("batch",))
+def _adam_many(params, opt_state, step, X, Y, W, count, keys, lr, n_steps, batch):
+    f = partial(_adam_one, batch=batch)
+    return jax.vmap(f, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, None))(params, opt_state, step, X, Y, W, count,
+                                                                     keys, lr, n_steps)
 
 
 def adam_train(state: AdamState, data: LeafData, keys, *, steps: int, lr: float = 1e-2,
@@ -137,7 +138,7 @@ def adam_train(state: AdamState, data: LeafData, keys, *, steps: int, lr: float 
         return state
     p, o, st = _adam_many(state.params, state.opt_state, state.step, data.X, data.Y, data.W,
                           jnp.asarray(data.count, jnp.int32), keys, jnp.float32(lr),
-                          n_steps=int(steps), batch=None if batch_size is None else int(batch_size))
+                          jnp.int32(steps), batch=None if batch_size is None else int(batch_size))
     return AdamState(p, o, st)
 
 
@@ -183,13 +184,13 @@ def _normal_equations(flat, unravel, X, Y, W, chunk: int):
     return JtJ, Jtr, loss
 
 
-def _lm_one(params, lam, active, loss, iters, X, Y, W, hyp, n_iter: int, chunk: int):
+def _lm_one(params, lam, active, loss, iters, X, Y, W, hyp, n_iter, chunk: int, hist_len: int):
     lam_dec, lam_inc, lam_min, lam_max, ftol, gtol = hyp
     flat, unravel = ravel_pytree(params)
     P = flat.shape[0]
     eye = jnp.eye(P, dtype=jnp.float32)
     lossf = lambda p: wmse(unravel(p), X, Y, W)  # noqa: E731
-    hist = jnp.full(n_iter, jnp.nan, jnp.float32)
+    hist = jnp.full(hist_len, jnp.nan, jnp.float32)
 
     def cond(c):
         return (c[0] < n_iter) & c[3]
@@ -214,17 +215,18 @@ def _lm_one(params, lam, active, loss, iters, X, Y, W, hyp, n_iter: int, chunk: 
 
         lam, acc, new, lnew = jax.lax.while_loop(icond, ibody, (lam, jnp.bool_(False), flat, loss0))
         act = acc & (loss0 - lnew > ftol * loss0)
-        return it + 1, new, lam, act, lnew, iters + 1, hist.at[it].set(lnew)
+        return it + 1, new, lam, act, lnew, iters + 1, hist.at[it].set(lnew, mode="drop")
 
     c = (jnp.int32(0), flat, lam, active, loss, iters, hist)
     _, flat, lam, active, loss, iters, hist = jax.lax.while_loop(cond, body, c)
     return unravel(flat), lam, active, loss, iters, hist
 
 
-@partial(jax.jit, static_argnames=("n_iter", "chunk"))
-def _lm_many(params, lam, active, loss, iters, X, Y, W, hyp, n_iter: int, chunk: int):
-    f = partial(_lm_one, n_iter=n_iter, chunk=chunk)
-    return jax.vmap(f, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None))(params, lam, active, loss, iters, X, Y, W, hyp)
+@partial(jax.jit, static_argnames=("chunk", "hist_len"))
+def _lm_many(params, lam, active, loss, iters, X, Y, W, hyp, n_iter, chunk: int, hist_len: int):
+    f = partial(_lm_one, chunk=chunk, hist_len=hist_len)
+    return jax.vmap(f, in_axes=(0, 0, 0, 0, 0, 0, 0, 0, None, None))(params, lam, active, loss, iters, X, Y, W,
+                                                                     hyp, n_iter)
 
 
 def lm_chunk(num_leaves: int, capacity: int, num_params: int, budget_bytes: float = 2.5e8) -> int:
@@ -254,8 +256,9 @@ def lm_train(state: LMState, data: LeafData, *, iterations: int, lam_dec: float 
         hist = jnp.full((L, 0), jnp.nan)
     else:
         p, lam, act, loss, it, hist = _lm_many(params, state.lam, state.active, state.loss, state.iters,
-                                               data.X, data.Y, data.W, hyp, n_iter=int(iterations),
-                                               chunk=int(chunk))
+                                               data.X, data.Y, data.W, hyp, jnp.int32(iterations),
+                                               chunk=int(chunk),
+                                               hist_len=int(iterations) if return_history else 1)
         out = LMState(p, lam, act, loss, it)
     return (out, hist) if return_history else out
 
