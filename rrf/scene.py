@@ -108,18 +108,22 @@ class LoadedScene:
         if not np.isfinite(M).all():
             raise SceneError(f"pose of {object_id} must be finite")
         mi = mitsuba_module()
+        if object_id not in self._rest:
+            raise SceneError(f"object {object_id} of scene {self.name} has no transform or vertices to move")
         rest = self._rest[object_id]
+        prefix = rest[-1]  # its key in the scene parameters (unnamed XML shapes: object_<address>)
         if rest[0] == "mesh":
-            _, pos, nrm = rest
+            _, pos, nrm, _ = rest
             p = pos @ M[:3, :3].T + M[:3, 3]
-            self._params[f"{object_id}.vertex_positions"] = mi.Float(p.astype(np.float32).ravel())
+            buf = type(self._params[f"{prefix}.vertex_positions"])  # mi.Float, or an ArrayXf in scalar variants
+            self._params[f"{prefix}.vertex_positions"] = buf(p.astype(np.float32).ravel())
             if nrm is not None:
                 n = nrm @ np.linalg.inv(M[:3, :3])
                 n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-                self._params[f"{object_id}.vertex_normals"] = mi.Float(n.astype(np.float32).ravel())
+                self._params[f"{prefix}.vertex_normals"] = buf(n.astype(np.float32).ravel())
         else:
-            _, T0 = rest
-            self._params[f"{object_id}.to_world"] = mi.ScalarTransform4f((M @ T0).tolist()) if not mi.variant().startswith("llvm") else mi.Transform4f((M @ T0).tolist())
+            _, T0, _ = rest
+            self._params[f"{prefix}.to_world"] = mi.ScalarTransform4f((M @ T0).tolist()) if not mi.variant().startswith("llvm") else mi.Transform4f((M @ T0).tolist())
         self._params.update()
         self.poses[k] = M
 
@@ -149,6 +153,17 @@ def _light_param_key(params) -> str:
         if k + ".intensity.value" in params.keys():
             return k
     raise SceneError("could not find the point light's parameters in the scene")
+
+
+def _shape_param_prefix(params, shape, oid: str) -> str:
+    """The key prefix of ``shape`` in the scene parameters: its id, or for an unnamed shape the
+    name Mitsuba made up for it (``object_<address>``)."""
+    if f"{oid}.to_world" in params.keys() or f"{oid}.vertex_positions" in params.keys():
+        return oid
+    for key, (_, _, node, _) in params.properties.items():
+        if node == shape and (key.endswith(".to_world") or key.endswith(".vertex_positions")):
+            return key.rsplit(".", 1)[0]
+    return oid
 
 
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None) -> LoadedScene:
@@ -211,13 +226,14 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         spec.append(s)
         rough.append(r)
         glossy.append(g)
-        if f"{oid}.vertex_positions" in params.keys():
-            pos = np.array(params[f"{oid}.vertex_positions"], np.float64).reshape(-1, 3)
-            nkey = f"{oid}.vertex_normals"
+        key = _shape_param_prefix(params, sh, oid)
+        if f"{key}.vertex_positions" in params.keys():
+            pos = np.array(params[f"{key}.vertex_positions"], np.float64).reshape(-1, 3)
+            nkey = f"{key}.vertex_normals"
             nrm = np.array(params[nkey], np.float64).reshape(-1, 3) if nkey in params.keys() and len(np.array(params[nkey])) else None
-            rest[oid] = ("mesh", pos, nrm)
-        elif f"{oid}.to_world" in params.keys():
-            rest[oid] = ("to_world", np.array(params[f"{oid}.to_world"].matrix, np.float64).reshape(4, 4))
+            rest[oid] = ("mesh", pos, nrm, key)
+        elif f"{key}.to_world" in params.keys():
+            rest[oid] = ("to_world", np.array(params[f"{key}.to_world"].matrix, np.float64).reshape(4, 4), key)
     intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
     position = np.array(params[light_key + ".position"], np.float64).ravel()
     ls = LoadedScene(
