@@ -56,7 +56,7 @@ def trace_paths(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray, spp: 
                 acc[k] += np.array(L).ravel()
                 sampler.advance()
             if progress is not None:
-                progress(spp)
+                progress(spp / n)  # progress counts samples per pixel, as in the vectorised loop
         return acc / spp
     per_launch = max(1, MAX_LANES // max(n, 1))
     row_chunk = n if n <= MAX_LANES else MAX_LANES
