@@ -65,8 +65,8 @@ def _frame(rgb0, z0, vf, rgb1, z1, vb, alpha, disp_f, disp_b, scale_f, scale_b, 
     flags = (params.plain, params.dual, params.latest)
     seeds_f = build_seeds(p, vb, a, disp_f, scale_f, *flags)
     seeds_b = build_seeds(p, vf, 1.0 - a, disp_b, scale_b, *flags)
-    fwd = search(vf, z0, a, seeds_f, params.iterations)
-    bwd = search(vb, z1, 1.0 - a, seeds_b, params.iterations)
+    fwd = search(vf, z0, a, seeds_f, params.iterations, params.eps1, params.eps2)
+    bwd = search(vb, z1, 1.0 - a, seeds_b, params.iterations, params.eps1, params.eps2)
     sh = shade(rgb0, rgb1, vf, vb, fwd, bwd, a, params.eps1, params.eps2, params.color_filter)
     return _FrameOut(
         rgb=sh.rgb, fail=sh.fail, fail_fraction=jnp.mean(sh.fail.astype(jnp.float32)), source=sh.source,

@@ -29,7 +29,8 @@ class SearchParams:
     eps2: relative depth tolerance; two converged searches see the same surface where
         |z^f - z^b| < eps2 * max(|z^f|, |z^b|) (or z^f == z^b, which covers both at +inf).
     iterations: fixed-point iterations m per seed (default 3).
-    plain / dual / latest: which search initialisations run (lowest residual wins per pixel).
+    plain / dual / latest: which search initialisations run; per pixel the nearest converged seed
+        wins, else the lowest residual (search.best_of_seeds).
     color_filter: "bilinear" (default) or "nearest" colour lookups.
     """
 

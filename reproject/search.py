@@ -53,16 +53,34 @@ def fixed_point_search(flow: jnp.ndarray, depth: jnp.ndarray, s, seeds: jnp.ndar
     return SearchResult(pos=q, residual=e, depth=z, inside=inside)
 
 
-def best_of_seeds(res: SearchResult) -> SearchResult:
-    """Per pixel, keep the seed (leading axis) with the lowest residual; ties go to the first seed."""
-    k = jnp.argmin(res.residual, axis=0)  # (H, W)
+def best_of_seeds(res: SearchResult, eps1=None, eps2=0.0) -> SearchResult:
+    """Per pixel, keep one seed (leading axis) of ``res``.
+
+    Without ``eps1``: the lowest residual (ties: the first seed). With ``eps1``: among seeds that
+    converged (on screen, e < eps1), the nearest surface wins -- depth within eps2 * |z| of the
+    nearest converged depth, lowest residual among those; only if none converged, the lowest
+    residual. Several seeds can converge exactly (e = 0) to different surfaces, e.g. a foreground
+    point and the background point it hides; the pixel shows the nearer one, so picking by
+    residual alone would select a hidden surface on a tie (tests: disocclusion).
+    """
+    if eps1 is None:
+        k = jnp.argmin(res.residual, axis=0)
+    else:
+        conv = res.inside & (res.residual < eps1)
+        score = jnp.where(conv, res.depth, jnp.inf)
+        zmin = jnp.min(score, axis=0)
+        tol = jnp.where(jnp.isfinite(zmin), eps2 * jnp.abs(zmin), 0.0)
+        cand = conv & (score <= zmin + tol)
+        any_conv = jnp.any(conv, axis=0)
+        r = jnp.where(any_conv, jnp.where(cand, res.residual, jnp.inf), res.residual)
+        k = jnp.argmin(r, axis=0)
     pick = lambda a: jnp.take_along_axis(a, k[None, ..., None] if a.ndim == 4 else k[None], axis=0)[0]
     return SearchResult(pos=pick(res.pos), residual=pick(res.residual), depth=pick(res.depth), inside=pick(res.inside))
 
 
-def search(flow: jnp.ndarray, depth: jnp.ndarray, s, seeds: jnp.ndarray, iterations: int) -> SearchResult:
-    """Search from every seed in ``seeds`` (S, H, W, 2) and keep the lowest residual per pixel."""
-    return best_of_seeds(fixed_point_search(flow, depth, s, seeds, iterations))
+def search(flow: jnp.ndarray, depth: jnp.ndarray, s, seeds: jnp.ndarray, iterations: int, eps1=None, eps2=0.0) -> SearchResult:
+    """Search from every seed in ``seeds`` (S, H, W, 2) and keep one per pixel (``best_of_seeds``)."""
+    return best_of_seeds(fixed_point_search(flow, depth, s, seeds, iterations), eps1, eps2)
 
 
 def _search_one_alpha(flow, depth, s, iterations):
