@@ -115,10 +115,13 @@ def ffmpeg_minterpolate(rgb0: np.ndarray, rgb1: np.ndarray, n: int, timeout_s: f
     n = int(n)
     if n < 2:
         return []
-    h, w = np.asarray(rgb0).shape[:2]
+    h0, w0 = np.asarray(rgb0).shape[:2]
+    # minterpolate emits nothing for frames under 32 px on a side (measured): pad by edge replication, crop after.
+    h, w = max(h0, 32), max(w0, 32)
+    pad = lambda img: np.pad(np.asarray(img), ((0, h - h0), (0, w - w0), (0, 0)), mode="edge")
     with tempfile.TemporaryDirectory(prefix="minterp_") as tmp:
         for idx, img in enumerate((rgb0, rgb1, rgb1), start=1):
-            iio.imwrite(os.path.join(tmp, f"f_{idx}.png"), to_png_uint8(img))
+            iio.imwrite(os.path.join(tmp, f"f_{idx}.png"), to_png_uint8(pad(img)))
         cmd = [exe, "-nostdin", "-v", "error", "-framerate", "1", "-i", os.path.join(tmp, "f_%d.png"),
                "-vf", f"minterpolate=fps={n}:mi_mode=mci:scd=none", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
         proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s)
@@ -129,4 +132,4 @@ def ffmpeg_minterpolate(rgb0: np.ndarray, rgb1: np.ndarray, n: int, timeout_s: f
     if data.size % (h * w * 3) != 0 or data.size // (h * w * 3) < n:
         raise RuntimeError(f"ffmpeg minterpolate returned {data.size} bytes, expected at least {n} frames of {w}x{h}")
     frames = data.reshape(-1, h, w, 3)
-    return [srgb_decode(frames[k] / 255.0).astype(np.float32) for k in range(1, n)]
+    return [srgb_decode(frames[k, :h0, :w0] / 255.0).astype(np.float32) for k in range(1, n)]
