@@ -111,3 +111,37 @@ def test_nearest_converged_seed_wins_over_lower_residual():
     assert np.asarray(picked.depth).tolist() == [[5.0, 10.0, 9.0]]
     plain = best_of_seeds(res)
     assert np.asarray(plain.depth).tolist() == [[10.0, 10.0, 9.0]]
+
+
+def test_default_eps1_separates_correct_from_wrong_matches():
+    # The measurement behind eps1 = 0.5 px: on the demo scene (zoom + rotation + pan background, moving box),
+    # forward searches whose true source is visible at t end with residual ~1e-4 px, while those whose
+    # surface is hidden at t (disoccluded) end about alpha * (relative motion) ~ 1-5 px away. 0.5 px leaves
+    # room for flow noise (the sweep in reproject/README.md: sigma = 0.3 px noise fails more pixels at 0.1).
+    from reproject.params import SearchParams
+    from reproject.synthetic import demo_scene
+
+    eps1 = SearchParams().eps1
+    scene = demo_scene(64, 96)
+    prev, _ = scene.frames()
+    h, w = prev.depth.shape
+    q = np.asarray(pixel_centers(h, w), np.float64)
+    _, _, fg0 = scene.render(0.0)
+    pad = np.pad(fg0, 2, mode="edge")
+    near_edge = np.zeros_like(fg0)
+    for di in range(-2, 3):
+        for dj in range(-2, 3):
+            near_edge |= pad[2 + di:2 + di + h, 2 + dj:2 + dj + w] != fg0
+    for alpha in (0.5, 0.75):
+        e = np.asarray(search_frame(jnp.asarray(prev.fwd), jnp.asarray(prev.depth), alpha, iterations=3).residual)
+        _, _, fg = scene.render(alpha)
+        src = np.where(fg[..., None], q - alpha * np.asarray(scene.fg_velocity), scene.bg_source(q, alpha))
+        on = (src[..., 0] >= 0) & (src[..., 0] < w) & (src[..., 1] >= 0) & (src[..., 1] < h)
+        i = np.clip(src[..., 1].astype(int), 0, h - 1)
+        j = np.clip(src[..., 0].astype(int), 0, w - 1)
+        visible = on & (fg0[i, j] == fg)
+        good = visible & ~near_edge[i, j]
+        hidden = on & ~visible & ~near_edge[i, j]
+        assert good.sum() > 0.8 * h * w and hidden.sum() > 10
+        assert np.percentile(e[good], 99) < 0.01 * eps1
+        assert np.percentile(e[hidden], 5) > 2 * eps1
