@@ -147,3 +147,18 @@ def test_checkpoint_roundtrip_and_errors(tmp_path):
         np.savez(fh, **arrays)
     with pytest.raises(ValueError, match="corrupt"):
         checkpoint.load_checkpoint(bad)
+
+
+def test_adam_fit_deterministic_and_size_growth(step_fit):
+    X, Y, Xv, Yv, att = step_fit["data"]
+    kw = dict(optimizer="adam", adam_steps=60, adam_batch=64, max_leaves=1, min_samples=40,
+              error_threshold=0.03, progress=False, seed=3)
+    a = ensemble.fit_rrf(X, Y, Xv, Yv, att, hidden=(4,), **kw)
+    b = ensemble.fit_rrf(X, Y, Xv, Yv, att, hidden=(4,), **kw)
+    for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
+    assert np.all(np.isfinite(np.asarray(ensemble.predict_grouped(a, Xv))))
+    # network size follows the target: (1,) cannot reach it on one leaf, the next size is tried
+    m, rep = ensemble.fit_rrf(X, Y, Xv, Yv, att, hidden=[(6,), (1,)], max_leaves=1, optimizer="lm",
+                              lm_iterations=40, error_threshold=0.08, progress=False, return_report=True)
+    assert rep["candidates"] == [[1], [6]] and m.hidden == (6,) and rep["passed"]
