@@ -104,7 +104,8 @@ def check_overrides(argv: list[str]) -> None:
 
     from experiments.config import Config
 
-    groups = {p.name for p in (Path(__file__).resolve().parent.parent / "configs").iterdir() if p.is_dir()}
+    config_dir = Path(__file__).resolve().parent.parent / "configs"
+    groups = {p.name for p in config_dir.iterdir() if p.is_dir()}
     schema = OmegaConf.structured(Config)
     args = [a for a in argv if "=" in a and not a.startswith("-")]
     try:
@@ -114,6 +115,13 @@ def check_overrides(argv: list[str]) -> None:
         sys.exit(2)
     for ov in parsed:
         key = ov.key_or_group
+        if key in groups and not ov.package and not ov.is_delete() and not ov.is_sweep_override():
+            value = ov.value()
+            options = sorted(p.stem for p in (config_dir / key).glob("*.yaml"))
+            if not isinstance(value, str) or value not in options:
+                print(f"error: unknown {key} {value!r}; choose one of {', '.join(options)}", file=sys.stderr)
+                sys.exit(2)
+            continue
         if ov.package or key.startswith("hydra") or key in groups or ov.is_add() or ov.is_delete():
             continue
         node, parts = schema, key.split(".")
@@ -125,6 +133,13 @@ def check_overrides(argv: list[str]) -> None:
             node = node[part] if OmegaConf.is_dict(node[part]) else None
             if node is None and i < len(parts) - 1:
                 print(f"error: unknown config key {key!r} ({'.'.join(parts[: i + 1])} is not a section)", file=sys.stderr)
+                sys.exit(2)
+        if not ov.is_sweep_override():
+            try:  # the value must fit the typed schema (Hydra's own message has several lines)
+                OmegaConf.update(schema, key, ov.value(), merge=True)
+            except Exception as exc:
+                reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                print(f"error: bad value for {key}: {reason}", file=sys.stderr)
                 sys.exit(2)
 
 
