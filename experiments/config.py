@@ -2,6 +2,10 @@
 
 YAML files under ``configs/`` only select groups and state small deltas; unknown keys are rejected
 because these dataclasses make every config node a closed struct.
+
+Nested lists (boxes, several lights) are typed ``List[List[Any]]``: OmegaConf rejects an integer such
+as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail. Their
+consumers convert and validate them (``rrf.scene.validate_box``, ``np.asarray(..., float64)``).
 """
 from __future__ import annotations
 
@@ -21,9 +25,9 @@ class BackendConfig:
 class SceneConfig:
     name: str = "cornell_box"  # a built-in scene, or xml
     path: Optional[str] = None  # Mitsuba 3 XML file for name=xml
-    light_box: Optional[List[List[float]]] = None  # [[x0,y0,z0],[x1,y1,z1]]; None: the scene's default
-    camera_box: Optional[List[List[float]]] = None
-    target_box: Optional[List[List[float]]] = None
+    light_box: Optional[List[List[Any]]] = None  # [[x0,y0,z0],[x1,y1,z1]]; None: the scene's default
+    camera_box: Optional[List[List[Any]]] = None
+    target_box: Optional[List[List[Any]]] = None
 
 
 @dataclass
@@ -124,8 +128,8 @@ class Config:
     seed: int = 0
     # Job keys (DESIGN.md command lines).
     light: Optional[List[float]] = None  # point light position; None: the scene's default
-    lights: Optional[List[List[float]]] = None  # several lights (render_rrf), by linearity
-    light_colors: Optional[List[List[float]]] = None  # RGB relative to the trained light
+    lights: Optional[List[List[Any]]] = None  # several lights (render_rrf), by linearity
+    light_colors: Optional[List[List[Any]]] = None  # RGB relative to the trained light
     spp: int = 256  # reference samples per pixel
     out: Optional[str] = None  # output frame file
     run_dir: Optional[str] = None  # trained model directory (render_rrf, animate)
