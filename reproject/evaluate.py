@@ -145,24 +145,39 @@ def format_table(rows: Sequence[dict], keys: Sequence[str] | None = None) -> str
     return "\n".join([line(keys)] + [line(c) for c in cells])
 
 
+def _noisy_flows(prev: FrameBuffers, nxt: FrameBuffers, sigma: float, seed: int = 1):
+    """Copies with Gaussian noise of ``sigma`` px added to the screen flow (not to dz)."""
+    rng = np.random.default_rng(seed)
+    noise = lambda f: (f + np.concatenate([rng.normal(0, sigma, f.shape[:2] + (2,)), np.zeros(f.shape[:2] + (1,))], -1)).astype(np.float32)
+    return prev._replace(fwd=noise(prev.fwd)), nxt._replace(bwd=noise(nxt.bwd))
+
+
 def _main() -> None:
+    import dataclasses
+
     from .synthetic import demo_scene
 
+    cols = ["method", "psnr", "relmse", "fail_fraction", "ms"]
     scene = demo_scene()
     prev, nxt = scene.frames()
     n = 4
     gts = scene.ground_truth(n)
-    print(f"demo scene {scene.width}x{scene.height}, n={n}, CPU={jax.devices()[0]}")
-    rows = evaluate(prev, nxt, gts, repeats=5)
-    print(format_table(summarize(rows)))
-    print("\neps1 sweep (eps2=0.02):")
-    print(format_table(summarize(sweep(prev, nxt, gts, {f"eps1={e}": SearchParams(eps1=e) for e in (0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 4.0)}))))
-    print("\neps2 sweep (eps1=0.5):")
-    print(format_table(summarize(sweep(prev, nxt, gts, {f"eps2={e}": SearchParams(eps2=e) for e in (0.0, 0.005, 0.02, 0.05, 0.2, 1.0)}))))
+    d = SearchParams()
+    print(f"demo scene {scene.width}x{scene.height}, n={n}, device={jax.devices()[0]}, defaults eps1={d.eps1} eps2={d.eps2}")
+    print(format_table(summarize(evaluate(prev, nxt, gts, repeats=5))))
+    for sigma in (0.0, 0.3):
+        p, q = _noisy_flows(prev, nxt, sigma) if sigma else (prev, nxt)
+        print(f"\neps1 sweep, flow noise sigma={sigma} px:")
+        print(format_table(summarize(sweep(p, q, gts, {f"eps1={e}": SearchParams(eps1=e) for e in (0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 4.0)})), cols))
+    for slope in (0.02, 0.5):
+        sc = dataclasses.replace(scene, bg_depth=30.0, bg_depth_slope=slope)
+        p, q = sc.frames()
+        print(f"\neps2 sweep, background depth gradient {100 * slope / 30:.2f}% per px:")
+        print(format_table(summarize(sweep(p, q, sc.ground_truth(n), {f"eps2={e}": SearchParams(eps2=e) for e in (0.0, 0.005, 0.02, 0.05, 0.2, 1.0)})), cols))
     print("\ninitialisations:")
     inits = {"plain": dict(dual=False, latest=False), "dual": dict(plain=False, latest=False), "plain+dual": dict(latest=False),
              "plain+latest": dict(dual=False), "all": {}}
-    print(format_table(summarize(sweep(prev, nxt, gts, {k: SearchParams(**v) for k, v in inits.items()}))))
+    print(format_table(summarize(sweep(prev, nxt, gts, {k: SearchParams(**v) for k, v in inits.items()}, repeats=3)), cols))
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ class SearchParams:
     """Search and visibility settings.
 
     eps1: screen residual tolerance in pixels; a search converged where e < eps1 and its final
-        position is on the screen. Default 0.5 px (see README of the package / tests).
+        position is on the screen. Default 0.5 px (measurements: reproject/README.md).
     eps2: relative depth tolerance; two converged searches see the same surface where
         |z^f - z^b| < eps2 * max(|z^f|, |z^b|) (or z^f == z^b, which covers both at +inf).
     iterations: fixed-point iterations m per seed (default 3).

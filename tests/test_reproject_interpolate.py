@@ -68,13 +68,14 @@ def test_zero_flow_is_identity_and_crossfade():
         np.testing.assert_allclose(f.rgb, (1 - f.alpha) * a + f.alpha * b, atol=1e-6)
 
 
-def test_integer_translation_is_reproduced_exactly_away_from_borders():
+@pytest.mark.parametrize("color_filter", ["bilinear", "nearest"])
+def test_integer_translation_is_reproduced_exactly_away_from_borders(color_filter):
     rng = np.random.default_rng(2)
     dx, dy, n = 8, -4, 4
     tex = rng.random((H + 8, W + 16, 3)).astype(np.float32)
     frame = lambda tau: tex[4 - int(tau * dy):4 - int(tau * dy) + H, 8 - int(tau * dx):8 - int(tau * dx) + W]
     prev, nxt = _pair(frame(0), frame(1), _const_flow(H, W, dx, dy), _const_flow(H, W, -dx, -dy))
-    frames = interpolate(prev, nxt, n)
+    frames = interpolate(prev, nxt, n, SearchParams(color_filter=color_filter))
     m = 9  # sources of interior pixels stay on screen in both frames
     for f in frames:
         exp = frame(f.alpha)  # alpha * (dx, dy) is an integer shift
