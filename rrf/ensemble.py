@@ -102,39 +102,45 @@ def predict_gather(model: RRFModel, X) -> jax.Array:
                           model.out_scale, leaf, X, clip=model.clip)
 
 
-def _pow2_floor(n: int) -> int:
-    return 1 << (max(int(n), 1).bit_length() - 1)
-
-
-def grouping_plan(leaf_counts: np.ndarray, tile: int | None = None, max_tile: int = 1024) -> tuple[int, int]:
+def grouping_plan(leaf_counts: np.ndarray, tile: int | None = None,
+                  tiles=(32, 64, 128, 256, 512, 1024), tile_overhead: int = 64) -> tuple[int, int]:
     """(tile, n_tiles) for grouped evaluation: each leaf's samples fill ceil(count / tile) tiles.
 
-    Default tile: the power of two near N / (2 L) within [32, max_tile], so padding stays small
-    when leaves are balanced and a big leaf just takes several tiles. n_tiles is rounded up
-    coarsely (train.round_up) to limit recompiles.
+    Default tile: the candidate minimising padded rows + ``tile_overhead`` rows per tile (the
+    per-tile weight gather), so a big leaf takes several tiles and small leaves waste little.
+    n_tiles is rounded up (< 12.5 % waste) to limit recompiles; pass a fixed ``tile`` in a
+    real-time loop so only n_tiles can change between frames.
     """
     c = np.asarray(leaf_counts, np.int64)
-    N, L = int(c.sum()), max(int((c > 0).sum()), 1)
     if tile is None:
-        tile = min(max(_pow2_floor(max(N // (2 * L), 1)), 32), max_tile)
+        cost = [np.sum(-(-c // t)) * (t + tile_overhead) for t in tiles]
+        tile = tiles[int(np.argmin(cost))]
     n_tiles = int(np.sum(-(-c // tile)))
-    return int(tile), train.round_up(max(n_tiles, 1), minimum=4)
+    return int(tile), train.round_up(max(n_tiles, 1), minimum=4, bits=4)
 
 
-def _group(leaf, L: int, tile: int, n_tiles: int):
-    """Sorted order, flat bucket index of each sorted sample, and the leaf of each tile."""
+def grouping_indices(leaf: np.ndarray, L: int, tile: int, n_tiles: int):
+    """Host-side grouping (numpy): (src (n_tiles * tile,) sample index of each bucket slot, N for
+    an empty slot; dst (N,) slot of each sample; tile_leaf (n_tiles,) leaf of each tile).
+    Samples of a leaf keep their order; a stable radix sort on uint16 ids keeps this cheap."""
+    leaf = np.asarray(leaf)
     N = leaf.shape[0]
-    order = jnp.argsort(leaf, stable=True)
+    order = np.argsort(leaf.astype(np.uint16) if L <= 65536 else leaf, kind="stable")
+    counts = np.bincount(leaf, minlength=L)
+    tiles_per = -(-counts // tile)
+    tile_start = np.cumsum(tiles_per) - tiles_per
+    leaf_start = np.cumsum(counts) - counts
     sl = leaf[order]
-    counts = jnp.bincount(leaf, length=L)
-    tiles_per = (counts + tile - 1) // tile
-    tile_start = jnp.cumsum(tiles_per) - tiles_per
-    leaf_start = jnp.cumsum(counts) - counts
-    rank = jnp.arange(N, dtype=jnp.int32) - leaf_start[sl]
-    t = tile_start[sl] + rank // tile
-    flat = t * tile + rank % tile
-    tile_leaf = jnp.zeros(n_tiles, jnp.int32).at[t].set(sl.astype(jnp.int32), mode="drop")
-    return order, flat, tile_leaf
+    rank = np.arange(N) - leaf_start[sl]
+    flat = (tile_start[sl] + rank // tile) * tile + rank % tile
+    src = np.full(n_tiles * tile, N, np.int32)
+    src[flat] = order
+    dst = np.empty(N, np.int32)
+    dst[order] = flat
+    tile_leaf = np.zeros(n_tiles, np.int32)
+    tl = np.repeat(np.arange(L, dtype=np.int32), tiles_per)
+    tile_leaf[: len(tl)] = tl
+    return src, dst, tile_leaf
 
 
 def _tiles_mlp(params, tile_leaf, x_n, precision=None):
@@ -147,15 +153,15 @@ def _tiles_mlp(params, tile_leaf, x_n, precision=None):
     return h
 
 
-@partial(jax.jit, static_argnames=("clip", "tile", "n_tiles", "light_col"))
-def _grouped_kernel(params, c, s, m, os, leaf, X, lights, colors, clip, tile, n_tiles, light_col):
-    """light_col < 0: X is complete. Otherwise X lacks the light columns, which are inserted at
+@partial(jax.jit, static_argnames=("clip", "light_col"))
+def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, X, lights, colors, clip, light_col):
+    """Gather X into (n_tiles, tile, D) buckets (src), batched per-tile MLP, gather back (dst).
+    light_col < 0: X is complete. Otherwise X lacks the light columns, which are inserted at
     column ``light_col`` for each light k and the outputs summed with weights colors[k]."""
     N, D = X.shape
-    L = os.shape[0]
-    order, flat, tile_leaf = _group(leaf, L, tile, n_tiles)
-    Xb = jnp.zeros((n_tiles * tile, D), X.dtype).at[flat].set(X[order], mode="drop")
-    Xb = Xb.reshape(n_tiles, tile, D)
+    n_tiles = tile_leaf.shape[0]
+    tile = src.shape[0] // n_tiles
+    Xb = jnp.take(X, src, axis=0, mode="fill", fill_value=0).reshape(n_tiles, tile, D)
     cc, ss = c[tile_leaf][:, None, :], s[tile_leaf][:, None, :]
     mm, oo = m[tile_leaf][:, None, :], os[tile_leaf][:, None, None]
 
@@ -172,26 +178,27 @@ def _grouped_kernel(params, c, s, m, os, leaf, X, lights, colors, clip, tile, n_
             return acc + run(x) * col, None
 
         out, _ = jax.lax.scan(body, jnp.zeros((n_tiles, tile, 3), X.dtype), (lights, colors))
-    y_sorted = out.reshape(-1, 3)[flat]
-    return jnp.zeros((N, 3), X.dtype).at[order].set(y_sorted)
+    return out.reshape(-1, 3)[dst]
 
 
 def _grouped(model, X, leaf, tile, lights=None, colors=None, light_col=-1):
-    counts = np.bincount(np.asarray(leaf), minlength=model.num_leaves)
-    tile, n_tiles = grouping_plan(counts, tile)
+    leaf = np.asarray(leaf)
+    L = model.num_leaves
+    tile, n_tiles = grouping_plan(np.bincount(leaf, minlength=L), tile)
+    src, dst, tile_leaf = grouping_indices(leaf, L, tile, n_tiles)
     if lights is None:
         lights = jnp.zeros((0, 3), jnp.float32)
         colors = jnp.zeros((0, 3), jnp.float32)
     return _grouped_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
-                           leaf, X, lights, colors, clip=model.clip, tile=tile, n_tiles=n_tiles,
-                           light_col=light_col)
+                           src, dst, tile_leaf, X, lights, colors, clip=model.clip, light_col=light_col)
 
 
 def predict_grouped(model: RRFModel, X, tile: int | None = None) -> jax.Array:
     """Prediction (N, 3) by grouping samples into per-leaf tiles and batched matmuls.
 
-    Leaf lookup (jitted), host-side tile plan from the leaf counts (one small device->host copy),
-    then sort by leaf, scatter into (n_tiles, tile, D), einsum per layer, scatter back.
+    Leaf lookup (jitted); the leaf ids come to the host, which plans the tiles and the bucket
+    indices (numpy radix sort, ~1 ms per 65k samples); the jitted kernel gathers X into
+    (n_tiles, tile, D) buckets, runs one einsum per layer with per-tile weights, gathers back.
     """
     X = jnp.asarray(X, jnp.float32)
     if X.shape[0] == 0:

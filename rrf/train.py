@@ -60,10 +60,11 @@ class LMState(NamedTuple):
     iters: jax.Array  # (L,) int32 iterations run
 
 
-def round_up(n: int, minimum: int = 8) -> int:
-    """Round n up to a coarse bucket (<= 25% waste): fewer distinct shapes, fewer recompiles."""
+def round_up(n: int, minimum: int = 8, bits: int = 3) -> int:
+    """Round n up to a coarse bucket (< 2**(1 - bits) waste, 25 % for bits=3): fewer distinct
+    shapes, fewer recompiles."""
     n = max(int(n), minimum)
-    q = max(1 << max(n.bit_length() - 3, 0), minimum)
+    q = max(1 << max(n.bit_length() - bits, 0), minimum)
     return int(-(-n // q) * q)
 
 
