@@ -48,21 +48,34 @@ def _np3(v) -> np.ndarray:
     return np.array(v, dtype=np.float64).reshape(3, -1).T
 
 
+def ray_arrays(origins: np.ndarray, dirs: np.ndarray):
+    """Dr.Jit (Point3f, Vector3f) of rays (N, 3), gathered from one flat buffer.
+
+    Gathering from a single buffer keeps the kernels' IR identical between calls (building the
+    six arrays straight from numpy made Mitsuba recompile its surface-interaction kernel on most
+    calls, ~50 ms each).
+    """
+    mi = mitsuba_module()
+    import drjit as dr
+
+    n = len(origins)
+    buf = mi.Float(np.ascontiguousarray(np.concatenate([origins, dirs], axis=1).T, dtype=np.float32).ravel())
+    idx = dr.arange(mi.UInt32, n)
+    col = lambda c: dr.gather(mi.Float, buf, idx + c * n)
+    return mi.Point3f(col(0), col(1), col(2)), mi.Vector3f(col(3), col(4), col(5))
+
+
 def trace_surface(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray):
     """Cast rays (N, 3) and return the Mitsuba SurfaceInteraction and ray (vectorised variant)."""
     mi = mitsuba_module()
-    o = mi.Point3f(*(origins[:, i].astype(np.float32) for i in range(3)))
-    d = mi.Vector3f(*(dirs[:, i].astype(np.float32) for i in range(3)))
+    o, d = ray_arrays(origins, dirs)
     ray = mi.Ray3f(o, d)
     si = scene.mi_scene.ray_intersect(ray)
     return si, ray
 
 
-def _object_index(scene: LoadedScene, si, valid: np.ndarray) -> np.ndarray:
-    mi = mitsuba_module()
-    import drjit as dr
-
-    reg = np.array(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64).ravel()
+def _object_index(scene: LoadedScene, reg: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Map Dr.Jit shape registry ids (N,) to indices into scene.object_ids; -1 where no hit."""
     lut = -np.ones(int(max(scene.registry_ids.max(), reg.max(initial=0))) + 1, np.int64)
     lut[scene.registry_ids] = np.arange(len(scene.registry_ids))
     idx = lut[reg]
@@ -70,25 +83,22 @@ def _object_index(scene: LoadedScene, si, valid: np.ndarray) -> np.ndarray:
     return idx
 
 
-def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.ndarray) -> np.ndarray:
-    """Conductors have no diffuse albedo (Mitsuba's fallback estimate for them is view-dependent)."""
-    no_diffuse = np.array([not has_diffuse_albedo(sh.bsdf()) for sh in scene.mi_scene.shapes()] + [False])
-    diffuse[no_diffuse[oid]] = 0.0  # oid -1 (background) picks the trailing False
-    return diffuse
-
-
 def _trace_attributes(scene: LoadedScene, origins, dirs):
-    """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state."""
+    """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state.
+
+    All outputs are evaluated by one kernel launch (``dr.eval``) before they are read."""
+    mi = mitsuba_module()
+    import drjit as dr
+
     si, ray = trace_surface(scene, origins, dirs)
-    valid = np.array(si.is_valid(), bool).ravel()
     bsdf = si.bsdf(ray)
-    diffuse = _np3(bsdf.eval_diffuse_reflectance(si, si.is_valid()))
-    pos = _np3(si.p)
-    nrm = _np3(si.sh_frame.n)
-    t = np.array(si.t, np.float64).ravel()
-    oid = _object_index(scene, si, valid)
-    diffuse = _zero_conductor_diffuse(scene, diffuse, oid)
-    return (valid, pos, nrm, t, diffuse, oid), (si, ray)
+    valid_d = si.is_valid()
+    diffuse_d = bsdf.eval_diffuse_reflectance(si, valid_d)
+    reg_d = dr.reinterpret_array(mi.UInt32, si.shape)
+    dr.eval(si, valid_d, diffuse_d, reg_d)
+    valid = np.array(valid_d, bool).ravel()
+    oid = _object_index(scene, np.array(reg_d, np.int64).ravel(), valid)
+    return (valid, _np3(si.p), _np3(si.sh_frame.n), np.array(si.t, np.float64).ravel(), _np3(diffuse_d), oid), (si, ray)
 
 
 def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:

@@ -14,6 +14,7 @@ import numpy as np
 
 from .backend import is_vectorized, mitsuba_module
 from .camera import Camera, primary_rays
+from .gbuffer import ray_arrays
 from .scene import LoadedScene
 
 MAX_LANES = 1 << 20  # rays per Mitsuba launch: bounds memory on a 24 GiB, 2-core machine
@@ -29,9 +30,22 @@ class Reference(NamedTuple):
     seconds: float
 
 
+_CACHE: dict = {}
+
+
 def _integrator(max_depth: int):
-    mi = mitsuba_module()
-    return mi.load_dict({"type": "path", "max_depth": int(max_depth), "hide_emitters": False})
+    """One path integrator per depth and process (new plugin objects would recompile kernels)."""
+    key = ("path", int(max_depth))
+    if key not in _CACHE:
+        mi = mitsuba_module()
+        _CACHE[key] = mi.load_dict({"type": "path", "max_depth": int(max_depth), "hide_emitters": False})
+    return _CACHE[key]
+
+
+def _sampler():
+    if "sampler" not in _CACHE:
+        _CACHE["sampler"] = mitsuba_module().load_dict({"type": "independent", "sample_count": 1})
+    return _CACHE["sampler"]
 
 
 def trace_paths(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray, spp: int, seed: int, max_depth: int,
@@ -67,11 +81,11 @@ def trace_paths(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray, spp: 
         for r0 in range(0, n, row_chunk):
             r1 = min(n, r0 + row_chunk)
             m = r1 - r0
-            o = np.repeat(origins[r0:r1], s, axis=0).astype(np.float32)
-            d = np.repeat(dirs[r0:r1], s, axis=0).astype(np.float32)
-            sampler = mi.load_dict({"type": "independent", "sample_count": s})
+            o = np.repeat(origins[r0:r1], s, axis=0)
+            d = np.repeat(dirs[r0:r1], s, axis=0)
+            sampler = _sampler()
             sampler.seed(int((seed * 7919 + launch * 104729 + r0) & 0x7FFFFFFF), m * s)
-            ray = mi.Ray3f(mi.Point3f(o[:, 0], o[:, 1], o[:, 2]), mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+            ray = mi.Ray3f(*ray_arrays(o, d))
             L, _, _ = integ.sample(scene.mi_scene, sampler, ray, None, True)
             vals = np.array(L, np.float64).reshape(3, -1).T.reshape(m, s, 3)
             acc[r0:r1] += vals.sum(axis=1)
