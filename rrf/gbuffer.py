@@ -83,6 +83,13 @@ def _object_index(scene: LoadedScene, reg: np.ndarray, valid: np.ndarray) -> np.
     return idx
 
 
+def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.ndarray) -> np.ndarray:
+    """Conductors have no diffuse albedo (Mitsuba's fallback estimate for them is view-dependent)."""
+    no_diffuse = np.array([not has_diffuse_albedo(sh.bsdf()) for sh in scene.mi_scene.shapes()] + [False])
+    diffuse[no_diffuse[oid]] = 0.0  # oid -1 (background) picks the trailing False
+    return diffuse
+
+
 def _trace_attributes(scene: LoadedScene, origins, dirs):
     """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state.
 
@@ -98,7 +105,8 @@ def _trace_attributes(scene: LoadedScene, origins, dirs):
     dr.eval(si, valid_d, diffuse_d, reg_d)
     valid = np.array(valid_d, bool).ravel()
     oid = _object_index(scene, np.array(reg_d, np.int64).ravel(), valid)
-    return (valid, _np3(si.p), _np3(si.sh_frame.n), np.array(si.t, np.float64).ravel(), _np3(diffuse_d), oid), (si, ray)
+    diffuse = _zero_conductor_diffuse(scene, _np3(diffuse_d), oid)
+    return (valid, _np3(si.p), _np3(si.sh_frame.n), np.array(si.t, np.float64).ravel(), diffuse, oid), (si, ray)
 
 
 def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:
