@@ -6,13 +6,11 @@ fields are static metadata (part of the tree structure: changing them recompiles
 from __future__ import annotations
 
 import dataclasses
-import math
 from functools import partial
 
 import jax
 
-FALLBACKS = ("residual", "callback")
-COLOR_FILTERS = ("bilinear", "nearest")
+from .checks import COLOR_FILTERS, check_search_params  # noqa: F401  (re-exported)
 
 
 @partial(
@@ -43,17 +41,5 @@ class SearchParams:
     color_filter: str = "bilinear"
 
     def __post_init__(self):
-        # Static fields are always plain Python values; eps may be tracers inside jit.
-        if not isinstance(self.iterations, int) or isinstance(self.iterations, bool) or self.iterations < 0:
-            raise ValueError(f"iterations must be an integer >= 0, got {self.iterations!r}")
-        for name in ("plain", "dual", "latest"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"init flag {name} must be true or false, got {getattr(self, name)!r}")
-        if not (self.plain or self.dual or self.latest):
-            raise ValueError("at least one search initialisation (plain, dual, latest) must be enabled")
-        if self.color_filter not in COLOR_FILTERS:
-            raise ValueError(f"color_filter must be one of {COLOR_FILTERS}, got {self.color_filter!r}")
-        if isinstance(self.eps1, (int, float)) and not (math.isfinite(self.eps1) and self.eps1 > 0):
-            raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {self.eps1!r}")
-        if isinstance(self.eps2, (int, float)) and not (math.isfinite(self.eps2) and self.eps2 >= 0):
-            raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {self.eps2!r}")
+        # Static fields are always plain Python values; eps may be tracers inside jit (then unchecked).
+        check_search_params(self.eps1, self.eps2, self.iterations, self.plain, self.dual, self.latest, self.color_filter)

@@ -20,6 +20,8 @@ import numpy as np
 
 from frames.exr import FrameFileError, read_buffers, write_frame
 
+from .checks import check_search_params
+
 #: Keys of the ``reproject`` config section (experiments/config.py ReprojectConfig) -> SearchParams fields.
 CONFIG_KEYS = {"iterations": "iterations", "eps1": "eps1", "eps2": "eps2",
                "init_plain": "plain", "init_dual": "dual", "init_latest": "latest"}
@@ -35,6 +37,7 @@ def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
     if fallback != "residual":
         raise ValueError(f"reproject.fallback={fallback} needs a renderer callback; the interpolate command supports only 'residual'")
     kwargs = {CONFIG_KEYS[k]: v for k, v in section.items()}
+    check_search_params(**kwargs)
     return kwargs, fallback
 
 
@@ -81,6 +84,8 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
         params = SearchParams()
     elif isinstance(params, Mapping):
         params = SearchParams(**params)
+    elif not isinstance(params, SearchParams):
+        raise ValueError(f"params must be a SearchParams or a mapping, got {type(params).__name__}")
     frames = interpolate(prev, nxt, n, params, fallback=fallback)
     record = {
         "n": n,

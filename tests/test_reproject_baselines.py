@@ -96,7 +96,7 @@ def test_evaluate_table_has_every_method_and_key():
     by = {s["method"]: s for s in summarize(rows)}
     assert by["bidirectional"]["psnr"] > by["crossfade"]["psnr"]
     assert "bidirectional" in format_table(summarize(rows))
-    sw = sweep(prev, nxt, gts, {"m1": SearchParams(iterations=1, latest=False)})
+    sw = sweep(prev, nxt, gts, {"m1": SearchParams(eps1=0.3)})  # eps1 is traced: no recompilation
     assert [r["method"] for r in sw] == ["m1", "m1"]
     with pytest.raises(ValueError, match="ground truth"):
         evaluate(prev, nxt, [np.zeros((2, 2, 3))])

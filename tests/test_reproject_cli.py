@@ -38,8 +38,9 @@ def frames_dir(tmp_path_factory):
 
 
 def test_round_trip_writes_b_frames_and_json(frames_dir, tmp_path):
-    out = tmp_path / "out"
-    r = _cmd(f"prev={frames_dir / 'A.exr'}", f"next={frames_dir / 'B.exr'}", "n=3", f"out_dir={out}")
+    out = tmp_path / "out"  # one run (each start compiles JAX code); overrides of the reproject group too
+    r = _cmd(f"prev={frames_dir / 'A.exr'}", f"next={frames_dir / 'B.exr'}", "n=3", f"out_dir={out}",
+             "reproject.eps1=0.25", "reproject.init_dual=false", "reproject.iterations=5")
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["b_1.exr", "b_2.exr", "interpolate.json"]
     rec = json.loads((out / "interpolate.json").read_text())
@@ -59,13 +60,8 @@ def test_round_trip_writes_b_frames_and_json(frames_dir, tmp_path):
         assert np.isfinite(rgb).all() and not np.allclose(rgb, fade)  # motion was used, not a cross-fade
         assert ch["fail"].mean() == pytest.approx(rec["frames"][k - 1]["fail_fraction"])
     assert not any((ROOT / p).exists() for p in (".hydra", "outputs", "interpolate.log", "multirun"))
-    # overrides of the reproject group reach the search
-    out2 = tmp_path / "out2"
-    r = _cmd(f"prev={frames_dir / 'A.exr'}", f"next={frames_dir / 'B.exr'}", "n=2", f"out_dir={out2}",
-             "reproject.eps1=0.25", "reproject.init_dual=false", "reproject.iterations=5")
-    assert r.returncode == 0, r.stderr
-    p = json.loads((out2 / "interpolate.json").read_text())["params"]
-    assert (p["eps1"], p["init_dual"], p["iterations"]) == (0.25, False, 5)
+    p = rec["params"]  # the overrides reached the search
+    assert (p["eps1"], p["init_dual"], p["iterations"], p["eps2"]) == (0.25, False, 5, 0.05)
 
 
 @pytest.mark.parametrize("case, expect", [

@@ -297,7 +297,7 @@ def test_latest_frame_seed_chains_through_k():
 
 
 def test_batched_equals_sequential_without_latest():
-    prev, nxt = demo_scene(H, W).frames()
+    prev, nxt = demo_scene(6, 7).frames()  # the shape and params of the reference test: one compile fewer
     p = SearchParams(latest=False)
     seq = interpolate(prev, nxt, 4, p)
     bat = interpolate(prev, nxt, 4, p, batch=True)
