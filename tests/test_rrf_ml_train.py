@@ -126,3 +126,15 @@ def test_tanh_saturation_huge_inputs_finite():
     model = _model_for(jax.tree_util.tree_map(lambda a: a[None], p), 1)
     for f in (ensemble.predict_gather, ensemble.predict_grouped):
         assert np.all(np.isfinite(np.asarray(f(model, x))))
+
+
+def test_reparametrize_gives_the_same_function():
+    rng = np.random.default_rng(0)
+    p = mlp.init(jax.random.PRNGKey(3), 4, (5, 3))
+    x = rng.uniform(-1, 1, (20, 4)).astype(np.float32)
+    gain, shift = rng.uniform(0.5, 2, 4).astype(np.float32), rng.normal(size=4).astype(np.float32)
+    og, osh = np.float32(1.7), rng.normal(size=3).astype(np.float32)
+    q = mlp.reparametrize(p, gain, shift, og, osh)
+    np.testing.assert_allclose(np.asarray(mlp.apply(q, x)), np.asarray(mlp.apply(p, x * gain + shift)) * og + osh,
+                               rtol=1e-5, atol=1e-5)
+    assert mlp.num_params(19, (20, 10)) == 643 == mlp.flatten(mlp.init(jax.random.PRNGKey(0), 19))[0].size
