@@ -1,5 +1,6 @@
 defaults:
   - schema
+  - reproject: default
   - optional preset: none
   - override hydra/job_logging: stdout
   - _self_

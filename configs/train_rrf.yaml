@@ -1,5 +1,6 @@
 defaults:
   - schema
+  - reproject: default
   - scene: cornell_box
   - optional preset: none
   - override hydra/job_logging: stdout

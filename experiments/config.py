@@ -86,11 +86,11 @@ class TrainConfig:
 class ReprojectConfig:
     iterations: int = 3
     eps1: float = 0.5  # residual tolerance, pixels
-    eps2: float = 0.02  # relative depth tolerance
+    eps2: float = 0.05  # relative depth tolerance (|zf - zb| < eps2 * max(zf, zb))
     init_plain: bool = True
     init_dual: bool = True
     init_latest: bool = True
-    fallback: str = "residual"  # residual | render
+    fallback: str = "residual"  # residual (library callers may pass a re-render callback instead)
 
 
 @dataclass

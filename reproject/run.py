@@ -11,13 +11,12 @@ is one) with a one-line message. JAX is imported only after the frame files have
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from frames.atomic import write_json_atomic
 from frames.exr import FrameFileError, read_buffers, write_frame
 
 from .checks import check_search_params
@@ -42,19 +41,7 @@ def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
 
 
 def _write_json_atomic(path: Path, obj) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
-            f.write("\n")
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_json_atomic(path, obj)
 
 
 def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="residual") -> dict:
