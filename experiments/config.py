@@ -76,9 +76,11 @@ class PartitionConfig:
 
 @dataclass
 class TrainConfig:
-    optimizer: str = "lm"  # lm | adam
-    iterations: int = 200  # LM iterations, or Adam steps per round
-    learning_rate: float = 3e-3
+    # Adam by default: on 2 CPU cores Levenberg-Marquardt costs ~4.5 s per iteration for 8 leaves x
+    # 4096 samples (J^T J of ~500 parameters), Adam ~10 ms per full-batch step. lm is the paper's.
+    optimizer: str = "adam"  # adam | lm
+    iterations: int = 1500  # Adam steps per partition round, or LM iterations
+    learning_rate: float = 1e-2
     max_samples_per_leaf: int = 4096
 
 
