@@ -35,8 +35,47 @@ def resolved_config(cfg) -> dict:
     return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
 
 
+def _hydra_record():
+    """(run dir, record subdir name) when this Hydra job writes its record (``.hydra``) into its run
+    directory, else None."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        if not HydraConfig.initialized():
+            return None
+        hc = HydraConfig.get()
+        if not hc.output_subdir:
+            return None
+        return Path(hc.runtime.output_dir), str(hc.output_subdir)
+    except Exception:
+        return None
+
+
+def _remove_bare_run_dir(record) -> None:
+    """Remove a run directory that holds nothing but Hydra's record of this failed job.
+
+    Anything else in it (results or resume state of an earlier run, files this run wrote) keeps the
+    whole directory as it is."""
+    if record is None:
+        return
+    run_dir, sub = record
+    try:
+        if not run_dir.is_dir() or set(os.listdir(run_dir)) - {sub}:
+            return
+        import shutil
+
+        shutil.rmtree(run_dir / sub, ignore_errors=True)
+        if run_dir.resolve() != Path.cwd().resolve():
+            run_dir.rmdir()
+    except OSError:
+        pass
+
+
 def one_line_errors(fn):
-    """Turn expected failures (bad input) into ``error: ...`` on stderr and exit status 2."""
+    """Turn expected failures (bad input) into ``error: ...`` on stderr and exit status 2.
+
+    A run directory that Hydra created for the job and that holds nothing but its ``.hydra`` record
+    is removed, so bad input leaves no output behind."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -45,6 +84,7 @@ def one_line_errors(fn):
         except (ValueError, FileNotFoundError, RuntimeError, KeyError) as exc:
             msg = " ".join(str(exc).split()) or type(exc).__name__
             print(f"error: {msg}", file=sys.stderr)
+            _remove_bare_run_dir(_hydra_record())
             sys.exit(2)
 
     return wrapper

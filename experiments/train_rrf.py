@@ -20,13 +20,17 @@ def run_train(cfg, run_dir: str) -> dict:
     from frames.atomic import write_atomic
     from rrf.pipeline import train_scene
 
+    import jax
+
     info = init_backend(cfg)
     scene = load_scene_from_config(cfg.scene)
-    write_atomic(f"{run_dir}/config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
     metrics = train_scene(
         scene, cfg, run_dir, scene_config=resolved_config(cfg.scene),
-        extra_meta={"seed": int(cfg.seed), "backend": info.variant, "versions": package_versions(), "config": resolved_config(cfg)},
+        extra_meta={"seed": int(cfg.seed), "backend": info.variant, "jax_backend": jax.default_backend(),
+                    "versions": package_versions(), "config": resolved_config(cfg)},
     )
+    # written last: a run stopped by bad input leaves nothing behind (experiments.common.one_line_errors)
+    write_atomic(f"{run_dir}/config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
     print(
         f"trained {metrics['num_partitions']} partitions, {metrics['num_params']} parameters "
         f"({metrics['model_bytes'] / 1e6:.3f} MB), attributes {metrics['attributes']}; "

@@ -83,6 +83,9 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     run_dir.mkdir(parents=True, exist_ok=True)
     spec = spec_from_config(cfg.data, int(cfg.seed))
     opts = fit_options(cfg)
+    if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
+        features.select_attributes({n: np.zeros((0, w), np.float32) for n, w in features.ATTRIBUTES},
+                                   cfg.model.attributes)
     t0 = time.perf_counter()
     splits = {s: generate_split(scene, spec, s, cfg.data.cache_dir) for s in ("train", "val", "test")}
     datagen_wall = time.perf_counter() - t0
