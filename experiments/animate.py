@@ -49,6 +49,7 @@ def obtain_model(cfg, scene):
 def run_animate(cfg) -> dict:
     from pathlib import Path
 
+    import jax
     import numpy as np
 
     from experiments.animate_report import contact_sheet, error_maps, metric_plots, timing_table, write_report, write_video
@@ -98,7 +99,8 @@ def run_animate(cfg) -> dict:
             by_kind[kind] = {m: float(np.mean([r[m] for r in rs])) for m in ("relmse", "psnr", "flip")}
     summary = {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": int(a.n), "width": int(cfg.camera.width),
-        "height": int(cfg.camera.height), "backend": info.variant, "seed": int(cfg.seed), "model_dir": model_dir,
+        "height": int(cfg.camera.height), "backend": info.variant, "jax_backend": jax.default_backend(),
+        "seed": int(cfg.seed), "model_dir": model_dir,
         "attributes": train_metrics["attributes"], "num_partitions": train_metrics["num_partitions"],
         "num_params": train_metrics["num_params"], "model_bytes": train_metrics["model_bytes"],
         "datagen_s": train_metrics["datagen_s"], "train_s": train_metrics["train_s"],

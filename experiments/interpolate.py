@@ -17,9 +17,11 @@ from experiments.common import entry, one_line_errors
 @hydra.main(config_path="../configs", config_name="interpolate", version_base=None)
 @one_line_errors
 def main(cfg) -> None:
+    from experiments.common import package_versions, resolved_config
     from reproject.run import run_from_config
 
-    record = run_from_config(cfg)
+    record = run_from_config(cfg, extra={"seed": int(cfg.seed), "versions": package_versions(),
+                                         "config": resolved_config(cfg)})
     fails = ", ".join(f"{f['fail_fraction']:.4f}" for f in record["frames"]) or "-"
     ms = ", ".join(f"{f['ms']:.2f}" for f in record["frames"]) or "-"
     print(f"wrote {len(record['frames'])} B-frames to {cfg.out_dir} (fail fraction {fails}; ms {ms})")

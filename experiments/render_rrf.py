@@ -35,6 +35,7 @@ def load_run(run_dir: str):
 
 
 def run_render(cfg) -> dict:
+    import jax
     import numpy as np
 
     from experiments.common import (camera_from_config, init_backend, light_from_config, package_versions,
@@ -67,6 +68,7 @@ def run_render(cfg) -> dict:
         "model_bytes": int(model.model_bytes),
         "attributes": [n for n, _ in model.attributes],
         "backend": info.variant,
+        "jax_backend": jax.default_backend(),
         "versions": package_versions(),
         "config": resolved_config(cfg),
     })

@@ -44,8 +44,11 @@ def _write_json_atomic(path: Path, obj) -> None:
     write_json_atomic(path, obj)
 
 
-def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="residual") -> dict:
+def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="residual", extra=None) -> dict:
     """Interpolate the frame files and write the B-frames; returns the interpolate.json record.
+
+    The record names the JAX backend (``backend``); ``extra`` (e.g. the resolved config and package
+    versions of the command) is merged into it.
 
     params: a reproject.params.SearchParams, a dict of its keyword arguments, or None (defaults).
     """
@@ -64,7 +67,9 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
         (h0, w0), (h1, w1) = prev.depth.shape, nxt.depth.shape
         raise FrameFileError(f"frame sizes differ: {prev_path} is {w0}x{h0}, {next_path} is {w1}x{h1} (WxH)")
 
-    from .interpolate import interpolate  # JAX from here on
+    import jax  # JAX from here on
+
+    from .interpolate import interpolate
     from .params import SearchParams
 
     if params is None:
@@ -82,6 +87,8 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
         "params": {"iterations": params.iterations, "eps1": float(params.eps1), "eps2": float(params.eps2),
                    "init_plain": params.plain, "init_dual": params.dual, "init_latest": params.latest,
                    "fallback": fallback if isinstance(fallback, str) else "callback"},
+        "backend": jax.default_backend(),
+        **dict(extra or {}),
     }
 
     created_dir = not out.exists()
@@ -105,8 +112,9 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
     return record
 
 
-def run_from_config(cfg) -> dict:
+def run_from_config(cfg, extra=None) -> dict:
     """``run_interpolation`` from a Hydra config with keys prev, next, n, out_dir and a reproject section."""
     section = cfg.get("reproject") if hasattr(cfg, "get") else None
     kwargs, fallback = params_from_config(section)
-    return run_interpolation(cfg.get("prev"), cfg.get("next"), cfg.get("n"), cfg.get("out_dir"), kwargs, fallback)
+    return run_interpolation(cfg.get("prev"), cfg.get("next"), cfg.get("n"), cfg.get("out_dir"), kwargs, fallback,
+                             extra=extra)
