@@ -208,6 +208,11 @@ def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1]
     direct = np.where(view.gbuffer.hit.reshape(-1)[:, None], direct, 0.0)
+    if scene.light_position is not None:
+        # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
+        # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
+        at_light = np.all(view.gbuffer.position.reshape(-1, 3) == np.asarray(scene.light_position, np.float32), axis=1)
+        direct[at_light & np.isnan(direct).any(axis=1)] = 0.0
     return direct.reshape(H, W, 3).astype(np.float32)
 
 
