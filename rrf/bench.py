@@ -1,0 +1,396 @@
+"""Measurements behind ``python -m experiments.bench_rrf`` (the issue's targets, reported, not asserted).
+
+Every timing is the median of several runs after a warm-up, with min and max beside it; timers stop
+after the result is in host memory (LLVM and XLA run asynchronously). On a shared machine the
+numbers are noisy: compare medians measured in the same run only.
+
+- :func:`test_split_sample_errors` / :func:`test_image_errors`: indirect relMSE of the model on the
+  test split (unseen lights and cameras), on the dataset's samples and on full images, beside the
+  noise of the reference itself. The model is compared with a noisy reference, so in expectation
+  ``measured = true error + noise of one reference``; two references with independent seeds differ
+  by twice that noise, so ``noise_one = relMSE(ref_a, ref_b) / 2`` and ``true ~= measured - noise_one``.
+- :func:`matmul_rate`, :func:`dense_mlp_rate`, :func:`rrf_stage_rates`: RRF evaluation FLOP rates
+  (FLOPs = 2 * sum over layers of in * out, per sample and light) against the machine's dense
+  float32 matmul rate and against the same layer stack run densely over all pixels.
+- :func:`path_tracing_ladder`, :func:`time_at_error`: equal-quality comparison with Mitsuba's path
+  tracer (spp ladder against an independent high-spp reference, log-log interpolation).
+- :func:`leaf_problem`, :func:`optimizer_curve`, :func:`time_to_error`: Levenberg-Marquardt against Adam on one small fixed-partition problem,
+  validation error against training time.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from frames import metrics
+
+from . import ensemble, features, mlp, normalize, partition, train
+from .camera import Camera, primary_rays
+
+
+# ------------------------------------------------------------------------------------ timing
+def summarize(values: Sequence[float]) -> dict:
+    """{'median', 'min', 'max', 'n'} of a list of numbers."""
+    v = np.asarray(values, np.float64)
+    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
+
+
+def time_calls(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[dict, object]:
+    """Seconds per call of ``fn`` (which must block until its result is ready): ``warmup`` untimed
+    calls, then ``repeats`` timed ones. Returns (summary of seconds, last result)."""
+    out = None
+    for _ in range(max(0, warmup)):
+        out = fn()
+    ts = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return {**summarize(ts), "values": ts}, out
+
+
+def rate(flops: float, seconds: dict) -> dict:
+    """GFLOP/s summary from a seconds summary: median rate at the median time, min at the max time."""
+    return {"median": flops / seconds["median"] / 1e9, "min": flops / seconds["max"] / 1e9,
+            "max": flops / seconds["min"] / 1e9}
+
+
+# -------------------------------------------------------------------------------- FLOP rates
+def mlp_flops_per_sample(in_dim: int, hidden: Sequence[int], out_dim: int = 3) -> int:
+    """2 * sum over layers of in * out (multiply-adds of the weight matrices; biases and tanh not counted)."""
+    s = mlp.layer_sizes(in_dim, hidden, out_dim)
+    return int(2 * sum(a * b for a, b in zip(s[:-1], s[1:])))
+
+
+def matmul_rate(n: int = 2048, repeats: int = 7, seed: int = 0) -> dict:
+    """The machine's dense float32 matmul rate: jitted jnp.dot of two (n, n) matrices."""
+    ka, kb = jax.random.split(jax.random.PRNGKey(seed))
+    a = jax.random.normal(ka, (n, n), jnp.float32)
+    b = jax.random.normal(kb, (n, n), jnp.float32)
+    f = jax.jit(jnp.dot)
+    sec, _ = time_calls(lambda: f(a, b).block_until_ready(), repeats, warmup=2)
+    flops = 2.0 * n**3
+    return {"n": n, "flops": flops, "seconds": sec, "gflops": rate(flops, sec)}
+
+
+@jax.jit
+def _dense_stack(params, x):
+    return mlp.apply(params, x)
+
+
+def dense_mlp_rate(model: ensemble.RRFModel, n_samples: int, repeats: int = 7, num_lights: int = 1,
+                   seed: int = 0) -> dict:
+    """The model's layer stack run densely over ``n_samples`` x ``num_lights`` rows with ONE network's
+    weights (the largest-leaf-free upper bound of grouped evaluation: no grouping, no gathers)."""
+    p0 = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[0]), model.params)
+    rows = int(n_samples) * int(num_lights)
+    x = jax.random.uniform(jax.random.PRNGKey(seed), (rows, model.in_dim), jnp.float32, -1.0, 1.0)
+    sec, _ = time_calls(lambda: _dense_stack(p0, x).block_until_ready(), repeats, warmup=2)
+    flops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * rows)
+    return {"rows": rows, "flops": flops, "seconds": sec, "gflops": rate(flops, sec)}
+
+
+def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:
+    """What the renderer's rrf stage gets for a frame: X (hit pixels; light columns removed when the
+    model uses the light), leaf ids, light positions, and the full X with light 0 (for gather)."""
+    from .renderer import pixel_attributes
+
+    names = [n for n, _ in model.attributes]
+    uses_light = "light" in names
+    L = np.asarray(lights, np.float32).reshape(-1, 3)
+    arrays = pixel_attributes(gbuffer, L[0] if uses_light else None)
+    attrs = features.without(model.attributes, "light") if uses_light else model.attributes
+    X = jax.device_put(features.assemble(arrays, attrs).astype(np.float32))
+    X_full = jax.device_put(features.assemble(arrays, model.attributes).astype(np.float32))
+    leaf = partition.lookup(model.tree, X[:, :3]).block_until_ready()
+    col = features.slices(model.attributes)["light"].start if uses_light else -1
+    return {"X": X, "X_full": X_full, "leaf": leaf, "lights": L, "colors": np.ones_like(L), "light_col": col,
+            "num_hits": int(X.shape[0])}
+
+
+def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, gather_repeats: int = 3) -> dict:
+    """Grouped evaluation (the renderer's rrf stage: host-side plan + kernel) and the naive per-pixel
+    gather, as GFLOP/s, with a breakdown of the grouped path (host planning, kernel, padding)."""
+    from .renderer import predict_from_leaves
+
+    X, leaf, K = inputs["X"], inputs["leaf"], len(inputs["lights"])
+    N = inputs["num_hits"]
+    flops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * N * K)
+    uses_light = inputs["light_col"] >= 0
+
+    def grouped():
+        if uses_light:
+            return np.asarray(predict_from_leaves(model, X, leaf, inputs["lights"], inputs["colors"], inputs["light_col"]))
+        return np.asarray(predict_from_leaves(model, X, leaf))
+
+    sec, _ = time_calls(grouped, repeats, warmup=2)
+    # breakdown: host planning and the kernel alone
+    leaf_np = np.asarray(leaf)
+    Lm = model.num_leaves
+
+    def plan():
+        tile, n_tiles = ensemble.grouping_plan(np.bincount(leaf_np, minlength=Lm), None)
+        return tile, n_tiles, ensemble.grouping_indices(leaf_np, Lm, tile, n_tiles)
+
+    plan_sec, (tile, n_tiles, (src, dst, tile_leaf)) = time_calls(plan, repeats, warmup=1)
+    lights = jnp.asarray(inputs["lights"] if uses_light else np.zeros((0, 3), np.float32))
+    colors = jnp.asarray(inputs["colors"] if uses_light else np.zeros((0, 3), np.float32))
+    kern = lambda: np.asarray(ensemble._grouped_kernel(  # noqa: E731
+        model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale, src, dst, tile_leaf, X,
+        lights, colors, clip=model.clip, light_col=inputs["light_col"]))
+    kern_sec, _ = time_calls(kern, repeats, warmup=1)
+    counts = np.bincount(leaf_np, minlength=Lm)
+    gsec, _ = time_calls(lambda: np.asarray(ensemble.predict_gather(model, inputs["X_full"])), gather_repeats, warmup=1)
+    gflops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * N)  # gather: one light
+    return {
+        "num_hits": N, "num_lights": K, "flops": flops, "flops_per_sample": mlp_flops_per_sample(model.in_dim, model.hidden),
+        "grouped": {"seconds": sec, "gflops": rate(flops, sec)},
+        "grouped_breakdown": {
+            "plan_seconds": plan_sec, "kernel_seconds": kern_sec, "kernel_gflops": rate(flops, kern_sec),
+            "tile": int(tile), "n_tiles": int(n_tiles), "padded_rows": int(tile * n_tiles),
+            "padding_factor": float(tile * n_tiles / max(N, 1)), "leaves_hit": int((counts > 0).sum()),
+            "largest_leaf_fraction": float(counts.max() / max(N, 1)),
+        },
+        "gather": {"seconds": gsec, "gflops": rate(gflops, gsec)},
+    }
+
+
+# ------------------------------------------------------------------------------- test errors
+def relmse_hit(x: np.ndarray, ref: np.ndarray, hit: np.ndarray) -> float:
+    """relMSE over hit pixels only (H, W, 3 images, hit (H, W))."""
+    return metrics.relmse(np.asarray(x)[hit], np.asarray(ref)[hit])
+
+
+def _noise_summary(measured: float, pair: float) -> dict:
+    one = 0.5 * pair
+    return {"measured": measured, "ref_pair_relmse": pair, "ref_noise_one": one,
+            "est_true": measured - one, "measured_over_noise": measured / one if one > 0 else float("inf")}
+
+
+def test_split_sample_errors(scene, model: ensemble.RRFModel, test, X_test: np.ndarray, views, spp: int,
+                             seed: int) -> dict:
+    """Model vs the test split's targets on its samples, and the targets' own noise: each test view is
+    traced again at the same spp with an independent seed (``view_samples``)."""
+    from .datagen import view_samples
+
+    pred = np.asarray(ensemble.predict_grouped(model, X_test))
+    second = np.zeros_like(test.target)
+    t0 = time.perf_counter()
+    for vid, view in enumerate(views):
+        rows = np.flatnonzero(test.view_id == vid)
+        s = view_samples(scene, view, spp, seed=seed + vid)
+        if len(s["target"]) != len(rows):
+            raise RuntimeError(f"test view {vid}: {len(s['target'])} hit pixels now, {len(rows)} in the dataset")
+        second[rows] = s["target"]
+    ref_s = time.perf_counter() - t0
+    measured = metrics.relmse(pred, test.target)
+    out = _noise_summary(measured, metrics.relmse(second, test.target))
+    out.update({"vs_second_ref": metrics.relmse(pred, second),
+                "vs_mean_of_refs": metrics.relmse(pred, 0.5 * (test.target + second)),
+                "samples": int(len(pred)), "views": len(views), "spp": int(spp), "second_ref_seconds": ref_s})
+    return out
+
+
+def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: tuple[int, int]) -> dict:
+    """Full test images: RRF indirect (render_frame) vs two independent path-traced references
+    (render_reference at the same spp, seeds ``seeds``), over all pixels and over hit pixels."""
+    from .reference import render_reference
+    from .renderer import render_frame
+
+    per_view = []
+    acc = {k: [] for k in ("all_a", "all_b", "all_pair", "hit_a", "hit_b", "hit_pair", "all_mean", "hit_mean")}
+    for vid, view in enumerate(views):
+        fr = render_frame(scene, model, view.camera, view.light[None])
+        before = np.array(scene.light_position, np.float64)
+        scene.set_light(view.light)
+        try:
+            ra = render_reference(scene, view.camera, spp, seed=seeds[0] + vid)
+            rb = render_reference(scene, view.camera, spp, seed=seeds[1] + vid)
+        finally:
+            scene.set_light(before)
+        hit = fr.gbuffer.hit
+        x, a, b = fr.indirect, ra.indirect, rb.indirect
+        m = 0.5 * (a + b)
+        row = {"all_a": metrics.relmse(x, a), "all_b": metrics.relmse(x, b), "all_pair": metrics.relmse(b, a),
+               "hit_a": relmse_hit(x, a, hit), "hit_b": relmse_hit(x, b, hit), "hit_pair": relmse_hit(b, a, hit),
+               "all_mean": metrics.relmse(x, m), "hit_mean": relmse_hit(x, m, hit),
+               "hit_fraction": float(hit.mean()), "ref_seconds": ra.seconds + rb.seconds}
+        per_view.append(row)
+        for k in acc:
+            acc[k].append(row[k])
+    mean = {k: float(np.mean(v)) for k, v in acc.items()}
+    w, h = views[0].camera.width, views[0].camera.height
+    return {
+        "all_pixels": {**_noise_summary(mean["all_a"], mean["all_pair"]), "vs_second_ref": mean["all_b"],
+                       "vs_mean_of_refs": mean["all_mean"]},
+        "hit_pixels": {**_noise_summary(mean["hit_a"], mean["hit_pair"]), "vs_second_ref": mean["hit_b"],
+                       "vs_mean_of_refs": mean["hit_mean"]},
+        "width": int(w), "height": int(h), "spp": int(spp), "views": len(views), "per_view": per_view,
+    }
+
+
+def resized_views(views, width: int, height: int):
+    """The same test poses at another image size."""
+    from .camera import make_camera
+
+    out = []
+    for v in views:
+        c = v.camera
+        out.append(v._replace(camera=make_camera(c.origin, c.target, c.up, c.fov, width, height)))
+    return out
+
+
+# ---------------------------------------------------------------------------- equal quality
+def path_tracing_ladder(scene, cam: Camera, reference: np.ndarray, spps: Sequence[int], repeats: int, seed: int,
+                        stop_below: float | None = None, min_spp: int = 1) -> list[dict]:
+    """Mitsuba path tracing (full radiance, pixel centres) at each spp: median/min/max seconds of
+    ``repeats`` runs and the median relMSE against ``reference`` (H, W, 3). Stops after the first
+    spp >= ``min_spp`` whose relMSE is below ``stop_below``."""
+    from .reference import MAX_LANES, trace_paths
+
+    o, d = primary_rays(cam)
+    per_launch = max(1, MAX_LANES // max(len(o), 1))
+    for s in sorted({min(int(s), per_launch) for s in spps}):  # compile every launch size once
+        trace_paths(scene, o, d, s, seed - 1, -1)
+    rows = []
+    for spp in spps:
+        ts, errs = [], []
+        for r in range(max(1, repeats)):
+            t0 = time.perf_counter()
+            img = trace_paths(scene, o, d, int(spp), seed + 1000 * r + int(spp), -1)
+            ts.append(time.perf_counter() - t0)
+            errs.append(metrics.relmse(img.reshape(reference.shape), reference))
+        rows.append({"spp": int(spp), "seconds": summarize(ts), "relmse": float(np.median(errs)),
+                     "relmse_min": float(min(errs)), "relmse_max": float(max(errs))})
+        if stop_below is not None and spp >= min_spp and rows[-1]["relmse"] < stop_below:
+            break
+    return rows
+
+
+def time_at_error(rows: list[dict], target: float) -> dict:
+    """Path-tracing time to reach relMSE ``target``: log-log interpolation between the ladder's
+    bracketing spp (median times); outside the ladder, relMSE ~ 1/spp and time ~ spp."""
+    err = np.array([r["relmse"] for r in rows], np.float64)
+    sec = np.array([r["seconds"]["median"] for r in rows], np.float64)
+    spp = np.array([r["spp"] for r in rows], np.float64)
+    if err[-1] > target:
+        f = err[-1] / max(target, 1e-30)
+        return {"seconds": float(sec[-1] * f), "spp": float(spp[-1] * f), "how": "extrapolated above the ladder"}
+    if err[0] <= target:
+        f = err[0] / max(target, 1e-30)
+        return {"seconds": float(sec[0] * f), "spp": float(spp[0] * f), "how": "extrapolated below the ladder"}
+    i = int(np.argmax(err <= target))
+    le = np.log(err[i - 1 : i + 1])
+    w = (np.log(target) - le[0]) / (le[1] - le[0])
+    ls, lp = np.log(sec[i - 1 : i + 1]), np.log(spp[i - 1 : i + 1])
+    return {"seconds": float(np.exp(ls[0] + w * (ls[1] - ls[0]))), "spp": float(np.exp(lp[0] + w * (lp[1] - lp[0]))),
+            "how": "interpolated"}
+
+
+def high_spp_reference(scene, cam: Camera, spp: int, seed: int) -> tuple[np.ndarray, float]:
+    """Full radiance (H, W, 3) at ``spp`` (the equal-quality reference) and its seconds."""
+    from .reference import trace_paths
+
+    o, d = primary_rays(cam)
+    t0 = time.perf_counter()
+    img = trace_paths(scene, o, d, int(spp), seed, -1)
+    return img.reshape(cam.height, cam.width, 3).astype(np.float32), time.perf_counter() - t0
+
+
+# ---------------------------------------------------------------------------- optimizer race
+def leaf_problem(X: np.ndarray, Y: np.ndarray, attributes, depth: int, max_samples_per_leaf: int,
+                 hidden: Sequence[int], overlap: float = 0.1, seed: int = 0) -> dict:
+    """A fixed partition (uniform kd-tree of ``depth`` over the data's positions) with normalised,
+    padded per-leaf training data and initial parameters, as fit_rrf prepares its leaves."""
+    pos = X[:, :3]
+    rlo, rhi = pos.min(0).astype(np.float64), pos.max(0).astype(np.float64)
+    tree = partition.uniform_tree(rlo, rhi, depth)
+    pad = 1e-6 * float(np.max(rhi - rlo)) + 1e-12
+    floor = normalize.input_floor(X, attributes, rlo, rhi)
+    out_floor = 1e-3 * float(np.std(Y)) + 1e-12
+    llo, lhi = tree.leaf_boxes()
+    D = X.shape[1]
+    Xs, Ys, norms, inits = [], [], [], []
+    key = jax.random.PRNGKey(seed)
+    for l in range(tree.num_leaves):
+        elo, ehi = partition.expand_boxes(llo[l], lhi[l], overlap, pad)
+        idx = np.flatnonzero(partition.in_box(pos, elo, ehi))
+        if len(idx) > max_samples_per_leaf:
+            idx = np.sort(np.random.default_rng([seed, l]).choice(idx, max_samples_per_leaf, replace=False))
+        c, s = normalize.leaf_input_norm(X[idx], elo, ehi, floor)
+        om, os_ = normalize.leaf_output_norm(Y[idx], "standardize", out_floor)
+        Xs.append(np.clip((X[idx] - c) * s, -normalize.DEFAULT_CLIP, normalize.DEFAULT_CLIP).astype(np.float32))
+        Ys.append(((Y[idx] - om) / os_).astype(np.float32))
+        norms.append((c, s, om, os_))
+        inits.append(mlp.init(jax.random.fold_in(key, l), D, tuple(hidden)))
+    data = train.pad_leaves(Xs, Ys)
+    p0 = jax.tree_util.tree_map(lambda *a: jnp.asarray(np.stack(a)), *inits)
+    c, s, om, os_ = (np.stack([n[i] for n in norms]).astype(np.float32) for i in range(4))
+    return {"tree": tree, "data": data, "p0": p0, "norm": (c, s, om, os_), "attributes": tuple(attributes),
+            "hidden": tuple(int(h) for h in hidden), "samples": int(data.count.sum())}
+
+
+def _model_of(prob: dict, params) -> ensemble.RRFModel:
+    c, s, om, os_ = prob["norm"]
+    return ensemble.RRFModel(prob["tree"], params, c, s, om, os_, prob["attributes"], prob["hidden"],
+                             float(normalize.DEFAULT_CLIP))
+
+
+def _val_errors(prob, params, Xv, Yv) -> tuple[float, float]:
+    pred = np.asarray(ensemble.predict_grouped(_model_of(prob, params), Xv))
+    return metrics.relmse(pred, Yv), train.rel_l2(pred, Yv)
+
+
+def _block(params):
+    jax.tree_util.tree_map(lambda a: a.block_until_ready(), params)
+    return params
+
+
+def optimizer_curve(prob: dict, Xv, Yv, optimizer: str, total: int, chunk: int, lr: float = 1e-2,
+                    seed: int = 0) -> list[dict]:
+    """Validation relMSE / rel_l2 after every ``chunk`` Adam steps or LM iterations (``total`` in
+    all), against cumulative training time (evaluation time excluded; compiled beforehand)."""
+    data = prob["data"]
+    L = data.W.shape[0]
+    if optimizer == "adam":
+        keys = jax.vmap(lambda n: jax.random.fold_in(jax.random.PRNGKey(seed), n))(jnp.arange(L))
+        step = lambda st, n: train.adam_train(st, data, keys, steps=n, lr=lr)  # noqa: E731
+        state = train.adam_init(prob["p0"])
+    elif optimizer == "lm":
+        step = lambda st, n: train.lm_train(st, data, iterations=n)  # noqa: E731
+        state = train.lm_init(prob["p0"])
+    else:
+        raise ValueError(f"optimizer must be adam or lm, got {optimizer!r}")
+    _block(step(state, 1).params)  # compile (the step count is traced: one compile for every chunk)
+    e0 = _val_errors(prob, state.params, Xv, Yv)
+    rows = [{"iterations": 0, "seconds": 0.0, "val_relmse": e0[0], "val_rel_l2": e0[1]}]
+    done, elapsed = 0, 0.0
+    while done < total:
+        n = min(chunk, total - done)
+        t0 = time.perf_counter()
+        state = step(state, n)
+        _block(state.params)
+        elapsed += time.perf_counter() - t0
+        done += n
+        e = _val_errors(prob, state.params, Xv, Yv)
+        rows.append({"iterations": done, "seconds": elapsed, "val_relmse": e[0], "val_rel_l2": e[1]})
+        if optimizer == "lm" and not bool(np.any(np.asarray(state.active))):
+            break  # every leaf has converged
+    return rows
+
+
+def time_to_error(curve: list[dict], target: float, key: str = "val_relmse") -> float | None:
+    """First time (linear interpolation between checkpoints) a curve reaches ``target``; None if never."""
+    prev = None
+    for r in curve:
+        if r[key] <= target:
+            if prev is None:
+                return r["seconds"]
+            w = (prev[key] - target) / max(prev[key] - r[key], 1e-30)
+            return prev["seconds"] + w * (r["seconds"] - prev["seconds"])
+        prev = r
+    return None

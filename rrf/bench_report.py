@@ -1,0 +1,273 @@
+"""Markdown tables and plots of a benchmark result (``experiments.bench_rrf``); files are written atomically."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from frames.atomic import write_atomic
+
+
+def _f(x, nd=4):
+    if x is None:
+        return "-"
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    x = float(x)
+    if not np.isfinite(x):
+        return str(x)
+    if x != 0 and (abs(x) < 10 ** (-nd + 1) or abs(x) >= 1e5):
+        return f"{x:.{max(nd - 1, 1)}e}"
+    return f"{x:.{nd}g}"
+
+
+def _mmm(s: dict, scale: float = 1.0, nd: int = 3) -> str:
+    """median (min-max)."""
+    return f"{_f(s['median'] * scale, nd)} ({_f(s['min'] * scale, nd)}-{_f(s['max'] * scale, nd)})"
+
+
+def _table(head: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def error_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        e = sc.get("errors")
+        if not e:
+            continue
+        s, im = e["samples"], e["images"]["hit_pixels"]
+        ia = e["images"]["all_pixels"]
+        rows.append([name, sc["main_budget"], _f(e["target"], 3), _f(s["measured"]), _f(s["ref_noise_one"]),
+                     _f(s["est_true"]), _f(s["vs_mean_of_refs"]), _f(im["measured"]), _f(im["ref_noise_one"]),
+                     _f(im["est_true"]), _f(ia["measured"]),
+                     "yes" if s["measured"] <= e["target"] else "no",
+                     "yes" if s["est_true"] <= e["target"] else "no"])
+    return _table(["scene", "budget", "target", "samples: measured", "ref noise (one ref)", "est. true",
+                   "vs mean of 2 refs", "images (hit px): measured", "ref noise", "est. true",
+                   "images (all px): measured", "measured <= target", "est. true <= target"], rows)
+
+
+def rate_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        r = sc.get("rates")
+        if not r:
+            continue
+        g, b = r["stage"], r["stage"]["grouped_breakdown"]
+        rows.append([name, g["num_hits"], _mmm(g["grouped"]["seconds"], 1e3), _mmm(g["grouped"]["gflops"], 1, 3),
+                     _f(r["render_stage_gflops"], 3), _mmm(b["plan_seconds"], 1e3), _mmm(b["kernel_gflops"], 1, 3),
+                     f"{b['tile']} x {b['n_tiles']} ({_f(b['padding_factor'], 3)}x)",
+                     _mmm(r["dense_mlp"]["gflops"], 1, 3), _mmm(r["matmul"]["gflops"], 1, 3),
+                     f"{100 * r['grouped_over_matmul']:.1f} %", f"{100 * r['grouped_over_dense_mlp']:.1f} %",
+                     f"{100 * r['dense_mlp_over_matmul']:.1f} %",
+                     _mmm(g["gather"]["gflops"], 1, 3), f"{100 * r['gather_over_matmul']:.2f} %"])
+    return _table(["scene", "hit px", "grouped ms", "grouped GFLOP/s", "in-frame rrf stage GFLOP/s", "host plan ms",
+                   "kernel-only GFLOP/s", "tiles (padding)", "dense MLP GFLOP/s", "matmul GFLOP/s",
+                   "grouped / matmul", "grouped / dense MLP", "dense MLP / matmul", "gather GFLOP/s",
+                   "gather / matmul"], rows)
+
+
+def equal_quality_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        q = sc.get("equal_quality")
+        if not q:
+            continue
+        rows.append([name, f"{q['width']}x{q['height']}", _mmm(q["rrf_total_ms"]), _f(q["rrf_relmse"]),
+                     _f(q["pt_at_rrf_error"]["spp"], 3), _f(q["pt_at_rrf_error"]["seconds"], 3),
+                     q["pt_at_rrf_error"]["how"], _f(q["pt_seconds_per_spp"], 3), _f(q["speedup"], 3),
+                     _f(q["reference_spp"]), _f(q["reference_noise_est"], 2)])
+    return _table(["scene", "size", "RRF frame ms", "RRF relMSE (full image)", "PT spp at equal relMSE",
+                   "PT seconds", "how", "PT s/spp (median)", "speed-up (PT s / RRF s)", "reference spp",
+                   "reference noise (est.)"], rows)
+
+
+def training_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        for b, t in sc.get("training", {}).items():
+            rows.append([name, b, "cached" if t["loaded_from_cache"] else "trained now",
+                         "cached" if t["data_was_cached"] else "generated", _f(t["datagen_s"], 3),
+                         _f(t["train_s"], 3), t["num_partitions"], t["num_params"], _f(t["model_bytes"] / 1e6, 3),
+                         t["views_train"], t["spp"], _f(t["val_relmse_indirect"]), _f(t["test_relmse_indirect"])])
+    return _table(["scene", "budget", "model", "data when trained", "datagen s", "train s", "leaves", "params", "MB",
+                   "train views", "spp", "val relMSE", "test relMSE"], rows)
+
+
+def optimizer_table(res: dict) -> str:
+    o = res.get("optimizer_race")
+    if not o:
+        return ""
+    rows = []
+    for k in ("adam", "lm"):
+        c = o[k]
+        rows.append([k, c["iterations"], _f(c["seconds"], 3), _f(c["seconds_per_iteration"], 3), _f(c["final_val_relmse"]),
+                     _f(c["best_val_relmse"]), _f(c["time_to_target"], 3)])
+    head = ["optimizer", "iterations / steps", "train s", "s per it.", "final val relMSE", "best val relMSE",
+            f"s to val relMSE {_f(o['target_val_relmse'])}"]
+    return _table(head, rows)
+
+
+def stage_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        st = sc.get("stages")
+        if not st:
+            continue
+        s = st["ms"]
+        rows.append([name, f"{st['width']}x{st['height']}", _f(st["model_bytes"] / 1e6, 3), st["num_partitions"],
+                     _mmm(s["gbuffer"]), _mmm(s["direct"]), _mmm(s["traversal"]), _mmm(s["rrf"]), _mmm(s["total"]),
+                     _f(1000.0 / s["total"]["median"], 3)])
+    return _table(["scene", "size", "RRF size MB", "leaves", "G-buffer ms", "direct ms", "traversal ms",
+                   "RRF eval. ms", "total ms", "fps"], rows)
+
+
+def _size(res: dict) -> str:
+    for sc in res["scenes"].values():
+        if sc.get("stages"):
+            return f"{sc['stages']['width']}x{sc['stages']['height']}"
+    return "-"
+
+
+def markdown(res: dict, files: dict) -> str:
+    m = res["machine"]
+    parts = [
+        "# RRF benchmark",
+        "",
+        f"Machine: {m['cpu_count']} CPU cores ({m['platform']}), JAX backend {m['jax_backend']}, Mitsuba "
+        f"{res['backend']}. Shared machine: timings are noisy; every timing is median (min-max) of several "
+        "runs after a warm-up, compare only numbers from the same run. Runtime of this benchmark: "
+        f"{res['runtime_s']:.0f} s.",
+        "",
+        "## 1. Indirect relMSE on the test split (unseen lights and cameras)",
+        "",
+        "Measured against a reference path-traced at the training spp; the reference's own noise is half "
+        "the relMSE between two references with independent seeds, and measured = true error + that noise "
+        "(in expectation), so est. true = measured - noise.",
+        "",
+        error_table(res),
+        "",
+        f"## 2. RRF evaluation rate (grouped, {_size(res)})",
+        "",
+        "FLOPs = 2 x sum over layers of in x out per hit pixel and light. 'grouped' = the renderer's rrf stage "
+        "(host-side tile plan + kernel); 'dense MLP' = one network's layer stack over all hit pixels, no grouping; "
+        "'matmul' = jitted jnp.dot of two 2048x2048 float32 matrices.",
+        "",
+        rate_table(res),
+        "",
+        "## 3. Equal-quality speed against Mitsuba path tracing",
+        "",
+        equal_quality_table(res),
+        "",
+        "## 4. Training time",
+        "",
+        training_table(res),
+        "",
+    ]
+    o = res.get("optimizer_race")
+    if o:
+        parts += [
+            f"LM against Adam on one small problem ({o['problem']['scene']}, {o['problem']['leaves']} fixed leaves x "
+            f"<= {o['problem']['max_samples_per_leaf']} samples, hidden {o['problem']['hidden']}); target = the "
+            "best validation relMSE Adam reaches in its budget:",
+            "",
+            optimizer_table(res),
+            "",
+            o.get("summary", ""),
+            "",
+        ]
+    parts += ["## 5. Per-stage timing (ms)", "", stage_table(res), "", "## Plots", ""]
+    parts += [f"![{k}]({v})" for k, v in files.items()]
+    parts += ["", "## Targets", ""]
+    parts += [f"- {line}" for line in res.get("target_summary", [])]
+    return "\n".join(parts) + "\n"
+
+
+def _savefig(fig, path: Path) -> None:
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+
+
+def plots(res: dict, out_dir: Path) -> dict:
+    """Pareto view (error vs time per frame, RRF and the path-tracing ladder), model size vs error and
+    the optimizer race; returns {title: file name}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = {}
+    scenes = [(n, s) for n, s in res["scenes"].items() if s.get("equal_quality")]
+    if scenes:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        for k, (name, sc) in enumerate(scenes):
+            q = sc["equal_quality"]
+            c = f"C{k}"
+            t = [r["seconds"]["median"] for r in q["ladder"]]
+            e = [r["relmse"] for r in q["ladder"]]
+            ax.plot(t, e, "o-", color=c, label=f"{name}: path tracing (spp ladder)")
+            for r in q["ladder"]:
+                ax.annotate(str(r["spp"]), (r["seconds"]["median"], r["relmse"]), fontsize=6, color=c)
+            ax.plot([q["rrf_total_ms"]["median"] / 1e3], [q["rrf_relmse"]], "*", ms=14, color=c, label=f"{name}: RRF frame")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("seconds per frame")
+        ax.set_ylabel("relMSE vs high-spp reference (full image)")
+        ax.set_title("Error vs time per frame")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        _savefig(fig, out_dir / "pareto.png")
+        plt.close(fig)
+        files["error vs time per frame"] = "pareto.png"
+    pts = []
+    for name, sc in res["scenes"].items():
+        for b, t in sc.get("training", {}).items():
+            pts.append((name, b, t["model_bytes"] / 1e6, t["test_relmse_indirect"]))
+    for x in res.get("extra_models", []):
+        pts.append((x["scene"], x["label"], x["model_bytes"] / 1e6, x["test_relmse_indirect"]))
+    if pts:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        names = sorted({p[0] for p in pts})
+        for k, n in enumerate(names):
+            ps = [p for p in pts if p[0] == n]
+            ax.plot([p[2] for p in ps], [p[3] for p in ps], "o", color=f"C{k}", label=n)
+            for p in ps:
+                ax.annotate(p[1], (p[2], p[3]), fontsize=6)
+            noise = (res["scenes"].get(n, {}).get("errors") or {}).get("samples", {}).get("ref_noise_one")
+            if noise:
+                ax.axhline(noise, color=f"C{k}", ls="--", lw=0.8, label=f"{n}: reference noise")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("model size (MB)")
+        ax.set_ylabel("test relMSE (indirect, samples; measured)")
+        ax.set_title("Model size vs error")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        _savefig(fig, out_dir / "size_vs_error.png")
+        plt.close(fig)
+        files["model size vs error"] = "size_vs_error.png"
+    o = res.get("optimizer_race")
+    if o:
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        for k in ("adam", "lm"):
+            c = o[k]["curve"]
+            ax.plot([r["seconds"] for r in c[1:]], [r["val_relmse"] for r in c[1:]], "o-", ms=3, label=k)
+        ax.axhline(o["target_val_relmse"], color="k", ls="--", lw=0.8, label="target")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("training seconds")
+        ax.set_ylabel("validation relMSE")
+        ax.set_title("LM vs Adam (same problem)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        _savefig(fig, out_dir / "optimizer_race.png")
+        plt.close(fig)
+        files["LM vs Adam"] = "optimizer_race.png"
+    return files
