@@ -1,0 +1,111 @@
+"""The RRF benchmark (experiments/bench_rrf.py, rrf/bench.py) at tiny size: result structure and sanity.
+
+Training is replaced by a small random model (the benchmark's training path is experiments.animate's
+obtain_model, tested with the pipeline); everything else runs for real on a 16x16 frame.
+"""
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from rrf import bench, ensemble, mlp, partition
+
+ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3))
+
+
+def _random_model(seed=0, depth=2, hidden=(8, 4)):
+    rng = np.random.default_rng(seed)
+    tree = partition.uniform_tree([-1, -1, -1], [1, 1, 1], depth)
+    L, D = tree.num_leaves, 12
+    params = mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, hidden)
+    params = jax.tree_util.tree_map(np.asarray, params)
+    f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
+    return ensemble.RRFModel(tree, params, np.zeros((L, D), np.float32), np.ones((L, D), np.float32),
+                             f(0.0, 0.05, (L, 3)), f(0.01, 0.02, (L,)), ATT, hidden, 2.0)
+
+
+def _fake_metrics(model):
+    return {"scene": "cornell_box", "attributes": [n for n, _ in ATT], "num_partitions": model.num_leaves,
+            "num_params": model.num_params, "model_bytes": model.model_bytes, "hidden": list(model.hidden),
+            "optimizer": "adam", "datagen_s": 1.0, "datagen_wall_s": 1.0, "train_s": 2.0,
+            "val_relmse_indirect": 0.5, "test_relmse_indirect": 0.5, "views": {"train": 12}, "spp": 32,
+            "samples": {"train": 100}, "fit_report": {"rounds": [{}]}}
+
+
+def test_time_at_error_interpolates_and_extrapolates():
+    rows = [{"spp": s, "relmse": 1.0 / s, "seconds": {"median": 0.1 * s}} for s in (1, 2, 4, 8)]
+    mid = bench.time_at_error(rows, 1.0 / 3.0)
+    assert mid["how"] == "interpolated" and mid["spp"] == pytest.approx(3.0, rel=1e-6)
+    assert mid["seconds"] == pytest.approx(0.3, rel=1e-6)
+    assert bench.time_at_error(rows, 1.0 / 32)["spp"] == pytest.approx(32.0)
+    assert bench.time_at_error(rows, 2.0)["how"] == "extrapolated below the ladder"
+    curve = [{"seconds": 0.0, "val_relmse": 1.0}, {"seconds": 1.0, "val_relmse": 0.5}, {"seconds": 2.0, "val_relmse": 0.1}]
+    assert bench.time_to_error(curve, 0.3) == pytest.approx(1.5)
+    assert bench.time_to_error(curve, 0.01) is None
+
+
+def test_optimizer_curves_on_a_tiny_problem():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (600, 12)).astype(np.float32)
+    Y = np.stack([np.sin(2 * X[:, 0]), np.cos(X[:, 1]), X[:, 2] ** 2], 1).astype(np.float32) + 1.0
+    prob = bench.leaf_problem(X[:400], Y[:400], ATT, depth=1, max_samples_per_leaf=128, hidden=(4,))
+    assert prob["tree"].num_leaves == 2 and prob["samples"] <= 256
+    for opt, total, chunk in (("adam", 40, 20), ("lm", 2, 1)):
+        c = bench.optimizer_curve(prob, X[400:], Y[400:], opt, total, chunk)
+        assert c[0]["iterations"] == 0 and c[-1]["iterations"] <= total
+        assert all(np.isfinite(r["val_relmse"]) and r["seconds"] >= 0 for r in c)
+        assert c[-1]["val_relmse"] < c[0]["val_relmse"]
+
+
+def test_bench_run_tiny(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
+    import experiments.bench_rrf as B
+    from experiments.common import resolved_config
+
+    model = _random_model()
+    monkeypatch.setattr(B, "_obtain", lambda cfg_b, scene: (model, _fake_metrics(model), "none", True))
+    cfg_dir = str((__import__("pathlib").Path(B.__file__).resolve().parent.parent / "configs"))
+    with initialize_config_dir(config_dir=cfg_dir, version_base=None):
+        cfg = compose(config_name="bench_rrf", overrides=[
+            "preset=debug", "bench.scenes=[cornell_box]", "bench.budgets=[default]", "camera.width=16",
+            "camera.height=16", "spp=8", "data.test_lights=1", "data.width=8", "data.height=8", "data.spp=4",
+            f"data.cache_dir={tmp_path / 'cache'}", "bench.test_image_size=8", "bench.matmul_size=128",
+            "bench.rate_repeats=2", "bench.gather_repeats=1", "bench.spp_ladder=[1,2]", "bench.pt_repeats=1",
+            "bench.optim.enabled=false", "render.repeats=2"])
+    assert resolved_config(cfg)["bench"]["scenes"] == ["cornell_box"]
+    res = B.run_bench(cfg, str(tmp_path / "run"))
+    sc = res["scenes"]["cornell_box"]
+    for part in ("errors", "rates", "equal_quality", "stages", "training"):
+        assert part in sc
+    e = sc["errors"]
+    for v in (e["samples"]["measured"], e["samples"]["ref_noise_one"], e["images"]["hit_pixels"]["measured"],
+              e["images"]["all_pixels"]["ref_noise_one"]):
+        assert np.isfinite(v) and v >= 0
+    r = sc["rates"]
+    for k in ("grouped", "gather"):
+        assert r["stage"][k]["gflops"]["median"] > 0
+    assert r["matmul"]["gflops"]["median"] > 0 and r["dense_mlp"]["gflops"]["median"] > 0
+    assert np.isfinite(r["grouped_over_matmul"]) and r["grouped_over_matmul"] > 0
+    q = sc["equal_quality"]
+    assert np.isfinite(q["rrf_relmse"]) and q["speedup"] > 0 and len(q["ladder"]) >= 1
+    st = sc["stages"]["ms"]
+    assert set(st) == {"gbuffer", "direct", "traversal", "rrf", "total"}
+    assert all(st[s]["min"] <= st[s]["median"] <= st[s]["max"] for s in st)
+    run = tmp_path / "run"
+    saved = json.loads((run / "results.json").read_text())
+    assert saved["backend"] and saved["versions"]["jax"] and saved["config"]["bench"]["scenes"] == ["cornell_box"]
+    report = (run / "report.md").read_text()
+    assert "| cornell_box |" in report and "Per-stage timing" in report
+    assert (run / "pareto.png").stat().st_size > 0 and (run / "size_vs_error.png").stat().st_size > 0
+
+
+def test_bad_bench_override_is_one_line(capsys):
+    import experiments.bench_rrf as B
+
+    with pytest.raises(SystemExit) as ex:
+        B.check_bench_overrides(["bench.nope=1"])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "\n" not in err
