@@ -58,7 +58,7 @@ def run_animate(cfg) -> dict:
     from reproject.params import SearchParams
     from rrf.animation import apply_state, default_motion, object_pivot, state_at
     from rrf.renderer import render_timed
-    from rrf.sequence import equal_error_path_tracing, render_sequence
+    from rrf.sequence import equal_error_path_tracing, reference_noise, render_sequence
 
     a = cfg.animate
     if int(a.n) < 1:
@@ -89,6 +89,7 @@ def run_animate(cfg) -> dict:
     st = state_at(motion, float(recs[mid]["u"]), pivot)
     apply_state(scene, st)
     ee = equal_error_path_tracing(scene, st.camera, target, seq["references"][mid].full, seed=int(cfg.seed) + 99)
+    noise = reference_noise(scene, st.camera, int(a.reference_spp), seed=int(cfg.seed) + 31337)
     apply_state(scene, s0)
     n_i = sum(r["kind"] == "I" for r in recs)
     compute_s = (n_i * stats["total"]["median"] + float(b_ms.sum() if int(a.n) > 1 else 0.0)) / 1000.0
@@ -109,7 +110,7 @@ def run_animate(cfg) -> dict:
         "effective_fps": seq["num_frames"] / max(compute_s, 1e-9),
         "rrf_every_frame_fps": 1000.0 / stats["total"]["median"],
         "path_tracing_equal_error_fps": 1.0 / max(ee["seconds_at_target"], 1e-9),
-        "equal_error": ee, "error_by_kind": by_kind,
+        "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
         "mean_fail_fraction": float(np.mean([r.get("fail_fraction", 0.0) for r in recs if r["kind"] == "B"])) if int(a.n) > 1 else 0.0,
         "frames": recs, "versions": package_versions(), "config": resolved_config(cfg),
     }

@@ -42,6 +42,9 @@ def contact_sheet(out_dir: Path, shown: dict, records: list, columns: int = 6) -
 
     fs = sorted(shown)
     step = max(1, len(fs) // 12)
+    n = next((r["frame"] for r in records[1:] if r["kind"] == "I"), 0)
+    if n and step % n == 0:
+        step += 1  # show B-frames too
     pick = fs[::step][:12]
     rows = int(np.ceil(len(pick) / columns))
     fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.3 * rows), squeeze=False)
@@ -149,7 +152,9 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         "",
         "## Error against path-traced references",
         "",
-        f"References: {s['reference_spp']} spp at pixel centres. Mean over the checked frames:",
+        f"References: {s['reference_spp']} spp at pixel centres; their own noise is relMSE "
+        f"{s['reference_noise_relmse']:.4f} (half the relMSE between two independent references), which is "
+        "included in every error below. Mean over the checked frames:",
         "",
         "| frames | relMSE | PSNR dB | FLIP |",
         "|---|---|---|---|",

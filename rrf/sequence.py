@@ -35,6 +35,24 @@ def frame_count(frames: int, n: int) -> int:
     return m * n + 1
 
 
+def reference_frames(F: int, n: int, every: int) -> list[int]:
+    """Frames checked against references: every ``every``-th frame and, after each, the B-frame
+    half-way to the next I-frame, so both kinds are measured whatever ``every`` and ``n`` are."""
+    every = max(1, int(every))
+    picks = set(range(0, F, every))
+    if n > 1:
+        picks |= {f - f % n + n // 2 for f in range(0, F - 1, every)}
+    return sorted(p for p in picks if 0 <= p < F)
+
+
+def reference_noise(scene, cam, spp: int, seed: int) -> float:
+    """relMSE of one ``spp`` reference against the truth, estimated from two independent
+    references a, b: E[relMSE(a, b)] ~ 2 * noise, so this returns relMSE(a, b) / 2."""
+    a = render_reference(scene, cam, spp, seed=seed).full
+    b = render_reference(scene, cam, spp, seed=seed + 104729).full
+    return 0.5 * metrics.relmse(a, b)
+
+
 def _png(path: Path, rgb: np.ndarray) -> None:
     import imageio.v3 as iio
 
@@ -102,7 +120,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         _png(out / "frames" / f"frame_{f:04d}.png", shown[f])
 
     # References and every-frame RRF renders for a subset of frames.
-    ref_frames = sorted(set(range(0, F, max(1, reference_every))) | {F // 2 if F > 2 else 0})
+    ref_frames = reference_frames(F, n, reference_every)
     refs = {}
     for f in tqdm(ref_frames, desc="references", unit="frame", disable=not progress):
         st = state_at(motion, float(times[f]), pivot)
