@@ -81,6 +81,9 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    for name in (STATE_FILE, MODEL_FILE, "metrics.json"):  # temporary files of a run killed while writing
+        for stale in run_dir.glob(f".{name}.*.tmp"):
+            stale.unlink(missing_ok=True)
     spec = spec_from_config(cfg.data, int(cfg.seed))
     opts = fit_options(cfg)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
