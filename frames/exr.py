@@ -8,13 +8,12 @@ world units, ``+inf`` where nothing is hit. ``fwd.*`` / ``bwd.*`` hold screen di
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Iterable, Mapping, NamedTuple
 
 import numpy as np
 
-from .atomic import default_mode
+from .atomic import write_atomic
 
 RGB = ("R", "G", "B")
 FWD = ("fwd.X", "fwd.Y", "fwd.Z")
@@ -73,17 +72,7 @@ def write_frame(path: str | os.PathLike, channels: Mapping[str, np.ndarray]) -> 
     if shape[0] < 1 or shape[1] < 1:
         raise FrameFileError(f"{path}: empty image of size {shape}")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.exr", dir=path.parent)
-    os.close(fd)
-    try:
-        OpenEXR.File(header, arrays).write(tmp)
-        os.chmod(tmp, default_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, lambda tmp: OpenEXR.File(header, arrays).write(tmp), suffix=".tmp.exr")
 
 
 def _check_values(path, name: str, a: np.ndarray) -> None:
