@@ -160,8 +160,9 @@ def _cases(t: Path, f: Path) -> dict:
 
 # Run by default (one or two per kind of bad input and command); the rest run with -m slow.
 FAST = ["train_unknown_key", "train_data_spp_0", "train_two_emitters", "train_empty_box", "train_bad_attribute",
-        "render_corrupt_model", "render_other_scene", "render_changed_xml", "render_light_shape",
-        "interp_missing_z", "interp_inf_flow", "animate_n_0", "animate_other_scene"]
+        "render_unknown_key", "render_corrupt_model", "render_other_scene", "render_changed_xml", "render_light_shape",
+        "interp_unknown_key", "interp_missing_z", "interp_inf_flow", "animate_unknown_key", "animate_n_0",
+        "animate_other_scene"]
 SLOW = [n for n in _cases(Path("t"), Path("f")) if n not in FAST]
 
 

@@ -191,6 +191,25 @@ def test_grazing_view_angles(rrf_setup):
             assert floor.any() and cos[floor].min() < 0.01, cos[floor].min()
 
 
+@pytest.mark.parametrize("size", [(1, 1), (9, 1), (7, 5)])
+def test_tiny_and_odd_frames_and_an_empty_view(rrf_setup, size):
+    """1x1, 9x1 and 7x5 RRF frames have the asked shape and finite values; a camera looking away
+    from the room sees only background: depth +inf, direct and indirect exactly 0, no NaN."""
+    from rrf.camera import make_camera
+
+    scene, model, _ = rrf_setup
+    w, h = size
+    d = scene.defaults
+    f = _render_view(scene, model, make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, w, h),
+                     d.light)
+    assert f.direct.shape == f.indirect.shape == (h, w, 3) and f.gbuffer.depth.shape == (h, w)
+    assert np.isfinite(f.rgb).all() and f.gbuffer.hit.any()
+    away = make_camera([0.0, 0.0, 3.9], [0.0, 0.0, 10.0], [0, 1, 0], 30.0, w, h)
+    f = _render_view(scene, model, away, d.light)
+    assert not f.gbuffer.hit.any() and np.isposinf(f.gbuffer.depth).all()
+    assert (f.direct == 0).all() and (f.indirect == 0).all()
+
+
 # ------------------------------------------------------------------- partitions and scales
 ATT = (("position", 3), ("normal", 3))
 
