@@ -49,9 +49,11 @@ class BenchConfig:
     matmul_size: int = 2048
     rate_repeats: int = 7
     gather_repeats: int = 3
-    spp_ladder: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16, 32, 64, 128, 256, 512])
+    # Path-tracing ladder (each rung pt_repeats times); stops early once below the RRF's error (and
+    # >= pt_min_spp); beyond its top, relMSE ~ 1/spp is extrapolated (see rrf.bench.equal_error_fit).
+    spp_ladder: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16, 32, 64])
     pt_repeats: int = 3
-    pt_min_spp: int = 4  # the ladder runs at least to here (Pareto plot), then stops below the RRF's error
+    pt_min_spp: int = 4
     target_rate_fraction: float = 0.3
     target_speedup: float = 300.0
     extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
@@ -185,15 +187,14 @@ def bench_scene(cfg, name: str, log) -> dict:
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
     ladder = bench.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
                                        stop_below=rrf_err, min_spp=int(b.pt_min_spp))
-    at = bench.time_at_error(ladder, rrf_err)
-    per_spp = float(np.median([r["seconds"]["median"] / r["spp"] for r in ladder]))
+    fit = bench.equal_error_fit(ladder, rrf_err, ref_spp)
+    interp = bench.time_at_error(ladder, rrf_err)
     rrf_s = stats["total"]["median"] / 1e3
     out["equal_quality"] = {
         "width": cam.width, "height": cam.height, "reference_spp": ref_spp, "reference_seconds": ref_s,
-        "reference_noise_est": ladder[0]["relmse"] * ladder[0]["spp"] / ref_spp,
         "rrf_relmse": rrf_err, "rrf_psnr": float(bench.metrics.psnr(frame.rgb, ref)),
-        "rrf_total_ms": stats["total"], "ladder": ladder, "pt_at_rrf_error": at, "pt_seconds_per_spp": per_spp,
-        "speedup": at["seconds"] / rrf_s,
+        "rrf_total_ms": stats["total"], "ladder": ladder, "fit": fit, "pt_at_rrf_error_interpolated": interp,
+        "speedup": fit["seconds"] / rrf_s, "speedup_interpolated": interp["seconds"] / rrf_s,
     }
     return out
 
@@ -278,10 +279,13 @@ def target_summary(res: dict, b) -> list[str]:
             f"{100 * b.target_rate_fraction:.0f} %), {100 * r['grouped_over_dense_mlp']:.0f} % of the dense MLP of the same shapes "
             f"({r['dense_mlp']['gflops']['median']:.2f} GFLOP/s); per-pixel gather {100 * r['gather_over_matmul']:.2f} %.")
         q = sc["equal_quality"]
+        f = q["fit"]
         lines.append(
-            f"{name}: RRF frame {q['rrf_total_ms']['median']:.0f} ms at relMSE {q['rrf_relmse']:.4g}; path tracing needs "
-            f"{q['pt_at_rrf_error']['spp']:.1f} spp = {q['pt_at_rrf_error']['seconds']:.2f} s ({q['pt_at_rrf_error']['how']}): "
-            f"{q['speedup']:.1f}x (aim {b.target_speedup:g}x).")
+            f"{name}: RRF frame {q['rrf_total_ms']['median']:.0f} ms at relMSE {q['rrf_relmse']:.4g} (full image; "
+            f"{f['rrf_true_relmse']:.4g} after removing the reference's noise {f['reference_noise']:.2g}); path tracing needs "
+            f"{f['spp']:.0f} spp = {f['seconds']:.2f} s at {1e3 * f['seconds_per_spp']:.1f} ms/spp: {q['speedup']:.1f}x "
+            f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
+            f"{q['pt_at_rrf_error_interpolated']['how']}).")
     return lines
 
 

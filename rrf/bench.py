@@ -291,6 +291,33 @@ def time_at_error(rows: list[dict], target: float) -> dict:
             "how": "interpolated"}
 
 
+def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int, min_spp_for_rate: int = 4) -> dict:
+    """Equal-error path-tracing cost from the ladder, accounting for the reference's own noise.
+
+    An unbiased path tracer at s spp has relMSE ~ a / s against the truth; against a reference of R spp
+    (the same estimator, independent seed) it measures a (1/s + 1/R). ``a`` is the median over the
+    ladder of measured / (1/s + 1/R). The RRF's measured error minus the reference noise a / R is its
+    true error e; path tracing needs a / e spp, at the ladder's median seconds per spp (rungs with
+    spp >= ``min_spp_for_rate``, where per-launch overheads are amortised)."""
+    spp = np.array([r["spp"] for r in rows], np.float64)
+    err = np.array([r["relmse"] for r in rows], np.float64)
+    sec = np.array([r["seconds"]["median"] for r in rows], np.float64)
+    R = float(reference_spp)
+    a = float(np.median(err / (1.0 / spp + 1.0 / R)))
+    noise = a / R
+    true = target_measured - noise
+    use = spp >= min(min_spp_for_rate, spp.max())
+    per_spp = float(np.median(sec[use] / spp[use]))
+    if true <= 0:
+        return {"a": a, "reference_noise": noise, "rrf_true_relmse": true, "spp": float("inf"),
+                "seconds": float("inf"), "seconds_per_spp": per_spp,
+                "note": "RRF error not above the reference noise: need a higher-spp reference"}
+    need = a / true
+    return {"a": a, "reference_noise": noise, "rrf_true_relmse": true, "spp": need, "seconds": need * per_spp,
+            "seconds_per_spp": per_spp, "extrapolated": bool(need > spp.max()),
+            "fit_residual_max": float(np.max(np.abs(np.log(err / (a * (1.0 / spp + 1.0 / R))))))}
+
+
 def high_spp_reference(scene, cam: Camera, spp: int, seed: int) -> tuple[np.ndarray, float]:
     """Full radiance (H, W, 3) at ``spp`` (the equal-quality reference) and its seconds."""
     from .reference import trace_paths

@@ -78,13 +78,14 @@ def equal_quality_table(res: dict) -> str:
         q = sc.get("equal_quality")
         if not q:
             continue
+        f, it = q["fit"], q["pt_at_rrf_error_interpolated"]
         rows.append([name, f"{q['width']}x{q['height']}", _mmm(q["rrf_total_ms"]), _f(q["rrf_relmse"]),
-                     _f(q["pt_at_rrf_error"]["spp"], 3), _f(q["pt_at_rrf_error"]["seconds"], 3),
-                     q["pt_at_rrf_error"]["how"], _f(q["pt_seconds_per_spp"], 3), _f(q["speedup"], 3),
-                     _f(q["reference_spp"]), _f(q["reference_noise_est"], 2)])
-    return _table(["scene", "size", "RRF frame ms", "RRF relMSE (full image)", "PT spp at equal relMSE",
-                   "PT seconds", "how", "PT s/spp (median)", "speed-up (PT s / RRF s)", "reference spp",
-                   "reference noise (est.)"], rows)
+                     _f(f["reference_noise"], 2), _f(f["rrf_true_relmse"]), q["ladder"][-1]["spp"],
+                     _f(f["spp"], 3), _f(1e3 * f["seconds_per_spp"], 3), _f(f["seconds"], 3), _f(q["speedup"], 3),
+                     f"{_f(q['speedup_interpolated'], 3)} ({it['how']})", q["reference_spp"]])
+    return _table(["scene", "size", "RRF frame ms", "RRF relMSE (measured)", "reference noise", "RRF relMSE (true, est.)",
+                   "ladder top spp", "PT spp at equal error", "PT ms/spp (median)", "PT seconds", "speed-up",
+                   "speed-up (raw log-log interp.)", "reference spp"], rows)
 
 
 def training_table(res: dict) -> str:
@@ -162,6 +163,11 @@ def markdown(res: dict, files: dict) -> str:
         "",
         "## 3. Equal-quality speed against Mitsuba path tracing",
         "",
+        "Both the RRF frame and the path-traced images are compared with one independent high-spp path-traced "
+        "reference of the full image (same view, size, light). Path tracing's relMSE a (1/spp + 1/R) is fitted on the "
+        "ladder (R = reference spp), the RRF's error is corrected by the reference noise a / R, and the needed spp "
+        "a / error is timed at the ladder's median ms per spp.",
+        "",
         equal_quality_table(res),
         "",
         "## 4. Training time",
@@ -212,6 +218,11 @@ def plots(res: dict, out_dir: Path) -> dict:
             ax.plot(t, e, "o-", color=c, label=f"{name}: path tracing (spp ladder)")
             for r in q["ladder"]:
                 ax.annotate(str(r["spp"]), (r["seconds"]["median"], r["relmse"]), fontsize=6, color=c)
+            f = q["fit"]
+            if np.isfinite(f["spp"]):
+                ss = np.geomspace(1, max(f["spp"], q["ladder"][-1]["spp"]) * 1.5, 50)
+                ax.plot(ss * f["seconds_per_spp"], f["a"] * (1 / ss + 1 / q["reference_spp"]), "--", lw=0.8, color=c,
+                        label=f"{name}: fit a (1/spp + 1/R)")
             ax.plot([q["rrf_total_ms"]["median"] / 1e3], [q["rrf_relmse"]], "*", ms=14, color=c, label=f"{name}: RRF frame")
         ax.set_xscale("log")
         ax.set_yscale("log")

@@ -40,6 +40,12 @@ def test_time_at_error_interpolates_and_extrapolates():
     assert mid["seconds"] == pytest.approx(0.3, rel=1e-6)
     assert bench.time_at_error(rows, 1.0 / 32)["spp"] == pytest.approx(32.0)
     assert bench.time_at_error(rows, 2.0)["how"] == "extrapolated below the ladder"
+    R, a = 256, 0.8
+    ladder = [{"spp": s, "relmse": a * (1 / s + 1 / R), "seconds": {"median": 0.01 + 0.1 * s}} for s in (1, 2, 4, 8)]
+    fit = bench.equal_error_fit(ladder, 0.002 + a / R, R)
+    assert fit["a"] == pytest.approx(a) and fit["reference_noise"] == pytest.approx(a / R)
+    assert fit["spp"] == pytest.approx(a / 0.002) and fit["extrapolated"]
+    assert fit["seconds"] == pytest.approx(fit["spp"] * np.median([(0.01 + 0.4) / 4, (0.01 + 0.8) / 8]))
     curve = [{"seconds": 0.0, "val_relmse": 1.0}, {"seconds": 1.0, "val_relmse": 0.5}, {"seconds": 2.0, "val_relmse": 0.1}]
     assert bench.time_to_error(curve, 0.3) == pytest.approx(1.5)
     assert bench.time_to_error(curve, 0.01) is None
