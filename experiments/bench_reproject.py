@@ -50,6 +50,12 @@ CAM_TARGET_DIR = (0.5, 0.1, 0.0)  # the target moves less: the camera also turns
 OBJ_TRANSLATION_DIR = (-1.0, 0.0, 0.6)
 OBJ_DEG_PER_UNIT = 60.0  # turn of the object about its centre per unit of amplitude
 LIGHT_DIR = (1.0, 0.0, 0.5)  # light motion of the glossy case, per unit of sweep
+# The motions are centred on the scene's default camera moved by this offset (world units). At the exactly
+# symmetric default Cornell camera the rays along the image diagonals hit the seams where two wall
+# rectangles meet and miss both: 37 "crack" pixels at 256x256 come back as background (Z = +inf) inside
+# the box. A ground-truth frame at that pose (alpha = 1/2 of a symmetric camera motion) then holds black
+# pixels no reprojection can predict (-6 dB). 1e-4 units off the symmetric pose already has none.
+CAMERA_OFFSET = (0.013, 0.007, 0.0)
 
 
 @dataclass
@@ -59,6 +65,7 @@ class BenchSection:
     # Target max screen displacement between I-frames, px at speed_reference_width (scaled with camera.width).
     speeds: Dict[str, float] = field(default_factory=lambda: {"slow": 3.0, "moderate": 10.0, "fast": 30.0})
     speed_reference_width: int = 256
+    camera_offset: List[float] = field(default_factory=lambda: list(CAMERA_OFFSET))  # off the symmetric pose (cracks)
     run_speeds: List[str] = field(default_factory=lambda: ["slow", "moderate", "fast"])  # keys of speeds to run
     ns: List[int] = field(default_factory=lambda: [2, 4, 8])
     methods: List[str] = field(default_factory=lambda: list(METHODS))
@@ -85,8 +92,12 @@ class BenchSection:
     timing_render_repeats: int = 5
     timing_reference_spp: int = 256
     timing_reference_repeats: int = 1
+    # Anti-aliased variant: colour supersampled aa_supersample^2 per pixel (G-buffer, flows at pixel centres);
+    # 0 or 1 disables it. Same world motions as the main cases.
+    aa_supersample: int = 3
+    aa_speeds: List[str] = field(default_factory=lambda: ["moderate"])
+    aa_ns: List[int] = field(default_factory=lambda: [4])
     plots: bool = True
-    progress: bool = True
 
 
 @dataclass
@@ -101,8 +112,10 @@ ConfigStore.instance().store(name="bench_schema", node=BenchConfig)
 # Scenes, motions, rendering
 # --------------------------------------------------------------------------------------------------
 
-def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_sweep: float = 0.0):
-    """rrf.animation.Motion of scenario ``kind`` (camera | object | both | light) at amplitude ``s``."""
+def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_sweep: float = 0.0,
+                    camera_offset=CAMERA_OFFSET):
+    """rrf.animation.Motion of scenario ``kind`` (camera | object | both | light) at amplitude ``s``,
+    centred on the scene's default camera moved by ``camera_offset`` (see CAMERA_OFFSET)."""
     import numpy as np
 
     from rrf.animation import Motion
@@ -111,6 +124,7 @@ def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_s
         raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(SCENARIOS)}")
     d = scene.defaults
     o, t, l = (np.asarray(v, np.float64) for v in (d.camera_origin, d.camera_target, d.light))
+    o = o + np.asarray(camera_offset, np.float64)
     pair = lambda x, dx: (tuple(x - 0.5 * dx), tuple(x + 0.5 * dx))
     cam = kind in ("camera", "both")
     obj = kind in ("object", "both")
@@ -171,12 +185,12 @@ def measure_displacement(scene, motion, pivot) -> dict:
 
 
 def calibrate(scene, kind: str, target_px: float, width: int, height: int, steps: int = 5, tol: float = 0.02,
-              s0: float = 0.1) -> tuple[float, dict]:
+              s0: float = 0.1, camera_offset=CAMERA_OFFSET) -> tuple[float, dict]:
     """Amplitude s whose max screen displacement is ``target_px`` (secant steps on s); (s, stats)."""
     import numpy as np
 
     pivot = rest_pivot(scene, scene.defaults.movable[0] if kind in ("object", "both") else None)
-    meas = lambda s: measure_displacement(scene, scenario_motion(scene, kind, s, width, height), pivot)
+    meas = lambda s: measure_displacement(scene, scenario_motion(scene, kind, s, width, height, camera_offset=camera_offset), pivot)
     s, st = s0, meas(s0)
     hist = [(0.0, 0.0), (s, st["max_px"])]
     for _ in range(max(0, steps)):
@@ -191,24 +205,80 @@ def calibrate(scene, kind: str, target_px: float, width: int, height: int, steps
     return float(s), st
 
 
-def render_states(scene, model, motion, us, pivot):
-    """[(state, poses, RenderedFrame)] at normalised times ``us`` (the RRF renderer, deterministic)."""
+def render_states(scene, model, motion, us, pivot, supersample: int = 1) -> list[dict]:
+    """Frames at normalised times ``us`` from the RRF renderer (deterministic): per frame the state, the
+    object poses, linear rgb, the pixel-centre G-buffer and the render time (ms).
+
+    ``supersample`` > 1 renders the colour at that many samples per pixel side (a regular grid over
+    the pixel) and box-filters it (an anti-aliased frame); the G-buffer (depth, flows, edge masks)
+    stays the pixel-centre one of the frame's own size."""
     from rrf.animation import apply_state, state_at
+    from rrf.camera import make_camera
+    from rrf.gbuffer import trace_gbuffer
     from rrf.renderer import render_frame
 
+    ss = max(1, int(supersample))
     out = []
     for u in us:
         st = state_at(motion, float(u), pivot)
         poses = apply_state(scene, st)
-        out.append((st, poses, render_frame(scene, model, st.camera, st.light[None])))
+        c = st.camera
+        if ss == 1:
+            fr = render_frame(scene, model, c, st.light[None])
+            rgb, g = fr.rgb, fr.gbuffer
+        else:
+            big = make_camera(c.origin, c.target, c.up, c.fov, c.width * ss, c.height * ss)
+            fr = render_frame(scene, model, big, st.light[None])
+            rgb = fr.rgb.reshape(c.height, ss, c.width, ss, 3).mean(axis=(1, 3))
+            g = trace_gbuffer(scene, c).gbuffer
+        out.append({"state": st, "poses": poses, "rgb": rgb.astype("float32"), "gbuffer": g, "ms": fr.times_ms["total"]})
     scene.reset_poses()
     return out
 
 
-def case_frames(scene, model, motion, ns, pivot) -> dict:
+def edge_mask(g) -> "np.ndarray":
+    """Pixels next to a geometric discontinuity of G-buffer ``g`` (3x3 neighbourhood): another object,
+    a depth jump (> 2% relative, or surface against background) or a crease (normals > ~25 deg apart).
+    On a frame with one sample at each pixel centre these edges are aliased steps whose sub-pixel
+    position no image-based method can recover exactly."""
+    import numpy as np
+
+    H, W = g.depth.shape
+    oid = np.pad(g.object_id, 1, mode="edge")
+    z = np.pad(np.where(np.isfinite(g.depth), g.depth, np.inf), 1, mode="edge")
+    nrm = np.pad(g.normal, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    c_oid, c_z, c_n = oid[1:-1, 1:-1], z[1:-1, 1:-1], nrm[1:-1, 1:-1]
+    m = np.zeros((H, W), bool)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di == dj == 0:
+                continue
+            sl = (slice(1 + di, 1 + di + H), slice(1 + dj, 1 + dj + W))
+            zo = z[sl]
+            fin = np.isfinite(zo) & np.isfinite(c_z)
+            jump = np.where(fin, np.abs(zo - np.where(fin, c_z, 0)) > 0.02 * np.minimum(np.where(fin, zo, 1), np.where(fin, c_z, 1)),
+                            np.isfinite(zo) != np.isfinite(c_z))
+            crease = (nrm[sl] * c_n).sum(-1) < 0.9
+            m |= (oid[sl] != c_oid) | jump | (crease & fin)
+    return m
+
+
+def border_mask(height: int, width: int, band: int) -> "np.ndarray":
+    """Pixels within ``band`` px of the screen border (where content enters or leaves the screen)."""
+    import numpy as np
+
+    m = np.ones((height, width), bool)
+    b = int(max(0, band))
+    if 2 * b < height and 2 * b < width:
+        m[b:height - b, b:width - b] = False
+    return m
+
+
+def case_frames(scene, model, motion, ns, pivot, supersample: int = 1) -> dict:
     """I-frames (with flows) at u = 0, 1 and ground truth at every alpha = k / n for n in ``ns``.
 
-    Renders u = j / L, j = 0..L, L = lcm(ns), once: every k / n is one of them."""
+    Renders u = j / L, j = 0..L, L = lcm(ns), once: every k / n is one of them. Besides the frames:
+    the flow statistics and, per ground-truth frame, its edge mask (``edge_mask``)."""
     import math
 
     from frames.exr import FrameBuffers
@@ -217,14 +287,15 @@ def case_frames(scene, model, motion, ns, pivot) -> dict:
     L = 1
     for n in ns:
         L = L * int(n) // math.gcd(L, int(n))
-    rendered = render_states(scene, model, motion, [j / L for j in range(L + 1)], pivot)
-    (s0, p0, f0), (s1, p1, f1) = rendered[0], rendered[-1]
-    fwd, bwd = flows_between(f0.gbuffer, s0, p0, f1.gbuffer, s1, p1)
-    prev = FrameBuffers(f0.rgb, f0.gbuffer.depth, fwd, None)
-    nxt = FrameBuffers(f1.rgb, f1.gbuffer.depth, None, bwd)
-    gts = {int(n): [rendered[k * (L // int(n))][2].rgb for k in range(1, int(n))] for n in ns}
-    return {"prev": prev, "next": nxt, "gts": gts, "flow": flow_stats(fwd, f0.gbuffer.depth, bwd, f1.gbuffer.depth),
-            "render_ms": [r[2].times_ms["total"] for r in rendered]}
+    r = render_states(scene, model, motion, [j / L for j in range(L + 1)], pivot, supersample)
+    a, b = r[0], r[-1]
+    fwd, bwd = flows_between(a["gbuffer"], a["state"], a["poses"], b["gbuffer"], b["state"], b["poses"])
+    prev = FrameBuffers(a["rgb"], a["gbuffer"].depth, fwd, None)
+    nxt = FrameBuffers(b["rgb"], b["gbuffer"].depth, None, bwd)
+    gts = {int(n): [r[k * (L // int(n))]["rgb"] for k in range(1, int(n))] for n in ns}
+    edges = {int(n): [edge_mask(r[k * (L // int(n))]["gbuffer"]) for k in range(1, int(n))] for n in ns}
+    return {"prev": prev, "next": nxt, "gts": gts, "edges": edges, "supersample": int(supersample),
+            "flow": flow_stats(fwd, a["gbuffer"].depth, bwd, b["gbuffer"].depth), "render_ms": [x["ms"] for x in r]}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -272,65 +343,182 @@ def _methods(b) -> list[str]:
     return ms
 
 
-def evaluate_case(frames: dict, n: int, params, methods, repeats: int, with_flip: bool, meta: dict) -> list[dict]:
-    import warnings
+def _stats(ms) -> dict:
+    import statistics
 
-    from reproject.evaluate import evaluate
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rows = evaluate(frames["prev"], frames["next"], frames["gts"][n], params=params, methods=methods,
-                        repeats=repeats, with_flip=with_flip)
-    return [{**meta, "n": int(n), **r} for r in rows]
+    return {"ms": float(statistics.median(ms)), "ms_min": float(min(ms)), "ms_max": float(max(ms))}
 
 
-def run_scenarios(cfg, scene, model, log=print) -> tuple[list[dict], list[dict], dict]:
-    """(per-B-frame rows, case records, case frames of the ablation case) for every scenario x speed x n."""
+def _timed_jit(fn, args, repeats: int):
+    """One warm-up call (compiles), then ``repeats`` timed calls up to block_until_ready."""
+    import time
+
+    import jax
+
+    out = jax.block_until_ready(fn(*args))
+    ms = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        ms.append((time.perf_counter() - t0) * 1e3)
+    return out, ms
+
+
+def run_methods(prev, nxt, n: int, params, methods, repeats: int) -> dict:
+    """method -> [{rgb, fail, ms: [..]} for k = 1..n-1]: the bidirectional method (reproject.interpolate)
+    and the baselines (reproject.baselines), each timed as reproject.evaluate times them: median of
+    ``repeats`` runs after a warm-up; minterpolate's ms is one ffmpeg process (PNG encode, run, decode)
+    divided by n - 1."""
+    import time
+
+    import numpy as np
+
+    from reproject import baselines as bl
+    from reproject.interpolate import check_pair, interpolate
+
+    rgb0, z0, vf, rgb1, z1, vb = check_pair(prev, nxt)
+    out = {}
+    for m in methods:
+        if m == "bidirectional":
+            runs = [interpolate(prev, nxt, n, params, warmup=(r == 0)) for r in range(repeats)]
+            out[m] = [{"rgb": f.rgb, "fail": f.fail, "ms": [r[k].ms for r in runs], "source": f.source}
+                      for k, f in enumerate(runs[-1])]
+        elif m == "minterpolate":
+            ms, frames = [], None
+            try:
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    frames = bl.ffmpeg_minterpolate(rgb0, rgb1, n)
+                    ms.append((time.perf_counter() - t0) * 1e3 / (n - 1))
+            except bl.FFmpegUnavailable as exc:
+                print(f"minterpolate skipped: {exc}", file=sys.stderr)
+                continue
+            out[m] = [{"rgb": f, "fail": np.zeros(z0.shape, bool), "ms": ms} for f in frames]
+        else:
+            res = []
+            for k in range(1, n):
+                a = np.float32(k / n)
+                if m == "reverse":
+                    fn, args = bl.reverse_reprojection, (rgb0, z0, vf, a, np.float32(params.eps1))
+                elif m == "splat":
+                    fn, args = bl.forward_splat, (rgb0, z0, vf, a)
+                elif m == "crossfade":
+                    fn, args = bl.crossfade, (rgb0, rgb1, a)
+                else:
+                    raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
+                o, ms = _timed_jit(fn, args, repeats)
+                res.append({"rgb": np.asarray(o.rgb, np.float32), "fail": np.asarray(o.fail, bool), "ms": ms})
+            out[m] = res
+    return out
+
+
+def masked_psnr(x, ref, mask) -> float | None:
+    """PSNR (dB, sRGB clamped, as frames.metrics.psnr) over the pixels where ``mask`` is True."""
+    import numpy as np
+
+    from frames.metrics import srgb_encode
+
+    if not mask.any():
+        return None
+    se = ((srgb_encode(x) - srgb_encode(ref)) ** 2).mean(-1)
+    mse = float(se[mask].mean())
+    return 100.0 if mse <= 1e-10 else float(-10.0 * np.log10(mse))
+
+
+def frame_metrics(rgb, gt, fail, edges, border, with_flip: bool) -> dict:
+    """Full-frame PSNR / FLIP / relMSE / fail fraction, and the diagnostics: PSNR off geometric edges
+    (``edges``), PSNR inside (off edges and off the screen-border band ``border``), and the shares of
+    the squared sRGB error on edges and on the border band."""
+    import numpy as np
+
+    from frames.metrics import flip, psnr, relmse, srgb_encode
+
+    rgb = np.asarray(rgb, np.float32)
+    se = ((srgb_encode(rgb) - srgb_encode(gt)) ** 2).mean(-1)
+    tot = float(se.sum())
+    inner = ~edges & ~border
+    return {
+        "psnr": psnr(rgb, gt), "flip": flip(rgb, gt) if with_flip else None, "relmse": relmse(rgb, gt),
+        "fail_fraction": float(np.mean(fail)), "fail_fraction_inner": float(np.mean(fail[~border])) if (~border).any() else None,
+        "psnr_off_edges": masked_psnr(rgb, gt, ~edges), "psnr_inner": masked_psnr(rgb, gt, inner),
+        "edge_error_share": float(se[edges].sum() / tot) if tot > 0 else 0.0,
+        "border_error_share": float(se[border & ~edges].sum() / tot) if tot > 0 else 0.0,
+        "edge_fraction": float(edges.mean()),
+    }
+
+
+def evaluate_case(frames: dict, n: int, params, methods, repeats: int, with_flip: bool, meta: dict,
+                  keep_images: bool = False):
+    """Rows (one per method and k) of one case; with ``keep_images`` also the method outputs."""
+    import numpy as np
+
+    out = run_methods(frames["prev"], frames["next"], n, params, methods, repeats)
+    H, W = frames["prev"].depth.shape
+    band = int(np.ceil(frames["flow"]["max_px"])) + 1
+    border = border_mask(H, W, band)
+    rows = []
+    for m, per_k in out.items():
+        for k, f in enumerate(per_k, start=1):
+            gt = frames["gts"][n][k - 1]
+            rows.append({**meta, "n": int(n), "method": m, "k": k, "alpha": k / n, "border_band_px": band,
+                         **frame_metrics(f["rgb"], gt, f["fail"], frames["edges"][n][k - 1], border, with_flip),
+                         **_stats(f["ms"])})
+    return (rows, out) if keep_images else rows
+
+
+def run_scenarios(cfg, scene, model, log=print, supersample: int = 1, speeds=None, ns=None, amplitudes=None,
+                  keep_case=None) -> tuple[list[dict], list[dict], dict]:
+    """(per-B-frame rows, case records, frames of case ``keep_case`` = (scenario, speed)) for every
+    scenario x speed x n. ``amplitudes`` {(scenario, speed): s} reuses calibrated motions."""
     b = cfg.bench
     W, H = int(cfg.camera.width), int(cfg.camera.height)
     px_scale = W / float(b.speed_reference_width)
     params = search_params(cfg)
     methods = _methods(b)
-    ns = sorted({int(n) for n in b.ns} | ({int(n) for n in b.ablation_ns} if b.ablation else set()))
+    eval_ns = [int(n) for n in (ns if ns is not None else b.ns)]
+    render_ns = sorted(set(eval_ns) | ({int(n) for n in b.ablation_ns} if keep_case else set()))
     rows, cases, keep = [], [], {}
     for kind in b.scenarios:
         if kind not in SCENARIOS:
             raise ValueError(f"bench.scenarios: unknown {kind!r}; choose from {', '.join(SCENARIOS)}")
-        for speed in b.run_speeds:
+        for speed in (speeds if speeds is not None else b.run_speeds):
             if speed not in b.speeds:
                 raise ValueError(f"bench.run_speeds: {speed!r} is not a key of bench.speeds ({', '.join(b.speeds)})")
             tgt = float(b.speeds[speed]) * px_scale
-            s, cal = calibrate(scene, kind, tgt, W, H, int(b.calibrate_steps), float(b.calibrate_tolerance))
-            motion = scenario_motion(scene, kind, s, W, H)
+            if amplitudes and (kind, speed) in amplitudes:
+                s = amplitudes[kind, speed]
+            else:
+                s, _ = calibrate(scene, kind, tgt, W, H, int(b.calibrate_steps), float(b.calibrate_tolerance),
+                                 camera_offset=list(b.camera_offset))
+            motion = scenario_motion(scene, kind, s, W, H, camera_offset=list(b.camera_offset))
             pivot = rest_pivot(scene, motion.object_id)
-            fr = case_frames(scene, model, motion, ns, pivot)
+            fr = case_frames(scene, model, motion, render_ns, pivot, supersample)
             case = {"scenario": kind, "speed": speed, "target_px": tgt, "amplitude": s, "width": W, "height": H,
-                    **{f"flow_{k}": v for k, v in fr["flow"].items()}}
+                    "supersample": int(supersample), **{f"flow_{k}": v for k, v in fr["flow"].items()},
+                    "render_ms_median": float(sorted(fr["render_ms"])[len(fr["render_ms"]) // 2])}
             cases.append(case)
-            log(f"[{kind}/{speed}] amplitude {s:.4f}: max displacement {fr['flow']['max_px']:.2f} px "
-                f"(target {tgt:.2f}, p99 {fr['flow']['p99_px']:.2f})")
-            meta = {k: case[k] for k in ("scenario", "speed", "target_px", "amplitude", "width", "height")}
+            log(f"[{kind}/{speed}{' AA x%d' % supersample if supersample > 1 else ''}] amplitude {s:.4f}: max displacement "
+                f"{fr['flow']['max_px']:.2f} px (target {tgt:.2f}, p99 {fr['flow']['p99_px']:.2f})")
+            meta = {k: case[k] for k in ("scenario", "speed", "target_px", "amplitude", "width", "height", "supersample")}
             meta["max_px"] = fr["flow"]["max_px"]
-            for n in (int(n) for n in b.ns):
+            for n in eval_ns:
                 rows += evaluate_case(fr, n, params, methods, int(b.repeats), bool(b.flip), meta)
-            if b.ablation and kind == b.ablation_scenario and speed == b.ablation_speed:
+            if keep_case is not None and (kind, speed) == tuple(keep_case):
                 keep = {"frames": fr, "meta": meta}
     return rows, cases, keep
 
 
 def run_ablation(cfg, keep: dict) -> list[dict]:
-    from reproject.evaluate import sweep
-
+    """The bidirectional method with every on/off combination of its seeds (plain, dual, latest)."""
     b = cfg.bench
     if not keep:
         return []
     fr, meta = keep["frames"], keep["meta"]
-    variants = {name: search_params(cfg, **flags) for name, flags in init_variants().items()}
     rows = []
     for n in (int(n) for n in b.ablation_ns):
-        for r in sweep(fr["prev"], fr["next"], fr["gts"][n], variants, repeats=int(b.repeats), with_flip=False):
-            rows.append({**meta, "n": n, "variant": r["method"], **{k: v for k, v in r.items() if k != "method"},
-                         "method": "bidirectional"})
+        for name, flags in init_variants().items():
+            rs = evaluate_case(fr, n, search_params(cfg, **flags), ["bidirectional"], int(b.repeats), False, meta)
+            rows += [{**r, "variant": name, **{f"init_{f}": bool(flags[f]) for f in INIT_FLAGS}} for r in rs]
     return rows
 
 
@@ -366,17 +554,16 @@ def run_glossy(cfg, out_dir, main_scene, main_model, log=print) -> tuple[list[di
             gcfg = _scene_cfg(cfg, name, b.glossy_run_dir if name == b.glossy_scene else None)
             scene = load_scene_from_config(gcfg.scene)
             model, _, _ = obtain_model(gcfg, scene)
-        motion = scenario_motion(scene, "light", 0.0, W, H, light_sweep=float(b.glossy_light_sweep))
+        motion = scenario_motion(scene, "light", 0.0, W, H, light_sweep=float(b.glossy_light_sweep),
+                                 camera_offset=list(b.camera_offset))
         fr = case_frames(scene, model, motion, [n], None)
         meta = {"scenario": "light", "speed": f"sweep {float(b.glossy_light_sweep):g}", "scene": name,
                 "glossy": bool(scene.glossy.any()), "target_px": 0.0, "amplitude": float(b.glossy_light_sweep),
-                "width": W, "height": H, "max_px": fr["flow"]["max_px"]}
-        rows += evaluate_case(fr, n, params, methods, int(b.repeats), bool(b.flip), meta)
-        from reproject.interpolate import interpolate
-
+                "width": W, "height": H, "supersample": 1, "max_px": fr["flow"]["max_px"]}
+        rs, outs = evaluate_case(fr, n, params, methods, int(b.repeats), bool(b.flip), meta, keep_images=True)
+        rows += rs
         k = n // 2
-        bf = interpolate(fr["prev"], fr["next"], n, params)[k - 1]
-        images[name] = {"gt": fr["gts"][n][k - 1], "ours": bf.rgb, "alpha": k / n}
+        images[name] = {"gt": fr["gts"][n][k - 1], "ours": outs["bidirectional"][k - 1]["rgb"], "alpha": k / n}
         log(f"[light/{name}] mean PSNR of bidirectional: "
             f"{np.mean([r['psnr'] for r in rows if r['scene'] == name and r['method'] == 'bidirectional']):.2f} dB")
     files = {}
@@ -401,15 +588,16 @@ def run_timing(cfg, scene, model, cases, log=print) -> dict:
     case = next((c for c in cases if c["scenario"] == b.timing_scenario and c["speed"] == b.timing_speed), None)
     if case is None:
         s, _ = calibrate(scene, b.timing_scenario, float(b.speeds[b.timing_speed]) * int(cfg.camera.width) / float(b.speed_reference_width),
-                         int(cfg.camera.width), int(cfg.camera.height), int(b.calibrate_steps), float(b.calibrate_tolerance))
+                         int(cfg.camera.width), int(cfg.camera.height), int(b.calibrate_steps), float(b.calibrate_tolerance),
+                         camera_offset=list(b.camera_offset))
     else:
         s = case["amplitude"]
-    motion = scenario_motion(scene, b.timing_scenario, s, S, S)
+    motion = scenario_motion(scene, b.timing_scenario, s, S, S, camera_offset=list(b.camera_offset))
     pivot = rest_pivot(scene, motion.object_id)
     n = int(b.timing_n)
     fr = case_frames(scene, model, motion, [n], pivot)
     meta = {"scenario": b.timing_scenario, "speed": b.timing_speed, "amplitude": s, "width": S, "height": S,
-            "max_px": fr["flow"]["max_px"], "target_px": float(b.speeds[b.timing_speed]) * S / float(b.speed_reference_width)}
+            "supersample": 1, "max_px": fr["flow"]["max_px"], "target_px": float(b.speeds[b.timing_speed]) * S / float(b.speed_reference_width)}
     brow = evaluate_case(fr, n, search_params(cfg), ["bidirectional"], int(b.repeats), False, meta)
     b_ms = [r["ms"] for r in brow]
     st = state_at(motion, 0.0, pivot)
@@ -454,10 +642,12 @@ def case_summary(rows: list[dict]) -> list[dict]:
     fail fraction and ms (median over k of the per-frame medians)."""
     import statistics
 
-    keys = list(dict.fromkeys((r["scenario"], r["speed"], r["n"]) for r in rows))
+    key = lambda r: (r.get("scene"), r["scenario"], r["speed"], r["n"])
+    keys = list(dict.fromkeys(key(r) for r in rows))
     out = []
-    for sc, sp, n in keys:
-        rs = [r for r in rows if (r["scenario"], r["speed"], r["n"]) == (sc, sp, n)]
+    for kk in keys:
+        _, sc, sp, n = kk
+        rs = [r for r in rows if key(r) == kk]
         rec = {"scenario": sc, "speed": sp, "n": n, "max_px": rs[0]["max_px"], "methods": {}}
         if "scene" in rs[0]:
             rec["scene"] = rs[0]["scene"]
@@ -465,6 +655,10 @@ def case_summary(rows: list[dict]) -> list[dict]:
             mr = [r for r in rs if r["method"] == m]
             rec["methods"][m] = {
                 "psnr": _mean([r["psnr"] for r in mr]), "psnr_min": min(r["psnr"] for r in mr),
+                "psnr_off_edges": _mean([r.get("psnr_off_edges") for r in mr]), "psnr_inner": _mean([r.get("psnr_inner") for r in mr]),
+                "edge_error_share": _mean([r.get("edge_error_share") for r in mr]),
+                "border_error_share": _mean([r.get("border_error_share") for r in mr]),
+                "fail_fraction_inner": _mean([r.get("fail_fraction_inner") for r in mr]),
                 "flip": _mean([r.get("flip") for r in mr]), "fail_fraction": _mean([r["fail_fraction"] for r in mr]),
                 "fail_fraction_max": max(r["fail_fraction"] for r in mr),
                 "ms": float(statistics.median([r["ms"] for r in mr])), "ms_min": min(r["ms_min"] for r in mr),
@@ -474,7 +668,7 @@ def case_summary(rows: list[dict]) -> list[dict]:
     return out
 
 
-def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate", n: int = 4) -> list[dict]:
+def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate", n: int = 4, label: str = "") -> list[dict]:
     """The issue's targets (reported, not asserted) on the diffuse scenarios at ``speed``, ``n``."""
     out = []
     for sc in dict.fromkeys(r["scenario"] for r in rows):
@@ -485,18 +679,20 @@ def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate"
         ours = by("bidirectional")
         if not ours:
             continue
-        tag = f"{sc}/{speed} ({ours[0]['max_px']:.1f} px), n={n}"
+        tag = f"{label}{sc}/{speed} ({ours[0]['max_px']:.1f} px), n={n}"
         worst = min(r["psnr"] for r in ours)
-        out.append({"case": tag, "target": "PSNR >= 40 dB at every alpha", "value": worst, "unit": "dB (min over alpha)",
+        inner = [r.get("psnr_inner") for r in ours]
+        out.append({"case": tag, "target": "PSNR >= 40 dB at every alpha", "value": worst,
+                    "unit": "dB (min over alpha; off edges and border: " + "/".join(_f(v, "{:.1f}") for v in inner) + ")",
                     "met": worst >= 40.0, "per_alpha": [round(r["psnr"], 3) for r in ours]})
         ff = max(r["fail_fraction"] for r in ours)
         out.append({"case": tag, "target": "fail fraction <= 0.5%", "value": 100 * ff, "unit": "% (max over alpha)", "met": ff <= 0.005})
         mean_ours = _mean([r["psnr"] for r in ours])
-        for m, need, label in (("reverse", 3.0, "one-directional (reverse reprojection)"), ("minterpolate", 6.0, "ffmpeg minterpolate")):
+        for m, need, what in (("reverse", 3.0, "one-directional (reverse reprojection)"), ("minterpolate", 6.0, "ffmpeg minterpolate")):
             other = by(m)
             if other:
                 gap = min(a["psnr"] - o["psnr"] for a, o in zip(ours, other))
-                out.append({"case": tag, "target": f">= {need:g} dB above {label}", "value": gap,
+                out.append({"case": tag, "target": f">= {need:g} dB above {what}", "value": gap,
                             "unit": f"dB (min over alpha; mean {mean_ours - _mean([o['psnr'] for o in other]):+.2f})",
                             "met": gap >= need})
     if timing:
@@ -514,22 +710,14 @@ def _f(v, fmt="{:.2f}"):
     return "-" if v is None else fmt.format(v)
 
 
-def markdown_summary(result: dict) -> str:
-    rows, cases = result["rows"], result["summary"]
-    methods = list(dict.fromkeys(r["method"] for r in rows))
-    info = result["info"]
-    lines = [f"# Reprojection benchmark: {info['scene']} {info['width']}x{info['height']}",
-             "",
-             f"Backend {info['backend']} (JAX {info['jax_backend']}); model {info['model_dir']} "
-             f"({info['num_partitions']} partitions, {info['num_params']} parameters); ground truth: the RRF renderer "
-             f"at t + alpha; PSNR dB (sRGB, clamped), mean over alpha = k/n (min in brackets for ours); "
-             f"ms: median per B-frame over {info['repeats']} runs after a warm-up [min-max].",
-             ""]
-    head = ["scenario", "speed", "max px", "n"] + [f"PSNR {m}" for m in methods] + ["FLIP ours", "fail % ours", "ms ours"]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+def case_table(cases: list[dict], methods: list[str]) -> list[str]:
+    """Markdown rows: per scenario / speed / n the mean PSNR per method over alpha (ours: min in
+    brackets), ours off geometric edges and inside (off edges and the screen-border band), the share
+    of our squared error on edges + border band, FLIP, fail fraction (whole / inside) and ms."""
+    head = (["scenario", "speed", "max px", "n"] + [f"PSNR {m}" for m in methods]
+            + ["ours off edges", "ours inside", "err on edges+border", "FLIP ours", "fail % ours (inside)", "ms ours"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in cases:
-        if c["scenario"] == "light":
-            continue
         M = c["methods"]
         cells = [c["scenario"], c["speed"], f"{c['max_px']:.1f}", str(c["n"])]
         for m in methods:
@@ -539,10 +727,34 @@ def markdown_summary(result: dict) -> str:
                 cells.append(f"**{M[m]['psnr']:.2f}** ({M[m]['psnr_min']:.2f})")
             else:
                 cells.append(f"{M[m]['psnr']:.2f}")
-        o = M.get("bidirectional", {})
-        cells += [_f(o.get("flip"), "{:.4f}"), _f(None if not o else 100 * o["fail_fraction"], "{:.3f}"),
-                  f"{o['ms']:.1f} [{o['ms_min']:.1f}-{o['ms_max']:.1f}]" if o else "-"]
+        o = M.get("bidirectional")
+        if o:
+            share = (o.get("edge_error_share") or 0.0) + (o.get("border_error_share") or 0.0)
+            cells += [_f(o.get("psnr_off_edges")), _f(o.get("psnr_inner")), f"{100 * share:.0f}%", _f(o.get("flip"), "{:.4f}"),
+                      f"{100 * o['fail_fraction']:.3f} ({_f(None if o.get('fail_fraction_inner') is None else 100 * o['fail_fraction_inner'], '{:.3f}')})",
+                      f"{o['ms']:.1f} [{o['ms_min']:.1f}-{o['ms_max']:.1f}]"]
+        else:
+            cells += ["-"] * 6
         lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def markdown_summary(result: dict) -> str:
+    rows, cases = result["rows"], result["summary"]
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    info = result["info"]
+    lines = [f"# Reprojection benchmark: {info['scene']} {info['width']}x{info['height']}",
+             "",
+             f"Backend {info['backend']} (JAX {info['jax_backend']}); model {info['model_dir']} "
+             f"({info['num_partitions']} partitions, {info['num_params']} parameters); ground truth: the RRF renderer "
+             f"at t + alpha; PSNR dB (sRGB, clamped), mean over alpha = k/n (min in brackets for ours); "
+             f"ms: median per B-frame over {info['repeats']} runs after a warm-up [min-max]. Diagnostics of ours: "
+             f"PSNR off geometric edges (pixels next to an object, depth or crease discontinuity of the ground truth's "
+             f"G-buffer: aliased steps of a one-sample-per-pixel renderer) and inside (also off a screen-border band as "
+             f"wide as the max displacement + 1 px, where content enters or leaves the screen); the share of the squared "
+             f"error on edges + border band; fail fraction of the whole frame and inside the band.",
+             ""]
+    lines += case_table(cases, methods)
     ms_line = ", ".join(f"{m} {_mean([c['methods'][m]['ms'] for c in cases if m in c['methods'] and c['scenario'] != 'light']):.1f}"
                         for m in methods if any(m in c["methods"] for c in cases))
     lines += ["", f"Median ms per B-frame by method (over cases): {ms_line}.", ""]
@@ -559,6 +771,11 @@ def markdown_summary(result: dict) -> str:
                 lines.append("| " + " | ".join([sc, f"{k}/{result['target_n']}"] + [_f(rk[m]["psnr"]) if m in rk else "-" for m in methods]
                              + [_f(o and o.get("flip"), "{:.4f}"), _f(o and 100 * o["fail_fraction"], "{:.3f}"),
                                 _f(o and o["ms"], "{:.1f}")]) + " |")
+        lines.append("")
+    if result.get("aa_rows"):
+        lines += [f"## Anti-aliased frames (colour {result['config']['bench']['aa_supersample']}x"
+                  f"{result['config']['bench']['aa_supersample']} supersampled, G-buffer and flows at pixel centres)", ""]
+        lines += case_table(result["aa_summary"], [m for m in methods if any(m in c["methods"] for c in result["aa_summary"])])
         lines.append("")
     if result.get("ablation"):
         ab = result["ablation"]
@@ -833,8 +1050,16 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
         f"model {model_dir} ({model.num_leaves} partitions)")
     timings = {}
     t = time.perf_counter()
-    rows, cases, keep = run_scenarios(cfg, scene, model, log)
+    keep_case = (b.ablation_scenario, b.ablation_speed) if b.ablation else None
+    rows, cases, keep = run_scenarios(cfg, scene, model, log, keep_case=keep_case)
     timings["scenarios_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    aa_rows, aa_cases = [], []
+    if int(b.aa_supersample) > 1 and list(b.aa_speeds) and list(b.aa_ns):
+        amps = {(c["scenario"], c["speed"]): c["amplitude"] for c in cases}
+        aa_rows, aa_cases, _ = run_scenarios(cfg, scene, model, log, supersample=int(b.aa_supersample),
+                                             speeds=list(b.aa_speeds), ns=list(b.aa_ns), amplitudes=amps)
+    timings["aa_s"] = time.perf_counter() - t
     t = time.perf_counter()
     ablation = run_ablation(cfg, keep) if b.ablation else []
     timings["ablation_s"] = time.perf_counter() - t
@@ -853,8 +1078,10 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
                  "repeats": int(b.repeats)},
         "target_speed": target_speed, "target_n": target_n,
         "cases": cases, "rows": rows, "summary": case_summary(rows), "ablation": ablation, "glossy": glossy,
+        "aa_cases": aa_cases, "aa_rows": aa_rows, "aa_summary": case_summary(aa_rows) if aa_rows else [],
         "glossy_summary": case_summary(glossy) if glossy else [], "timing": timing,
-        "targets": check_targets(rows, timing, target_speed, target_n),
+        "targets": check_targets(rows, timing, target_speed, target_n)
+        + (check_targets(aa_rows, None, target_speed, target_n, label=f"AA x{int(b.aa_supersample)} ") if aa_rows else []),
         "config": resolved_config(cfg), "versions": package_versions(),
     }
     files = {"results.json": str(out / "results.json"), "results.csv": str(out / "results.csv"),
@@ -865,7 +1092,8 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
     result["files"], result["runtime"] = files, timings
     md = markdown_summary(result) + f"\nRuntime {timings['total_s']:.0f} s.\n"
     write_json_atomic(out / "results.json", _jsonable(result))
-    csv_rows = ([{"table": "main", **r} for r in rows] + [{"table": "ablation", **r} for r in ablation]
+    csv_rows = ([{"table": "main", **r} for r in rows] + [{"table": "aa", **r} for r in aa_rows]
+                + [{"table": "ablation", **r} for r in ablation]
                 + [{"table": "glossy", **r} for r in glossy] + ([{"table": "timing", **r} for r in timing["bframe_rows"]] if timing else []))
     write_csv(out / "results.csv", csv_rows)
     write_atomic(out / "summary.md", lambda tmp: open(tmp, "w").write(md), suffix=".md")

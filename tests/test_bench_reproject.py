@@ -1,0 +1,80 @@
+"""The reprojection benchmark (experiments.bench_reproject) end to end at a tiny size: one camera-motion
+scenario, n = 2, no ffmpeg, no FLIP; a throw-away RRF trained in a temporary folder."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
+
+TINY = [
+    "camera.width=64", "camera.height=64",
+    "bench.scenarios=[camera]", "bench.run_speeds=[fast]", "bench.ns=[2]",
+    "bench.ablation=false", "bench.glossy=false", "bench.timing=false", "bench.aa_supersample=0",
+    "bench.ffmpeg=false", "bench.flip=false", "bench.repeats=1", "bench.calibrate_steps=2",
+    # A throw-away model (its accuracy does not matter: I-frames and ground truth share the renderer).
+    "data.train_lights=2", "data.train_cameras=1", "data.val_lights=1", "data.val_cameras=1",
+    "data.test_lights=1", "data.test_cameras=1", "data.width=8", "data.height=8", "data.spp=4",
+    "model.hidden=[4]", "partition.max_depth=0", "partition.max_leaves=1", "train.iterations=5",
+]
+
+
+def _compose(overrides):
+    from hydra import compose, initialize_config_dir
+
+    import experiments.bench_reproject  # noqa: F401  (registers bench_schema)
+
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("bench_reproject", overrides=overrides)
+
+
+@pytest.fixture(scope="module")
+def bench_run(tmp_path_factory):
+    import os
+
+    from experiments.bench_reproject import run_bench
+
+    work = tmp_path_factory.mktemp("bench")
+    cwd = os.getcwd()
+    os.chdir(work)  # the model cache (runs/models) and data cache (.cache) land in the temporary folder
+    try:
+        cfg = _compose(TINY)
+        out = work / "out"
+        result = run_bench(cfg, out, log=lambda *a: None)
+    finally:
+        os.chdir(cwd)
+    return result, out
+
+
+def test_outputs_and_structure(bench_run):
+    result, out = bench_run
+    for name in ("results.json", "results.csv", "summary.md", "plots/psnr_vs_n.png", "plots/psnr_vs_speed.png",
+                 "plots/psnr_vs_ms.png", "plots/fail_vs_speed.png"):
+        assert (out / name).is_file(), name
+    assert not [p for p in out.rglob(".*") if p.is_file()], "temporary files left behind"
+    data = json.loads((out / "results.json").read_text())
+    assert {"rows", "summary", "cases", "targets", "config", "versions", "info"} <= set(data)
+    assert data["info"]["backend"] in ("llvm_ad_rgb", "scalar_rgb") and data["versions"]["jax"]
+    assert data["config"]["bench"]["ns"] == [2]
+    methods = {r["method"] for r in data["rows"]}
+    assert methods == {"bidirectional", "reverse", "splat", "crossfade"}  # no ffmpeg
+    for r in data["rows"]:
+        assert r["scenario"] == "camera" and r["n"] == 2 and r["k"] == 1 and r["alpha"] == 0.5
+        assert r["ms_min"] <= r["ms"] <= r["ms_max"]
+        assert 0.0 <= r["fail_fraction"] <= 1.0 and r["psnr"] > 0
+        for key in ("psnr_off_edges", "psnr_inner", "edge_error_share", "border_error_share", "max_px"):
+            assert key in r
+    (case,) = data["cases"]
+    assert case["flow_max_px"] > 0 and case["width"] == 64
+    csv_lines = (out / "results.csv").read_text().splitlines()
+    assert len(csv_lines) == 1 + len(data["rows"]) and "psnr" in csv_lines[0]
+    md = (out / "summary.md").read_text()
+    assert "| camera | fast |" in md and "Targets" in md
+
+
+def test_bidirectional_beats_crossfade_on_camera_motion(bench_run):
+    result, _ = bench_run
+    psnr = {r["method"]: r["psnr"] for r in result["rows"]}
+    assert psnr["bidirectional"] > psnr["crossfade"] + 1.0, psnr
