@@ -10,9 +10,10 @@ Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and bac
       forward:  (1 - alpha) I_t[q^f] + alpha I_{t+1}[q^f + V^f_t[q^f].xy]
       backward: (1 - alpha) I_t[q^b + V^b_{t+1}[q^b].xy] + alpha I_{t+1}[q^b]
 - both converged, different surfaces: the nearer (smaller z) one alone, I_t[q^f] or I_{t+1}[q^b];
-- one converged: that one alone; none: failed, filled by the fallback. Built in here is the
-  "residual" fallback, the lower-residual direction's own colour; a caller's re-render callback
-  is composited on the host (interpolate.py).
+- one converged: that one alone; none: failed, filled by the fallback. Built in here are the
+  "residual" fallback, the lower-residual direction's own colour, and "farther", the own colour of
+  the direction whose search ended on the farther surface (ties by residual), for disocclusions; a
+  caller's re-render callback is composited on the host (interpolate.py).
 """
 from __future__ import annotations
 
@@ -57,6 +58,7 @@ def shade(
     eps1,
     eps2,
     color_filter: str = "bilinear",
+    fill: str = "residual",
 ) -> Shading:
     """Combine the two searches into the B-frame colour (see module docstring)."""
     look = bilinear if color_filter == "bilinear" else nearest
@@ -82,7 +84,11 @@ def shade(
     fail = ~cf & ~cb
 
     w = lambda m: m[..., None]
-    fallback = jnp.where(w(fwd_better), c0_f, c1_b)
+    if fill == "farther":  # inf > inf is False and inf == inf True: two background ends tie, residual decides
+        pick_f = (fwd.depth > bwd.depth) | ((fwd.depth == bwd.depth) & fwd_better)
+    else:
+        pick_f = fwd_better
+    fallback = jnp.where(w(pick_f), c0_f, c1_b)
     rgb = jnp.where(
         w(use_blend),
         jnp.where(w(fwd_better), blend_f, blend_b),
