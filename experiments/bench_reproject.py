@@ -40,7 +40,9 @@ from experiments.common import check_overrides, one_line_errors
 from experiments.config import Config
 
 SCENARIOS = ("camera", "object", "both")
-METHODS = ("bidirectional", "reverse", "splat", "crossfade", "minterpolate")
+# "bidirectional_farther": the bidirectional method with SearchParams(fill="farther") (failed pixels take the
+# colour of the search that ended on the farther surface instead of the lower-residual one).
+METHODS = ("bidirectional", "bidirectional_farther", "reverse", "splat", "crossfade", "minterpolate")
 INIT_FLAGS = ("plain", "dual", "latest")
 
 # Motion directions per unit of amplitude s (world units); the motion runs from -s/2 to +s/2 about the
@@ -366,9 +368,11 @@ def _timed_jit(fn, args, repeats: int):
 
 def run_methods(prev, nxt, n: int, params, methods, repeats: int) -> dict:
     """method -> [{rgb, fail, ms: [..]} for k = 1..n-1]: the bidirectional method (reproject.interpolate)
-    and the baselines (reproject.baselines), each timed as reproject.evaluate times them: median of
+    (and its farther-fill variant) and the baselines (reproject.baselines), each timed as
+    reproject.evaluate times them: median of
     ``repeats`` runs after a warm-up; minterpolate's ms is one ffmpeg process (PNG encode, run, decode)
     divided by n - 1."""
+    import dataclasses
     import time
 
     import numpy as np
@@ -379,8 +383,9 @@ def run_methods(prev, nxt, n: int, params, methods, repeats: int) -> dict:
     rgb0, z0, vf, rgb1, z1, vb = check_pair(prev, nxt)
     out = {}
     for m in methods:
-        if m == "bidirectional":
-            runs = [interpolate(prev, nxt, n, params, warmup=(r == 0)) for r in range(repeats)]
+        if m in ("bidirectional", "bidirectional_farther"):
+            p = params if m == "bidirectional" else dataclasses.replace(params, fill="farther")
+            runs = [interpolate(prev, nxt, n, p, warmup=(r == 0)) for r in range(repeats)]
             out[m] = [{"rgb": f.rgb, "fail": f.fail, "ms": [r[k].ms for r in runs], "source": f.source}
                       for k, f in enumerate(runs[-1])]
         elif m == "minterpolate":
