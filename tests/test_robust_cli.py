@@ -10,7 +10,7 @@ Not repeated here (covered elsewhere): the reference command's bad input and ove
 search parameters (test_reproject_cli.py), scene and box errors in-process (test_foundation_scenes.py).
 
 All cases start at once (they are independent) after one tiny model has been trained on an XML
-scene; on 2 cores the module takes about 30 s.
+scene; on 2 idle cores the default cases take about 25 s.
 """
 from __future__ import annotations
 
@@ -159,10 +159,9 @@ def _cases(t: Path, f: Path) -> dict:
 
 
 # Run by default (one or two per kind of bad input and command); the rest run with -m slow.
-FAST = ["train_unknown_key", "train_data_spp_0", "train_two_emitters", "train_empty_box", "train_bad_attribute",
-        "render_unknown_key", "render_corrupt_model", "render_other_scene", "render_changed_xml", "render_light_shape",
-        "interp_unknown_key", "interp_missing_z", "interp_inf_flow", "animate_unknown_key", "animate_n_0",
-        "animate_other_scene"]
+FAST = ["train_unknown_key", "train_data_spp_0", "train_two_emitters", "train_bad_attribute",
+        "render_unknown_key", "render_corrupt_model", "render_changed_xml", "render_light_shape",
+        "interp_unknown_key", "interp_missing_z", "interp_inf_flow", "animate_unknown_key", "animate_n_0"]
 SLOW = [n for n in _cases(Path("t"), Path("f")) if n not in FAST]
 
 

@@ -349,9 +349,10 @@ def test_depth_at_the_near_plane_is_scale_free():
 
 def test_search_precision_on_wide_frames_float32_vs_float64():
     """A 1 x 8192 frame of a linear ramp moving 0.37 px: the B-frame must be the ramp shifted by
-    alpha * 0.37 px. float32 pixel positions near x = 8192 have a spacing of 2^-11 px, so the
-    search and the bilinear lookup lose precision there; the error against the float64 answer,
-    expressed in pixels, must stay below 4 such spacings (measured: about 1e-3 px)."""
+    alpha * 0.37 px. float32 pixel positions just below x = 8192 have a spacing of 2^-11 px, so
+    the search and the bilinear lookup lose precision there; the error against the float64
+    answer, in pixels, must stay below 4 float32 spacings at 8192 (4 x 2^-10 px; measured 6.7e-4
+    px, against 1.3e-6 px for x < 16)."""
     from frames.exr import FrameBuffers
     from reproject.interpolate import reproject_alpha
 

@@ -3,7 +3,8 @@
 
 - Two runs of the same command and seed in separate cache and run folders make bit-identical
   dataset shards (every array but the shard's generation time), model parameters and metrics
-  (every key but timings and the paths of the two folders).
+  (every key but timings and the paths of the two folders); by default through the interrupted
+  run below, with ``-m slow`` also for two uninterrupted runs.
 - A run killed with SIGKILL during data generation, started again and killed during training,
   then started a third time, keeps every shard the earlier processes finished (same mtime, never
   rewritten), resumes from the last round checkpoint (``train_state.npz``) and ends with the
@@ -93,12 +94,12 @@ def _arrays(path: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """A and B: the same uninterrupted command in separate folders (started together). C: the same
-    command killed once during data generation and once during training, then run to the end
-    (while A and B run). Returns the root folder and what C's kills left behind."""
+    """A: the uninterrupted command. C: the same command in other folders, killed once during data
+    generation and once during training, then run to the end (while A runs). Returns the root
+    folder and what C's kills left behind."""
     root = tmp_path_factory.mktemp("runs")
     procs = {t: subprocess.Popen(_cmd(root, t), cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for t in ("A", "B")}
+             for t in ("A",)}
     info = {}
     # kill 1: as soon as one shard is complete; the data of the other views is not made yet
     info["kill1_s"] = _start_and_kill(root, "C", lambda: len(_shards(root, "C")) >= 1)
@@ -123,8 +124,18 @@ def runs(tmp_path_factory):
     return root, info
 
 
-def test_same_config_and_seed_give_bit_identical_data_parameters_and_metrics(runs):
+@pytest.fixture(scope="module")
+def run_b(runs):
+    """B: the uninterrupted command once more, in its own folders."""
     root, _ = runs
+    p = subprocess.run(_cmd(root, "B"), cwd=root, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return root
+
+
+@pytest.mark.slow  # the default run checks the same through the interrupted run C (test below)
+def test_same_config_and_seed_give_bit_identical_data_parameters_and_metrics(run_b):
+    root = run_b
     a, b = _shards(root, "A"), _shards(root, "B")
     assert sorted(a) == sorted(b) and len(a) == 16  # 12 train + 2 val + 2 test views, one shard each
     (ka,), (kb,) = (list((root / f"cache_{t}").iterdir()) for t in "AB")
