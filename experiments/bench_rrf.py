@@ -27,12 +27,12 @@ class OptimizerRaceConfig:
     enabled: bool = True
     scene: str = "cornell_box"  # its main-budget dataset is used
     depth: int = 1  # uniform kd-tree depth: 2**depth fixed leaves
-    max_samples_per_leaf: int = 1024
+    max_samples_per_leaf: int = 2048
     hidden: List[int] = field(default_factory=lambda: [20, 10])
-    adam_steps: int = 1500
+    adam_steps: int = 1500  # the training default (train.iterations)
     adam_chunk: int = 50
     learning_rate: float = 1e-2
-    lm_iterations: int = 40
+    lm_iterations: int = 25
     lm_chunk: int = 1
 
 
