@@ -15,7 +15,7 @@ import jax
 import numpy as np
 import pytest
 
-from rrf import ensemble, features, mlp, normalize, partition, train
+from rrf import ensemble, features, normalize, partition
 
 U32 = 2.0 ** -24  # float32 unit roundoff
 
@@ -320,7 +320,7 @@ def test_radiance_up_to_1e4_and_down_to_0():
 
 # -------------------------------------------------------------------------- reprojection
 def test_depth_at_the_near_plane_is_scale_free():
-    """View depth at the near plane (Z and flow.Z scaled by 1e-30 or 1e-6, or Z = 0 everywhere):
+    """View depth at the near plane (Z and flow.Z scaled by 2^-100 ~ 8e-31 or 2^-20 ~ 1e-6, or Z = 0):
     the depth test is relative (|zf - zb| < eps2 * max), so B-frames equal those at Z scale 1
     bit for bit (powers of two: exact scaling) and stay finite; Z = 0 is one surface (no fail)."""
     from frames.exr import FrameBuffers
@@ -329,20 +329,18 @@ def test_depth_at_the_near_plane_is_scale_free():
 
     prev, nxt = demo_scene(16, 24).frames()
 
-    def scaled(s):
-        f = lambda fr, fl: FrameBuffers(fr.rgb, (fr.depth * s).astype(np.float32),  # noqa: E731
-                                        *(None if v is None else (v * [1, 1, s]).astype(np.float32) for v in (fr.fwd, fr.bwd)))
-        return f(prev, None), f(nxt, None)
+    def scaled(fr, s):
+        flows = (None if v is None else (v * [1, 1, s]).astype(np.float32) for v in (fr.fwd, fr.bwd))
+        return FrameBuffers(fr.rgb, (fr.depth * s).astype(np.float32), *flows)
 
     ref = interpolate(prev, nxt, 3)
     for s in (2.0 ** -100, 2.0 ** -20):
-        got = interpolate(*scaled(s), 3)
+        got = interpolate(scaled(prev, s), scaled(nxt, s), 3)
         for a, b in zip(got, ref):
             assert np.isfinite(a.rgb).all()
             np.testing.assert_array_equal(a.rgb, b.rgb)
             np.testing.assert_array_equal(a.fail, b.fail)
-    zero = lambda fr: FrameBuffers(fr.rgb, np.zeros_like(fr.depth), *(None if v is None else v * [1, 1, 0] for v in (fr.fwd, fr.bwd)))  # noqa: E731
-    for f in interpolate(zero(prev), zero(nxt), 3):
+    for f in interpolate(scaled(prev, 0.0), scaled(nxt, 0.0), 3):
         assert np.isfinite(f.rgb).all()
         assert f.fail_fraction <= max(r.fail_fraction for r in ref)
 

@@ -21,7 +21,6 @@ debug preset's runs.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
