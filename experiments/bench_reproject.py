@@ -51,7 +51,6 @@ CAM_ORIGIN_DIR = (1.0, 0.25, -0.5)  # sideways, up, forward
 CAM_TARGET_DIR = (0.5, 0.1, 0.0)  # the target moves less: the camera also turns
 OBJ_TRANSLATION_DIR = (-1.0, 0.0, 0.6)
 OBJ_DEG_PER_UNIT = 60.0  # turn of the object about its centre per unit of amplitude
-LIGHT_DIR = (1.0, 0.0, 0.5)  # light motion of the glossy case, per unit of sweep
 # The motions are centred on the scene's default camera moved by this offset (world units). At the exactly
 # symmetric default Cornell camera the rays along the image diagonals hit the seams where two wall
 # rectangles meet and miss both: 37 "crack" pixels at 256x256 come back as background (Z = +inf) inside
@@ -83,7 +82,10 @@ class BenchSection:
     glossy: bool = True
     glossy_scene: str = "cornell_glossy"
     glossy_compare_scene: str = "cornell_box"
-    glossy_light_sweep: float = 0.4  # world units the light moves between the I-frames
+    # Light path between the I-frames (world, inside the Cornell light box): low and in front, sweeping
+    # sideways, so the gold box's front face shows a highlight that moves across it.
+    glossy_light_start: List[float] = field(default_factory=lambda: [-0.4, 0.35, 0.5])
+    glossy_light_end: List[float] = field(default_factory=lambda: [0.4, 0.35, 0.5])
     glossy_n: int = 4
     glossy_run_dir: Optional[str] = None  # trained model of glossy_scene; None: obtain_model's cache
     timing: bool = True
@@ -114,10 +116,11 @@ ConfigStore.instance().store(name="bench_schema", node=BenchConfig)
 # Scenes, motions, rendering
 # --------------------------------------------------------------------------------------------------
 
-def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_sweep: float = 0.0,
+def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_path=None,
                     camera_offset=CAMERA_OFFSET):
     """rrf.animation.Motion of scenario ``kind`` (camera | object | both | light) at amplitude ``s``,
-    centred on the scene's default camera moved by ``camera_offset`` (see CAMERA_OFFSET)."""
+    centred on the scene's default camera moved by ``camera_offset`` (see CAMERA_OFFSET). The light stays
+    at the scene's default unless ``light_path`` = (start, end) world positions."""
     import numpy as np
 
     from rrf.animation import Motion
@@ -136,7 +139,7 @@ def scenario_motion(scene, kind: str, s: float, width: int, height: int, light_s
     return Motion(
         cam_origin=pair(o, s * np.asarray(CAM_ORIGIN_DIR) if cam else zero),
         cam_target=pair(t, s * np.asarray(CAM_TARGET_DIR) if cam else zero),
-        light=pair(l, light_sweep * np.asarray(LIGHT_DIR)),
+        light=(tuple(l), tuple(l)) if light_path is None else tuple(tuple(float(v) for v in x) for x in light_path),
         object_id=d.movable[0] if obj else None,
         object_translation=pair(zero, s * np.asarray(OBJ_TRANSLATION_DIR)) if obj else ((0.0,) * 3, (0.0,) * 3),
         object_angle_deg=(-0.5 * OBJ_DEG_PER_UNIT * s, 0.5 * OBJ_DEG_PER_UNIT * s) if obj else (0.0, 0.0),
@@ -296,7 +299,8 @@ def case_frames(scene, model, motion, ns, pivot, supersample: int = 1) -> dict:
     nxt = FrameBuffers(b["rgb"], b["gbuffer"].depth, None, bwd)
     gts = {int(n): [r[k * (L // int(n))]["rgb"] for k in range(1, int(n))] for n in ns}
     edges = {int(n): [edge_mask(r[k * (L // int(n))]["gbuffer"]) for k in range(1, int(n))] for n in ns}
-    return {"prev": prev, "next": nxt, "gts": gts, "edges": edges, "supersample": int(supersample),
+    oids = {int(n): [r[k * (L // int(n))]["gbuffer"].object_id for k in range(1, int(n))] for n in ns}
+    return {"prev": prev, "next": nxt, "gts": gts, "edges": edges, "object_ids": oids, "supersample": int(supersample),
             "flow": flow_stats(fwd, a["gbuffer"].depth, bwd, b["gbuffer"].depth), "render_ms": [x["ms"] for x in r]}
 
 
@@ -551,30 +555,43 @@ def run_glossy(cfg, out_dir, main_scene, main_model, log=print) -> tuple[list[di
     n = int(b.glossy_n)
     params = search_params(cfg)
     methods = [m for m in _methods(b)]
-    rows, images = [], {}
+    rows, images, loaded = [], {}, {}
     for name in (b.glossy_compare_scene, b.glossy_scene):
         if name == main_scene.name:
-            scene, model = main_scene, main_model
+            loaded[name] = (main_scene, main_model)
         else:
             gcfg = _scene_cfg(cfg, name, b.glossy_run_dir if name == b.glossy_scene else None)
             scene = load_scene_from_config(gcfg.scene)
-            model, _, _ = obtain_model(gcfg, scene)
-        motion = scenario_motion(scene, "light", 0.0, W, H, light_sweep=float(b.glossy_light_sweep),
+            loaded[name] = (scene, obtain_model(gcfg, scene)[0])
+    gscene = loaded[b.glossy_scene][0]
+    glossy_names = [o for o, g in zip(gscene.object_ids, gscene.glossy) if g]
+    for name in (b.glossy_compare_scene, b.glossy_scene):
+        scene, model = loaded[name]
+        motion = scenario_motion(scene, "light", 0.0, W, H, light_path=(list(b.glossy_light_start), list(b.glossy_light_end)),
                                  camera_offset=list(b.camera_offset))
         fr = case_frames(scene, model, motion, [n], None)
-        meta = {"scenario": "light", "speed": f"sweep {float(b.glossy_light_sweep):g}", "scene": name,
-                "glossy": bool(scene.glossy.any()), "target_px": 0.0, "amplitude": float(b.glossy_light_sweep),
+        sweep = float(np.linalg.norm(np.subtract(list(b.glossy_light_end), list(b.glossy_light_start))))
+        meta = {"scenario": "light", "speed": f"light {sweep:.2g} units", "scene": name,
+                "glossy": bool(scene.glossy.any()), "target_px": 0.0, "amplitude": sweep,
                 "width": W, "height": H, "supersample": 1, "max_px": fr["flow"]["max_px"]}
         rs, outs = evaluate_case(fr, n, params, methods, int(b.repeats), bool(b.flip), meta, keep_images=True)
+        # PSNR on the pixels of the objects that are glossy in the glossy scene (the same geometry in both).
+        idx = [scene.object_ids.index(o) for o in glossy_names if o in scene.object_ids]
+        for r in rs:
+            mask = np.isin(fr["object_ids"][n][r["k"] - 1], idx)
+            r["psnr_glossy_objects"] = masked_psnr(outs[r["method"]][r["k"] - 1]["rgb"], fr["gts"][n][r["k"] - 1], mask)
+            r["glossy_objects"] = ",".join(glossy_names)
         rows += rs
         k = n // 2
         images[name] = {"gt": fr["gts"][n][k - 1], "ours": outs["bidirectional"][k - 1]["rgb"], "alpha": k / n}
-        log(f"[light/{name}] mean PSNR of bidirectional: "
-            f"{np.mean([r['psnr'] for r in rows if r['scene'] == name and r['method'] == 'bidirectional']):.2f} dB")
+        ours = [r for r in rs if r["method"] == "bidirectional"]
+        log(f"[light/{name}] bidirectional: PSNR {np.mean([r['psnr'] for r in ours]):.2f} dB, on "
+            f"{'/'.join(glossy_names)} {np.mean([r['psnr_glossy_objects'] for r in ours]):.2f} dB")
     files = {}
     if b.plots:
         files = glossy_triplet(Path(out_dir) / "glossy", images[b.glossy_scene], f"{b.glossy_scene}, light moving "
-                               f"{float(b.glossy_light_sweep):g} units, alpha = {images[b.glossy_scene]['alpha']:g}")
+                               f"{list(b.glossy_light_start)} -> {list(b.glossy_light_end)}, camera fixed, "
+                               f"alpha = {images[b.glossy_scene]['alpha']:g}")
         files.update(glossy_triplet(Path(out_dir) / "glossy", images[b.glossy_compare_scene],
                                     f"{b.glossy_compare_scene}, same light motion", prefix=f"{b.glossy_compare_scene}_"))
     return rows, files
@@ -796,18 +813,27 @@ def markdown_summary(result: dict) -> str:
                              f"{statistics.median([r['ms'] for r in rs]):.1f} |")
         lines.append("")
     if result.get("glossy"):
-        gl = [c for c in case_summary(result["glossy"])]
-        lines += ["## Known limitation: glossy highlight under a moving light (camera fixed)", "",
-                  "| scene | light move | n | " + " | ".join(f"PSNR {m}" for m in methods) + " | fail % ours |",
-                  "|" + "---|" * (len(methods) + 4)]
+        gl = case_summary(result["glossy"])
+        gm = list(dict.fromkeys(r["method"] for r in result["glossy"]))
+        names = result["glossy"][0].get("glossy_objects", "")
+        lines += ["## Known limitation: glossy highlights under a moving light (camera fixed)", "",
+                  f"PSNR over the whole frame / over the pixels of the objects that are glossy in the glossy scene ({names}).", "",
+                  "| scene | light move | n | " + " | ".join(f"PSNR {m}" for m in gm) + " | fail % ours |",
+                  "|" + "---|" * (len(gm) + 4)]
         for c in gl:
             M = c["methods"]
+            rs = [r for r in result["glossy"] if r.get("scene") == c.get("scene")]
+            go = lambda m: _mean([r.get("psnr_glossy_objects") for r in rs if r["method"] == m])
             lines.append("| " + " | ".join([c.get("scene", ""), c["speed"], str(c["n"])] +
-                                           [_f(M[m]["psnr"]) if m in M else "-" for m in methods] +
+                                           [f"{M[m]['psnr']:.2f} / {_f(go(m))}" if m in M else "-" for m in gm] +
                                            [_f(100 * M["bidirectional"]["fail_fraction"], "{:.3f}")]) + " |")
         if len(gl) == 2:
+            rs0 = [r for r in result["glossy"] if r.get("scene") == gl[0].get("scene") and r["method"] == "bidirectional"]
+            rs1 = [r for r in result["glossy"] if r.get("scene") == gl[1].get("scene") and r["method"] == "bidirectional"]
             d = gl[0]["methods"]["bidirectional"]["psnr"] - gl[1]["methods"]["bidirectional"]["psnr"]
-            lines += ["", f"PSNR drop of ours, diffuse -> glossy: {d:.2f} dB (triplet: glossy/triplet.png)."]
+            dg = _mean([r["psnr_glossy_objects"] for r in rs0]) - _mean([r["psnr_glossy_objects"] for r in rs1])
+            lines += ["", f"PSNR drop of ours from {gl[0].get('scene')} to {gl[1].get('scene')}: {d:.2f} dB over the frame, "
+                          f"{dg:.2f} dB on {names} (triplets: glossy/triplet.png, glossy/{gl[0].get('scene')}_triplet.png)."]
         lines.append("")
     if result.get("timing"):
         t = result["timing"]
@@ -936,7 +962,9 @@ def make_plots(folder, result: dict) -> dict:
             a.grid(alpha=0.3)
             if j == 0:
                 a.set_ylabel("PSNR (dB)")
-    axes[0][0].legend(fontsize=8)
+    h, l = axes[0][0].get_legend_handles_labels()
+    fig.legend(h, l, loc="lower center", ncol=min(len(l), 6), fontsize=8, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout()
     p = folder / "psnr_vs_n.png"
     _save_fig(fig, p)
     files["psnr_vs_n"] = str(p)
@@ -956,7 +984,9 @@ def make_plots(folder, result: dict) -> dict:
         a.set_xlabel("max displacement between I-frames (px)")
         a.grid(alpha=0.3)
     axes[0][0].set_ylabel("PSNR (dB)")
-    axes[0][0].legend(fontsize=8)
+    h, l = axes[0][0].get_legend_handles_labels()
+    fig.legend(h, l, loc="lower center", ncol=min(len(l), 6), fontsize=8, bbox_to_anchor=(0.5, 1.0))
+    fig.tight_layout()
     p = folder / "psnr_vs_speed.png"
     _save_fig(fig, p)
     files["psnr_vs_speed"] = str(p)
