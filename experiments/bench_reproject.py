@@ -690,7 +690,8 @@ def case_summary(rows: list[dict]) -> list[dict]:
     return out
 
 
-def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate", n: int = 4, label: str = "") -> list[dict]:
+def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate", n: int = 4, label: str = "",
+                  method: str = "bidirectional") -> list[dict]:
     """The issue's targets (reported, not asserted) on the diffuse scenarios at ``speed``, ``n``."""
     out = []
     for sc in dict.fromkeys(r["scenario"] for r in rows):
@@ -698,7 +699,7 @@ def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate"
         if not rs:
             continue
         by = lambda m: [r for r in rs if r["method"] == m]
-        ours = by("bidirectional")
+        ours = by(method)
         if not ours:
             continue
         tag = f"{label}{sc}/{speed} ({ours[0]['max_px']:.1f} px), n={n}"
@@ -714,8 +715,11 @@ def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate"
             other = by(m)
             if other:
                 gap = min(a["psnr"] - o["psnr"] for a, o in zip(ours, other))
+                inside = _mean([r.get("psnr_inner") for r in ours]) - _mean([o.get("psnr_inner") for o in other]) \
+                    if all(r.get("psnr_inner") is not None for r in ours + other) else None
                 out.append({"case": tag, "target": f">= {need:g} dB above {what}", "value": gap,
-                            "unit": f"dB (min over alpha; mean {mean_ours - _mean([o['psnr'] for o in other]):+.2f})",
+                            "unit": f"dB (min over alpha; mean {mean_ours - _mean([o['psnr'] for o in other]):+.2f}, "
+                                    f"inside {_f(inside, '{:+.2f}')})",
                             "met": gap >= need})
     if timing:
         S = f"{timing['width']}x{timing['height']}"
@@ -770,7 +774,9 @@ def markdown_summary(result: dict) -> str:
              f"Backend {info['backend']} (JAX {info['jax_backend']}); model {info['model_dir']} "
              f"({info['num_partitions']} partitions, {info['num_params']} parameters); ground truth: the RRF renderer "
              f"at t + alpha; PSNR dB (sRGB, clamped), mean over alpha = k/n (min in brackets for ours); "
-             f"ms: median per B-frame over {info['repeats']} runs after a warm-up [min-max]. Diagnostics of ours: "
+             f"ms: median per B-frame over {info['repeats']} runs after a warm-up [min-max] on {info.get('cpu_count')} CPU "
+             f"cores shared with other jobs (load average {info.get('loadavg_start', [0])[0]:.1f} at the start, "
+             f"{info.get('loadavg_end', [0])[0]:.1f} at the end). Diagnostics of ours: "
              f"PSNR off geometric edges (pixels next to an object, depth or crease discontinuity of the ground truth's "
              f"G-buffer: aliased steps of a one-sample-per-pixel renderer) and inside (also off a screen-border band as "
              f"wide as the max displacement + 1 px, where content enters or leaves the screen); the share of the squared "
@@ -1059,6 +1065,8 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
     import time
     from pathlib import Path
 
+    import os
+
     import jax
 
     from experiments.animate import obtain_model
@@ -1066,6 +1074,7 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
     from frames.atomic import write_atomic, write_json_atomic
 
     t_start = time.perf_counter()
+    load_start = os.getloadavg()
     b = cfg.bench
     for key in ("ns", "ablation_ns"):
         for n in b[key]:
@@ -1110,12 +1119,14 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
         "info": {"scene": scene.name, "width": int(cfg.camera.width), "height": int(cfg.camera.height),
                  "backend": info.variant, "jax_backend": jax.default_backend(), "jax_devices": [str(d) for d in jax.devices()],
                  "model_dir": model_dir, "num_partitions": int(model.num_leaves), "num_params": int(model.num_params),
-                 "repeats": int(b.repeats)},
+                 "repeats": int(b.repeats), "cpu_count": os.cpu_count(), "loadavg_start": list(load_start),
+                 "loadavg_end": list(os.getloadavg())},
         "target_speed": target_speed, "target_n": target_n,
         "cases": cases, "rows": rows, "summary": case_summary(rows), "ablation": ablation, "glossy": glossy,
         "aa_cases": aa_cases, "aa_rows": aa_rows, "aa_summary": case_summary(aa_rows) if aa_rows else [],
         "glossy_summary": case_summary(glossy) if glossy else [], "timing": timing,
         "targets": check_targets(rows, timing, target_speed, target_n)
+        + check_targets(rows, None, target_speed, target_n, label="farther fill ", method="bidirectional_farther")
         + (check_targets(aa_rows, None, target_speed, target_n, label=f"AA x{int(b.aa_supersample)} ") if aa_rows else []),
         "config": resolved_config(cfg), "versions": package_versions(),
     }
