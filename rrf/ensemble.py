@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import features, mlp, normalize, partition, train
+from . import features, mlp, normalize, partition, sharding, train
 
 try:  # tqdm is a declared dependency; keep working without it
     from tqdm.auto import tqdm
@@ -246,7 +246,7 @@ def _stack(plist):
 def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx, *, optimizer, error_threshold, min_samples,
               max_depth, max_leaves, overlap, max_samples_per_leaf, lm_iterations, lm_kwargs,
               adam_steps, adam_lr, adam_batch, warm_start, bounds, output_norm, rel_floor, clip,
-              min_val_samples, seed, init_model, on_round, progress, keep_better):
+              min_val_samples, seed, init_model, on_round, progress, keep_better, devices=None):
     N, D = X.shape
     pos = X[:, :3]
     if init_model is not None:
@@ -320,12 +320,15 @@ def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx, *, optimizer, error_th
             t1 = time.perf_counter()
             timings["data_s"] += t1 - t0
             if optimizer == "lm":
-                st = train.lm_train(train.lm_init(p0), data, iterations=lm_iterations, **lm_kwargs)
+                if devices is None:
+                    st = train.lm_train(train.lm_init(p0), data, iterations=lm_iterations, **lm_kwargs)
+                else:
+                    st = sharding.lm_train(train.lm_init(p0), data, iterations=lm_iterations, devices=devices, **lm_kwargs)
             elif optimizer == "adam":
                 nodes = np.array([int(tree.leaf_node[l]) for l in to_train] + [0] * (Lt - len(to_train)))
                 keys = jax.vmap(lambda n: jax.random.fold_in(k_batch, n))(jnp.asarray(nodes))
-                st = train.adam_train(train.adam_init(p0), data, keys, steps=adam_steps, lr=adam_lr,
-                                      batch_size=adam_batch)
+                train_fn = train.adam_train if devices is None else partial(sharding.adam_train, devices=devices)
+                st = train_fn(train.adam_init(p0), data, keys, steps=adam_steps, lr=adam_lr, batch_size=adam_batch)
             else:
                 raise ValueError(f"unknown optimizer '{optimizer}' (lm|adam)")
             tl = np.asarray(train.leaf_losses(st.params, data.X, data.Y, data.W))
@@ -457,7 +460,7 @@ def fit_rrf(X_train, Y_train, X_val, Y_val, attributes, *, hidden=mlp.DEFAULT_HI
             output_norm: str = "standardize", rel_floor: float = 1e-3,
             clip: float = normalize.DEFAULT_CLIP, min_val_samples: int = 16, seed: int = 0,
             init_model: RRFModel | None = None, on_round: Callable | None = None,
-            progress: bool = True, keep_better: bool = True, return_report: bool = False):
+            progress: bool = True, keep_better: bool = True, return_report: bool = False, devices=None):
     """Fit an RRF by adaptive kd-tree partitioning (see the module docstring).
 
     X_* (N, D) float32 raw features laid out by ``attributes``; Y_* (N, 3) indirect radiance.
@@ -470,7 +473,9 @@ def fit_rrf(X_train, Y_train, X_val, Y_val, attributes, *, hidden=mlp.DEFAULT_HI
     of candidate sizes, tried smallest first: the first whose fit meets the target on every leaf
     is returned, else the one with the lowest validation rel_l2. ``init_model`` resumes at a round
     boundary (e.g. a model saved from ``on_round(model, info)``) and continues as an uninterrupted
-    run would. Returns RRFModel, or (RRFModel, report dict) with return_report.
+    run would. ``devices`` (None: one device, as before; an int n: the first n JAX devices; a list
+    of devices) shards each round's leaf training over devices along the leaf axis (rrf.sharding).
+    Returns RRFModel, or (RRFModel, report dict) with return_report.
     """
     attributes = features.as_attributes(attributes)
     X = np.ascontiguousarray(X_train, np.float32)
@@ -505,7 +510,7 @@ def fit_rrf(X_train, Y_train, X_val, Y_val, attributes, *, hidden=mlp.DEFAULT_HI
             adam_batch=adam_batch, warm_start=warm_start, bounds=bounds, output_norm=output_norm,
             rel_floor=rel_floor, clip=clip, min_val_samples=min_val_samples, seed=seed,
             init_model=init_model if i == start else None, on_round=on_round, progress=progress,
-            keep_better=keep_better)
+            keep_better=keep_better, devices=devices)
         rep["size_index"] = i
         score = rep["val_rel_l2"] if np.isfinite(rep["val_rel_l2"]) else rep["train_rel_l2"]
         if best is None or score < best[2]:
