@@ -182,7 +182,7 @@ def bench_scene(cfg, name: str, log) -> dict:
     # 3. equal quality against path tracing (same scene, size, view; high-spp reference, own seed)
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
-    ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)))
+    ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light)
     rrf_err = float(bench.metrics.relmse(frame.rgb, ref))
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
     ladder = bench.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),

@@ -82,16 +82,35 @@ def _dense_stack(params, x):
     return mlp.apply(params, x)
 
 
+@jax.jit
+def _dense_stack_t(params, xt):
+    """Features-major layout: xt (D, N) -> (3, N)."""
+    h = xt
+    for i, (W, b) in enumerate(params):
+        h = W.T @ h + b[:, None]
+        if i < len(params) - 1:
+            h = jnp.tanh(h)
+    return h
+
+
 def dense_mlp_rate(model: ensemble.RRFModel, n_samples: int, repeats: int = 7, num_lights: int = 1,
                    seed: int = 0) -> dict:
     """The model's layer stack run densely over ``n_samples`` x ``num_lights`` rows with ONE network's
-    weights (the largest-leaf-free upper bound of grouped evaluation: no grouping, no gathers)."""
+    weights: the same matmul shapes as grouped evaluation without grouping, gathers or padding (its
+    upper bound), in both layouts: samples-major (``mlp.apply``, (N, D) x (D, H)) and features-major
+    ((H, D) x (D, N), the grouped kernel's). ``gflops`` is the faster layout's."""
     p0 = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[0]), model.params)
     rows = int(n_samples) * int(num_lights)
     x = jax.random.uniform(jax.random.PRNGKey(seed), (rows, model.in_dim), jnp.float32, -1.0, 1.0)
-    sec, _ = time_calls(lambda: _dense_stack(p0, x).block_until_ready(), repeats, warmup=2)
+    xt = jnp.asarray(np.ascontiguousarray(np.asarray(x).T))
+    sec_n, _ = time_calls(lambda: _dense_stack(p0, x).block_until_ready(), repeats, warmup=2)
+    sec_t, _ = time_calls(lambda: _dense_stack_t(p0, xt).block_until_ready(), repeats, warmup=2)
     flops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * rows)
-    return {"rows": rows, "flops": flops, "seconds": sec, "gflops": rate(flops, sec)}
+    best = sec_t if sec_t["median"] <= sec_n["median"] else sec_n
+    return {"rows": rows, "flops": flops, "seconds": best, "gflops": rate(flops, best),
+            "layout": "features-major" if best is sec_t else "samples-major",
+            "samples_major": {"seconds": sec_n, "gflops": rate(flops, sec_n)},
+            "features_major": {"seconds": sec_t, "gflops": rate(flops, sec_t)}}
 
 
 def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:
@@ -180,12 +199,16 @@ def test_split_sample_errors(scene, model: ensemble.RRFModel, test, X_test: np.n
     pred = np.asarray(ensemble.predict_grouped(model, X_test))
     second = np.zeros_like(test.target)
     t0 = time.perf_counter()
-    for vid, view in enumerate(views):
-        rows = np.flatnonzero(test.view_id == vid)
-        s = view_samples(scene, view, spp, seed=seed + vid)
-        if len(s["target"]) != len(rows):
-            raise RuntimeError(f"test view {vid}: {len(s['target'])} hit pixels now, {len(rows)} in the dataset")
-        second[rows] = s["target"]
+    before = np.array(scene.light_position, np.float64)
+    try:
+        for vid, view in enumerate(views):
+            rows = np.flatnonzero(test.view_id == vid)
+            s = view_samples(scene, view, spp, seed=seed + vid)  # moves the light to the view's
+            if len(s["target"]) != len(rows):
+                raise RuntimeError(f"test view {vid}: {len(s['target'])} hit pixels now, {len(rows)} in the dataset")
+            second[rows] = s["target"]
+    finally:
+        scene.set_light(before)
     ref_s = time.perf_counter() - t0
     measured = metrics.relmse(pred, test.target)
     out = _noise_summary(measured, metrics.relmse(second, test.target))
@@ -318,10 +341,13 @@ def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int
             "fit_residual_max": float(np.max(np.abs(np.log(err / (a * (1.0 / spp + 1.0 / R))))))}
 
 
-def high_spp_reference(scene, cam: Camera, spp: int, seed: int) -> tuple[np.ndarray, float]:
-    """Full radiance (H, W, 3) at ``spp`` (the equal-quality reference) and its seconds."""
+def high_spp_reference(scene, cam: Camera, spp: int, seed: int, light=None) -> tuple[np.ndarray, float]:
+    """Full radiance (H, W, 3) at ``spp`` (the equal-quality reference) and its seconds; ``light``
+    moves the scene's light there first (it stays there, for the ladder)."""
     from .reference import trace_paths
 
+    if light is not None:
+        scene.set_light(light)
     o, d = primary_rays(cam)
     t0 = time.perf_counter()
     img = trace_paths(scene, o, d, int(spp), seed, -1)
