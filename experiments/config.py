@@ -19,6 +19,9 @@ from hydra.core.config_store import ConfigStore
 class BackendConfig:
     variant: str = "auto"  # auto | llvm_ad_rgb | scalar_rgb
     threads: int = 0  # Dr.Jit worker threads; 0 = all cores
+    # JAX devices the leaf training is sharded over along the leaf axis (rrf.sharding): 0 = one device,
+    # unsharded; n >= 1 = the first n devices; -1 = all of jax.devices(). (Not part of the model cache key.)
+    devices: int = 0
 
 
 @dataclass

@@ -69,7 +69,20 @@ def fit_options(cfg) -> dict:
         adam_steps=int(cfg.train.iterations),
         adam_lr=float(cfg.train.learning_rate),
         seed=int(cfg.seed),
+        devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
     )
+
+
+def _devices(n):
+    """fit_rrf's ``devices`` from backend.devices: 0 -> None (unsharded), -1 -> all devices, n -> n."""
+    n = int(n)
+    if n == 0:
+        return None
+    if n < -1:
+        raise ValueError(f"backend.devices must be 0 (unsharded), -1 (all) or a device count, got {n}")
+    import jax
+
+    return jax.device_count() if n == -1 else n
 
 
 def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_config: dict | None = None,
@@ -98,7 +111,8 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     attributes = choose_attributes(scene, splits["train"], cfg.model.attributes)
     X = {s: design_matrix(ds, attributes) for s, ds in splits.items()}
 
-    state_key = _config_hash({"scene": scene.fingerprint, "data": spec.__dict__, "fit": opts, "attrs": attributes})
+    fit_key = {k: v for k, v in opts.items() if k != "devices"}  # sharded or not: the same fit
+    state_key = _config_hash({"scene": scene.fingerprint, "data": spec.__dict__, "fit": fit_key, "attrs": attributes})
     state_path = run_dir / STATE_FILE
     init_model = None
     if bool(cfg.resume) and state_path.exists():
