@@ -1,0 +1,30 @@
+# @package _global_
+# A debug-sized RRF sweep (a few minutes on 2 cores): network size x leaf budget, Adam.
+#   python -m experiments.train_rrf +sweep=rrf_small     (a multirun: hydra.mode is MULTIRUN, -m optional)
+#   python -m experiments.gather sweep=rrf_small          (runs it, times and scores a frame per run, path
+#                                                          tracer at a range of spp; results.csv + figures)
+# Every run writes <sweep dir>/<job number>/metrics.json (+ model.npz, .hydra/overrides.yaml).
+defaults:
+  - override /preset: debug
+
+data:              # a little more data than the debug preset: 12 x 3 views of 32 x 32 samples
+  train_lights: 12
+  train_cameras: 3
+  width: 32
+  height: 32
+partition:
+  max_depth: 4     # room for 16 leaves
+  min_samples: 64
+  error_threshold: 0.02
+train:
+  iterations: 300
+
+hydra:
+  mode: MULTIRUN
+  sweep:
+    dir: runs/sweeps/rrf_small
+    subdir: ${hydra.job.num}
+  sweeper:
+    params:
+      model.hidden: "[10,5],[20,10],[40,20],[64,32]"
+      partition.max_leaves: 1,4,16

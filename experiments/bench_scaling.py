@@ -1,0 +1,332 @@
+"""How each cost scales: ``python -m experiments.bench_scaling [preset=debug] [scaling.resolutions=[64,128]] ...``.
+
+Four sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the scaling):
+- ``resolution``: an RRF frame (``rrf.renderer.render_timed``: G-buffer, direct, traversal, rrf, total)
+  at ``scaling.resolutions`` (square, pixels on the x axis);
+- ``partitions``: the same frame at ``scaling.size`` with RRFs of ``scaling.partitions`` leaves (x: leaves;
+  series traversal, rrf, total);
+- ``lights``: the frame with K point lights (x: K; direct is K shadow-ray passes, rrf sums K
+  evaluations by linearity);
+- ``bframes_n``: B-frames between one I-frame pair at ``scaling.bframe_size`` for n intervals (x: n):
+  ``per_bframe`` (one B-frame), ``all_bframes`` (the n - 1 B-frames), and ``per_shown_frame`` =
+  (one RRF I-frame + the n - 1 B-frames) / n, the cost per displayed frame of an I-frame every n frames.
+
+The RRFs are synthetic: a uniform kd-tree (2^d leaves, so partition counts are powers of two) over
+the scene's bounding box, random networks of ``scaling.hidden`` on ``scaling.attributes``. Frame cost
+depends on a model only through its size and how the pixels fall into its leaves, not on its
+training. B-frames use the procedural two-layer scene of ``reproject.synthetic`` (exact flows; the
+search runs a fixed number of iterations, so its cost does not depend on the content).
+
+Every point: one warm-up (compiles) and ``render.repeats`` timed runs (``scaling.bframe_repeats``
+for B-frames); median, min and max. Writes ``results.json`` (rows, fits, machine, resolved config,
+package versions) and ``scaling.png`` into the run directory (``runs/bench_scaling/<time>``) and prints
+a table with the exponents. ``python -m experiments.gather DIR`` adds its rows to a results table.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from typing import List
+
+import hydra
+from hydra.core.config_store import ConfigStore
+
+from experiments import config as _schema
+from experiments.common import check_overrides, one_line_errors
+
+COSTS = ("resolution", "partitions", "lights", "bframes_n")
+
+
+@dataclass
+class ScalingSection:
+    costs: List[str] = field(default_factory=lambda: list(COSTS))
+    resolutions: List[int] = field(default_factory=lambda: [64, 128, 256, 512])
+    size: int = 256  # frame size of the partitions and lights sweeps
+    partitions: List[int] = field(default_factory=lambda: [1, 4, 16, 64, 256])  # powers of two
+    lights: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16])
+    ns: List[int] = field(default_factory=lambda: [2, 3, 4, 6, 8])
+    bframe_size: int = 256
+    bframe_repeats: int = 5
+    hidden: List[int] = field(default_factory=lambda: [20, 10])
+    leaves: int = 64  # partitions of the model in the resolution and lights sweeps
+    attributes: List[str] = field(default_factory=lambda: ["position", "light", "normal", "diffuse"])
+
+
+@dataclass
+class ScalingConfig(_schema.Config):
+    scaling: ScalingSection = field(default_factory=ScalingSection)
+
+
+ConfigStore.instance().store(name="scaling_schema", node=ScalingConfig)
+
+
+def synthetic_model(lo, hi, num_leaves: int, hidden, attributes, seed: int = 0):
+    """An RRFModel with a uniform kd-tree of ``num_leaves`` (a power of two) leaves over [lo, hi] and
+    random networks: the size and leaf layout of a trained model, none of its accuracy."""
+    import jax
+    import numpy as np
+
+    from rrf import ensemble, features, mlp, normalize, partition
+
+    L = int(num_leaves)
+    depth = L.bit_length() - 1
+    if L < 1 or (1 << depth) != L:
+        raise ValueError(f"scaling.partitions must be powers of two (uniform kd-trees), got {num_leaves}")
+    att = features.as_attributes(attributes)
+    D = features.total_width(att)
+    tree = partition.uniform_tree(lo, hi, depth)
+    params = mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, tuple(int(h) for h in hidden))
+    params = jax.tree_util.tree_map(np.asarray, params)
+    llo, lhi = tree.leaf_boxes()
+    c = np.zeros((L, D), np.float32)
+    s = np.ones((L, D), np.float32)
+    cc, ss = normalize.box_affine(llo, lhi, 1e-3)
+    c[:, :3], s[:, :3] = cc, ss
+    rng = np.random.default_rng(seed)
+    om = rng.uniform(0.0, 0.2, (L, 3)).astype(np.float32)
+    os_ = np.full(L, 0.05, np.float32)
+    return ensemble.RRFModel(tree, params, c, s, om, os_, att, tuple(int(h) for h in hidden), normalize.DEFAULT_CLIP)
+
+
+def _summ(values) -> dict:
+    import numpy as np
+
+    v = np.asarray(values, np.float64)
+    return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
+
+
+def _frame_rows(scene, model, cam, lights, repeats: int, series, extra: dict) -> list[dict]:
+    from rrf.renderer import render_timed
+
+    _, stats = render_timed(scene, model, cam, lights, repeats=repeats)
+    return [dict(extra, series=s, ms={k: stats[s][k] for k in ("median", "min", "max")}) for s in series]
+
+
+def _fits(rows: list[dict]) -> dict:
+    from experiments.gather import loglog_fit
+
+    out = {}
+    for s in dict.fromkeys(r["series"] for r in rows):
+        sel = [r for r in rows if r["series"] == s]
+        out[s] = loglog_fit([r["x"] for r in sel], [r["ms"]["median"] for r in sel])
+    return out
+
+
+def sweep_resolution(scene, sc, repeats, log) -> list[dict]:
+    import numpy as np
+
+    from experiments.gather import _eval_camera
+
+    model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
+    light = np.asarray(scene.defaults.light, np.float64)[None]
+    rows = []
+    for w in sc.resolutions:
+        cam = _eval_camera(scene, int(w), int(w))
+        rows += _frame_rows(scene, model, cam, light, repeats, ("gbuffer", "direct", "traversal", "rrf", "total"),
+                            {"x": int(w) * int(w), "width": int(w), "height": int(w), "num_partitions": model.num_leaves})
+        log(f"resolution {w}x{w}: total {rows[-1]['ms']['median']:.1f} ms")
+    return rows
+
+
+def sweep_partitions(scene, sc, repeats, log) -> list[dict]:
+    import numpy as np
+
+    from experiments.gather import _eval_camera
+
+    cam = _eval_camera(scene, int(sc.size), int(sc.size))
+    light = np.asarray(scene.defaults.light, np.float64)[None]
+    rows = []
+    for L in sc.partitions:
+        model = synthetic_model(*scene.bbox, int(L), sc.hidden, sc.attributes, seed=int(L))
+        rows += _frame_rows(scene, model, cam, light, repeats, ("traversal", "rrf", "total"),
+                            {"x": int(L), "num_partitions": int(L), "width": int(sc.size), "height": int(sc.size),
+                             "model_bytes": int(model.model_bytes)})
+        log(f"partitions {L}: rrf {rows[-2]['ms']['median']:.1f} ms, traversal {rows[-3]['ms']['median']:.1f} ms")
+    return rows
+
+
+def sweep_lights(scene, sc, repeats, seed, log) -> list[dict]:
+    import numpy as np
+
+    from experiments.gather import _eval_camera
+
+    cam = _eval_camera(scene, int(sc.size), int(sc.size))
+    model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
+    if "light" not in [n for n, _ in model.attributes]:
+        raise ValueError("scaling.attributes must include light for the lights sweep")
+    lo, hi = np.asarray(scene.light_box, np.float64)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for K in sc.lights:
+        pos = lo + (hi - lo) * rng.uniform(0.2, 0.8, (int(K), 3))
+        col = np.full((int(K), 3), 1.0 / int(K))
+        rows += _frame_rows(scene, model, cam, pos, repeats, ("direct", "rrf", "total"),
+                            {"x": int(K), "num_lights": int(K), "width": int(sc.size), "height": int(sc.size)})
+        log(f"lights {K}: direct {rows[-3]['ms']['median']:.1f} ms, rrf {rows[-2]['ms']['median']:.1f} ms")
+    return rows
+
+
+def sweep_bframes(scene, sc, cfg, repeats, log) -> list[dict]:
+    import time
+
+    import numpy as np
+
+    from experiments.gather import _eval_camera
+    from reproject.interpolate import interpolate
+    from reproject.params import SearchParams
+    from reproject.run import params_from_config
+    from reproject.synthetic import demo_scene
+    from experiments.common import resolved_config
+    from rrf.renderer import render_timed
+
+    S = int(sc.bframe_size)
+    prev, nxt = demo_scene(S, S).frames()
+    kwargs, fallback = params_from_config(resolved_config(cfg.reproject))
+    params = SearchParams(**kwargs)
+    model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
+    _, st = render_timed(scene, model, _eval_camera(scene, S, S), np.asarray(scene.defaults.light, np.float64)[None],
+                         repeats=int(cfg.render.repeats))
+    i_ms = st["total"]["median"]
+    rows = []
+    for n in sc.ns:
+        n = int(n)
+        interpolate(prev, nxt, n, params, fallback=fallback, warmup=True)  # compile
+        per, tot, wall = [], [], []
+        for _ in range(max(1, int(sc.bframe_repeats))):
+            t0 = time.perf_counter()
+            fr = interpolate(prev, nxt, n, params, fallback=fallback, warmup=False)
+            wall.append(1e3 * (time.perf_counter() - t0))
+            tot.append(sum(f.ms for f in fr))
+            per.append(float(np.median([f.ms for f in fr])))
+        shown = [(i_ms + t) / n for t in tot]
+        base = {"x": n, "n": n, "width": S, "height": S, "iframe_ms": i_ms}
+        rows += [dict(base, series="per_bframe", ms=_summ(per)), dict(base, series="all_bframes", ms=_summ(tot)),
+                 dict(base, series="per_shown_frame", ms=_summ(shown)), dict(base, series="interpolate_wall", ms=_summ(wall))]
+        log(f"n={n}: {np.median(per):.2f} ms per B-frame, {np.median(shown):.2f} ms per shown frame (I-frame {i_ms:.1f} ms)")
+    return rows
+
+
+X_NAMES = {"resolution": "pixels", "partitions": "partitions (leaves)", "lights": "point lights", "bframes_n": "n (frame intervals per I-frame pair)"}
+
+
+def run_scaling(cfg, run_dir: str) -> dict:
+    import os
+    import platform
+    import time
+    from pathlib import Path
+
+    import jax
+    from omegaconf import OmegaConf
+
+    from experiments.common import init_backend, load_scene_from_config, package_versions, resolved_config, write_json_atomic
+    from frames.atomic import write_atomic
+
+    sc = cfg.scaling
+    bad = [c for c in sc.costs if c not in COSTS]
+    if bad:
+        raise ValueError(f"scaling.costs: unknown {bad}; choose from {', '.join(COSTS)}")
+    for key in ("resolutions", "partitions", "lights", "ns"):
+        vals = [int(v) for v in sc[key]]
+        if not vals or min(vals) < (2 if key == "ns" else 1):
+            raise ValueError(f"scaling.{key} must be a non-empty list of integers >= {2 if key == 'ns' else 1}, got {list(sc[key])}")
+    for key in ("size", "bframe_size", "bframe_repeats", "leaves"):
+        if int(sc[key]) < 1:
+            raise ValueError(f"scaling.{key} must be >= 1, got {sc[key]}")
+    repeats = int(cfg.render.repeats)
+    if repeats < 1:
+        raise ValueError(f"render.repeats must be >= 1, got {repeats}")
+    t_start = time.perf_counter()
+
+    def log(msg):
+        print(f"[scaling {time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
+
+    info = init_backend(cfg)
+    scene = load_scene_from_config(cfg.scene)
+    out = Path(run_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
+    res = {"kind": "bench_scaling", "info": {"scene": scene.name, "backend": info.variant, "repeats": repeats,
+                                             "hidden": list(sc.hidden), "attributes": list(sc.attributes)},
+           "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "jax_backend": jax.default_backend(),
+                       "jax_devices": [str(d) for d in jax.devices()], "loadavg_start": list(os.getloadavg())},
+           "costs": {}, "config": resolved_config(cfg), "versions": package_versions()}
+    for cost in sc.costs:
+        t0 = time.perf_counter()
+        if cost == "resolution":
+            rows = sweep_resolution(scene, sc, repeats, log)
+        elif cost == "partitions":
+            rows = sweep_partitions(scene, sc, repeats, log)
+        elif cost == "lights":
+            rows = sweep_lights(scene, sc, repeats, int(cfg.seed), log)
+        else:
+            rows = sweep_bframes(scene, sc, cfg, repeats, log)
+        res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": _fits(rows), "seconds": time.perf_counter() - t0}
+        write_json_atomic(out / "results.json", res)  # partial results survive an interruption
+    res["machine"]["loadavg_end"] = list(os.getloadavg())
+    res["runtime_s"] = time.perf_counter() - t_start
+    write_json_atomic(out / "results.json", res)
+    files = {}
+    try:
+        from experiments.gather import draw_figures, rows_bench_scaling
+
+        files = draw_figures(rows_bench_scaling(out / "results.json", res), out)
+    except Exception as exc:  # figures are a convenience; the JSON is the result
+        log(f"figure skipped: {exc}")
+    res["files"] = files
+    write_json_atomic(out / "results.json", res)
+    print(format_fits(res))
+    log(f"wrote {out / 'results.json'}")
+    return res
+
+
+def format_fits(res: dict) -> str:
+    """Markdown table: per cost and series, the x range, ms at its ends and the fitted exponent."""
+    lines = ["| cost | series | x | ms (median at first .. last x) | exponent p (ms ~ x^p) | R^2 |", "|---|---|---|---|---|---|"]
+    for cost, c in res["costs"].items():
+        for s, f in c["fits"].items():
+            sel = [r for r in c["rows"] if r["series"] == s]
+            p = "-" if f.get("exponent") is None else f"{f['exponent']:.2f}"
+            r2 = "-" if f.get("r2") is None else f"{f['r2']:.2f}"
+            lines.append(f"| {cost} | {s} | {sel[0]['x']}..{sel[-1]['x']} {c['x_name']} | "
+                         f"{sel[0]['ms']['median']:.2f} .. {sel[-1]['ms']['median']:.2f} | {p} | {r2} |")
+    return "\n".join(lines)
+
+
+def check_scaling_overrides(argv: list[str]) -> None:
+    """One-line errors: ``scaling.*`` against this module's section, the rest as every entry point."""
+    from omegaconf import OmegaConf
+
+    own = [a for a in argv if a.lstrip("+~").startswith("scaling.") and "=" in a]
+    check_overrides([a for a in argv if a not in own])
+    schema = OmegaConf.structured(ScalingSection)
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    for a in own:
+        try:
+            ov = OverridesParser.create().parse_overrides([a])[0]
+        except Exception as exc:
+            print(f"error: bad override {a}: {' '.join(str(exc).split())[:200]}", file=sys.stderr)
+            sys.exit(2)
+        key = ov.key_or_group.split(".", 1)[1]
+        if key not in schema:
+            print(f"error: unknown config key 'scaling.{key}' (known: {', '.join(schema.keys())})", file=sys.stderr)
+            sys.exit(2)
+        if not ov.is_sweep_override():
+            try:
+                OmegaConf.update(schema, key, ov.value(), merge=True)
+            except Exception as exc:
+                print(f"error: bad value for scaling.{key}: {(str(exc).strip().splitlines() or ['?'])[0]}", file=sys.stderr)
+                sys.exit(2)
+
+
+@hydra.main(config_path="../configs", config_name="bench_scaling", version_base=None)
+@one_line_errors
+def main(cfg) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    run_scaling(cfg, HydraConfig.get().runtime.output_dir)
+
+
+if __name__ == "__main__":
+    check_scaling_overrides(sys.argv[1:])
+    main()
