@@ -941,10 +941,18 @@ def make_plots(folder, result: dict) -> dict:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
     folder = Path(folder)
     cases = [c for c in result["summary"] if c["scenario"] != "light"]
     if not cases:
         return {}
+
+    def px_axis(a, xs):
+        a.set_xscale("log")
+        a.set_xticks(sorted({round(float(x), 1) for x in xs}))
+        a.xaxis.set_major_formatter(ScalarFormatter())
+        a.xaxis.set_minor_formatter(NullFormatter())
     methods = list(dict.fromkeys(m for c in cases for m in c["methods"]))
     color = {m: f"C{i}" for i, m in enumerate(methods)}
     scen = list(dict.fromkeys(c["scenario"] for c in cases))
@@ -985,7 +993,7 @@ def make_plots(folder, result: dict) -> dict:
             pts = [(c["max_px"], c["methods"][m]["psnr"]) for c in cs if m in c["methods"]]
             if pts:
                 a.plot(*zip(*pts), "o-", color=color[m], label=m)
-        a.set_xscale("log")
+        px_axis(a, [c["max_px"] for c in cs])
         a.set_title(f"{sc}, n = {n_ref}")
         a.set_xlabel("max displacement between I-frames (px)")
         a.grid(alpha=0.3)
@@ -1031,7 +1039,7 @@ def make_plots(folder, result: dict) -> dict:
                 if cs and (m == "bidirectional" or n == n_ref):
                     a.plot([c["max_px"] for c in cs], [100 * c["methods"][m]["fail_fraction"] for c in cs], "o" + ls,
                            color=color.get(m, "k"), label=f"{m} n={n}", ms=4)
-        a.set_xscale("log")
+        px_axis(a, [c["max_px"] for c in cases if c["scenario"] == sc])
         a.set_yscale("symlog", linthresh=0.01)
         a.set_title(sc)
         a.set_xlabel("max displacement between I-frames (px)")
