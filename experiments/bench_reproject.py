@@ -14,10 +14,13 @@ forward while turning), ``object`` (the scene's movable object slides and turns 
 the two I-frames in pixels at ``bench.speed_reference_width`` (256) px, scaled with the frame width;
 the motion's amplitude is calibrated to it from the flows and the measured displacement is reported.
 
-Methods: ``reproject.evaluate`` (the bidirectional method and every baseline in one harness: reverse
-reprojection, forward splatting, cross-fade, ffmpeg minterpolate, which is skipped when unavailable).
-Rows per B-frame: PSNR, FLIP, relMSE, fail fraction, ms (median of ``bench.repeats`` runs after a
-warm-up, min, max). Also: an initialisation ablation (every on/off combination of plain / dual / latest
+Methods, in one harness (``run_methods``, timed as ``reproject.evaluate`` times them): the bidirectional
+method (``reproject.interpolate``), the same with ``SearchParams(fill="farther")``, and every baseline of
+``reproject.baselines``: reverse reprojection, forward splatting, cross-fade, ffmpeg minterpolate (skipped
+when no ffmpeg is found). Rows per B-frame: PSNR, FLIP, relMSE, fail fraction, ms (median of
+``bench.repeats`` runs after a warm-up, min, max), and diagnostics: PSNR off geometric edges, PSNR inside
+(also off a screen-border band), the error shares there. An anti-aliased variant renders the colour
+supersampled (``bench.aa_supersample``). Also: an initialisation ablation (every on/off combination of plain / dual / latest
 seeds), the glossy-highlight limitation (``cornell_glossy`` under a moving light, camera fixed, against
 the diffuse scene under the same light motion, with a ground truth / ours / error PNG triplet), and a
 timing comparison at ``bench.timing_size``: one B-frame against an RRF I-frame (``render_timed``) and a
