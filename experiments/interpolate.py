@@ -31,8 +31,10 @@ def check_n_override(argv: list[str]) -> None:
     """One-line error for a non-integer ``n=`` (Hydra's own type error spans several lines)."""
     for arg in argv:
         if arg.startswith("n="):
+            if "(" in arg:  # a Hydra sweep function (range(2,9), choice(..)): Hydra checks each value
+                continue
             try:
-                int(arg[2:])
+                [int(v) for v in arg[2:].split(",")]  # one value, or a multirun sweep n=2,3,4
             except ValueError:
                 print(f"error: n must be an integer >= 1 (number of frame intervals), got {arg[2:]!r}", file=sys.stderr)
                 sys.exit(2)
