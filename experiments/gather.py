@@ -29,11 +29,12 @@ a path-traced frame, a B-frame), ``relmse``, ``flip``, ``psnr`` (the frame again
 ``model_bytes``, ``num_partitions``, ``train_s``, ``val_relmse_indirect``.
 
 Evaluation (``evaluate=true``; on for ``sweep=``): for each trained run without ``eval_frame.json``,
-render the scene's default view with the run's model (``eval.width`` x ``eval.height``, default light;
-``render_timed``: one warm-up, ``eval.repeats`` timed renders, median/min/max per stage) and score it
-against a path-traced reference of ``eval.spp`` spp (relMSE, FLIP, PSNR); per scene, the same frame
-path traced at each spp of ``eval.ladder`` (median/min/max of ``eval.repeats`` runs, same metrics)
-for the baseline curve. References and ladders are cached under ``<first directory>/_eval/``.
+render the scene's default view with the run's model (``eval.width`` x ``eval.height``, default light)
+and score it against a path-traced reference of ``eval.spp`` spp (relMSE, FLIP, PSNR); per scene, the
+same frame path traced at each spp of ``eval.ladder`` (same metrics) for the baseline curve. All of a
+scene's RRF runs and path tracer rungs are timed together: one warm-up each, then ``eval.repeats``
+rounds of every task in a rotated order (median/min/max per stage), so the load of other processes
+falls on all alike. The reference is cached under ``<first directory>/_eval/``, beside the ladder.
 
 The figures (also drawn by ``experiments/analysis.py``, the notebook): per scene, error (relMSE, FLIP)
 against time per frame with the Pareto front of the RRF settings and the path tracer's curve; model
@@ -60,11 +61,11 @@ OPTIONS = {
     "figures": None,  # figure directory; default: <table dir>/figures; "none": no figures
     "evaluate": None,  # true | false (default: true with sweep=, else false)
     "sweep": None,  # a configs/sweep/*.yaml name: run the multirun first
-    "eval.width": "64",
-    "eval.height": "64",
+    "eval.width": "96",
+    "eval.height": "96",
     "eval.spp": "1024",
     "eval.ladder": "[1,2,4,8,16,32]",
-    "eval.repeats": "3",
+    "eval.repeats": "7",
     "eval.seed": "7",
     "eval.backend": "auto",
 }
@@ -384,7 +385,14 @@ def find_records(paths: Sequence[str]) -> list[Path]:
                     if f in RECORD_FILES or f.endswith(".exr.json") or (f.startswith("path_tracer_") and f.endswith(".json")):
                         fp = Path(root) / f
                         found[str(fp.resolve())] = fp
-    return list(found.values())
+    return sorted(found.values(), key=_natural)
+
+
+def _natural(p: Path):
+    """Sort key: digit runs as numbers (sweep job 2 before job 10)."""
+    import re
+
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", str(p))]
 
 
 def gather(paths: Sequence[str]) -> list[dict]:
@@ -536,6 +544,14 @@ def _scenes(rows, *kinds) -> list:
     return list(dict.fromkeys(r.get("scene") for r in rows if r.get("kind") in kinds and r.get("scene")))
 
 
+def _size_key(label: str):
+    """'20-10' -> (0, [20, 10]) for sorting network sizes; other labels after them."""
+    try:
+        return (0, [int(u) for u in str(label).split("-")])
+    except ValueError:
+        return (1, [str(label)])
+
+
 def _draw_front(ax, pts, **kw):
     """Step line through the Pareto-optimal points of [(x, y), ...]."""
     idx = pareto_front([p[0] for p in pts], [p[1] for p in pts])
@@ -563,7 +579,7 @@ def plot_trade(rows: Sequence[dict], metric: str = "relmse", ax=None, scene=None
         for r in rs:
             ax.annotate(f"{int(num(r['pt_spp']))}", (num(r["frame_ms"]), num(r[metric])), fontsize=6,
                         xytext=(2, 2), textcoords="offset points")
-    groups = list(dict.fromkeys(str(r.get("hidden") or r.get("label")) for r in rrf))
+    groups = sorted(dict.fromkeys(str(r.get("hidden") or r.get("label")) for r in rrf), key=_size_key)
     cmap = plt.get_cmap("viridis")
     for gi, g in enumerate(groups):
         rs = [r for r in rrf if str(r.get("hidden") or r.get("label")) == g]
@@ -572,7 +588,11 @@ def plot_trade(rows: Sequence[dict], metric: str = "relmse", ax=None, scene=None
             if sel:
                 ax.scatter([num(r["frame_ms"]) for r in sel], [num(r[metric]) for r in sel], marker=marker, s=28,
                            color=cmap(gi / max(len(groups) - 1, 1)), edgecolor="k", linewidth=0.4, zorder=3,
-                           label=f"RRF {g}" + (f" ({opt})" if opt else ""))
+                           label=(f"RRF {g}" if rs[0].get("hidden") else g) + (f" ({opt})" if opt else ""))
+                for r in sel:
+                    if r.get("num_partitions") is not None:
+                        ax.annotate(f"L{r['num_partitions']}", (num(r["frame_ms"]), num(r[metric])), fontsize=5,
+                                    xytext=(2, -6), textcoords="offset points", color="0.3")
     if rrf:
         pts = [(num(r["frame_ms"]), num(r[metric])) for r in rrf]
         _draw_front(ax, pts, color="tab:red", lw=1.2, label="RRF Pareto front", zorder=2)
@@ -584,6 +604,8 @@ def plot_trade(rows: Sequence[dict], metric: str = "relmse", ax=None, scene=None
     ax.grid(True, which="both", alpha=0.25)
     if rrf or pt:
         ax.legend(fontsize=6, loc="best")
+    else:
+        ax.text(0.5, 0.5, f"no {metric} values", transform=ax.transAxes, ha="center", fontsize=8)
     return ax
 
 
@@ -594,7 +616,7 @@ def plot_vs(rows: Sequence[dict], x: str, y: str = "val_relmse_indirect", ax=Non
         _, ax = plt.subplots(figsize=(5.2, 3.8))
     rs = [r for r in rows if r.get("kind") == "train" and (scene is None or r.get("scene") == scene)
           and math.isfinite(num(r.get(x))) and math.isfinite(num(r.get(y)))]
-    groups = list(dict.fromkeys(str(r.get("hidden")) for r in rs))
+    groups = sorted(dict.fromkeys(str(r.get("hidden")) for r in rs), key=_size_key)
     cmap = plt.get_cmap("viridis")
     for gi, g in enumerate(groups):
         sel = [r for r in rs if str(r.get("hidden")) == g]
@@ -751,39 +773,40 @@ def _image_metrics(img, ref) -> dict:
     return {"relmse": metrics.relmse(img, ref), "flip": metrics.flip(img, ref), "psnr": metrics.psnr(img, ref)}
 
 
-def path_tracer_ladder(scene, cam, reference, spps, repeats: int, seed: int) -> list[dict]:
-    """Mitsuba path tracing of the frame at each spp (median/min/max seconds of ``repeats`` runs after
-    a warm-up at that spp; relMSE, FLIP, PSNR of the last run against ``reference``)."""
+def _interleaved(tasks: dict, repeats: int) -> dict:
+    """Run every task once (warm-up), then ``repeats`` rounds of all tasks, the order rotated each
+    round, so load from other processes spreads over all of them alike. {name: [result per round]}."""
+    names = list(tasks)
+    for n in names:
+        tasks[n](-1)
+    out = {n: [] for n in names}
+    for r in range(max(1, repeats)):
+        k = r % len(names)
+        for n in names[k:] + names[:k]:
+            out[n].append(tasks[n](r))
+    return out
+
+
+def _stat(v) -> dict:
     import numpy as np
 
-    from rrf.camera import primary_rays
-    from rrf.reference import trace_paths
-
-    o, d = primary_rays(cam)
-    rows = []
-    for spp in spps:
-        trace_paths(scene, o, d, int(spp), seed - 1, -1)  # warm-up (kernel compile for this launch size)
-        ts, img = [], None
-        for r in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            img = trace_paths(scene, o, d, int(spp), seed + 1000 * r + int(spp), -1)
-            ts.append(time.perf_counter() - t0)
-        img = img.reshape(reference.shape).astype(np.float32)
-        rows.append({"spp": int(spp), "seconds": {"median": float(np.median(ts)), "min": float(min(ts)), "max": float(max(ts))},
-                     **_image_metrics(img, reference)})
-    return rows
+    return {"median": float(np.median(v)), "min": float(np.min(v)), "max": float(np.max(v))}
 
 
 def evaluate_runs(run_dirs: Sequence[Path], eval_dir: Path, opts: dict, log=print) -> int:
-    """Write ``eval_frame.json`` into every trained run dir lacking one, and the per-scene path tracer
-    ladder into ``eval_dir`` (see the module doc). Returns the number of runs evaluated."""
+    """Write ``eval_frame.json`` into every trained run dir lacking one, and (re)measure each scene's
+    path tracer ladder into ``eval_dir`` in the same interleaved rounds (see the module doc).
+    Returns the number of runs evaluated."""
     import numpy as np
 
     from experiments.common import write_json_atomic
     from experiments.render_rrf import load_run
+    from frames.atomic import write_atomic
     from rrf.backend import init_mitsuba
     from rrf.bench import high_spp_reference
-    from rrf.renderer import render_timed
+    from rrf.camera import primary_rays
+    from rrf.reference import trace_paths
+    from rrf.renderer import STAGES as RSTAGES, render_frame
 
     todo = [Path(d) for d in run_dirs if not (Path(d) / "eval_frame.json").is_file() and (Path(d) / "model.npz").is_file()]
     if not todo:
@@ -793,38 +816,66 @@ def evaluate_runs(run_dirs: Sequence[Path], eval_dir: Path, opts: dict, log=prin
     spp, reps, seed = int(opts["eval.spp"]), int(opts["eval.repeats"]), int(opts["eval.seed"])
     ladder = _parse_list(opts["eval.ladder"])
     eval_dir.mkdir(parents=True, exist_ok=True)
-    refs: dict = {}
+    by_scene: dict = {}
     for d in todo:
-        scene, model, meta = load_run(str(d))
+        scene, model, _ = load_run(str(d))
+        key = f"{scene.name}_{scene.fingerprint[:8]}_{W}x{H}"
+        by_scene.setdefault(key, {"scene": scene, "runs": []})["runs"].append((d, model))
+    for key, grp in by_scene.items():
+        scene = grp["scene"]
         cam = _eval_camera(scene, W, H)
         light = np.asarray(scene.defaults.light, np.float64)
-        key = f"{scene.name}_{scene.fingerprint[:8]}_{W}x{H}"
-        if key not in refs:
-            ref_path = eval_dir / f"reference_{key}_{spp}spp.npy"
-            if ref_path.is_file():
-                ref = np.load(ref_path)
-            else:
-                scene.set_light(light)
-                log(f"[gather] reference {scene.name} {W}x{H} at {spp} spp ...")
-                ref, ref_s = high_spp_reference(scene, cam, spp, seed)
-                from frames.atomic import write_atomic
+        scene.set_light(light)
+        ref_path = eval_dir / f"reference_{key}_{spp}spp.npy"
+        if ref_path.is_file():
+            ref = np.load(ref_path)
+        else:
+            log(f"[gather] reference {scene.name} {W}x{H} at {spp} spp ...")
+            ref, _ = high_spp_reference(scene, cam, spp, seed)
+            write_atomic(ref_path, lambda tmp: np.save(tmp, ref), suffix=".npy")
+        o, dirs = primary_rays(cam)
+        tasks, last = {}, {}
 
-                write_atomic(ref_path, lambda tmp: np.save(tmp, ref), suffix=".npy")
-            refs[key] = ref
-            lad_path = eval_dir / f"path_tracer_{key}.json"
-            if not lad_path.is_file():
-                scene.set_light(light)
-                log(f"[gather] path tracer ladder {scene.name} spp {ladder} ...")
-                rows = path_tracer_ladder(scene, cam, ref, ladder, reps, seed + 17)
-                write_json_atomic(lad_path, {"kind": "path_tracer_ladder", "scene": scene.name, "width": W, "height": H,
-                                             "reference_spp": spp, "repeats": reps, "backend": info.variant, "rows": rows})
-        frame, stats = render_timed(scene, model, cam, light[None], repeats=reps)
-        m = _image_metrics(frame.rgb, refs[key])
-        rec = {"scene": scene.name, "eval_width": W, "eval_height": H, "eval_repeats": reps, "reference_spp": spp,
-               "frame_ms": stats["total"]["median"], "frame_ms_min": stats["total"]["min"],
-               "frame_ms_max": stats["total"]["max"], **m, "stages_ms": stats, "backend": info.variant}
-        write_json_atomic(d / "eval_frame.json", rec)
-        log(f"[gather] {d}: {rec['frame_ms']:.1f} ms per frame, relMSE {m['relmse']:.4f}, FLIP {m['flip']:.4f}")
+        def rrf_task(name, model):
+            def run(r):
+                fr = render_frame(scene, model, cam, light[None])
+                last[name] = fr.rgb
+                return fr.times_ms
+            return run
+
+        def pt_task(name, s):
+            def run(r):
+                t0 = time.perf_counter()
+                img = trace_paths(scene, o, dirs, int(s), seed + 1000 * (r + 2) + int(s), -1)
+                ms = 1e3 * (time.perf_counter() - t0)
+                last[name] = img.reshape(ref.shape).astype(np.float32)
+                return ms
+            return run
+
+        for d, model in grp["runs"]:
+            tasks[str(d)] = rrf_task(str(d), model)
+        for s in ladder:
+            tasks[f"pt{s}"] = pt_task(f"pt{s}", s)
+        log(f"[gather] {scene.name}: {len(grp['runs'])} RRF runs and the path tracer at {ladder} spp, "
+            f"{reps} interleaved rounds at {W}x{H} ...")
+        res = _interleaved(tasks, reps)
+        rows = []
+        for s in ladder:
+            rows.append({"spp": int(s), "seconds": {k: v / 1e3 for k, v in _stat(res[f"pt{s}"]).items()},
+                         **_image_metrics(last[f"pt{s}"], ref)})
+        write_json_atomic(eval_dir / f"path_tracer_{key}.json", {
+            "kind": "path_tracer_ladder", "scene": scene.name, "width": W, "height": H, "reference_spp": spp,
+            "repeats": reps, "backend": info.variant, "rows": rows,
+            "note": "timed in the same interleaved rounds as the RRF runs evaluated with it"})
+        for d, _ in grp["runs"]:
+            stages = {st: _stat([t[st] for t in res[str(d)]]) for st in RSTAGES}
+            m = _image_metrics(last[str(d)], ref)
+            rec = {"scene": scene.name, "eval_width": W, "eval_height": H, "eval_repeats": reps, "reference_spp": spp,
+                   "frame_ms": stages["total"]["median"], "frame_ms_min": stages["total"]["min"],
+                   "frame_ms_max": stages["total"]["max"], **m, "stages_ms": stages, "backend": info.variant,
+                   "interleaved_with": len(tasks)}
+            write_json_atomic(d / "eval_frame.json", rec)
+            log(f"[gather] {d}: {rec['frame_ms']:.1f} ms per frame, relMSE {m['relmse']:.4f}, FLIP {m['flip']:.4f}")
     return len(todo)
 
 
@@ -869,9 +920,9 @@ def sweep_command(name: str, extra: Sequence[str]) -> tuple[list[str], Path]:
         options = sorted(p.stem for p in (ROOT / "configs" / "sweep").glob("*.yaml"))
         raise ValueError(f"unknown sweep {name!r}; choose one of {', '.join(options)}")
     module = "experiments.bench_reproject" if name.startswith("bframes") else "experiments.train_rrf"
-    from omegaconf import OmegaConf
+    import yaml
 
-    sweep_dir = OmegaConf.load(path).get("hydra", {}).get("sweep", {}).get("dir")
+    sweep_dir = ((yaml.safe_load(path.read_text()) or {}).get("hydra") or {}).get("sweep", {}).get("dir")
     for a in extra:
         if a.startswith("hydra.sweep.dir="):
             sweep_dir = a.split("=", 1)[1]
