@@ -31,12 +31,24 @@ def _rgb(v):
     return {"type": "rgb", "value": list(v)}
 
 
+SEAM_OVERLAP = 1.002  # walls are grown in-plane by 0.2% so rays cannot slip through their seams
+
+
+def _close_seams(mi, d: dict) -> dict:
+    """Grow every rectangle of a room slightly in its own plane: exact pixel-centre rays through
+    the line where two walls meet otherwise miss both (float32) and see the void behind."""
+    for v in d.values():
+        if isinstance(v, dict) and v.get("type") == "rectangle":
+            v["to_world"] = v["to_world"] @ mi.ScalarTransform4f().scale([SEAM_OVERLAP, SEAM_OVERLAP, 1.0])
+    return d
+
+
 def _cornell_base(mi) -> dict:
     d = mi.cornell_box()
     d.pop("light")
     d.pop("sensor")
     d.pop("integrator", None)
-    return d
+    return _close_seams(mi, d)
 
 
 def _point_light(position, intensity) -> dict:
@@ -131,7 +143,7 @@ def textured_room(mi) -> tuple[dict, SceneDefaults]:
         },
         "light": _point_light(ROOM_DEFAULTS.light, ROOM_DEFAULTS.light_intensity),
     }
-    return d, ROOM_DEFAULTS
+    return _close_seams(mi, d), ROOM_DEFAULTS
 
 
 BUILDERS = {"cornell_box": cornell_box, "cornell_glossy": cornell_glossy, "textured_room": textured_room}

@@ -52,7 +52,7 @@ def test_cornell_keeps_per_object_ids(scenes):
     """optimize=False: the white walls sharing one BSDF are not merged."""
     sc = scenes("cornell_box")
     assert sc.object_ids == CORNELL_IDS
-    assert sc.fingerprint == "builtin:cornell_box:v1"
+    assert sc.fingerprint == "builtin:cornell_box:v2"
     assert len(set(sc.registry_ids.tolist())) == len(CORNELL_IDS)
 
 

@@ -210,16 +210,16 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 # rerun the command and copy the keys below from its metrics.json.
 GOLDEN = {
     "cornell_box": dict(attributes=["position", "light", "normal", "diffuse"], num_partitions=4, num_params=620,
-                        model_bytes=3280, samples={"train": 6210, "val": 1152, "test": 1050},
-                        val_relmse_indirect=0.15700772370717278, test_relmse_indirect=0.12949789707555312),
+                        model_bytes=3280, samples={"train": 6228, "val": 1152, "test": 1052},
+                        val_relmse_indirect=0.19104011595472614, test_relmse_indirect=0.17591211670686696),
     "cornell_glossy": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                            num_partitions=4, num_params=844, model_bytes=4400,
-                           samples={"train": 6210, "val": 1152, "test": 1050},
-                           val_relmse_indirect=0.20143087699715836, test_relmse_indirect=0.2915096929987317),
+                           samples={"train": 6228, "val": 1152, "test": 1052},
+                           val_relmse_indirect=0.21648366751927994, test_relmse_indirect=0.2620969582077762),
     "textured_room": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                           num_partitions=4, num_params=844, model_bytes=4400,
                           samples={"train": 5586, "val": 1132, "test": 944},
-                          val_relmse_indirect=0.14560653677908605, test_relmse_indirect=0.1356284903077472),
+                          val_relmse_indirect=0.14607403408905484, test_relmse_indirect=0.13586637061321255),
 }
 RTOL = 0.02
 
