@@ -96,6 +96,9 @@ class ReprojectConfig:
     init_dual: bool = True
     init_latest: bool = True
     fallback: str = "residual"  # residual (library callers may pass a re-render callback instead)
+    # Colour of failed pixels: residual (the lower-residual search) or farther (the search that ended
+    # on the farther surface: +1.1-2.4 dB on moderate/fast camera motion in bench_reproject).
+    fill: str = "residual"
 
 
 @dataclass

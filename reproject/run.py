@@ -23,7 +23,7 @@ from .checks import check_search_params
 
 #: Keys of the ``reproject`` config section (experiments/config.py ReprojectConfig) -> SearchParams fields.
 CONFIG_KEYS = {"iterations": "iterations", "eps1": "eps1", "eps2": "eps2",
-               "init_plain": "plain", "init_dual": "dual", "init_latest": "latest"}
+               "init_plain": "plain", "init_dual": "dual", "init_latest": "latest", "fill": "fill"}
 
 
 def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:

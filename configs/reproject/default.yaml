@@ -6,3 +6,4 @@ init_plain: true  # seed at the pixel itself
 init_dual: true   # seed from the other direction's flow
 init_latest: true # seed from the previous B-frame's displacement, scaled
 fallback: residual  # failed pixels: colour of the lower-residual direction
+fill: residual    # failed pixels' colour source: residual | farther
