@@ -1,7 +1,7 @@
 """How each cost scales: ``python -m experiments.bench_scaling [preset=debug] [scaling.resolutions=[64,128]] ...``.
 
 Four sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the scaling):
-- ``resolution``: an RRF frame (``rrf.renderer.render_timed``: G-buffer, direct, traversal, rrf, total)
+- ``resolution``: an RRF frame (``rrf.renderer.render_frame``: G-buffer, direct, traversal, rrf, total)
   at ``scaling.resolutions`` (square, pixels on the x axis);
 - ``partitions``: the same frame at ``scaling.size`` with RRFs of ``scaling.partitions`` leaves (x: leaves;
   series traversal, rrf, total);
@@ -17,8 +17,9 @@ depends on a model only through its size and how the pixels fall into its leaves
 training. B-frames use the procedural two-layer scene of ``reproject.synthetic`` (exact flows; the
 search runs a fixed number of iterations, so its cost does not depend on the content).
 
-Every point: one warm-up (compiles) and ``render.repeats`` timed runs (``scaling.bframe_repeats``
-for B-frames); median, min and max. Writes ``results.json`` (rows, fits, machine, resolved config,
+Every point: one warm-up (compiles), then ``render.repeats`` rounds (``scaling.bframe_repeats`` for
+B-frames) in which every point of the sweep runs once, in an order rotated each round, so slow drifts
+of the machine's load (other processes) fall on all points alike; median, min and max per point. Writes ``results.json`` (rows, fits, machine, resolved config,
 package versions) and ``scaling.png`` into the run directory (``runs/bench_scaling/<time>``) and prints
 a table with the exponents. ``python -m experiments.gather DIR`` adds its rows to a results table.
 """
@@ -95,11 +96,27 @@ def _summ(values) -> dict:
     return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
 
 
-def _frame_rows(scene, model, cam, lights, repeats: int, series, extra: dict) -> list[dict]:
-    from rrf.renderer import render_timed
+def _frame_tasks(scene, points) -> dict:
+    """{key: run(r) -> stage ms dict} rendering one frame per call (rrf.renderer.render_frame)."""
+    from rrf.renderer import render_frame
 
-    _, stats = render_timed(scene, model, cam, lights, repeats=repeats)
-    return [dict(extra, series=s, ms={k: stats[s][k] for k in ("median", "min", "max")}) for s in series]
+    def task(model, cam, lights):
+        return lambda r: render_frame(scene, model, cam, lights).times_ms
+
+    return {k: task(*v) for k, v in points.items()}
+
+
+def _frame_rows(results: dict, extras: dict, series) -> list[dict]:
+    """Rows {series, ms: {median, min, max}, **extra} from interleaved stage times."""
+    import numpy as np
+
+    rows = []
+    for k, times in results.items():
+        for s in series:
+            v = np.array([t[s] for t in times])
+            rows.append(dict(extras[k], series=s, ms={"median": float(np.median(v)), "min": float(v.min()),
+                                                      "max": float(v.max()), "n": int(v.size)}))
+    return rows
 
 
 def _fits(rows: list[dict]) -> dict:
@@ -115,40 +132,42 @@ def _fits(rows: list[dict]) -> dict:
 def sweep_resolution(scene, sc, repeats, log) -> list[dict]:
     import numpy as np
 
-    from experiments.gather import _eval_camera
+    from experiments.gather import _eval_camera, _interleaved
 
     model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
     light = np.asarray(scene.defaults.light, np.float64)[None]
-    rows = []
-    for w in sc.resolutions:
-        cam = _eval_camera(scene, int(w), int(w))
-        rows += _frame_rows(scene, model, cam, light, repeats, ("gbuffer", "direct", "traversal", "rrf", "total"),
-                            {"x": int(w) * int(w), "width": int(w), "height": int(w), "num_partitions": model.num_leaves})
-        log(f"resolution {w}x{w}: total {rows[-1]['ms']['median']:.1f} ms")
+    points = {int(w): (model, _eval_camera(scene, int(w), int(w)), light) for w in sc.resolutions}
+    res = _interleaved(_frame_tasks(scene, points), repeats)
+    extras = {w: {"x": w * w, "width": w, "height": w, "num_partitions": model.num_leaves} for w in points}
+    rows = _frame_rows(res, extras, ("gbuffer", "direct", "traversal", "rrf", "total"))
+    for r in rows:
+        if r["series"] == "total":
+            log(f"resolution {r['width']}x{r['height']}: total {r['ms']['median']:.1f} ms")
     return rows
 
 
 def sweep_partitions(scene, sc, repeats, log) -> list[dict]:
     import numpy as np
 
-    from experiments.gather import _eval_camera
+    from experiments.gather import _eval_camera, _interleaved
 
     cam = _eval_camera(scene, int(sc.size), int(sc.size))
     light = np.asarray(scene.defaults.light, np.float64)[None]
-    rows = []
-    for L in sc.partitions:
-        model = synthetic_model(*scene.bbox, int(L), sc.hidden, sc.attributes, seed=int(L))
-        rows += _frame_rows(scene, model, cam, light, repeats, ("traversal", "rrf", "total"),
-                            {"x": int(L), "num_partitions": int(L), "width": int(sc.size), "height": int(sc.size),
-                             "model_bytes": int(model.model_bytes)})
-        log(f"partitions {L}: rrf {rows[-2]['ms']['median']:.1f} ms, traversal {rows[-3]['ms']['median']:.1f} ms")
+    models = {int(L): synthetic_model(*scene.bbox, int(L), sc.hidden, sc.attributes, seed=int(L)) for L in sc.partitions}
+    res = _interleaved(_frame_tasks(scene, {L: (m, cam, light) for L, m in models.items()}), repeats)
+    extras = {L: {"x": L, "num_partitions": L, "width": int(sc.size), "height": int(sc.size),
+                  "model_bytes": int(m.model_bytes)} for L, m in models.items()}
+    rows = _frame_rows(res, extras, ("traversal", "rrf", "total"))
+    for r in rows:
+        if r["series"] == "rrf":
+            log(f"partitions {r['x']}: rrf {r['ms']['median']:.1f} ms")
     return rows
 
 
 def sweep_lights(scene, sc, repeats, seed, log) -> list[dict]:
     import numpy as np
 
-    from experiments.gather import _eval_camera
+    from experiments.gather import _eval_camera, _interleaved
 
     cam = _eval_camera(scene, int(sc.size), int(sc.size))
     model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
@@ -156,13 +175,13 @@ def sweep_lights(scene, sc, repeats, seed, log) -> list[dict]:
         raise ValueError("scaling.attributes must include light for the lights sweep")
     lo, hi = np.asarray(scene.light_box, np.float64)
     rng = np.random.default_rng(seed)
-    rows = []
-    for K in sc.lights:
-        pos = lo + (hi - lo) * rng.uniform(0.2, 0.8, (int(K), 3))
-        col = np.full((int(K), 3), 1.0 / int(K))
-        rows += _frame_rows(scene, model, cam, pos, repeats, ("direct", "rrf", "total"),
-                            {"x": int(K), "num_lights": int(K), "width": int(sc.size), "height": int(sc.size)})
-        log(f"lights {K}: direct {rows[-3]['ms']['median']:.1f} ms, rrf {rows[-2]['ms']['median']:.1f} ms")
+    points = {int(K): (model, cam, lo + (hi - lo) * rng.uniform(0.2, 0.8, (int(K), 3))) for K in sc.lights}
+    res = _interleaved(_frame_tasks(scene, points), repeats)
+    extras = {K: {"x": K, "num_lights": K, "width": int(sc.size), "height": int(sc.size)} for K in points}
+    rows = _frame_rows(res, extras, ("direct", "rrf", "total"))
+    for r in rows:
+        if r["series"] == "total":
+            log(f"lights {r['x']}: total {r['ms']['median']:.1f} ms")
     return rows
 
 
@@ -171,37 +190,43 @@ def sweep_bframes(scene, sc, cfg, repeats, log) -> list[dict]:
 
     import numpy as np
 
-    from experiments.gather import _eval_camera
+    from experiments.common import resolved_config
+    from experiments.gather import _eval_camera, _interleaved
     from reproject.interpolate import interpolate
     from reproject.params import SearchParams
     from reproject.run import params_from_config
     from reproject.synthetic import demo_scene
-    from experiments.common import resolved_config
-    from rrf.renderer import render_timed
+    from rrf.renderer import render_frame
 
     S = int(sc.bframe_size)
     prev, nxt = demo_scene(S, S).frames()
     kwargs, fallback = params_from_config(resolved_config(cfg.reproject))
     params = SearchParams(**kwargs)
     model = synthetic_model(*scene.bbox, int(sc.leaves), sc.hidden, sc.attributes)
-    _, st = render_timed(scene, model, _eval_camera(scene, S, S), np.asarray(scene.defaults.light, np.float64)[None],
-                         repeats=int(cfg.render.repeats))
-    i_ms = st["total"]["median"]
-    rows = []
-    for n in sc.ns:
-        n = int(n)
-        interpolate(prev, nxt, n, params, fallback=fallback, warmup=True)  # compile
-        per, tot, wall = [], [], []
-        for _ in range(max(1, int(sc.bframe_repeats))):
+    cam = _eval_camera(scene, S, S)
+    light = np.asarray(scene.defaults.light, np.float64)[None]
+
+    def bframes(n):
+        def run(r):
             t0 = time.perf_counter()
             fr = interpolate(prev, nxt, n, params, fallback=fallback, warmup=False)
-            wall.append(1e3 * (time.perf_counter() - t0))
-            tot.append(sum(f.ms for f in fr))
-            per.append(float(np.median([f.ms for f in fr])))
+            return {"wall": 1e3 * (time.perf_counter() - t0), "all": sum(f.ms for f in fr),
+                    "per": float(np.median([f.ms for f in fr]))}
+        return run
+
+    tasks = {"iframe": lambda r: render_frame(scene, model, cam, light).times_ms["total"]}
+    tasks.update({int(n): bframes(int(n)) for n in sc.ns})
+    res = _interleaved(tasks, max(int(sc.bframe_repeats), repeats))
+    i_ms = float(np.median(res.pop("iframe")))
+    rows = []
+    for n, runs in res.items():
+        per = [t["per"] for t in runs]
+        tot = [t["all"] for t in runs]
         shown = [(i_ms + t) / n for t in tot]
         base = {"x": n, "n": n, "width": S, "height": S, "iframe_ms": i_ms}
         rows += [dict(base, series="per_bframe", ms=_summ(per)), dict(base, series="all_bframes", ms=_summ(tot)),
-                 dict(base, series="per_shown_frame", ms=_summ(shown)), dict(base, series="interpolate_wall", ms=_summ(wall))]
+                 dict(base, series="per_shown_frame", ms=_summ(shown)),
+                 dict(base, series="interpolate_wall", ms=_summ([t["wall"] for t in runs]))]
         log(f"n={n}: {np.median(per):.2f} ms per B-frame, {np.median(shown):.2f} ms per shown frame (I-frame {i_ms:.1f} ms)")
     return rows
 
@@ -261,6 +286,12 @@ def run_scaling(cfg, run_dir: str) -> dict:
         else:
             rows = sweep_bframes(scene, sc, cfg, repeats, log)
         res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": _fits(rows), "seconds": time.perf_counter() - t0}
+        if cost == "bframes_n":  # the n - 1 B-frames of an interval: linear in n - 1, not in n
+            from experiments.gather import loglog_fit
+
+            sel = [r for r in rows if r["series"] == "all_bframes"]
+            res["costs"][cost]["fits_extra"] = {"all_bframes vs n-1": loglog_fit([r["n"] - 1 for r in sel],
+                                                                                 [r["ms"]["median"] for r in sel])}
         write_json_atomic(out / "results.json", res)  # partial results survive an interruption
     res["machine"]["loadavg_end"] = list(os.getloadavg())
     res["runtime_s"] = time.perf_counter() - t_start
@@ -289,6 +320,10 @@ def format_fits(res: dict) -> str:
             r2 = "-" if f.get("r2") is None else f"{f['r2']:.2f}"
             lines.append(f"| {cost} | {s} | {sel[0]['x']}..{sel[-1]['x']} {c['x_name']} | "
                          f"{sel[0]['ms']['median']:.2f} .. {sel[-1]['ms']['median']:.2f} | {p} | {r2} |")
+        for s, f in (c.get("fits_extra") or {}).items():
+            p = "-" if f.get("exponent") is None else f"{f['exponent']:.2f}"
+            r2 = "-" if f.get("r2") is None else f"{f['r2']:.2f}"
+            lines.append(f"| {cost} | {s} | | | {p} | {r2} |")
     return "\n".join(lines)
 
 

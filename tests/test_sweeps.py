@@ -151,7 +151,7 @@ def test_gather_errors(tmp_path, capsys):
     assert G.main([str(tmp_path / "missing")]) == 2
     assert G.main([str(tmp_path), "--", "scene=x"]) == 2
     cmd, d = G.sweep_command("rrf_network", ["scene=cornell_glossy"])
-    assert d == Path("runs/sweeps/rrf_network/cornell_glossy") and "+sweep=rrf_network" in cmd
+    assert d == Path("runs/sweeps/rrf_network") and "+sweep=rrf_network" in cmd and "scene=cornell_glossy" in cmd
     assert G.sweep_command("bframes_small", [])[0][2] == "experiments.bench_reproject"
 
 

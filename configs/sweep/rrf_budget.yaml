@@ -4,8 +4,8 @@
 hydra:
   mode: MULTIRUN
   sweep:
-    dir: runs/sweeps/rrf_budget/${scene.name}
-    subdir: ${hydra.job.num}
+    dir: runs/sweeps/rrf_budget
+    subdir: ${scene.name}/${hydra.job.num}
   sweeper:
     params:
       partition.max_leaves: 1,4,16,64,256

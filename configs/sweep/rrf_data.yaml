@@ -5,8 +5,8 @@
 hydra:
   mode: MULTIRUN
   sweep:
-    dir: runs/sweeps/rrf_data/${scene.name}
-    subdir: ${hydra.job.num}
+    dir: runs/sweeps/rrf_data
+    subdir: ${scene.name}/${hydra.job.num}
   sweeper:
     params:
       data.spp: 32,128,512

@@ -6,8 +6,8 @@
 hydra:
   mode: MULTIRUN
   sweep:
-    dir: runs/sweeps/rrf_optimizer/${scene.name}
-    subdir: ${hydra.job.num}
+    dir: runs/sweeps/rrf_optimizer
+    subdir: ${scene.name}/${hydra.job.num}
   sweeper:
     params:
       +sweep/optim: lm_25,lm_100,adam_500,adam_1500,adam_5000

@@ -3,7 +3,8 @@
 #   python -m experiments.train_rrf +sweep=rrf_small     (a multirun: hydra.mode is MULTIRUN, -m optional)
 #   python -m experiments.gather sweep=rrf_small          (runs it, times and scores a frame per run, path
 #                                                          tracer at a range of spp; results.csv + figures)
-# Every run writes <sweep dir>/<job number>/metrics.json (+ model.npz, .hydra/overrides.yaml).
+# Every run writes runs/sweeps/rrf_small/<scene>/<job number>/metrics.json (+ model.npz, .hydra/overrides.yaml).
+# Every built-in scene in one go: python -m experiments.gather sweep=rrf_small -- scene=cornell_box,cornell_glossy,textured_room
 defaults:
   - override /preset: debug
 
@@ -23,7 +24,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: runs/sweeps/rrf_small
-    subdir: ${hydra.job.num}
+    subdir: ${scene.name}/${hydra.job.num}
   sweeper:
     params:
       model.hidden: "[10,5],[20,10],[40,20],[64,32]"
