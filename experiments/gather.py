@@ -552,6 +552,21 @@ def _size_key(label: str):
         return (1, [str(label)])
 
 
+def _log_axes(ax, x=True, y=True):
+    """Log scales with plain major labels (1, 10, 100, 0.1) and no minor labels (they overlap)."""
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    # minor labels at 2 and 5 x 10^k only: readable when an axis spans less than a decade
+    minor = FuncFormatter(lambda v, _: f"{v:g}" if v > 0 and f"{v:.0e}"[0] in "25" else "")
+    for on, axis, setter in ((x, ax.xaxis, ax.set_xscale), (y, ax.yaxis, ax.set_yscale)):
+        if on:
+            setter("log")
+            axis.set_major_formatter(fmt)
+            axis.set_minor_formatter(minor)
+            axis.set_tick_params(which="minor", labelsize=6)
+
+
 def _draw_front(ax, pts, **kw):
     """Step line through the Pareto-optimal points of [(x, y), ...]."""
     idx = pareto_front([p[0] for p in pts], [p[1] for p in pts])
@@ -596,8 +611,7 @@ def plot_trade(rows: Sequence[dict], metric: str = "relmse", ax=None, scene=None
     if rrf:
         pts = [(num(r["frame_ms"]), num(r[metric])) for r in rrf]
         _draw_front(ax, pts, color="tab:red", lw=1.2, label="RRF Pareto front", zorder=2)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    _log_axes(ax)
     ax.set_xlabel("time per frame (ms)")
     ax.set_ylabel({"relmse": "relMSE", "flip": "FLIP", "psnr": "PSNR (dB)"}.get(metric, metric))
     ax.set_title(f"{scene or 'all scenes'}: {metric} vs time", fontsize=9)
@@ -628,8 +642,7 @@ def plot_vs(rows: Sequence[dict], x: str, y: str = "val_relmse_indirect", ax=Non
     if rs:
         _draw_front(ax, [(num(r[x]), num(r[y])) for r in rs], color="tab:red", lw=1.2, label="Pareto front")
         ax.legend(fontsize=6)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    _log_axes(ax)
     ax.set_xlabel(xlabel or x)
     ax.set_ylabel(y)
     ax.set_title(f"{scene or 'all scenes'}: {y} vs {x}", fontsize=9)
@@ -637,11 +650,12 @@ def plot_vs(rows: Sequence[dict], x: str, y: str = "val_relmse_indirect", ax=Non
     return ax
 
 
-def bframe_points(rows: Sequence[dict]) -> list[dict]:
-    """B-frame rows averaged per (scene, method, n, search iterations, inits): mean PSNR, median ms."""
+def bframe_points(rows: Sequence[dict], metric: str = "psnr") -> list[dict]:
+    """B-frame rows averaged per (scene, method, n, search iterations, inits): mean ``metric`` (as
+    ``psnr``), median ms. ``psnr_inner`` (bench_reproject): PSNR off geometric edges and the border band."""
     import statistics
 
-    rs = [r for r in rows if r.get("kind") == "bframe" and math.isfinite(num(r.get("psnr"))) and math.isfinite(num(r.get("ms")))]
+    rs = [r for r in rows if r.get("kind") == "bframe" and math.isfinite(num(r.get(metric))) and math.isfinite(num(r.get("ms")))]
 
     def key(r):
         inits = "".join(c for c, f in (("p", "reproject.init_plain"), ("d", "reproject.init_dual"), ("l", "reproject.init_latest"))
@@ -654,19 +668,19 @@ def bframe_points(rows: Sequence[dict]) -> list[dict]:
         sel = [r for r in rs if key(r) == k]
         scene, method, n, it, inits = k
         out.append({"scene": scene, "method": method, "n": n, "iterations": it, "inits": inits,
-                    "psnr": float(statistics.mean(num(r["psnr"]) for r in sel)),
+                    "psnr": float(statistics.mean(num(r[metric]) for r in sel)),
                     "ms": float(statistics.median(num(r["ms"]) for r in sel)),
                     "fail_fraction": float(statistics.mean(num(r.get("fail_fraction"), 0.0) for r in sel)),
                     "label": method if it is None else f"{method} m={it} {inits}"})
     return out
 
 
-def plot_bframes(rows: Sequence[dict], ax=None, scene=None):
-    """B-frame PSNR against ms: the bidirectional settings (Pareto front) and the baselines."""
+def plot_bframes(rows: Sequence[dict], ax=None, scene=None, metric: str = "psnr"):
+    """B-frame PSNR (or ``psnr_inner``) against ms: the bidirectional settings (Pareto front) and the baselines."""
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(5.2, 3.8))
-    pts = [p for p in bframe_points(rows) if scene is None or p["scene"] == scene]
+    pts = [p for p in bframe_points(rows, metric) if scene is None or p["scene"] == scene]
     methods = list(dict.fromkeys(p["method"] for p in pts))
     markers = dict(bidirectional="o", bidirectional_farther="D", reverse="s", splat="^", crossfade="v", minterpolate="P")
     ns = sorted({int(num(p["n"])) for p in pts if math.isfinite(num(p["n"]))})
@@ -684,10 +698,11 @@ def plot_bframes(rows: Sequence[dict], ax=None, scene=None):
                 label="bidirectional Pareto front")
     if ns:
         ax.text(0.01, 0.01, "colour: n = " + ", ".join(map(str, ns)) + " (dark to light)", transform=ax.transAxes, fontsize=6)
-    ax.set_xscale("log")
+    _log_axes(ax, y=False)
     ax.set_xlabel("ms per B-frame")
-    ax.set_ylabel("PSNR (dB)")
-    ax.set_title(f"{scene or 'all scenes'}: B-frames, PSNR vs time", fontsize=9)
+    what = "PSNR off edges and border band" if metric == "psnr_inner" else "PSNR"
+    ax.set_ylabel(f"{what} (dB)")
+    ax.set_title(f"{scene or 'all scenes'}: B-frames, {what} vs time", fontsize=9)
     ax.grid(True, which="both", alpha=0.25)
     if pts:
         ax.legend(fontsize=6)
@@ -709,8 +724,7 @@ def plot_scaling(rows: Sequence[dict], cost: str, ax=None):
         p = sel[0].get("exponent") if sel else None
         ax.errorbar(x, y, yerr=[lo, hi], marker="o", ms=3, lw=1, capsize=2,
                     label=f"{s} (p={num(p):.2f})" if p is not None and math.isfinite(num(p)) else str(s))
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    _log_axes(ax)
     ax.set_xlabel(str(rs[0].get("x_name")) if rs else "x")
     ax.set_ylabel("ms (median, min-max)")
     ax.set_title(f"scaling: {cost}", fontsize=9)
@@ -740,8 +754,12 @@ def draw_figures(rows: Sequence[dict], out_dir: str | Path) -> dict:
             plot_vs(rows, "train_s", ax=axs[1], scene=scene, xlabel="training time (s)")
             files[f"size_time_{scene}"] = _save(fig, out_dir / f"size_time_{scene}.png")
     for scene in _scenes(rows, "bframe"):
-        fig, ax = plt.subplots(figsize=(5.6, 4))
-        plot_bframes(rows, ax, scene)
+        inner = any(r.get("kind") == "bframe" and r.get("scene") == scene and math.isfinite(num(r.get("psnr_inner")))
+                    for r in rows)
+        fig, axs = plt.subplots(1, 2 if inner else 1, figsize=(11 if inner else 5.6, 4), squeeze=False)
+        plot_bframes(rows, axs[0][0], scene)
+        if inner:
+            plot_bframes(rows, axs[0][1], scene, "psnr_inner")
         files[f"bframes_{scene}"] = _save(fig, out_dir / f"bframes_{scene}.png")
     costs = list(dict.fromkeys(r.get("cost") for r in rows if r.get("kind") == "scaling"))
     if costs:
