@@ -47,7 +47,7 @@ class BenchConfig:
                                                                "textured_room": 0.03})
     test_image_size: int = 96  # full test images (capped by camera.width/height); refs at data.spp
     matmul_size: int = 2048
-    rate_repeats: int = 7
+    rate_repeats: int = 15
     gather_repeats: int = 3
     # Path-tracing ladder (each rung pt_repeats times); stops early once below the RRF's error (and
     # >= pt_min_spp); beyond its top, relMSE ~ 1/spp is extrapolated (see rrf.bench.equal_error_fit).
@@ -177,6 +177,13 @@ def bench_scene(cfg, name: str, log) -> dict:
         "grouped_over_matmul": g / peak, "grouped_over_dense_mlp": g / dense["gflops"]["median"],
         "dense_mlp_over_matmul": dense["gflops"]["median"] / peak,
         "gather_over_matmul": stage["gather"]["gflops"]["median"] / peak,
+        # the same ratios per second of process CPU time (less sensitive to other jobs on the machine)
+        "cpu_time_ratios": {
+            "grouped_over_matmul": stage["grouped"]["gflops"]["per_cpu_s"] / mm["gflops"]["per_cpu_s"],
+            "grouped_over_dense_mlp": stage["grouped"]["gflops"]["per_cpu_s"] / dense["gflops"]["per_cpu_s"],
+            "dense_mlp_over_matmul": dense["gflops"]["per_cpu_s"] / mm["gflops"]["per_cpu_s"],
+            "gather_over_matmul": stage["gather"]["gflops"]["per_cpu_s"] / mm["gflops"]["per_cpu_s"],
+        },
     }
 
     # 3. equal quality against path tracing (same scene, size, view; high-spp reference, own seed)
@@ -277,7 +284,10 @@ def target_summary(res: dict, b) -> list[str]:
             f"{name}: grouped RRF evaluation {r['stage']['grouped']['gflops']['median']:.2f} GFLOP/s = "
             f"{100 * r['grouped_over_matmul']:.1f} % of jnp.dot ({r['matmul']['gflops']['median']:.1f} GFLOP/s; target "
             f"{100 * b.target_rate_fraction:.0f} %), {100 * r['grouped_over_dense_mlp']:.0f} % of the dense MLP of the same shapes "
-            f"({r['dense_mlp']['gflops']['median']:.2f} GFLOP/s); per-pixel gather {100 * r['gather_over_matmul']:.2f} %.")
+            f"({r['dense_mlp']['gflops']['median']:.2f} GFLOP/s); per-pixel gather {100 * r['gather_over_matmul']:.2f} %. "
+            f"Per CPU-second: grouped / jnp.dot {100 * r['cpu_time_ratios']['grouped_over_matmul']:.1f} %, grouped / dense MLP "
+            f"{100 * r['cpu_time_ratios']['grouped_over_dense_mlp']:.0f} %, dense MLP / jnp.dot "
+            f"{100 * r['cpu_time_ratios']['dense_mlp_over_matmul']:.1f} %.")
         q = sc["equal_quality"]
         f = q["fit"]
         lines.append(

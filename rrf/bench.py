@@ -45,18 +45,25 @@ def time_calls(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple
     out = None
     for _ in range(max(0, warmup)):
         out = fn()
-    ts = []
+    ts, cs = [], []
     for _ in range(max(1, repeats)):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
-    return {**summarize(ts), "values": ts}, out
+        cs.append(time.process_time() - c0)
+    # process CPU time (all threads) beside wall time: on a shared machine it is far less noisy
+    return {**summarize(ts), "values": ts, "cpu": summarize(cs)}, out
 
 
 def rate(flops: float, seconds: dict) -> dict:
-    """GFLOP/s summary from a seconds summary: median rate at the median time, min at the max time."""
-    return {"median": flops / seconds["median"] / 1e9, "min": flops / seconds["max"] / 1e9,
-            "max": flops / seconds["min"] / 1e9}
+    """GFLOP/s summary from a seconds summary: median rate at the median time, min at the max time;
+    ``per_cpu_s``: GFLOP per second of process CPU time (median), when the summary has it."""
+    out = {"median": flops / seconds["median"] / 1e9, "min": flops / seconds["max"] / 1e9,
+           "max": flops / seconds["min"] / 1e9}
+    if "cpu" in seconds and seconds["cpu"]["median"] > 0:
+        out["per_cpu_s"] = flops / seconds["cpu"]["median"] / 1e9
+    return out
 
 
 # -------------------------------------------------------------------------------- FLOP rates

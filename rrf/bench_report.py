@@ -65,11 +65,15 @@ def rate_table(res: dict) -> str:
                      _mmm(r["dense_mlp"]["gflops"], 1, 3), _mmm(r["matmul"]["gflops"], 1, 3),
                      f"{100 * r['grouped_over_matmul']:.1f} %", f"{100 * r['grouped_over_dense_mlp']:.1f} %",
                      f"{100 * r['dense_mlp_over_matmul']:.1f} %",
-                     _mmm(g["gather"]["gflops"], 1, 3), f"{100 * r['gather_over_matmul']:.2f} %"])
+                     _mmm(g["gather"]["gflops"], 1, 3), f"{100 * r['gather_over_matmul']:.2f} %",
+                     " / ".join(_f(x["gflops"].get("per_cpu_s"), 3) for x in (g["grouped"], r["dense_mlp"], r["matmul"])),
+                     f"{100 * r['cpu_time_ratios']['grouped_over_matmul']:.1f} % / "
+                     f"{100 * r['cpu_time_ratios']['grouped_over_dense_mlp']:.0f} %"])
     return _table(["scene", "hit px", "grouped ms", "grouped GFLOP/s", "in-frame rrf stage GFLOP/s", "host plan ms",
                    "kernel-only GFLOP/s", "tiles (padding)", "dense MLP GFLOP/s", "matmul GFLOP/s",
                    "grouped / matmul", "grouped / dense MLP", "dense MLP / matmul", "gather GFLOP/s",
-                   "gather / matmul"], rows)
+                   "gather / matmul", "GFLOP per CPU-s: grouped / dense / matmul",
+                   "per CPU-s: grouped / matmul, grouped / dense"], rows)
 
 
 def equal_quality_table(res: dict) -> str:
