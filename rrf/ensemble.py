@@ -155,7 +155,7 @@ def _tiles_mlp(params, tile_leaf, x_n, precision=None):
     return h
 
 
-CHUNK_SAMPLES = 4096  # samples per step of the grouped kernel: its layer activations stay in cache
+CHUNK_SAMPLES = 16384  # samples per step of the grouped kernel: its activations stay in cache (4096-65536 measured alike)
 
 
 @partial(jax.jit, static_argnames=("clip", "light_col"))
@@ -164,7 +164,7 @@ def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, X, lights, colors,
     light_col < 0: X is complete. Otherwise X lacks the light columns, which are inserted at
     column ``light_col`` for each light k and the outputs summed with weights colors[k].
 
-    The tiles go through the network a chunk of ~CHUNK_SAMPLES samples at a time (lax.map), so
+    The tiles go through the network ~CHUNK_SAMPLES samples at a time (lax.map), so
     each layer's activations stay in cache instead of streaming the whole frame's (20, N) arrays
     through memory once per layer and activation: ~1.6x faster on 2 CPU cores (512x512 frame)."""
     N, D = X.shape
