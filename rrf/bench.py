@@ -20,6 +20,7 @@ numbers are noisy: compare medians measured in the same run only.
 from __future__ import annotations
 
 import time
+from functools import partial
 from typing import Callable, Sequence
 
 import jax
@@ -100,24 +101,40 @@ def _dense_stack_t(params, xt):
     return h
 
 
+@partial(jax.jit, static_argnames=("chunk",))
+def _dense_stack_t_chunked(params, xt, chunk: int):
+    """Features-major, ``chunk`` samples at a time (lax.map; activations stay in cache), as the
+    grouped kernel runs its tiles. N must be a multiple of chunk."""
+    D, N = xt.shape
+    out = jax.lax.map(lambda x: _dense_stack_t(params, x), xt.reshape(D, N // chunk, chunk).transpose(1, 0, 2))
+    return out.transpose(1, 0, 2).reshape(-1, N)
+
+
 def dense_mlp_rate(model: ensemble.RRFModel, n_samples: int, repeats: int = 7, num_lights: int = 1,
                    seed: int = 0) -> dict:
     """The model's layer stack run densely over ``n_samples`` x ``num_lights`` rows with ONE network's
     weights: the same matmul shapes as grouped evaluation without grouping, gathers or padding (its
-    upper bound), in both layouts: samples-major (``mlp.apply``, (N, D) x (D, H)) and features-major
-    ((H, D) x (D, N), the grouped kernel's). ``gflops`` is the faster layout's."""
+    upper bound), in three layouts: samples-major (``mlp.apply``, (N, D) x (D, H)), features-major
+    ((H, D) x (D, N)) and features-major in cache-sized chunks (the grouped kernel's way).
+    ``gflops`` is the fastest layout's. Rows are rounded up to a multiple of the chunk."""
     p0 = jax.tree_util.tree_map(lambda a: jnp.asarray(np.asarray(a)[0]), model.params)
-    rows = int(n_samples) * int(num_lights)
+    chunk = ensemble.CHUNK_SAMPLES
+    rows = -(-int(n_samples) * int(num_lights) // chunk) * chunk
     x = jax.random.uniform(jax.random.PRNGKey(seed), (rows, model.in_dim), jnp.float32, -1.0, 1.0)
     xt = jnp.asarray(np.ascontiguousarray(np.asarray(x).T))
-    sec_n, _ = time_calls(lambda: _dense_stack(p0, x).block_until_ready(), repeats, warmup=2)
-    sec_t, _ = time_calls(lambda: _dense_stack_t(p0, xt).block_until_ready(), repeats, warmup=2)
     flops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * rows)
-    best = sec_t if sec_t["median"] <= sec_n["median"] else sec_n
-    return {"rows": rows, "flops": flops, "seconds": best, "gflops": rate(flops, best),
-            "layout": "features-major" if best is sec_t else "samples-major",
-            "samples_major": {"seconds": sec_n, "gflops": rate(flops, sec_n)},
-            "features_major": {"seconds": sec_t, "gflops": rate(flops, sec_t)}}
+    layouts = {
+        "samples_major": lambda: _dense_stack(p0, x).block_until_ready(),
+        "features_major": lambda: _dense_stack_t(p0, xt).block_until_ready(),
+        "features_major_chunked": lambda: _dense_stack_t_chunked(p0, xt, chunk).block_until_ready(),
+    }
+    out = {"rows": rows, "flops": flops, "chunk": chunk}
+    for name, fn in layouts.items():
+        sec, _ = time_calls(fn, repeats, warmup=2)
+        out[name] = {"seconds": sec, "gflops": rate(flops, sec)}
+    best = min(layouts, key=lambda k: out[k]["seconds"]["median"])
+    out.update({"layout": best, "seconds": out[best]["seconds"], "gflops": out[best]["gflops"]})
+    return out
 
 
 def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:

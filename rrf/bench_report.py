@@ -160,7 +160,7 @@ def markdown(res: dict, files: dict) -> str:
         f"## 2. RRF evaluation rate (grouped, {_size(res)})",
         "",
         "FLOPs = 2 x sum over layers of in x out per hit pixel and light. 'grouped' = the renderer's rrf stage "
-        "(host-side tile plan + kernel); 'dense MLP' = one network's layer stack over all hit pixels, no grouping (the faster of the samples-major and features-major layouts); "
+        "(host-side tile plan + kernel); 'dense MLP' = one network's layer stack over all hit pixels, no grouping (the fastest of samples-major, features-major and features-major in cache-sized chunks); "
         "'matmul' = jitted jnp.dot of two 2048x2048 float32 matrices.",
         "",
         rate_table(res),
