@@ -556,9 +556,12 @@ def _log_axes(ax, x=True, y=True):
     """Log scales with plain major labels (1, 10, 100, 0.1) and no minor labels (they overlap)."""
     from matplotlib.ticker import FuncFormatter
 
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
-    # minor labels at 2 and 5 x 10^k only: readable when an axis spans less than a decade
-    minor = FuncFormatter(lambda v, _: f"{v:g}" if v > 0 and f"{v:.0e}"[0] in "25" else "")
+    def short(v):
+        return f"{v / 1e6:g}M" if v >= 1e6 else f"{v / 1e3:g}k" if v >= 1e4 else f"{v:g}"
+
+    fmt = FuncFormatter(lambda v, _: short(v))
+    # minor labels at 2, 3 and 5 x 10^k only: readable when an axis spans less than a decade
+    minor = FuncFormatter(lambda v, _: short(v) if v > 0 and f"{v:.0e}"[0] in "235" else "")
     for on, axis, setter in ((x, ax.xaxis, ax.set_xscale), (y, ax.yaxis, ax.set_yscale)):
         if on:
             setter("log")
