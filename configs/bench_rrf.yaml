@@ -12,7 +12,7 @@ defaults:
 camera:            # RRF frame, rates, stage timing and equal-quality comparison (the paper's size)
   width: 512
   height: 512
-spp: 1024          # the equal-quality comparison's high-spp reference (independent seed)
+spp: 4096          # equal-quality reference (independent seed) on every bench.eq_stride-th pixel
 render:
   repeats: 7       # timed renders after a warm-up (stage table)
 

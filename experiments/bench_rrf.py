@@ -54,6 +54,9 @@ class BenchConfig:
     spp_ladder: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16, 32, 64])
     pt_repeats: int = 3
     pt_min_spp: int = 4
+    # Equal-quality errors on the pixels [::eq_stride, ::eq_stride] (times always for the whole frame):
+    # the reference (spp, top level) then costs 1/eq_stride^2 per spp, so it can have more spp.
+    eq_stride: int = 2
     target_rate_fraction: float = 0.3
     target_speedup: float = 300.0
     extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
@@ -189,17 +192,20 @@ def bench_scene(cfg, name: str, log) -> dict:
     # 3. equal quality against path tracing (same scene, size, view; high-spp reference, own seed)
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
-    ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light)
-    rrf_err = float(bench.metrics.relmse(frame.rgb, ref))
+    st = int(b.eq_stride)
+    ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
+    rrf_img = frame.rgb[::st, ::st]
+    rrf_err = float(bench.metrics.relmse(rrf_img, ref))
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
     ladder = bench.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
-                                       stop_below=rrf_err, min_spp=int(b.pt_min_spp))
+                                       stop_below=rrf_err, min_spp=int(b.pt_min_spp), stride=st)
     fit = bench.equal_error_fit(ladder, rrf_err, ref_spp)
     interp = bench.time_at_error(ladder, rrf_err)
     rrf_s = stats["total"]["median"] / 1e3
     out["equal_quality"] = {
         "width": cam.width, "height": cam.height, "reference_spp": ref_spp, "reference_seconds": ref_s,
-        "rrf_relmse": rrf_err, "rrf_psnr": float(bench.metrics.psnr(frame.rgb, ref)),
+        "error_pixels": f"[::{st}, ::{st}] of the frame ({ref.shape[1]}x{ref.shape[0]})",
+        "rrf_relmse": rrf_err, "rrf_psnr": float(bench.metrics.psnr(rrf_img, ref)),
         "rrf_total_ms": stats["total"], "ladder": ladder, "fit": fit, "pt_at_rrf_error_interpolated": interp,
         "speedup": fit["seconds"] / rrf_s, "speedup_interpolated": interp["seconds"] / rrf_s,
     }

@@ -293,10 +293,11 @@ def resized_views(views, width: int, height: int):
 
 # ---------------------------------------------------------------------------- equal quality
 def path_tracing_ladder(scene, cam: Camera, reference: np.ndarray, spps: Sequence[int], repeats: int, seed: int,
-                        stop_below: float | None = None, min_spp: int = 1) -> list[dict]:
-    """Mitsuba path tracing (full radiance, pixel centres) at each spp: median/min/max seconds of
-    ``repeats`` runs and the median relMSE against ``reference`` (H, W, 3). Stops after the first
-    spp >= ``min_spp`` whose relMSE is below ``stop_below``."""
+                        stop_below: float | None = None, min_spp: int = 1, stride: int = 1) -> list[dict]:
+    """Mitsuba path tracing (full radiance, pixel centres, the whole frame) at each spp: median/min/max
+    seconds of ``repeats`` runs and the median relMSE against ``reference``, the pixels
+    ``[::stride, ::stride]`` of the frame. Stops after the first spp >= ``min_spp`` whose relMSE is
+    below ``stop_below``."""
     from .reference import MAX_LANES, trace_paths
 
     o, d = primary_rays(cam)
@@ -310,7 +311,7 @@ def path_tracing_ladder(scene, cam: Camera, reference: np.ndarray, spps: Sequenc
             t0 = time.perf_counter()
             img = trace_paths(scene, o, d, int(spp), seed + 1000 * r + int(spp), -1)
             ts.append(time.perf_counter() - t0)
-            errs.append(metrics.relmse(img.reshape(reference.shape), reference))
+            errs.append(metrics.relmse(img.reshape(cam.height, cam.width, 3)[::stride, ::stride], reference))
         rows.append({"spp": int(spp), "seconds": summarize(ts), "relmse": float(np.median(errs)),
                      "relmse_min": float(min(errs)), "relmse_max": float(max(errs))})
         if stop_below is not None and spp >= min_spp and rows[-1]["relmse"] < stop_below:
@@ -365,17 +366,23 @@ def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int
             "fit_residual_max": float(np.max(np.abs(np.log(err / (a * (1.0 / spp + 1.0 / R))))))}
 
 
-def high_spp_reference(scene, cam: Camera, spp: int, seed: int, light=None) -> tuple[np.ndarray, float]:
-    """Full radiance (H, W, 3) at ``spp`` (the equal-quality reference) and its seconds; ``light``
-    moves the scene's light there first (it stays there, for the ladder)."""
+def high_spp_reference(scene, cam: Camera, spp: int, seed: int, light=None, stride: int = 1) -> tuple[np.ndarray, float]:
+    """Full radiance at ``spp`` of the pixels ``[::stride, ::stride]`` (the equal-quality reference;
+    a stride of 2 buys 4x the spp for the same cost: relMSE is a per-pixel mean, which the strided
+    subset estimates without bias) and its seconds. ``light`` moves the scene's light there first
+    (it stays there, for the ladder)."""
     from .reference import trace_paths
 
     if light is not None:
         scene.set_light(light)
     o, d = primary_rays(cam)
+    sel = np.zeros((cam.height, cam.width), bool)
+    sel[::stride, ::stride] = True
+    sel = sel.reshape(-1)
     t0 = time.perf_counter()
-    img = trace_paths(scene, o, d, int(spp), seed, -1)
-    return img.reshape(cam.height, cam.width, 3).astype(np.float32), time.perf_counter() - t0
+    img = trace_paths(scene, o[sel], d[sel], int(spp), seed, -1)
+    h, w = len(range(0, cam.height, stride)), len(range(0, cam.width, stride))
+    return img.reshape(h, w, 3).astype(np.float32), time.perf_counter() - t0
 
 
 # ---------------------------------------------------------------------------- optimizer race

@@ -168,7 +168,8 @@ def markdown(res: dict, files: dict) -> str:
         "## 3. Equal-quality speed against Mitsuba path tracing",
         "",
         "Both the RRF frame and the path-traced images are compared with one independent high-spp path-traced "
-        "reference of the full image (same view, size, light). Path tracing's relMSE a (1/spp + 1/R) is fitted on the "
+        "reference (same view, size, light; errors over every eq_stride-th pixel of each axis, an unbiased "
+        "subsample of the full-image relMSE; times for the whole frame). Path tracing's relMSE a (1/spp + 1/R) is fitted on the "
         "ladder (R = reference spp), the RRF's error is corrected by the reference noise a / R, and the needed spp "
         "a / error is timed at the ladder's median ms per spp.",
         "",
