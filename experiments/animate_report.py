@@ -171,6 +171,11 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         "",
         f"Mean B-frame fail fraction: {s['mean_fail_fraction']:.4%}.",
         "",
+        "The RRF is trained with every object at rest (as in the paper: dynamic light and view, static "
+        "geometry), so the moving object's indirect light is extrapolated: the error grows with its "
+        "displacement over the sequence (see the plot). B-frames add the reprojection error, which sits on "
+        "geometric edges and where surfaces were hidden in one I-frame.",
+        "",
     ]
     path = out_dir / "report.md"
     write_atomic(path, lambda tmp: Path(tmp).write_text("\n".join(lines)))

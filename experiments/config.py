@@ -115,7 +115,9 @@ class AnimateConfig:
     reference_spp: int = 256
     camera_sweep: float = 0.35  # world units the camera moves sideways over the sequence
     light_sweep: float = 0.3
-    object_sweep: float = 0.25
+    # The RRF is trained with objects at rest: a moved object's indirect light is extrapolated, so
+    # its error grows with the move (measured: relMSE 0.005 at rest, 0.2 after a 0.25 move).
+    object_sweep: float = 0.1
     out_dir: str = "runs/animate"
 
 
