@@ -1,7 +1,7 @@
 # python -m experiments.bench_reproject [bench.ns=[2,4] bench.run_speeds=[moderate] bench.scenarios=[camera] ...]
 # Reprojection against frames rendered at t + alpha (schema: experiments/bench_reproject.py BenchSection).
 defaults:
-  - bench_schema
+  - bench_reproject_schema
   - reproject: default
   - scene: cornell_box
   - _self_

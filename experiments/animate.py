@@ -12,8 +12,9 @@ from experiments import config as _schema  # noqa: F401
 from experiments.common import entry, one_line_errors
 
 
-def model_dir_for(cfg) -> str:
-    """Cache folder of the model this config trains: the scene plus a hash of what training reads."""
+def model_dir_for(cfg, fingerprint: str = "") -> str:
+    """Cache folder of the model this config trains: the scene plus a hash of what training reads
+    (config sections and the scene's fingerprint, so a changed scene trains a new model)."""
     import hashlib
     import json
 
@@ -21,6 +22,7 @@ def model_dir_for(cfg) -> str:
 
     c = resolved_config(cfg)
     key = {k: c[k] for k in ("scene", "data", "model", "partition", "train", "seed")}
+    key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"runs/models/{cfg.scene.name}-{h}"
 
@@ -35,7 +37,7 @@ def obtain_model(cfg, scene):
     from rrf import checkpoint
     from rrf.pipeline import MODEL_FILE, train_scene
 
-    run_dir = cfg.run_dir or model_dir_for(cfg)
+    run_dir = cfg.run_dir or model_dir_for(cfg, scene.fingerprint)
     path = Path(run_dir) / MODEL_FILE
     if cfg.run_dir or (path.exists() and (Path(run_dir) / "metrics.json").exists()):
         _, model, _ = load_run(run_dir)

@@ -112,7 +112,7 @@ class BenchConfig(Config):
     bench: BenchSection = field(default_factory=BenchSection)
 
 
-ConfigStore.instance().store(name="bench_schema", node=BenchConfig)
+ConfigStore.instance().store(name="bench_reproject_schema", node=BenchConfig)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ TINY = [
 def _compose(overrides):
     from hydra import compose, initialize_config_dir
 
-    import experiments.bench_reproject  # noqa: F401  (registers bench_schema)
+    import experiments.bench_reproject  # noqa: F401  (registers bench_reproject_schema)
 
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
         return compose("bench_reproject", overrides=overrides)

@@ -22,16 +22,10 @@ SWEEPS = sorted(p.stem for p in (ROOT / "configs" / "sweep").glob("*.yaml"))
 def _compose(config_name, overrides):
     from hydra import compose, initialize_config_dir
 
-    from hydra.core.config_store import ConfigStore
 
-    import experiments.bench_reproject as bench_reproject
+    import experiments.bench_reproject  # noqa: F401  (registers bench_reproject_schema)
     import experiments.bench_scaling  # noqa: F401  (registers scaling_schema)
     import experiments.config  # noqa: F401
-
-    # bench_rrf and bench_reproject both store a schema named bench_schema: whichever module was
-    # imported last in this process wins, so put bench_reproject's back for its configs.
-    if config_name == "bench_reproject":
-        ConfigStore.instance().store(name="bench_schema", node=bench_reproject.BenchConfig)
 
     with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=True)
