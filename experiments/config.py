@@ -55,7 +55,10 @@ class DataConfig:
     test_cameras: int = 2
     width: int = 48
     height: int = 48
-    spp: int = 256
+    # 512, not 256: the targets' Monte Carlo noise dominates the measured test error. cornell_box
+    # (bench_rrf, scene v2): 256 spp -> test relMSE 0.0109 of which 0.0087 is the test reference's own
+    # noise (16 leaves); 512 spp -> 0.0053 (noise 0.0044, 59 leaves), for 2x the data time.
+    spp: int = 512
     views_per_shard: int = 8
     cache_dir: str = ".cache/datasets"
 
