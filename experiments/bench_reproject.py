@@ -359,18 +359,10 @@ def _stats(ms) -> dict:
 
 
 def _timed_jit(fn, args, repeats: int):
-    """One warm-up call (compiles), then ``repeats`` timed calls up to block_until_ready."""
-    import time
+    """One warm-up call (compiles), then ``repeats`` timed calls (reproject.evaluate.time_jitted)."""
+    from reproject.evaluate import time_jitted
 
-    import jax
-
-    out = jax.block_until_ready(fn(*args))
-    ms = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(fn(*args))
-        ms.append((time.perf_counter() - t0) * 1e3)
-    return out, ms
+    return time_jitted(fn, args, repeats)
 
 
 def run_methods(prev, nxt, n: int, params, methods, repeats: int) -> dict:

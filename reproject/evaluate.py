@@ -43,7 +43,8 @@ def _row(method, k, alpha, rgb, gt, fail_fraction, ms, with_flip) -> dict:
     }
 
 
-def _time_jitted(fn: Callable, args: tuple, repeats: int):
+def time_jitted(fn: Callable, args: tuple, repeats: int):
+    """One warm-up call (compiles), then ``repeats`` timed calls up to block_until_ready; (out, ms list)."""
     out = jax.block_until_ready(fn(*args))  # warm-up (compiles)
     ms = []
     for _ in range(repeats):
@@ -107,7 +108,7 @@ def evaluate(prev: FrameBuffers, next: FrameBuffers, ground_truth: Sequence[np.n
                     fn, args = bl.forward_splat, (rgb0, z0, vf, a)
                 else:
                     fn, args = bl.crossfade, (rgb0, rgb1, a)
-                out, ms = _time_jitted(fn, args, repeats)
+                out, ms = time_jitted(fn, args, repeats)
                 rows.append(_row(method, k, k / n, out.rgb, gts[k - 1], float(np.mean(np.asarray(out.fail))), ms, with_flip))
     return rows
 
