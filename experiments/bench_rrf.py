@@ -209,11 +209,22 @@ def bench_scene(cfg, name: str, log) -> dict:
     ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
     rrf_img = frame.rgb[::st, ::st]
     rrf_err = float(bench.metrics.relmse(rrf_img, ref))
+    # Surface pixels the high-spp reference leaves (nearly) black, below 1e-3 of the median surface
+    # pixel (rays through a wall seam that hit a wall's outside): unlit for the path tracer, while
+    # the RRF interpolates its neighbours. A second error measure leaves them out (for the RRF and
+    # the ladder alike).
+    hit = frame.gbuffer.hit[::st, ::st]
+    lum = ref.sum(-1)
+    keep = ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
+    rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
     ladder = bench.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
-                                       stop_below=rrf_err, min_spp=int(b.pt_min_spp), stride=st)
+                                       stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
     fit = bench.equal_error_fit(ladder, rrf_err, ref_spp)
+    fit_kept = bench.equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept")
     interp = bench.time_at_error(ladder, rrf_err)
+    pm = bench.metrics.relmse_map(rrf_img, ref).ravel()
+    top = max(1, int(0.001 * pm.size))
     rrf_s = stats["total"]["median"] / 1e3
     out["equal_quality"] = {
         "width": cam.width, "height": cam.height, "reference_spp": ref_spp, "reference_seconds": ref_s,
@@ -221,6 +232,9 @@ def bench_scene(cfg, name: str, log) -> dict:
         "rrf_relmse": rrf_err, "rrf_psnr": float(bench.metrics.psnr(rrf_img, ref)),
         "rrf_total_ms": stats["total"], "ladder": ladder, "fit": fit, "pt_at_rrf_error_interpolated": interp,
         "speedup": fit["seconds"] / rrf_s, "speedup_interpolated": interp["seconds"] / rrf_s,
+        "rrf_error_share_top_0.1pct_pixels": float(np.sort(pm)[-top:].sum() / max(pm.sum(), 1e-30)),
+        "unlit_surface_pixels": int((~keep).sum()), "rrf_relmse_kept": rrf_kept, "fit_kept": fit_kept,
+        "speedup_kept": fit_kept["seconds"] / rrf_s,
     }
     return out
 
@@ -314,7 +328,11 @@ def target_summary(res: dict, b) -> list[str]:
             f"{f['rrf_true_relmse']:.4g} after removing the reference's noise {f['reference_noise']:.2g}); path tracing needs "
             f"{f['spp']:.0f} spp = {f['seconds']:.2f} s at {1e3 * f['seconds_per_spp']:.1f} ms/spp: {q['speedup']:.1f}x "
             f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
-            f"{q['pt_at_rrf_error_interpolated']['how']}).")
+            f"{q['pt_at_rrf_error_interpolated']['how']}). The top 0.1 % of pixels carry "
+            f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} % of the RRF's error; without the "
+            f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (wall seams): RRF relMSE "
+            f"{q['rrf_relmse_kept']:.4g}, path tracing {q['fit_kept']['spp']:.0f} spp = {q['fit_kept']['seconds']:.2f} s: "
+            f"{q['speedup_kept']:.1f}x.")
     return lines
 
 

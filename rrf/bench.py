@@ -293,11 +293,12 @@ def resized_views(views, width: int, height: int):
 
 # ---------------------------------------------------------------------------- equal quality
 def path_tracing_ladder(scene, cam: Camera, reference: np.ndarray, spps: Sequence[int], repeats: int, seed: int,
-                        stop_below: float | None = None, min_spp: int = 1, stride: int = 1) -> list[dict]:
+                        stop_below: float | None = None, min_spp: int = 1, stride: int = 1,
+                        keep: np.ndarray | None = None) -> list[dict]:
     """Mitsuba path tracing (full radiance, pixel centres, the whole frame) at each spp: median/min/max
     seconds of ``repeats`` runs and the median relMSE against ``reference``, the pixels
-    ``[::stride, ::stride]`` of the frame. Stops after the first spp >= ``min_spp`` whose relMSE is
-    below ``stop_below``."""
+    ``[::stride, ::stride]`` of the frame (``relmse_kept``: only where ``keep``, a mask of the
+    reference's shape). Stops after the first spp >= ``min_spp`` whose relMSE is below ``stop_below``."""
     from .reference import MAX_LANES, trace_paths
 
     o, d = primary_rays(cam)
@@ -306,14 +307,19 @@ def path_tracing_ladder(scene, cam: Camera, reference: np.ndarray, spps: Sequenc
         trace_paths(scene, o, d, s, seed - 1, -1)
     rows = []
     for spp in spps:
-        ts, errs = [], []
+        ts, errs, kept = [], [], []
         for r in range(max(1, repeats)):
             t0 = time.perf_counter()
             img = trace_paths(scene, o, d, int(spp), seed + 1000 * r + int(spp), -1)
             ts.append(time.perf_counter() - t0)
-            errs.append(metrics.relmse(img.reshape(cam.height, cam.width, 3)[::stride, ::stride], reference))
+            sub = img.reshape(cam.height, cam.width, 3)[::stride, ::stride]
+            errs.append(metrics.relmse(sub, reference))
+            if keep is not None:
+                kept.append(metrics.relmse(sub[keep], reference[keep]))
         rows.append({"spp": int(spp), "seconds": summarize(ts), "relmse": float(np.median(errs)),
                      "relmse_min": float(min(errs)), "relmse_max": float(max(errs))})
+        if keep is not None:
+            rows[-1]["relmse_kept"] = float(np.median(kept))
         if stop_below is not None and spp >= min_spp and rows[-1]["relmse"] < stop_below:
             break
     return rows
@@ -339,7 +345,8 @@ def time_at_error(rows: list[dict], target: float) -> dict:
             "how": "interpolated"}
 
 
-def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int, min_spp_for_rate: int = 4) -> dict:
+def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int, min_spp_for_rate: int = 4,
+                    key: str = "relmse") -> dict:
     """Equal-error path-tracing cost from the ladder, accounting for the reference's own noise.
 
     An unbiased path tracer at s spp has relMSE ~ a / s against the truth; against a reference of R spp
@@ -348,7 +355,7 @@ def equal_error_fit(rows: list[dict], target_measured: float, reference_spp: int
     true error e; path tracing needs a / e spp, at the ladder's median seconds per spp (rungs with
     spp >= ``min_spp_for_rate``, where per-launch overheads are amortised)."""
     spp = np.array([r["spp"] for r in rows], np.float64)
-    err = np.array([r["relmse"] for r in rows], np.float64)
+    err = np.array([r[key] for r in rows], np.float64)
     sec = np.array([r["seconds"]["median"] for r in rows], np.float64)
     R = float(reference_spp)
     a = float(np.median(err / (1.0 / spp + 1.0 / R)))

@@ -86,10 +86,14 @@ def equal_quality_table(res: dict) -> str:
         rows.append([name, f"{q['width']}x{q['height']}", _mmm(q["rrf_total_ms"]), _f(q["rrf_relmse"]),
                      _f(f["reference_noise"], 2), _f(f["rrf_true_relmse"]), q["ladder"][-1]["spp"],
                      _f(f["spp"], 3), _f(1e3 * f["seconds_per_spp"], 3), _f(f["seconds"], 3), _f(q["speedup"], 3),
-                     f"{_f(q['speedup_interpolated'], 3)} ({it['how']})", q["reference_spp"]])
+                     f"{_f(q['speedup_interpolated'], 3)} ({it['how']})", q["reference_spp"],
+                     f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} %", q["unlit_surface_pixels"],
+                     _f(q["rrf_relmse_kept"]), _f(q["fit_kept"]["spp"], 3), _f(q["speedup_kept"], 3)])
     return _table(["scene", "size", "RRF frame ms", "RRF relMSE (measured)", "reference noise", "RRF relMSE (true, est.)",
                    "ladder top spp", "PT spp at equal error", "PT ms/spp (median)", "PT seconds", "speed-up",
-                   "speed-up (raw log-log interp.)", "reference spp"], rows)
+                   "speed-up (raw log-log interp.)", "reference spp", "RRF error in top 0.1 % px",
+                   "unlit surface px (excluded below)", "RRF relMSE w/o them", "PT spp w/o them",
+                   "speed-up w/o them"], rows)
 
 
 def training_table(res: dict) -> str:
