@@ -140,15 +140,14 @@ def dense_mlp_rate(model: ensemble.RRFModel, n_samples: int, repeats: int = 7, n
 def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:
     """What the renderer's rrf stage gets for a frame: X (hit pixels; light columns removed when the
     model uses the light), leaf ids, light positions, and the full X with light 0 (for gather)."""
-    from .renderer import pixel_attributes
+    from .renderer import pixel_matrix
 
     names = [n for n, _ in model.attributes]
     uses_light = "light" in names
     L = np.asarray(lights, np.float32).reshape(-1, 3)
-    arrays = pixel_attributes(gbuffer, L[0] if uses_light else None)
     attrs = features.without(model.attributes, "light") if uses_light else model.attributes
-    X = jax.device_put(features.assemble(arrays, attrs).astype(np.float32))
-    X_full = jax.device_put(features.assemble(arrays, model.attributes).astype(np.float32))
+    X = jax.device_put(pixel_matrix(gbuffer, attrs))
+    X_full = jax.device_put(pixel_matrix(gbuffer, model.attributes, L[0] if uses_light else None))
     leaf = partition.lookup(model.tree, X[:, :3]).block_until_ready()
     col = features.slices(model.attributes)["light"].start if uses_light else -1
     return {"X": X, "X_full": X_full, "leaf": leaf, "lights": L, "colors": np.ones_like(L), "light_col": col,
