@@ -113,26 +113,15 @@ def _training_record(metrics: dict, loaded: bool) -> dict:
 
 
 def _obtain(cfg_b, scene):
-    """(model, metrics, run_dir, loaded) through experiments.animate's model cache. A cached model of
-    another version of the scene (its fingerprint changed since) is retrained in place: the cache key
-    (model_dir_for) does not include the fingerprint, and load_run would refuse the stale model."""
+    """(model, metrics, run_dir, loaded) through experiments.animate's model cache (keyed by the
+    training config sections and the scene fingerprint); ``loaded``: it was in the cache."""
     from pathlib import Path
 
     from experiments.animate import model_dir_for, obtain_model
-    from experiments.common import package_versions, resolved_config
-    from rrf import checkpoint
-    from rrf.pipeline import MODEL_FILE, train_scene
+    from rrf.pipeline import MODEL_FILE
 
-    d = Path(model_dir_for(cfg_b))
+    d = Path(model_dir_for(cfg_b, scene.fingerprint))
     loaded = (d / MODEL_FILE).exists() and (d / "metrics.json").exists()
-    if loaded:
-        try:
-            checkpoint.load_checkpoint(d / MODEL_FILE, expected_fingerprint=scene.fingerprint)
-        except ValueError:
-            metrics = train_scene(scene, cfg_b, d, scene_config=resolved_config(cfg_b.scene),
-                                  extra_meta={"seed": int(cfg_b.seed), "versions": package_versions(),
-                                              "retrained": "stale scene fingerprint"})
-            return checkpoint.load_checkpoint(d / MODEL_FILE).model, metrics, str(d), False
     model, metrics, run_dir = obtain_model(cfg_b, scene)
     return model, metrics, run_dir, loaded
 
