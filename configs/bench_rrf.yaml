@@ -2,7 +2,7 @@
 # Schema: experiments/config.py plus the bench section of experiments/bench_rrf.py.
 # _self_ comes before the preset so preset=debug also shrinks the sizes set here.
 defaults:
-  - bench_schema
+  - bench_rrf_schema
   - reproject: default
   - scene: cornell_box
   - _self_

@@ -68,7 +68,7 @@ class BenchRunConfig(_schema.Config):
     bench: BenchConfig = field(default_factory=BenchConfig)
 
 
-ConfigStore.instance().store(name="bench_schema", node=BenchRunConfig)
+ConfigStore.instance().store(name="bench_rrf_schema", node=BenchRunConfig)
 
 
 def _seed(base: int, *purpose: int) -> int:
