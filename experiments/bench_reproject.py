@@ -39,7 +39,7 @@ from typing import Dict, List, Optional
 import hydra
 from hydra.core.config_store import ConfigStore
 
-from experiments.common import check_overrides, one_line_errors
+from experiments.common import one_line_errors
 from experiments.config import Config
 
 SCENARIOS = ("camera", "object", "both")
@@ -1153,29 +1153,9 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
 
 def check_bench_overrides(argv: list[str]) -> None:
     """One-line errors for bad overrides: ``bench.*`` against this module's schema, the rest as every entry point."""
-    from omegaconf import OmegaConf
+    from experiments.common import check_section_overrides
 
-    bench = [a for a in argv if a.lstrip("+~").startswith("bench.") and "=" in a]
-    check_overrides([a for a in argv if a not in bench])
-    schema = OmegaConf.structured(BenchSection)
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    try:
-        parsed = OverridesParser.create().parse_overrides(bench)
-    except Exception as exc:
-        print(f"error: bad override: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
-        sys.exit(2)
-    for ov in parsed:
-        key = ov.key_or_group[len("bench."):]
-        if key.split(".")[0] not in schema:
-            print(f"error: unknown config key 'bench.{key}'", file=sys.stderr)
-            sys.exit(2)
-        if not ov.is_sweep_override() and "." not in key:
-            try:
-                OmegaConf.update(schema, key, ov.value(), merge=False)
-            except Exception as exc:
-                print(f"error: bad value for bench.{key}: {(str(exc).strip().splitlines() or ['?'])[0]}", file=sys.stderr)
-                sys.exit(2)
+    check_section_overrides(argv, "bench", BenchSection)
 
 
 @hydra.main(config_path="../configs", config_name="bench_reproject", version_base=None)

@@ -387,27 +387,9 @@ def run_bench(cfg, run_dir: str) -> dict:
 
 def check_bench_overrides(argv: list[str]) -> None:
     """Like experiments.common.check_overrides, plus the ``bench.*`` keys of this command's schema."""
-    from omegaconf import OmegaConf
+    from experiments.common import check_section_overrides
 
-    from experiments.common import check_overrides
-
-    schema = OmegaConf.structured(BenchConfig)
-    rest = []
-    for a in argv:
-        key = a.split("=", 1)[0].lstrip("+~")
-        if "=" in a and key.startswith("bench."):
-            try:
-                from hydra.core.override_parser.overrides_parser import OverridesParser
-
-                ov = OverridesParser.create().parse_overrides([a])[0]
-                OmegaConf.update(schema, key[len("bench."):], ov.value(), merge=True)
-            except Exception as exc:
-                reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-                print(f"error: bad override {a}: {reason}", file=sys.stderr)
-                sys.exit(2)
-        else:
-            rest.append(a)
-    check_overrides(rest)
+    check_section_overrides(argv, "bench", BenchConfig)
 
 
 @hydra.main(config_path="../configs", config_name="bench_rrf", version_base=None)

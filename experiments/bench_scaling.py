@@ -33,7 +33,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 
 from experiments import config as _schema
-from experiments.common import check_overrides, one_line_errors
+from experiments.common import one_line_errors
 
 COSTS = ("resolution", "partitions", "lights", "bframes_n")
 
@@ -329,29 +329,9 @@ def format_fits(res: dict) -> str:
 
 def check_scaling_overrides(argv: list[str]) -> None:
     """One-line errors: ``scaling.*`` against this module's section, the rest as every entry point."""
-    from omegaconf import OmegaConf
+    from experiments.common import check_section_overrides
 
-    own = [a for a in argv if a.lstrip("+~").startswith("scaling.") and "=" in a]
-    check_overrides([a for a in argv if a not in own])
-    schema = OmegaConf.structured(ScalingSection)
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    for a in own:
-        try:
-            ov = OverridesParser.create().parse_overrides([a])[0]
-        except Exception as exc:
-            print(f"error: bad override {a}: {' '.join(str(exc).split())[:200]}", file=sys.stderr)
-            sys.exit(2)
-        key = ov.key_or_group.split(".", 1)[1]
-        if key not in schema:
-            print(f"error: unknown config key 'scaling.{key}' (known: {', '.join(schema.keys())})", file=sys.stderr)
-            sys.exit(2)
-        if not ov.is_sweep_override():
-            try:
-                OmegaConf.update(schema, key, ov.value(), merge=True)
-            except Exception as exc:
-                print(f"error: bad value for scaling.{key}: {(str(exc).strip().splitlines() or ['?'])[0]}", file=sys.stderr)
-                sys.exit(2)
+    check_section_overrides(argv, "scaling", ScalingSection)
 
 
 @hydra.main(config_path="../configs", config_name="bench_scaling", version_base=None)

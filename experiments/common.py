@@ -187,3 +187,32 @@ def entry(main_fn) -> None:
     """Run a Hydra main after checking overrides (``if __name__ == '__main__': entry(main)``)."""
     check_overrides(sys.argv[1:])
     main_fn()
+
+
+def check_section_overrides(argv: list[str], prefix: str, section_schema) -> None:
+    """``check_overrides`` for a command whose schema adds a section ``prefix`` (e.g. ``bench``):
+    ``prefix.*`` overrides are checked against ``section_schema`` (a dataclass), the rest as usual.
+    One line on stderr and exit status 2 for an unknown key, a bad value or an unparsable override."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf
+
+    own = [a for a in argv if "=" in a and a.lstrip("+~").startswith(prefix + ".")]
+    check_overrides([a for a in argv if a not in own])
+    schema = OmegaConf.structured(section_schema)
+    for a in own:
+        try:
+            ov = OverridesParser.create().parse_overrides([a])[0]
+        except Exception as exc:
+            print(f"error: bad override {a}: {' '.join(str(exc).split())[:200]}", file=sys.stderr)
+            sys.exit(2)
+        key = ov.key_or_group[len(prefix) + 1 :]
+        if key.split(".")[0] not in schema:
+            print(f"error: unknown config key '{prefix}.{key}' (known: {', '.join(schema.keys())})", file=sys.stderr)
+            sys.exit(2)
+        if not ov.is_sweep_override():
+            try:
+                OmegaConf.update(schema, key, ov.value(), merge=True)
+            except Exception as exc:
+                reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                print(f"error: bad value for {prefix}.{key}: {reason}", file=sys.stderr)
+                sys.exit(2)
