@@ -23,7 +23,7 @@ from bench.rrf import path_tracing_ladder, reference_noise  # noqa: F401  (refer
 from rrf.scene.motion import Motion, apply_state, flows_between, object_pivot, state_at
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import render_reference
-from rrf.realtime.renderer import render_frame
+from rrf.realtime.renderer import render_frame, warm_up
 
 
 def frame_count(frames: int, n: int) -> int:
@@ -92,10 +92,10 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     records = [dict(frame=f, u=float(times[f]), kind="I" if f % n == 0 else "B") for f in range(F)]
     shown: dict[int, np.ndarray] = {}
 
-    # I-frames (one warm-up render first so the timings exclude compilation).
+    # I-frames (warm-up renders first, full and one per subset bucket, so the timings exclude compilation).
     s0 = state_at(motion, 0.0, pivot)
     apply_state(scene, s0)
-    render_frame(scene, model, s0.camera, s0.light[None])
+    warm_up(scene, model, s0.camera, s0.light[None])
     iframes = {}
     bar = tqdm(total=F, desc="frames", unit="frame", disable=not progress)
     for f in i_idx:

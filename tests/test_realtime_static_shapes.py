@@ -112,10 +112,15 @@ def test_moving_sequence_compiles_only_on_the_first_frame(setup):
             hit = fr.gbuffer.hit.reshape(-1)
             leaf = np.asarray(partition.lookup(model.tree, fr.gbuffer.position.reshape(-1, 3)[hit]))
             hits.append(tuple(np.bincount(leaf, minlength=model.num_leaves)))
-        # a subset render (the B-frames' fallback) shares the full frame's compiled functions
-        before = len(handler.names)
-        renderer.render_frame(scene, model, st.camera, st.light[None], pixels=np.arange(0, 480, 7))
-        per_frame.append(handler.names[before:])
+        # subset renders (the B-frames' fallback): after the warm-up (one render per bucket), any
+        # number of failed pixels, anywhere, compiles nothing
+        renderer.warm_up(scene, model, st.camera, st.light[None])
+        rng = np.random.default_rng(3)
+        for count in (1, 69, 255, 256, 257, 300, 479, 480):
+            before = len(handler.names)
+            renderer.render_frame(scene, model, st.camera, st.light[None],
+                                  pixels=np.sort(rng.choice(480, count, replace=False)))
+            per_frame.append(handler.names[before:])
     finally:
         log.removeHandler(handler)
         log.setLevel(old_level)
@@ -123,6 +128,37 @@ def test_moving_sequence_compiles_only_on_the_first_frame(setup):
     assert len(set(hits)) == len(hits), hits  # the pixels per leaf changed every frame
     assert all(not c for c in per_frame[1:]), per_frame
     assert ensemble._grouped_kernel._cache_size() >= 1
+
+
+def test_subset_buckets():
+    assert renderer.subset_buckets(480) == (256, 480)
+    assert renderer.subset_buckets(36864) == (256, 512, 1024, 2048, 4096, 8192, 16384, 32768, 36864)
+    assert renderer.subset_buckets(200) == (200,)
+    for total in (200, 480, 36864):
+        for n in (1, 255, 256, 257, total):
+            b = renderer.subset_bucket(min(n, total), total)
+            assert b >= min(n, total) and b in renderer.subset_buckets(total)
+            assert b == total or b < 2 * max(n, renderer.SUBSET_MIN_ROWS)
+
+
+def test_subset_render_runs_on_the_compacted_bucket(setup, monkeypatch):
+    """A subset of a 256-row bucket: the lookup and the grouped kernel see 256 rows, not the frame's
+    480, and the shaded pixels equal the full render's."""
+    scene, model, motion, pivot = setup
+    st = state_at(motion, 0.45, pivot)
+    apply_state(scene, st)
+    full = renderer.render_frame(scene, model, st.camera, st.light[None])
+    seen = []
+    real = renderer.predict_frame
+    monkeypatch.setattr(renderer, "predict_frame", lambda m, X, *a, **k: (seen.append(X.shape[0]), real(m, X, *a, **k))[1])
+    pixels = np.sort(np.random.default_rng(5).choice(480, 100, replace=False))
+    part = renderer.render_frame(scene, model, st.camera, st.light[None], pixels=pixels)
+    assert seen == [256]
+    mask = np.zeros(480, bool)
+    mask[pixels] = True
+    mask = mask.reshape(20, 24)
+    np.testing.assert_allclose(part.rgb[mask], full.rgb[mask], rtol=1e-5, atol=1e-6)
+    assert np.all(part.rgb[~mask] == 0)
 
 
 def test_subset_render_equals_the_full_render_there(setup, monkeypatch):

@@ -80,6 +80,39 @@ def predict_frame(model, X, leaf, hit, lights=None, colors=None, light_col: int 
     return np.where(hit[:, None], np.asarray(pred), np.float32(0.0))
 
 
+#: Smallest row count of a subset render's compacted arrays; buckets double from here up to the frame.
+SUBSET_MIN_ROWS = 256
+
+
+def subset_buckets(total: int) -> tuple[int, ...]:
+    """Static row counts of a subset render of a ``total``-pixel frame: 256, 512, ... (powers of 2
+    below ``total``), then ``total`` itself (the whole-frame path). A subset of n pixels runs on the
+    smallest bucket >= n: at most 2x the rows it needs, one compile per bucket."""
+    total = max(int(total), 1)
+    sizes, b = [], SUBSET_MIN_ROWS
+    while b < total:
+        sizes.append(b)
+        b *= 2
+    return tuple(sizes) + (total,)
+
+
+def subset_bucket(n: int, total: int) -> int:
+    """The bucket (row count) a subset render of ``n`` of ``total`` pixels runs on."""
+    return next(b for b in subset_buckets(total) if b >= int(n))
+
+
+def subset_matrix(g: GBuffer, attributes, pixels: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """(X (rows, D) float32, hit (rows,) bool) of the traced ``pixels`` (sorted flat indices) of
+    ``g``, compacted in that order and padded with zero rows (not hit) up to ``rows``."""
+    n = pixels.size
+    X = np.zeros((rows, features.total_width(attributes)), np.float32)
+    for name, sl in features.slices(attributes).items():
+        X[:n, sl] = np.take(getattr(g, name).reshape(-1, sl.stop - sl.start), pixels, axis=0)
+    hit = np.zeros(rows, bool)
+    hit[:n] = g.hit.reshape(-1)[pixels]
+    return X, hit
+
+
 def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
     L = np.asarray(lights, np.float64).reshape(-1, 3)
     C = np.ones_like(L) if colors is None else np.asarray(colors, np.float64).reshape(-1, 3)
@@ -102,8 +135,11 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
 
     Static shapes: the lookup and the grouped kernel see the whole frame (H * W rows, padded
     tile plan of :func:`ensemble.static_plan`), so the number of hit or traced pixels and the
-    leaves they hit never recompile anything. What still compiles (once each): a new frame size,
-    a new number of lights, a new model (tree depth, leaves, attributes, hidden sizes).
+    leaves they hit never recompile anything. A subset render (``pixels``) runs them on the traced
+    pixels only, compacted into the smallest of :func:`subset_buckets` (256, 512, ... rows, then
+    the whole frame) that holds them, so its cost follows the pixel count. What still compiles
+    (once each): a new frame size, each subset bucket on first use (:func:`warm_up` compiles them
+    all), a new number of lights, a new model (tree depth, leaves, attributes, hidden sizes).
     """
     L, C = _check_lights(lights, colors)
     base_intensity = np.array(scene.light_intensity, np.float64)
@@ -127,20 +163,40 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
-        X = jax.device_put(frame_matrix(g, attrs))
+        sub = view.pixels
+        if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
+            Xh, rows_hit = subset_matrix(g, attrs, sub, subset_bucket(sub.size, hit.size))
+        else:
+            sub, Xh, rows_hit = None, frame_matrix(g, attrs), hit
+        X = jax.device_put(Xh)
         leaf = np.asarray(partition.lookup(model.tree, X[:, :3]))
         t3 = time.perf_counter()
         if uses_light:
             col = features.slices(model.attributes)["light"].start
-            indirect = predict_frame(model, X, leaf, hit, L, C, col)
+            rows_out = predict_frame(model, X, leaf, rows_hit, L, C, col)
         else:
-            indirect = predict_frame(model, X, leaf, hit) * C[0].astype(np.float32)
+            rows_out = predict_frame(model, X, leaf, rows_hit) * C[0].astype(np.float32)
+        if sub is None:
+            indirect = rows_out
+        else:
+            indirect = np.zeros((hit.size, 3), np.float32)
+            indirect[sub] = rows_out[:sub.size]
         t4 = time.perf_counter()
     else:
         indirect = np.zeros((hit.size, 3), np.float32)
         t3 = t4 = time.perf_counter()
     times = {"gbuffer": t1 - t0, "direct": t2 - t1, "traversal": t3 - t2, "rrf": t4 - t3, "total": t4 - t0}
     return RenderedFrame(direct, indirect.reshape(*g.shape, 3), g, {k: 1e3 * v for k, v in times.items()})
+
+
+def warm_up(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None) -> None:
+    """Compile everything a sequence of ``cam``'s frame size can call: one full render and one
+    subset render per bucket of :func:`subset_buckets` (B-frames' re-renders then never compile)."""
+    render_frame(scene, model, cam, lights, colors)
+    total = cam.width * cam.height
+    for b in subset_buckets(total)[:-1]:
+        spread = np.linspace(0, total - 1, b).astype(np.int64)  # across the frame: some pixels hit
+        render_frame(scene, model, cam, lights, colors, pixels=spread)
 
 
 MOTION_SWEEPS = (0.35, 0.3, 0.1)  # camera, light, object sweeps (world units): the animate command's defaults
