@@ -30,6 +30,7 @@ FORMAT = "rrf-checkpoint"
 VERSION = 1
 _TREE_FIELDS = ("lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth", "leaf_node")
 _NORM_FIELDS = ("in_center", "in_scale", "out_mean", "out_scale")
+LEGACY_OVERLAP = 0.1  # training overlap assumed for files without one (every earlier run's default)
 
 
 class Checkpoint(NamedTuple):
@@ -79,7 +80,7 @@ def save_checkpoint(path, model: RRFModel, *, scene_name: str = "", scene_finger
     meta = {
         "format": FORMAT, "version": VERSION,
         "attributes": [[n, w] for n, w in model.attributes], "hidden": list(model.hidden),
-        "clip": float(model.clip), "tree_depth": int(model.tree.depth),
+        "clip": float(model.clip), "overlap": float(model.overlap), "tree_depth": int(model.tree.depth),
         "scene_name": str(scene_name), "scene_fingerprint": str(scene_fingerprint),
         "config": _jsonable(config or {}), "counters": _jsonable(counters or {}),
         "train_state": {"kind": kind, "num_leaves": n_state}, "extra": _jsonable(extra or {}),
@@ -138,7 +139,9 @@ def load_checkpoint(path, expected_fingerprint: str | None = None) -> Checkpoint
         n_layers = len(hidden) + 1
         params = mlp.from_layers([(arrays[f"params/{i}/W"], arrays[f"params/{i}/b"]) for i in range(n_layers)])
         norm = {f: arrays[f"norm/{f}"] for f in _NORM_FIELDS}
-        model = RRFModel(tree, params, **norm, attributes=attributes, hidden=hidden, clip=float(meta["clip"]))
+        # files written before the model carried its training overlap: 0.1, FitConfig's default
+        model = RRFModel(tree, params, **norm, attributes=attributes, hidden=hidden, clip=float(meta["clip"]),
+                         overlap=float(meta.get("overlap", LEGACY_OVERLAP)))
         _check_model(model)
         state = None
         ts = meta.get("train_state") or {}

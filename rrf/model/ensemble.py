@@ -46,7 +46,7 @@ except Exception:  # pragma: no cover
 @partial(
     jax.tree_util.register_dataclass,
     data_fields=["tree", "params", "in_center", "in_scale", "out_mean", "out_scale"],
-    meta_fields=["attributes", "hidden", "clip"],
+    meta_fields=["attributes", "hidden", "clip", "overlap"],
 )
 @dataclasses.dataclass(frozen=True)
 class RRFModel:
@@ -56,7 +56,9 @@ class RRFModel:
     kernels (L, a, b) and biases (L, b));
     in_center, in_scale (L, D): x_n = clip((x - in_center) * in_scale, -clip, clip);
     out_mean (L, 3), out_scale (L,): radiance = net(x_n) * out_scale + out_mean;
-    attributes: ((name, width), ...) of X's columns; hidden: hidden layer sizes; clip: input clip.
+    attributes: ((name, width), ...) of X's columns; hidden: hidden layer sizes; clip: input clip;
+    overlap: each leaf trained on its box grown by this fraction of its extent per side (the region
+    render-time leaf blending may use, :func:`predict_rows_blended`; 0: no blending).
     """
 
     tree: partition.KDTree
@@ -68,6 +70,7 @@ class RRFModel:
     attributes: tuple
     hidden: tuple
     clip: float
+    overlap: float = 0.0
 
     @property
     def num_leaves(self) -> int:
@@ -159,6 +162,24 @@ def static_plan(rows: int, num_leaves: int, tile: int | None = None) -> StaticPl
     return StaticPlan(rows, tile, -(-bound // chunk) * chunk, chunk)
 
 
+def _sorted_slots(leaf: np.ndarray, L: int, tile: int, n_tiles: int):
+    """(order, flat, tile_leaf, tiles_per): the stable leaf order of the samples, the bucket slot of
+    the k-th sorted sample, each tile's leaf and each leaf's tile count (see grouping_indices)."""
+    N = leaf.shape[0]
+    order = np.argsort(leaf.astype(np.uint16) if L <= 65536 else leaf, kind="stable").astype(np.int32)
+    counts = np.bincount(leaf, minlength=L)
+    tiles_per = -(-counts // tile)
+    if int(tiles_per.sum()) > n_tiles:
+        raise ValueError(f"grouping needs {int(tiles_per.sum())} tiles of {tile}, the plan holds {n_tiles}")
+    tile_start = np.cumsum(tiles_per) - tiles_per
+    leaf_start = np.cumsum(counts) - counts
+    flat = np.arange(N, dtype=np.int32) + np.repeat((tile_start * tile - leaf_start).astype(np.int32), counts)
+    tile_leaf = np.zeros(n_tiles, np.int32)
+    tl = np.repeat(np.arange(L, dtype=np.int32), tiles_per)
+    tile_leaf[: len(tl)] = tl
+    return order, flat, tile_leaf, tiles_per
+
+
 def grouping_indices(leaf: np.ndarray, L: int, tile: int, n_tiles: int, rows: np.ndarray | None = None,
                      num_rows: int | None = None):
     """Host-side grouping (numpy): (src (n_tiles * tile,) sample index of each bucket slot, N for
@@ -173,17 +194,7 @@ def grouping_indices(leaf: np.ndarray, L: int, tile: int, n_tiles: int, rows: np
     grouped (their outputs are meaningless)."""
     leaf = np.asarray(leaf)
     N = leaf.shape[0]
-    order = np.argsort(leaf.astype(np.uint16) if L <= 65536 else leaf, kind="stable").astype(np.int32)
-    counts = np.bincount(leaf, minlength=L)
-    tiles_per = -(-counts // tile)
-    if int(tiles_per.sum()) > n_tiles:
-        raise ValueError(f"grouping needs {int(tiles_per.sum())} tiles of {tile}, the plan holds {n_tiles}")
-    tile_start = np.cumsum(tiles_per) - tiles_per
-    leaf_start = np.cumsum(counts) - counts
-    flat = np.arange(N, dtype=np.int32) + np.repeat((tile_start * tile - leaf_start).astype(np.int32), counts)
-    tile_leaf = np.zeros(n_tiles, np.int32)
-    tl = np.repeat(np.arange(L, dtype=np.int32), tiles_per)
-    tile_leaf[: len(tl)] = tl
+    order, flat, tile_leaf, _ = _sorted_slots(leaf, L, tile, n_tiles)
     if rows is None:
         src = np.full(n_tiles * tile, N, np.int32)
         src[flat] = order
@@ -216,7 +227,23 @@ CHUNK_SAMPLES = 16384  # samples per step of the grouped kernel: its activations
 
 @partial(jax.jit, static_argnames=("clip", "light_col", "chunk"))
 def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
-    """Gather X into (n_tiles, D, tile) buckets (src), batched per-tile MLP, gather back (dst).
+    """Per-sample outputs (N, 3) of :func:`_tile_outputs`: each sample's slot gathered back (dst)."""
+    return _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk)[dst]
+
+
+@partial(jax.jit, static_argnames=("clip", "light_col", "chunk"))
+def _blended_kernel(params, c, s, m, os, src, slot, weight, tile_leaf, n_used, X, lights, colors, clip, light_col,
+                    chunk):
+    """Blended outputs (N, 3): sum_k weight[:, k] * out[slot[:, k]] over the (point, leaf) pairs'
+    slots (slot == n_tiles * tile: an unused pair, a zero row)."""
+    out = _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk)
+    out = jnp.concatenate([out, jnp.zeros((1, 3), out.dtype)])
+    return jnp.einsum("nk,nkc->nc", weight, out[slot], precision=jax.lax.Precision.HIGHEST)
+
+
+def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
+    """Gather X into (n_tiles, D, tile) buckets (src), batched per-tile MLP; the slot outputs
+    (n_tiles * tile, 3) (empty and skipped slots 0).
     light_col < 0: X is complete. Otherwise X lacks the light columns, which are inserted at
     column ``light_col`` for each light k and the outputs summed with weights colors[k].
 
@@ -259,7 +286,7 @@ def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, n_used, X, lights,
 
     nc = n_tiles // chunk
     out = jax.lax.map(one, (jnp.arange(nc, dtype=jnp.int32), src.reshape(nc, chunk * tile), tile_leaf.reshape(nc, chunk)))
-    return out.reshape(n_tiles, 3, tile).transpose(0, 2, 1).reshape(-1, 3)[dst]
+    return out.reshape(n_tiles, 3, tile).transpose(0, 2, 1).reshape(-1, 3)
 
 
 def _no_lights(lights, colors):
@@ -298,6 +325,67 @@ def predict_rows(model: RRFModel, X, leaf_rows: np.ndarray, rows: np.ndarray, pl
     return _grouped_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
                            src, dst, tile_leaf, np.int32(n_used), X, lights, colors, clip=model.clip,
                            light_col=light_col, chunk=plan.chunk)
+
+
+BLEND_K = 8  # (leaf, weight) pairs per point: a corner of 3 split axes in a regular tree needs 2^3
+BLEND_WIDTH = 1.0  # render-time blend ramps, as a fraction of the training overlap (renderer default)
+
+
+def blend_plan(rows: int, num_leaves: int, k: int = BLEND_K) -> StaticPlan:
+    """The static plan of blended evaluation: room for k pairs per row, the unblended plan's tile
+    (steps beyond the pairs in use are skipped, so the room costs index memory only)."""
+    tile = static_plan(rows, num_leaves).tile
+    return static_plan(int(rows) * int(k), num_leaves, tile)
+
+
+def pair_slots(ids: np.ndarray, weight: np.ndarray, rows: np.ndarray, L: int, plan: StaticPlan):
+    """Host-side grouping of (point, leaf) pairs: the pairs of ``rows`` (sorted row indices) with
+    weight > 0, grouped by leaf like :func:`grouping_indices`. Returns (src (n_tiles * tile,) row
+    of each slot, slot (N, k) the slot of each pair (n_tiles * tile for an unused one), tile_leaf,
+    n_used, pairs (the number of pairs evaluated))."""
+    ids = np.asarray(ids)
+    use = np.zeros(ids.shape, bool)
+    use[rows] = np.asarray(weight)[rows] > 0
+    pr, pk = np.nonzero(use)
+    pl = ids[pr, pk]
+    order, flat, tile_leaf, tiles_per = _sorted_slots(pl, L, plan.tile, plan.n_tiles)
+    src = np.full(plan.n_tiles * plan.tile, ids.shape[0], np.int32)
+    src[flat] = pr[order]
+    slot = np.full(ids.shape, plan.n_tiles * plan.tile, np.int32)
+    slot[pr[order], pk[order]] = flat
+    return src, slot, tile_leaf, int(tiles_per.sum()), int(pr.size)
+
+
+def predict_rows_blended(model: RRFModel, X, ids, weight, rows: np.ndarray, plan: StaticPlan,
+                         lights=None, colors=None, light_col: int = -1) -> tuple[jax.Array, int]:
+    """Leaf-blended prediction (N, 3) at the given rows of X, with static shapes, and the number of
+    (point, leaf) pairs evaluated. ids, weight (N, k): :func:`partition.blend_lookup`'s pairs; plan:
+    :func:`blend_plan` for N rows. Only pairs with weight > 0 go through a network; a row whose only
+    pair is its own leaf (weight 1) equals :func:`predict_rows`' output exactly."""
+    if X.shape[0] * ids.shape[1] != plan.rows:
+        raise ValueError(f"X has {X.shape[0]} rows x {ids.shape[1]} pairs, the plan was made for {plan.rows}")
+    src, slot, tile_leaf, n_used, pairs = pair_slots(ids, weight, rows, model.num_leaves, plan)
+    lights, colors = _no_lights(lights, colors)
+    pred = _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
+                           src, slot, weight, tile_leaf, np.int32(n_used), X, lights, colors, clip=model.clip,
+                           light_col=light_col, chunk=plan.chunk)
+    return pred, pairs
+
+
+def model_blend_table(model: RRFModel, width: float = 1.0) -> partition.BlendTable:
+    """The model's :class:`partition.BlendTable`: ramps of ``width`` times its training overlap."""
+    return partition.blend_table(model.tree, model.overlap, width)
+
+
+def predict_blended(model: RRFModel, X, width: float = 1.0, k: int = BLEND_K) -> jax.Array:
+    """Leaf-blended prediction (N, 3) of complete samples X (N, D) (see partition's blending notes)."""
+    X = jnp.asarray(X, jnp.float32)
+    if X.shape[0] == 0:
+        return jnp.zeros((0, 3), jnp.float32)
+    _, ids, w = partition.blend_lookup(model.tree, model_blend_table(model, width), X[:, :3], k)
+    plan = blend_plan(X.shape[0], model.num_leaves, k)
+    rows = np.arange(X.shape[0], dtype=np.int32)
+    return predict_rows_blended(model, X, np.asarray(ids), w, rows, plan)[0]
 
 
 def predict_grouped(model: RRFModel, X, tile: int | None = None) -> jax.Array:
@@ -485,7 +573,7 @@ class _AdaptiveFit:
 
     def assemble(self, params=None) -> RRFModel:
         return _assemble(self.tree, self.params if params is None else params, self.norms, self.attributes,
-                         self.hidden, self.cfg.clip)
+                         self.hidden, self.cfg.clip, self.cfg.overlap)
 
     def leaf_errors(self, model) -> dict:
         return _leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv)
@@ -686,9 +774,10 @@ def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, i
     return model, fit.report(model, ev)
 
 
-def _assemble(tree, params, norms, attributes, hidden, clip) -> RRFModel:
+def _assemble(tree, params, norms, attributes, hidden, clip, overlap: float = 0.0) -> RRFModel:
     c, s, om, os = (np.stack([n[i] for n in norms]).astype(np.float32) for i in range(4))
-    return RRFModel(tree, _stack(params), c, s, om, os, tuple(attributes), tuple(hidden), float(clip))
+    return RRFModel(tree, _stack(params), c, s, om, os, tuple(attributes), tuple(hidden), float(clip),
+                    float(overlap))
 
 
 def _leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None):

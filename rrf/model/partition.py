@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -184,3 +185,133 @@ def in_box(points, lo, hi) -> np.ndarray:
     """(N,) bool: points (N, 3) inside the closed box [lo, hi]."""
     p = np.asarray(points)
     return np.all((p >= lo) & (p <= hi), axis=1)
+
+
+# ------------------------------------------------------------------------------- leaf blending
+# A point near a leaf boundary is shaded by every leaf whose training box (the leaf box grown by
+# ``overlap`` times its extent per side, :func:`expand_boxes`) contains it, with weights that form a
+# partition of unity (Shepard-normalised bump functions). Leaf l's unnormalised weight is a product
+# over axes of two smoothsteps, one per face: with delta = width * overlap * extent (width in (0, 1]
+# a fraction of the training margin), it rises from 0 at lo - delta to 1 at lo + delta and falls from
+# 1 at hi - delta to 0 at hi + delta. Why this scheme: (a) its support is inside the leaf's training
+# box, so no network is evaluated where it saw no data; (b) each weight is C^1 in position and the
+# own leaf's is >= 1/8 everywhere inside its box (each factor >= smoothstep(1/2) = 1/2), so the
+# normalised weights are C^1 and sum to 1; (c) a point inside no other leaf's support gets weight
+# exactly 1 from its own leaf (set explicitly: XLA may divide by multiplying with a reciprocal), i.e. the unblended prediction;
+# (d) between two equal leaves the two weights are smoothstep(t) and 1 - smoothstep(t): the blend is a
+# symmetric cross-fade centred on the split plane. Positions are clamped to the root box first (like
+# :func:`lookup`), so a point outside the tree blends like its clamped position.
+
+class BlendTable(NamedTuple):
+    """Per-model blending arrays (host numpy): leaf boxes lo, hi (L, 3), ramp half-widths delta
+    (L, 3), candidates nbr (L, C) int32 (the leaf itself first, then every leaf whose support
+    intersects its closed box, padded with -1) and the root box rlo, rhi (3,)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    delta: np.ndarray
+    nbr: np.ndarray
+    rlo: np.ndarray
+    rhi: np.ndarray
+
+
+def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
+    """The :class:`BlendTable` of a tree trained with ``overlap``; ``width`` in [0, 1] scales the
+    ramps (0: no blending, every point weight 1 on its own leaf). Host-side, O(L^2) box tests."""
+    if not (np.isfinite(overlap) and overlap >= 0):
+        raise ValueError(f"blend overlap must be >= 0, got {overlap}")
+    if not (np.isfinite(width) and 0.0 <= width <= 1.0):
+        raise ValueError(f"blend width must be in [0, 1], got {width}")
+    lo, hi = (np.asarray(a, np.float32) for a in tree.leaf_boxes())
+    delta = (np.float32(width * overlap) * (hi - lo)).astype(np.float32)
+    slo, shi = lo - delta, hi + delta  # supports (open boxes)
+    touch = np.all((slo[None] <= hi[:, None]) & (shi[None] >= lo[:, None]), axis=2)  # [own, other]
+    np.fill_diagonal(touch, False)
+    L = lo.shape[0]
+    C = 1 + int(touch.sum(axis=1).max(initial=0))
+    nbr = np.full((L, C), -1, np.int32)
+    nbr[:, 0] = np.arange(L, dtype=np.int32)
+    r, c = np.nonzero(touch)
+    pos = np.arange(r.size) - np.searchsorted(r, r)  # rank of each neighbour within its row
+    nbr[r, 1 + pos] = c
+    return BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32))
+
+
+def _smoothstep(t):
+    t = jnp.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _face_weights(p, lo, hi, d):
+    """Unnormalised weights (..., ) of boxes (lo, hi, d broadcast against p (..., 3)); d == 0: the
+    indicator of the closed box."""
+    safe = jnp.where(d > 0, 2.0 * d, 1.0)
+    rise = jnp.where(d > 0, _smoothstep((p - (lo - d)) / safe), (p >= lo).astype(p.dtype))
+    fall = jnp.where(d > 0, _smoothstep(((hi + d) - p) / safe), (p <= hi).astype(p.dtype))
+    return jnp.prod(rise * fall, axis=-1)
+
+
+@partial(jax.jit, static_argnames=("k",))
+def _blend_weights(lo, hi, delta, nbr, rlo, rhi, points, leaf0, k: int):
+    p = jnp.clip(points, rlo, rhi)
+    cand = nbr[leaf0]  # (N, C)
+    valid = cand >= 0
+    c = jnp.maximum(cand, 0)
+    w = jnp.where(valid, _face_weights(p[:, None, :], lo[c], hi[c], delta[c]), 0.0)
+    if w.shape[1] > k:  # keep the k largest (the own leaf always among them); overflow is counted
+        w, j = jax.lax.top_k(w, k)
+        c = jnp.take_along_axis(c, j, axis=1)
+    elif w.shape[1] < k:
+        pad = k - w.shape[1]
+        w = jnp.pad(w, ((0, 0), (0, pad)))
+        c = jnp.pad(c, ((0, 0), (0, pad)))
+    ids = jnp.where(w > 0, c, -1)
+    total = jnp.sum(w, axis=1, keepdims=True)
+    # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
+    return ids, jnp.where(w == total, 1.0, w / total)
+
+
+def blend_lookup(tree: KDTree, table: BlendTable, points, k: int = 8):
+    """(leaf (N,), ids (N, k) int32, weights (N, k) float32): each point's own leaf (:func:`lookup`)
+    and up to k (leaf, weight) pairs, weight > 0 first for slots in use, ids -1 and weight 0 for the
+    rest; weights sum to 1 per point. Jitted, vectorised over points (C candidates each, C fixed per
+    model): no loop over leaves. A point inside more than k supports keeps the k largest weights,
+    renormalised (see :func:`blend_overflow`)."""
+    points = jnp.asarray(points, jnp.float32)
+    leaf = lookup(tree, points)
+    ids, w = _blend_weights(table.lo, table.hi, table.delta, table.nbr, table.rlo, table.rhi, points, leaf, k=k)
+    return leaf, ids, w
+
+
+def blend_overflow(table: BlendTable, points, leaf) -> np.ndarray:
+    """(N,) int: how many leaves' supports contain each point (host numpy; diagnostics and the
+    reference for :func:`blend_lookup`'s cap)."""
+    p = np.clip(np.asarray(points, np.float32), table.rlo, table.rhi)
+    cand = table.nbr[np.asarray(leaf)]
+    c = np.maximum(cand, 0)
+    inside = np.all((p[:, None] > table.lo[c] - table.delta[c]) & (p[:, None] < table.hi[c] + table.delta[c]), axis=2)
+    own = np.zeros_like(inside)
+    own[:, 0] = True
+    return np.sum((inside | own) & (cand >= 0), axis=1)
+
+
+def blend_weights_bruteforce(table: BlendTable, points) -> np.ndarray:
+    """Reference (N, L) float64 weights by a Python loop over every leaf (no candidate lists)."""
+    p = np.clip(np.asarray(points, np.float64), table.rlo, table.rhi)
+    L = table.lo.shape[0]
+
+    def s(t):
+        t = np.clip(t, 0.0, 1.0)
+        return t * t * (3 - 2 * t)
+
+    W = np.zeros((p.shape[0], L))
+    for l in range(L):
+        lo, hi, d = (np.asarray(a[l], np.float64) for a in (table.lo, table.hi, table.delta))
+        f = np.ones(p.shape[0])
+        for a in range(3):
+            if d[a] > 0:
+                f *= s((p[:, a] - (lo[a] - d[a])) / (2 * d[a])) * s(((hi[a] + d[a]) - p[:, a]) / (2 * d[a]))
+            else:
+                f *= (p[:, a] >= lo[a]) & (p[:, a] <= hi[a])
+        W[:, l] = f
+    return W / W.sum(axis=1, keepdims=True)

@@ -20,6 +20,7 @@ from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
 from rrf.scene.gbuffer import GBuffer, direct_light, trace_gbuffer
 from rrf.scene.load import LoadedScene
+from rrf.scene import poses as posing
 
 STAGES = ("gbuffer", "direct", "traversal", "rrf", "total")
 
@@ -69,11 +70,19 @@ def predict_from_leaves(model, X, leaf, lights=None, colors=None, light_col: int
     return pred.block_until_ready()
 
 
-def predict_frame(model, X, leaf, hit, lights=None, colors=None, light_col: int = -1, plan=None):
+def predict_frame(model, X, leaf, hit, lights=None, colors=None, light_col: int = -1, plan=None, pairs=None):
     """The rrf stage with static shapes: X (H*W, D) every pixel, leaf (H*W,) their leaves (host or
-    device), hit (H*W,) bool the pixels to shade. Returns (H*W, 3) on the host, 0 where not hit."""
-    plan = plan or ensemble.static_plan(X.shape[0], model.num_leaves)
+    device), hit (H*W,) bool the pixels to shade. Returns (H*W, 3) on the host, 0 where not hit.
+    ``pairs`` (ids, weights) of :func:`partition.blend_lookup`: blend the leaves (leaf unused)."""
     rows = np.flatnonzero(hit).astype(np.int32)
+    if pairs is not None:
+        ids, w = pairs
+        plan = plan or ensemble.blend_plan(X.shape[0], model.num_leaves, ids.shape[1])
+        pred, _ = ensemble.predict_rows_blended(model, X, np.asarray(ids), w, rows, plan,
+                                                None if lights is None else np.asarray(lights, np.float32),
+                                                None if colors is None else np.asarray(colors, np.float32), light_col)
+        return np.where(hit[:, None], np.asarray(pred), np.float32(0.0))
+    plan = plan or ensemble.static_plan(X.shape[0], model.num_leaves)
     pred = ensemble.predict_rows(model, X, np.asarray(leaf)[rows], rows, plan,
                                  None if lights is None else np.asarray(lights, np.float32),
                                  None if colors is None else np.asarray(colors, np.float32), light_col)
@@ -126,8 +135,13 @@ def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
 
 
 def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
-                 pixels: np.ndarray | None = None) -> RenderedFrame:
+                 pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH,
+                 poses: dict | None = None) -> RenderedFrame:
     """Render one frame; ``lights`` (K, 3) world positions, ``colors`` (K, 3) relative RGB.
+
+    ``poses`` {object id: (translation (3,), angle degrees)}: move those declared movable objects
+    there first (they stay there). A model with pose attributes (rrf.scene.poses) reads every declared
+    object's pose from the scene; a pose outside its declared range is a one-line ValueError.
 
     ``pixels`` (flat row-major indices): trace rays and shade only those pixels (the B-frames'
     re-render of failed pixels); every other pixel comes back black and untraced (G-buffer
@@ -140,8 +154,15 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     the whole frame) that holds them, so its cost follows the pixel count. What still compiles
     (once each): a new frame size, each subset bucket on first use (:func:`warm_up` compiles them
     all), a new number of lights, a new model (tree depth, leaves, attributes, hidden sizes).
+
+    ``blend`` (fraction of the model's training overlap, 0 = off): points near a leaf boundary
+    blend the leaves whose training boxes contain them (partition's blending notes); the traversal
+    stage then also computes the (leaf, weight) pairs.
     """
     L, C = _check_lights(lights, colors)
+    if poses:
+        posing.set_poses(scene, poses)
+    pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
@@ -163,19 +184,25 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
+        gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
         sub = view.pixels
         if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
-            Xh, rows_hit = subset_matrix(g, attrs, sub, subset_bucket(sub.size, hit.size))
+            Xh, rows_hit = subset_matrix(gm, attrs, sub, subset_bucket(sub.size, hit.size))
         else:
-            sub, Xh, rows_hit = None, frame_matrix(g, attrs), hit
+            sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
         X = jax.device_put(Xh)
-        leaf = np.asarray(partition.lookup(model.tree, X[:, :3]))
+        pairs = None
+        if blend > 0 and model.overlap > 0:
+            leaf, ids, w = partition.blend_lookup(model.tree, ensemble.model_blend_table(model, blend), X[:, :3])
+            pairs = (np.asarray(ids), w)
+        else:
+            leaf = np.asarray(partition.lookup(model.tree, X[:, :3]))
         t3 = time.perf_counter()
         if uses_light:
             col = features.slices(model.attributes)["light"].start
-            rows_out = predict_frame(model, X, leaf, rows_hit, L, C, col)
+            rows_out = predict_frame(model, X, leaf, rows_hit, L, C, col, pairs=pairs)
         else:
-            rows_out = predict_frame(model, X, leaf, rows_hit) * C[0].astype(np.float32)
+            rows_out = predict_frame(model, X, leaf, rows_hit, pairs=pairs) * C[0].astype(np.float32)
         if sub is None:
             indirect = rows_out
         else:

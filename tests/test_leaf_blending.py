@@ -1,0 +1,132 @@
+"""Render-time leaf blending (rrf/model/partition.py blend_*, rrf/model/ensemble.py predict_*blended):
+partition of unity, brute-force references, continuity across a split, exactness away from
+boundaries, static shapes."""
+import jax
+import numpy as np
+import pytest
+
+from rrf.model import checkpoint, ensemble, features, mlp, partition
+
+ATT = (("position", 3), ("normal", 3))
+
+
+def _model(tree, seed=0, hidden=(6,), overlap=0.1):
+    rng = np.random.default_rng(seed)
+    L, D = tree.num_leaves, features.total_width(ATT)
+    params = mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, hidden)
+    params = jax.tree_util.tree_map(lambda a: np.asarray(a) + 0.3 * rng.normal(size=a.shape).astype(np.float32), params)
+    f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
+    return ensemble.RRFModel(tree, params, f(-0.5, 0.5, (L, D)), f(0.5, 2.0, (L, D)), f(0, 1, (L, 3)),
+                             f(0.5, 1.5, (L,)), ATT, hidden, 2.0, overlap)
+
+
+def _irregular_tree():
+    t = partition.uniform_tree([-1, -1, -1], [1, 1, 1], 2)
+    t, _ = partition.split_leaves(t, [0, 2])
+    t, _ = partition.split_leaves(t, [0, 5])
+    return t  # leaves of different sizes: neighbours with different ramp widths
+
+
+def _points(n, seed=1, r=1.2):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-r, r, (n, 6)).astype(np.float32)
+
+
+def _dense(ids, w, L):
+    ids, w = np.asarray(ids), np.asarray(w)
+    D = np.zeros((ids.shape[0], L))
+    rows = np.repeat(np.arange(ids.shape[0]), ids.shape[1])
+    ok = ids.ravel() >= 0
+    np.add.at(D, (rows[ok], ids.ravel()[ok]), w.ravel()[ok])
+    return D
+
+
+@pytest.mark.parametrize("tree", [partition.uniform_tree([-1, -1, -1], [1, 1, 1], 3), _irregular_tree()],
+                         ids=["uniform", "irregular"])
+def test_weights_partition_of_unity_and_bruteforce(tree):
+    table = partition.blend_table(tree, 0.1)
+    X = _points(3000)
+    leaf, ids, w = partition.blend_lookup(tree, table, X[:, :3])
+    w = np.asarray(w)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-6)
+    assert np.all(w >= 0)
+    assert np.all(np.asarray(leaf) == partition.lookup_bruteforce(tree, X[:, :3]))
+    assert partition.blend_overflow(table, X[:, :3], leaf).max() <= ensemble.BLEND_K
+    ref = partition.blend_weights_bruteforce(table, X[:, :3])  # Python loop over every leaf
+    np.testing.assert_allclose(_dense(ids, w, tree.num_leaves), ref, atol=2e-6)
+    assert (np.count_nonzero(w > 0, axis=1) > 1).mean() > 0.1  # the test really blends
+
+
+def test_blended_prediction_equals_loop_over_leaves():
+    m = _model(_irregular_tree())
+    X = _points(1500, seed=2)
+    W = partition.blend_weights_bruteforce(ensemble.model_blend_table(m), X[:, :3])
+    per_leaf = np.stack([np.asarray(ensemble._gather_kernel(m.params, m.in_center, m.in_scale, m.out_mean, m.out_scale,
+                                                            np.full(len(X), l, np.int32), X, clip=m.clip))
+                         for l in range(m.num_leaves)], axis=1)  # (N, L, 3)
+    ref = np.einsum("nl,nlc->nc", W, per_leaf)
+    np.testing.assert_allclose(np.asarray(ensemble.predict_blended(m, X)), ref, rtol=1e-5, atol=1e-5)
+
+
+def test_equals_unblended_away_from_boundaries():
+    m = _model(_irregular_tree())
+    X = _points(4000, seed=3)
+    table = ensemble.model_blend_table(m)
+    _, ids, w = partition.blend_lookup(m.tree, table, X[:, :3])
+    alone = np.all(np.asarray(w)[:, 1:] == 0, axis=1)  # inside no other leaf's support
+    assert np.all(np.asarray(w)[alone, 0] == 1.0)
+    assert 0.2 < alone.mean() < 0.95
+    assert np.all(partition.blend_overflow(table, X[alone, :3], np.asarray(ids)[alone, 0]) == 1)
+    np.testing.assert_array_equal(np.asarray(ensemble.predict_blended(m, X))[alone],
+                                  np.asarray(ensemble.predict_grouped(m, X))[alone])
+    # blending off (width 0 or a model trained without overlap): the unblended prediction everywhere
+    np.testing.assert_array_equal(np.asarray(ensemble.predict_blended(m, X, width=0.0)),
+                                  np.asarray(ensemble.predict_grouped(m, X)))
+
+
+def test_continuous_across_the_split_plane():
+    tree = partition.uniform_tree([-1, -1, -1], [1, 1, 1], 1)  # two leaves, split at x = 0
+    m = _model(tree, seed=4)
+    jumps = {}
+    for h in (1e-2, 1e-3, 1e-4):
+        x = np.arange(-0.3, 0.3, h, dtype=np.float64)
+        X = np.zeros((x.size, 6), np.float32)
+        X[:, 0], X[:, 1], X[:, 2], X[:, 5] = x, 0.3, -0.2, 1.0
+        b = np.asarray(ensemble.predict_blended(m, X), np.float64)
+        u = np.asarray(ensemble.predict_grouped(m, X), np.float64)
+        jumps[h] = (np.abs(np.diff(b, axis=0)).max(), np.abs(np.diff(u, axis=0)).max())
+    ub = jumps[1e-4][1]
+    assert ub > 0.05  # the two networks disagree at the plane: a visible seam unblended
+    assert jumps[1e-3][0] < 0.2 * jumps[1e-2][0] and jumps[1e-4][0] < 0.2 * jumps[1e-3][0]  # ~ O(h)
+    assert jumps[1e-4][0] < 0.02 * ub
+
+
+def test_static_shapes_no_retrace_for_more_boundary_points():
+    m = _model(_irregular_tree(), seed=5)
+    table = ensemble.model_blend_table(m)
+    N = 2048
+    plan = ensemble.blend_plan(N, m.num_leaves)
+    before = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
+    counts = []
+    for spread in (0.02, 0.5, 1.0):  # few, some, many points near the planes
+        rng = np.random.default_rng(int(spread * 100))
+        X = rng.uniform(-1, 1, (N, 6)).astype(np.float32)
+        X[:, 0] = rng.normal(0.0, spread, N).clip(-1, 1)  # crowd the x = 0 plane
+        _, ids, w = partition.blend_lookup(m.tree, table, X[:, :3])
+        rows = np.flatnonzero(rng.random(N) < 0.9).astype(np.int32)
+        _, pairs = ensemble.predict_rows_blended(m, X, np.asarray(ids), w, rows, plan)
+        counts.append(pairs)
+    after = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
+    assert len(set(counts)) == 3  # different numbers of pairs ...
+    assert after[0] - before[0] <= 1 and after[1] - before[1] <= 1  # ... one trace each
+
+
+def test_checkpoint_keeps_the_overlap(tmp_path):
+    m = _model(partition.uniform_tree([-1, -1, -1], [1, 1, 1], 1), overlap=0.15)
+    p = checkpoint.save_checkpoint(tmp_path / "m.npz", m)
+    assert checkpoint.load_checkpoint(p).model.overlap == pytest.approx(0.15)
+
+
+def test_bad_blend_width_is_refused():
+    with pytest.raises(ValueError, match="blend width"):
+        partition.blend_table(partition.uniform_tree([0, 0, 0], [1, 1, 1], 1), 0.1, 1.5)
