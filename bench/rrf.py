@@ -255,6 +255,61 @@ def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: t
     }
 
 
+def user_split_errors(scene, model: ensemble.RRFModel, views, pt_spp: int, reference_spp: int,
+                      seeds: tuple[int, int]) -> tuple[dict, list]:
+    """The user-like split: per configuration (light, camera, fov) the RRF frame (``render_frame``) and
+    a ``pt_spp`` path-traced frame, both scored against a ``reference_spp`` pixel-centre reference
+    (independent seeds ``seeds[0] + k``, ``seeds[1] + k``): indirect relMSE and HDR-FLIP of the
+    indirect channel (the targets), FLIP of the full frame beside them. Returns (record, images):
+    images[k] = (rrf, pt, reference) indirect (H, W, 3) of configuration k, for the error maps."""
+    from rrf.realtime.renderer import render_frame
+    from rrf.scene.reference import render_reference
+
+    if reference_spp <= pt_spp:
+        raise ValueError(f"bench.user_split.reference_spp ({reference_spp}) must exceed pt_spp ({pt_spp})")
+    rows, images = [], []
+    before = np.array(scene.light_position, np.float64)
+    try:
+        for k, v in enumerate(views):
+            fr = render_frame(scene, model, v.camera, v.light[None])
+            scene.set_light(v.light)
+            pt = render_reference(scene, v.camera, int(pt_spp), seed=int(seeds[0]) + k)
+            ref = render_reference(scene, v.camera, int(reference_spp), seed=int(seeds[1]) + k)
+            scene.set_light(before)
+            rrf_full = fr.direct + fr.indirect
+            for name, img in (("rrf", fr.indirect), ("pt", pt.indirect), ("reference", ref.indirect)):
+                if not np.isfinite(img).all():
+                    raise RuntimeError(f"user-like configuration {k}: the {name} indirect image has non-finite pixels")
+            rows.append({
+                "config": k, "light": v.light.tolist(), "origin": np.asarray(v.camera.origin).tolist(),
+                "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
+                "hit_fraction": float(fr.gbuffer.hit.mean()),
+                "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
+                "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
+                "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
+                "pt_seconds": float(pt.seconds), "reference_seconds": float(ref.seconds),
+            })
+            images.append((fr.indirect, pt.indirect, ref.indirect))
+    finally:
+        scene.set_light(before)
+    return user_split_summary(rows, int(pt_spp), int(reference_spp)), images
+
+
+def user_split_summary(rows: list[dict], pt_spp: int, reference_spp: int) -> dict:
+    """Mean and worst-configuration relMSE and FLIP of the RRF and the path tracer, and the targets:
+    worst RRF relMSE <= worst PT relMSE (and per configuration), mean RRF FLIP <= 0.7 x PT's."""
+    col = lambda k: np.array([r[k] for r in rows], np.float64)  # noqa: E731
+    out = {"configs": len(rows), "pt_spp": pt_spp, "reference_spp": reference_spp, "per_config": rows}
+    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip", "rrf_flip_full", "pt_flip_full"):
+        out[k] = {"mean": float(col(k).mean()), "worst": float(col(k).max()), "worst_config": int(col(k).argmax())}
+    out["configs_rrf_relmse_le_pt"] = int((col("rrf_relmse") <= col("pt_relmse")).sum())
+    out["configs_rrf_flip_le_0.7pt"] = int((col("rrf_flip") <= 0.7 * col("pt_flip")).sum())
+    out["relmse_target_met"] = bool(out["rrf_relmse"]["worst"] <= out["pt_relmse"]["worst"])
+    out["flip_ratio"] = out["rrf_flip"]["mean"] / max(out["pt_flip"]["mean"], 1e-30)
+    out["flip_target_met"] = bool(out["flip_ratio"] <= 0.7)
+    return out
+
+
 def default_camera(scene, width: int, height: int) -> Camera:
     """The scene's default view at ``width`` x ``height`` pixels."""
     from rrf.scene.camera import make_camera

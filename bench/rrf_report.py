@@ -27,6 +27,50 @@ def error_table(res: dict) -> str:
                    "images (all px): measured", "measured <= target", "est. true <= target"], rows)
 
 
+def user_split_table(res: dict) -> str:
+    rows = []
+    for name, sc in res["scenes"].items():
+        u = sc.get("user_split")
+        if not u:
+            continue
+        c = sc.get("coverage") or {}
+        cov = (f"{c.get('distinct_lights')} lights, {c.get('distinct_cameras')} cameras, fov "
+               f"{sig(c['fov_range'][0], 3)}-{sig(c['fov_range'][1], 3)}, {c.get('samples')} samples") if c.get("fov_range") else "-"
+        rows.append([name, u["configs"], f"{u['width']}x{u['height']}", u["reference_spp"], cov,
+                     sig(u["rrf_relmse"]["mean"]), sig(u["rrf_relmse"]["worst"]), sig(u["pt_relmse"]["mean"]),
+                     sig(u["pt_relmse"]["worst"]), f"{u['configs_rrf_relmse_le_pt']}/{u['configs']}",
+                     sig(u["rrf_flip"]["mean"], 3), sig(u["rrf_flip"]["worst"], 3), sig(u["pt_flip"]["mean"], 3),
+                     sig(u["pt_flip"]["worst"], 3), sig(u["flip_ratio"], 3),
+                     "yes" if u["relmse_target_met"] else "no", "yes" if u["flip_target_met"] else "no"])
+    return markdown_table(["scene", "configs", "size", "ref spp", "training coverage", "RRF relMSE mean", "RRF worst",
+                           "PT relMSE mean", "PT worst", "configs RRF <= PT", "RRF FLIP mean", "RRF FLIP worst",
+                           "PT FLIP mean", "PT FLIP worst", "FLIP RRF/PT", "worst RRF <= worst PT", "FLIP <= 0.7x"], rows)
+
+
+def user_split_sheet(rec: dict, images: list, path: Path, worst: int) -> str:
+    """Contact sheet of the ``worst`` configurations by RRF indirect relMSE: one row each, columns
+    RRF | path tracer | reference (indirect, 3x exposure, sRGB) | RRF error | PT error (per-pixel relMSE,
+    frames.metrics.relmse_map, sqrt-scaled to the sheet's largest value, magma). Returns the path."""
+    from matplotlib import colormaps
+
+    from bench.figures import save_png
+    from frames.metrics import relmse_map, to_png_uint8
+
+    order = np.argsort([-r["rrf_relmse"] for r in rec["per_config"]])[:worst]
+    errs = [(relmse_map(images[k][0], images[k][2]), relmse_map(images[k][1], images[k][2])) for k in order]
+    top = max(float(max(np.sqrt(a).max(), np.sqrt(b).max())) for a, b in errs) or 1.0
+    cmap = colormaps["magma"]
+    emap = lambda e: (cmap(np.clip(np.sqrt(e) / top, 0, 1))[..., :3] * 255 + 0.5).astype(np.uint8)  # noqa: E731
+    rows = []
+    for k, (ea, eb) in zip(order, errs):
+        rrf, pt, ref = images[k]
+        tiles = [to_png_uint8(3.0 * rrf), to_png_uint8(3.0 * pt), to_png_uint8(3.0 * ref), emap(ea), emap(eb)]
+        gap = np.full((rrf.shape[0], 2, 3), 255, np.uint8)
+        rows.append(np.concatenate(sum(([t, gap] for t in tiles), [])[:-1], 1))
+        rows.append(np.full((2, rows[-1].shape[1], 3), 255, np.uint8))
+    return save_png(path, np.concatenate(rows[:-1], 0))
+
+
 def rate_table(res: dict) -> str:
     rows = []
     for name, sc in res["scenes"].items():
@@ -78,9 +122,17 @@ def training_table(res: dict) -> str:
             rows.append([name, b, "cached" if t["loaded_from_cache"] else "trained now",
                          "cached" if t["data_was_cached"] else "generated", sig(t["datagen_s"], 3),
                          sig(t["train_s"], 3), t["num_partitions"], t["num_params"], sig(t["model_bytes"] / 1e6, 3),
-                         t["views_train"], t["spp"], sig(t["val_relmse_indirect"]), sig(t["test_relmse_indirect"])])
+                         t["views_train"], _coverage_cell(t.get("coverage")), t["spp"], sig(t["val_relmse_indirect"]),
+                         sig(t["test_relmse_indirect"])])
     return markdown_table(["scene", "budget", "model", "data when trained", "datagen s", "train s", "leaves", "params", "MB",
-                   "train views", "spp", "val relMSE", "test relMSE"], rows)
+                   "train views", "coverage (lights / cameras / fov / samples)", "spp", "val relMSE", "test relMSE"], rows)
+
+
+def _coverage_cell(c) -> str:
+    if not c or not c.get("fov_range"):
+        return "-"
+    return (f"{c['distinct_lights']} / {c['distinct_cameras']} / {sig(c['fov_range'][0], 3)}-{sig(c['fov_range'][1], 3)} "
+            f"/ {c.get('samples', '-')}")
 
 
 def optimizer_table(res: dict) -> str:
@@ -140,6 +192,19 @@ def markdown(res: dict, files: dict) -> str:
         "(in expectation), so est. true = measured - noise.",
         "",
         error_table(res),
+        "",
+        "### User-like split",
+        "",
+        "Random (light, camera, fov) configurations inside each scene's boxes, from a seed stream of their own "
+        "(neither training, validation nor test views). The RRF frame and a path-traced frame are both scored "
+        "against one high-spp pixel-centre reference: indirect relMSE and HDR-FLIP of the indirect channel. "
+        "Targets: worst RRF relMSE <= worst path-tracer relMSE, mean RRF FLIP <= 0.7x the path tracer's. "
+        "Contact sheets (worst configurations by RRF relMSE; RRF | PT | reference indirect at 3x exposure | "
+        "RRF error | PT error): " + ", ".join(f"[{n}]({Path(sc['user_split']['sheet']).name})"
+                                              for n, sc in res["scenes"].items()
+                                              if (sc.get("user_split") or {}).get("sheet")) + ".",
+        "",
+        user_split_table(res),
         "",
         f"## 2. RRF evaluation rate (grouped, {_size(res)})",
         "",

@@ -21,16 +21,55 @@ def _seed(base: int, *purpose: int) -> int:
     return int(np.random.SeedSequence([int(base), *purpose]).generate_state(1)[0] & 0x3FFFFFFF)
 
 
-def budget_config(cfg, scene_name: str, budget: str):
+def xml_entry(path: str) -> dict:
+    """A ``bench.xml_scenes`` entry: the XML path and its boxes from FILE.boxes.json beside it (one-line
+    errors for a missing file, a missing sidecar or a sidecar without the three boxes)."""
+    xml = Path(path)
+    if not xml.is_file():
+        raise ValueError(f"bench.xml_scenes: no such file {path}")
+    side = xml.with_suffix(".boxes.json")
+    if not side.is_file():
+        raise ValueError(f"bench.xml_scenes: {path} needs its boxes in {side} "
+                         '({"light_box": [[..],[..]], "camera_box": .., "target_box": ..})')
+    try:
+        boxes = json.loads(side.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"bench.xml_scenes: {side} is not JSON: {exc}") from None
+    missing = [k for k in ("light_box", "camera_box", "target_box") if k not in boxes]
+    if missing:
+        raise ValueError(f"bench.xml_scenes: {side} lacks {', '.join(missing)}")
+    return {"name": "xml", "path": str(xml), **{k: boxes[k] for k in ("light_box", "camera_box", "target_box")},
+            "fov_range": boxes.get("fov_range")}
+
+
+def scene_entries(b) -> list[dict]:
+    """bench.scenes (built-in names) then bench.xml_scenes (xml_entry), as scene config sections."""
+    from rrf.scene.library import BUILTIN_SCENES
+
+    bad = [s for s in b.scenes if s not in BUILTIN_SCENES]
+    if bad:
+        raise ValueError(f"bench.scenes: unknown scene(s) {bad}; choose from {', '.join(BUILTIN_SCENES)} "
+                         "(XML scenes: bench.xml_scenes=[FILE.xml])")
+    return [{"name": s} for s in b.scenes] + [xml_entry(p) for p in (b.get("xml_scenes") or [])]
+
+
+def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     """A copy of cfg for one scene and training budget: ``default`` keeps the run's own training
     sections; another budget merges its data, model, partition and train sections from
-    ``bench.budget_sections.<budget>`` (composed by Hydra: configs/bench_rrf.yaml)."""
+    ``bench.budget_sections.<budget>`` (composed by Hydra: configs/bench_rrf.yaml). ``entry``: an
+    XML scene's section (xml_entry); the command line's scene.fov_range applies to every scene
+    without one of its own."""
     from omegaconf import OmegaConf
 
     c = cfg.copy()
     c.scene.name = scene_name
     c.scene.path = None
     c.scene.light_box = c.scene.camera_box = c.scene.target_box = None
+    if entry is not None and entry.get("name") == "xml":
+        for k in ("path", "light_box", "camera_box", "target_box"):
+            c.scene[k] = entry[k]
+        if entry.get("fov_range") is not None:
+            c.scene.fov_range = entry["fov_range"]
     if budget != "default":
         sections = cfg.bench.get("budget_sections") or {}
         if budget not in sections:
@@ -52,6 +91,7 @@ def _training_record(metrics: dict, loaded: bool) -> dict:
     # means the shards came from the dataset cache when this model was trained.
     rec["data_was_cached"] = bool(metrics.get("datagen_wall_s", 0) < 0.5 * metrics.get("datagen_s", 0))
     rec["rounds"] = len((metrics.get("fit_report") or {}).get("rounds") or [])
+    rec["coverage"] = (metrics.get("coverage") or {}).get("train")  # absent in models trained before it
     return rec
 
 
@@ -67,31 +107,37 @@ def obtain(cfg_b, scene, env: CommandEnv):
     return model, metrics, run_dir, loaded
 
 
-def bench_scene(cfg, name: str, env: CommandEnv, log) -> dict:
+def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | None = None) -> dict:
 
     from bench import rrf as bench
-    from rrf.scene.training_data import generate_split, sample_views, spec_from_config
+    from rrf.scene.training_data import generate_split, spec_from_config, spec_views
     from rrf.realtime.training import design_matrix
     from rrf.realtime.renderer import render_moving, render_timed
     from rrf.scene.load import load_scene
 
     b = cfg.bench
-    scene = load_scene(name)
-    out = {"training": {}, "model_dirs": {}}
+    entry = {"name": entry} if isinstance(entry, str) else entry
+    if entry["name"] == "xml":
+        scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+    else:
+        scene = load_scene(entry["name"])
+    name = scene.name
+    out = {"training": {}, "model_dirs": {}, "scene_config": {k: v for k, v in entry.items() if v is not None}}
     model = main_cfg = None
     for budget in b.budgets:
-        cfg_b = budget_config(cfg, name, budget)
+        cfg_b = budget_config(cfg, entry["name"], budget, entry)
         log(f"[{name}] model for budget {budget}")
         model, metrics, run_dir, loaded = obtain(cfg_b, scene, env)
         out["training"][budget] = _training_record(metrics, loaded)
         out["model_dirs"][budget] = run_dir
         main_cfg, out["main_budget"] = cfg_b, budget
     out["num_partitions"], out["model_bytes"] = int(model.num_leaves), int(model.model_bytes)
+    out["name"] = name
 
     # 1. test-split errors (samples, and full images at the test poses) beside the reference noise
-    spec = spec_from_config(main_cfg.data, int(main_cfg.seed))
+    spec = spec_from_config(main_cfg.data, int(main_cfg.seed), main_cfg.scene.get("fov_range"))
     test = generate_split(scene, spec, "test", main_cfg.data.cache_dir, progress=False)
-    views = sample_views(scene, "test", spec.lights["test"], spec.cameras["test"], spec.width, spec.height, spec.seed)
+    views = spec_views(scene, spec, "test")
     log(f"[{name}] test-split errors: {len(views)} views, {test.size} samples, references at {spec.spp} spp")
     samples = bench.test_split_sample_errors(scene, model, test, design_matrix(test, model.attributes), views, spec.spp,
                                              seed=_seed(cfg.seed, 1, len(name)))
@@ -99,6 +145,12 @@ def bench_scene(cfg, name: str, env: CommandEnv, log) -> dict:
     images = bench.test_image_errors(scene, model, bench.resized_views(views, size, size), spec.spp,
                                      (_seed(cfg.seed, 2, len(name)), _seed(cfg.seed, 3, len(name))))
     out["errors"] = {"target": float(b.targets.get(name, float("nan"))), "samples": samples, "images": images}
+    out["coverage"] = out["training"][out["main_budget"]].get("coverage")
+
+    # 1b. the user-like split: random (light, camera, fov) configurations from their own stream
+    u = b.user_split
+    if u.enabled:
+        out["user_split"] = user_split(scene, model, main_cfg, u, _seed(cfg.seed, 6, len(name)), log, name, out_dir)
 
     # 5. per-stage timing at the benchmark size (default camera and light)
     cam = env.camera(cfg.camera, scene)
@@ -176,6 +228,27 @@ def bench_scene(cfg, name: str, env: CommandEnv, log) -> dict:
     return out
 
 
+def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Path | None) -> dict:
+    """bench.user_split on one scene: the configurations (training_data.user_views: the run's seed,
+    their own stream, the run's fov range), their errors (bench.rrf.user_split_errors) and the
+    error-map contact sheet of the worst ``u.worst_shown`` (bench.rrf_report.user_split_sheet)."""
+    from bench import rrf as bench
+    from bench import rrf_report
+    from rrf.scene.training_data import coverage, user_views
+
+    views = user_views(scene, int(u.configs), int(u.width), int(u.height), int(main_cfg.seed),
+                       main_cfg.scene.get("fov_range"))
+    log(f"[{name}] user-like split: {len(views)} configurations at {u.width}x{u.height}, path tracing at "
+        f"{u.pt_spp} spp, reference at {u.reference_spp} spp")
+    t0 = time.perf_counter()
+    rec, images = bench.user_split_errors(scene, model, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919))
+    rec["coverage"] = coverage(views)
+    rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
+    if out_dir is not None and int(u.worst_shown) > 0:
+        rec["sheet"] = rrf_report.user_split_sheet(rec, images, out_dir / f"user_split_{name}.png", int(u.worst_shown))
+    return rec
+
+
 def optimizer_race(cfg, main_cfgs: dict, log) -> dict:
 
     from bench import rrf as bench
@@ -186,7 +259,7 @@ def optimizer_race(cfg, main_cfgs: dict, log) -> dict:
     o = cfg.bench.optim
     c = main_cfgs.get(o.scene) or budget_config(cfg, o.scene, list(cfg.bench.budgets)[-1])
     scene = load_scene(o.scene)
-    spec = spec_from_config(c.data, int(c.seed))
+    spec = spec_from_config(c.data, int(c.seed), c.scene.get("fov_range"))
     tr = generate_split(scene, spec, "train", c.data.cache_dir, progress=False)
     va = generate_split(scene, spec, "val", c.data.cache_dir, progress=False)
     att = choose_attributes(scene, tr, c.model.attributes)
@@ -268,7 +341,24 @@ def target_summary(res: dict, b) -> list[str]:
             f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (wall seams): RRF relMSE "
             f"{q['rrf_relmse_kept']:.4g}, path tracing {q['fit_kept']['spp']:.0f} spp = {q['fit_kept']['seconds']:.2f} s: "
             f"{q['speedup_kept']:.1f}x.")
+        u = sc.get("user_split")
+        if u:
+            lines.append(user_split_line(name, u))
     return lines
+
+
+def user_split_line(name: str, u: dict) -> str:
+    """The user-like split's target sentence of one scene."""
+    r, p = u["rrf_relmse"], u["pt_relmse"]
+    rf, pf = u["rrf_flip"], u["pt_flip"]
+    return (f"{name}: user-like split ({u['configs']} random light/camera/fov configurations, {u['width']}x{u['height']}, "
+            f"reference {u['reference_spp']} spp): indirect relMSE RRF mean {r['mean']:.4g} / worst {r['worst']:.4g}, "
+            f"{u['pt_spp']}-spp path tracing mean {p['mean']:.4g} / worst {p['worst']:.4g}: worst RRF <= worst PT "
+            f"{'met' if u['relmse_target_met'] else 'NOT met'} (RRF <= PT in {u['configs_rrf_relmse_le_pt']} of "
+            f"{u['configs']} configurations); indirect FLIP RRF mean {rf['mean']:.4g} / worst {rf['worst']:.4g}, PT mean "
+            f"{pf['mean']:.4g} / worst {pf['worst']:.4g}: RRF / PT = {u['flip_ratio']:.2f} vs 0.7 "
+            f"{'met' if u['flip_target_met'] else 'NOT met'} ({u['configs_rrf_flip_le_0.7pt']} of {u['configs']} "
+            f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}.")
 
 
 def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
@@ -279,15 +369,11 @@ def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
 
     t_start = time.perf_counter()
     b = cfg.bench
-    if not list(b.scenes):
-        raise ValueError("bench.scenes is empty")
+    if not list(b.scenes) and not list(b.get("xml_scenes") or []):
+        raise ValueError("bench.scenes and bench.xml_scenes are empty")
     if not list(b.budgets):
         raise ValueError("bench.budgets is empty")
-    from rrf.scene.library import BUILTIN_SCENES
-
-    bad = [s for s in b.scenes if s not in BUILTIN_SCENES]
-    if bad:
-        raise ValueError(f"bench.scenes: unknown scene(s) {bad}; choose from {', '.join(BUILTIN_SCENES)}")
+    entries = scene_entries(b)
     out = Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
@@ -298,11 +384,15 @@ def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
     res = {"backend": env.backend, "versions": env.record["versions"], "config": env.record["config"],
            "machine": machine(), "scenes": {}}
     main_cfgs = {}
-    for name in b.scenes:
+    for entry in entries:
         t0 = time.perf_counter()
-        res["scenes"][name] = bench_scene(cfg, name, env, log)
-        res["scenes"][name]["seconds"] = time.perf_counter() - t0
-        main_cfgs[name] = budget_config(cfg, name, res["scenes"][name]["main_budget"])
+        rec = bench_scene(cfg, entry, env, log, out)
+        name = rec["name"]
+        if name in res["scenes"]:
+            raise ValueError(f"bench: two scenes are named {name!r}")
+        res["scenes"][name] = rec
+        rec["seconds"] = time.perf_counter() - t0
+        main_cfgs[name] = budget_config(cfg, entry["name"], rec["main_budget"], entry)
         write_json_atomic(out / "results.json", res)  # partial results survive an interruption
     if b.optim.enabled:
         t0 = time.perf_counter()

@@ -70,7 +70,8 @@ class CameraConfig:
 
 @dataclass
 class DataConfig:
-    """Training data: lights x cameras views of ``width`` x ``height`` pixel-centre samples."""
+    """Training data: lights x cameras views of ``width`` x ``height`` pixel-centre samples; with
+    ``layout=independent`` every one of those views has its own light, camera and fov."""
 
     train_lights: int = 24
     train_cameras: int = 6
@@ -91,10 +92,18 @@ class DataConfig:
 @dataclass
 class ModelConfig:
     hidden: List[int] = field(default_factory=lambda: [20, 10])
+class ViewLayout(enum.StrEnum):
+    """Training views: each its own light, camera and fov, or the lights x cameras grid."""
+
+    independent = "independent"
+    grid = "grid"
+
+
     # Sizes tried smallest first until the error target is met (empty: only ``hidden``).
     grow: List[List[int]] = field(default_factory=list)
     attributes: Optional[List[str]] = None  # None: chosen from the scene's data
 
+    layout: ViewLayout = ViewLayout.independent
 
 @dataclass
 class PartitionConfig:
@@ -138,6 +147,8 @@ ReprojectConfig = _reproject_config()
 class RenderConfig:
     repeats: int = 5  # timed renders after one warm-up; stage times are medians
     motion_frames: int = 12  # benchmarks: frames of a moving camera, light and object timed after one warm-up
+    blend_leaves: bool = True  # blend neighbouring kd-tree leaves near their boundaries (no seams)
+    blend_width: float = 1.0  # blend ramps as a fraction of the training overlap, in (0, 1]
 
 
 @dataclass
@@ -294,11 +305,28 @@ class RrfBenchSection:
     target_speedup: float = 300.0
     extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
     # Training sections of named budgets as Hydra composes them (configs/bench_rrf.yaml: debug = the
+@dataclass
+class UserSplitConfig:
+    """bench_rrf's user-like split: random (light, camera, fov) configurations inside the scene's boxes
+    (their own seed stream), RRF and a pt_spp path tracer against a reference_spp pixel-centre reference."""
+
+    enabled: bool = True
+    configs: int = 16
+    width: int = 128
+    height: int = 128
+    pt_spp: int = 64
+    reference_spp: int = 1024
+    worst_shown: int = 4  # configurations in the error-map contact sheet (the worst by RRF relMSE)
+
+
     # debug preset's data, model, partition, train).
     budget_sections: Dict[str, Any] = field(default_factory=dict)
     optim: OptimizerRaceConfig = field(default_factory=OptimizerRaceConfig)
 
 
+    # Mitsuba XML scenes benchmarked after ``scenes``: paths to FILE.xml, each with its boxes in
+    # FILE.boxes.json beside it ({"light_box": .., "camera_box": .., "target_box": .., "fov_range"?: ..}).
+    xml_scenes: List[str] = field(default_factory=list)
 @dataclass
 class BenchRrfConfig(Sections):
     spp: int = 4096  # equal-quality reference (independent seed) on every bench.eq_stride-th pixel
@@ -324,6 +352,7 @@ class ReprojectBenchSection:
     speed_reference_width: int = 256
     camera_offset: List[float] = field(default_factory=lambda: list(CAMERA_OFFSET))  # off the symmetric pose (cracks)
     run_speeds: List[str] = field(default_factory=lambda: ["slow", "moderate", "fast"])  # keys of speeds to run
+    user_split: UserSplitConfig = field(default_factory=UserSplitConfig)
     ns: List[int] = field(default_factory=lambda: [2, 4, 8])
     methods: List[BFrameMethod] = field(default_factory=lambda: list(BFrameMethod))
     ffmpeg: bool = True  # minterpolate (skipped anyway when no ffmpeg binary is found)

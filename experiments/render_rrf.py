@@ -21,7 +21,7 @@ def run_render(cfg) -> dict:
     from experiments.common import (camera_from_config, init_backend, light_from_config, package_versions,
                                     require_output_path, resolved_config, write_json_atomic)
     from frames.exr import write_frame
-    from rrf.realtime.renderer import render_timed
+    from rrf.realtime.renderer import blend_of, render_timed
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
 
@@ -36,7 +36,8 @@ def run_render(cfg) -> dict:
         colors = None if cfg.light_colors is None else np.asarray(cfg.light_colors, np.float64).reshape(-1, 3)
     else:
         lights, colors = light_from_config(cfg.light, scene)[None], None
-    frame, stats = render_timed(scene, model, cam, lights, colors, repeats=int(cfg.render.repeats))
+    frame, stats = render_timed(scene, model, cam, lights, colors, repeats=int(cfg.render.repeats),
+                                blend=blend_of(cfg.render))
     write_frame(out, split_channels(frame.direct, frame.indirect, frame.gbuffer.depth))
     record = {s: stats[s]["median"] for s in stats}
     record.update({

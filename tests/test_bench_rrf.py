@@ -31,7 +31,9 @@ def _fake_metrics(model):
             "num_params": model.num_params, "model_bytes": model.model_bytes, "hidden": list(model.hidden),
             "optimizer": "adam", "datagen_s": 1.0, "datagen_wall_s": 1.0, "train_s": 2.0,
             "val_relmse_indirect": 0.5, "test_relmse_indirect": 0.5, "views": {"train": 12}, "spp": 32,
-            "samples": {"train": 100}, "fit_report": {"rounds": [{}]}}
+            "samples": {"train": 100}, "fit_report": {"rounds": [{}]},
+            "coverage": {"train": {"layout": "independent", "views": 12, "distinct_lights": 12, "distinct_cameras": 12,
+                                   "distinct_fovs": 12, "fov_range": [32.0, 47.0], "samples": 100}}}
 
 
 def test_time_at_error_interpolates_and_extrapolates():
@@ -111,6 +113,19 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     assert "| cornell_box |" in report and "Per-stage timing" in report
     assert "in motion (3 frames)" in report and "one warmed view (2 repeats)" in report
     assert (run / "pareto.png").stat().st_size > 0 and (run / "size_vs_error.png").stat().st_size > 0
+    # the user-like split: per-configuration errors of both renderers, the targets' figures, the sheet
+    u = sc["user_split"]
+    assert u["configs"] == 4 and len(u["per_config"]) == 4 and u["coverage"]["distinct_lights"] == 4
+    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip"):
+        assert np.isfinite(u[k]["mean"]) and 0 <= u[k]["mean"] <= u[k]["worst"]
+    assert u["relmse_target_met"] == (u["rrf_relmse"]["worst"] <= u["pt_relmse"]["worst"])
+    import imageio.v3 as iio
+
+    sheet = iio.imread(run / "user_split_cornell_box.png")
+    assert sheet.shape == (2 * 16 + 2, 5 * 16 + 4 * 2, 3)  # 2 worst configurations x (RRF | PT | ref | 2 error maps)
+    assert "User-like split" in report and "user_split_cornell_box.png" in report
+    assert any("user-like split" in line for line in saved["target_summary"])
+    assert "12 / 12 / 32-47 / 100" in report  # training coverage beside the sample count
 
 
 def test_bad_bench_override_is_one_line(capsys):

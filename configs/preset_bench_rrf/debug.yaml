@@ -17,3 +17,10 @@ bench:
     adam_steps: 50
     adam_chunk: 25
     lm_iterations: 2
+  user_split:
+    configs: 4
+    width: 16
+    height: 16
+    pt_spp: 8
+    reference_spp: 64
+    worst_shown: 2

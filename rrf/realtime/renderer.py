@@ -20,7 +20,6 @@ from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
 from rrf.scene.gbuffer import GBuffer, direct_light, trace_gbuffer
 from rrf.scene.load import LoadedScene
-from rrf.scene import poses as posing
 
 STAGES = ("gbuffer", "direct", "traversal", "rrf", "total")
 
@@ -135,13 +134,8 @@ def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
 
 
 def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
-                 pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH,
-                 poses: dict | None = None) -> RenderedFrame:
+                 pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH) -> RenderedFrame:
     """Render one frame; ``lights`` (K, 3) world positions, ``colors`` (K, 3) relative RGB.
-
-    ``poses`` {object id: (translation (3,), angle degrees)}: move those declared movable objects
-    there first (they stay there). A model with pose attributes (rrf.scene.poses) reads every declared
-    object's pose from the scene; a pose outside its declared range is a one-line ValueError.
 
     ``pixels`` (flat row-major indices): trace rays and shade only those pixels (the B-frames'
     re-render of failed pixels); every other pixel comes back black and untraced (G-buffer
@@ -160,9 +154,6 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     stage then also computes the (leaf, weight) pairs.
     """
     L, C = _check_lights(lights, colors)
-    if poses:
-        posing.set_poses(scene, poses)
-    pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
@@ -184,12 +175,11 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
-        gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
         sub = view.pixels
         if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
-            Xh, rows_hit = subset_matrix(gm, attrs, sub, subset_bucket(sub.size, hit.size))
+            Xh, rows_hit = subset_matrix(g, attrs, sub, subset_bucket(sub.size, hit.size))
         else:
-            sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
+            sub, Xh, rows_hit = None, frame_matrix(g, attrs), hit
         X = jax.device_put(Xh)
         pairs = None
         if blend > 0 and model.overlap > 0:
@@ -226,11 +216,21 @@ def warm_up(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, c
         render_frame(scene, model, cam, lights, colors, pixels=spread)
 
 
+def blend_of(render_cfg) -> float:
+    """The ``blend`` argument of :func:`render_frame` from a config's render section."""
+    if not bool(render_cfg.get("blend_leaves", True)):
+        return 0.0
+    w = float(render_cfg.get("blend_width", ensemble.BLEND_WIDTH))
+    if not 0.0 < w <= 1.0:
+        raise ValueError(f"render.blend_width must be in (0, 1], got {w}")
+    return w
+
+
 MOTION_SWEEPS = (0.35, 0.3, 0.1)  # camera, light, object sweeps (world units): the animate command's defaults
 
 
 def render_moving(scene: LoadedScene, model, frames: int, width: int, height: int,
-                  sweeps=MOTION_SWEEPS) -> tuple[list[RenderedFrame], dict]:
+                  sweeps=MOTION_SWEEPS, blend: float = ensemble.BLEND_WIDTH) -> tuple[list[RenderedFrame], dict]:
     """Time frames in motion: ``motion.default_motion`` (the camera slides, the light and the scene's
     movable object move) rendered at u = 0 (the warm-up, excluded) and then at ``frames`` new
     states u = k / frames, each with its own hit pixels and leaves. Returns the timed frames and per
@@ -248,7 +248,7 @@ def render_moving(scene: LoadedScene, model, frames: int, width: int, height: in
         for k in range(int(frames) + 1):
             st = state_at(motion, k / int(frames), pivot)
             apply_state(scene, st)
-            out.append(render_frame(scene, model, st.camera, st.light[None]))
+            out.append(render_frame(scene, model, st.camera, st.light[None], blend=blend))
     finally:
         for oid, M in poses.items():
             if not np.allclose(scene.poses[scene.object_index(oid)], M):
@@ -258,8 +258,9 @@ def render_moving(scene: LoadedScene, model, frames: int, width: int, height: in
     return timed, {s: summarize([f.times_ms[s] for f in timed]) for s in STAGES}
 
 
-def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5) -> tuple[RenderedFrame, dict]:
+def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5,
+                 blend: float = ensemble.BLEND_WIDTH) -> tuple[RenderedFrame, dict]:
     """One warm-up render, then ``repeats`` timed ones; per stage the summary (median, min, max, n) in ms."""
-    render_frame(scene, model, cam, lights, colors)
-    frames = [render_frame(scene, model, cam, lights, colors) for _ in range(max(1, repeats))]
+    render_frame(scene, model, cam, lights, colors, blend=blend)
+    frames = [render_frame(scene, model, cam, lights, colors, blend=blend) for _ in range(max(1, repeats))]
     return frames[-1], {s: summarize([f.times_ms[s] for f in frames]) for s in STAGES}

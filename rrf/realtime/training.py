@@ -19,7 +19,7 @@ from frames.metrics import relmse
 from frames.atomic import write_json_atomic
 
 from rrf.model import checkpoint, ensemble, features
-from rrf.scene.training_data import Dataset, generate_split, noise_variance, spec_from_config
+from rrf.scene.training_data import Dataset, coverage, generate_split, noise_variance, spec_from_config, spec_views
 from rrf.scene.load import LoadedScene
 
 MODEL_FILE = "model.npz"
@@ -97,7 +97,7 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     for name in (STATE_FILE, MODEL_FILE, "metrics.json"):  # temporary files of a run killed while writing
         for stale in run_dir.glob(f".{name}.*.tmp"):
             stale.unlink(missing_ok=True)
-    spec = spec_from_config(cfg.data, int(cfg.seed))
+    spec = spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range"))
     fit_cfg = fit_options(cfg)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
         features.select_attributes({n: np.zeros((0, w), np.float32) for n, w in features.ATTRIBUTES},
@@ -157,10 +157,14 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         "leaves_within_noise": int(report.get("leaves_within_noise", 0)),
         "samples": {s: int(ds.size) for s, ds in splits.items()},
         "views": {s: int(spec.lights[s] * spec.cameras[s]) for s in splits},
+        # distinct lights, cameras and fovs of each split beside its sample count (data.layout)
+        "coverage": {s: {"layout": spec.layout, **coverage(spec_views(scene, spec, s), ds.size)}
+                     for s, ds in splits.items()},
         "spp": spec.spp,
         "resumed": init_model is not None,
         "fit_report": _jsonable(report),
     }
+    metrics["fit_report"]["coverage"] = metrics["coverage"]["train"]
     if extra_meta:
         metrics.update(extra_meta)
     checkpoint.save_checkpoint(

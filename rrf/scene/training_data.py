@@ -2,9 +2,16 @@
 
 Splits: ``train``, ``val`` and ``test`` draw their own light positions (uniform in the scene's
 ``light_box``) and cameras (origins uniform in ``camera_box`` looking at points uniform in
-``target_box``), from independent streams of one seed, so validation and test measure generalisation
-to unseen lights and views. Every (light, camera) pair of a split is one view; every hit pixel of a
+``target_box``, horizontal fov uniform in the scene's fov range), from independent streams of one
+seed, so validation and test measure generalisation to unseen lights and views. Every hit pixel of a
 view is one sample with attributes (x_p, v, l, n, a) and an indirect target ``s+``.
+
+Coverage (``DataSpec.layout``): ``independent`` (the default) gives each of a split's
+``lights x cameras`` views its own light, its own camera and its own fov, so at the same sample
+budget the training set sees lights x cameras distinct lights and cameras instead of lights + cameras
+(a 24 x 6 grid: 24 lights, 6 cameras, 6 view directions per surface point); ``grid`` is the former
+layout, every light with every camera at the scene's default fov. :func:`coverage` reports it.
+``user_views`` draws the benchmark's user-like configurations from a stream of their own.
 
 Targets: Mitsuba's path tracer at ``spp`` samples per pixel, indirect = path(-1) - path(2) with the
 same seed (exact cancellation of direct light). Fireflies: light boxes keep the light >= 0.2 units
@@ -43,8 +50,10 @@ from rrf.scene.gbuffer import trace_gbuffer
 from rrf.scene.reference import trace_paths
 from rrf.scene.load import LoadedScene
 
-DATA_VERSION = 1
+DATA_VERSION = 2  # 2: per-view light, camera and fov (layout), fov range in the key
 SPLITS = ("train", "val", "test")
+LAYOUTS = ("independent", "grid")
+USER_STREAM = 1_000  # SeedSequence stream of user_views (the splits use 0, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,8 @@ class DataSpec:
     spp: int
     views_per_shard: int
     seed: int
+    layout: str = "independent"  # LAYOUTS
+    fov_range: tuple | None = None  # (lo, hi) horizontal degrees; None: the scene's default (fov_range_of)
 
 
 class View(NamedTuple):
@@ -88,22 +99,101 @@ def _uniform(rng: np.random.Generator, box: np.ndarray, n: int) -> np.ndarray:
     return box[0] + rng.random((n, 3)) * (box[1] - box[0])
 
 
-def sample_views(scene: LoadedScene, split: str, n_lights: int, n_cameras: int, width: int, height: int, seed: int) -> list[View]:
-    """The views of one split: every light with every camera, drawn from a split-specific stream."""
+FOV_SPREAD = 0.2  # default fov range: the scene's camera fov -+ 20 %
+
+
+def check_fov_range(fov_range, name: str = "scene.fov_range") -> tuple[float, float]:
+    """(lo, hi) horizontal degrees with 0 < lo <= hi < 180, or a one-line ValueError."""
+    try:
+        lo, hi = (float(v) for v in fov_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be [lo, hi] in degrees, got {fov_range!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi < 180.0):
+        raise ValueError(f"{name} must satisfy 0 < lo <= hi < 180 degrees, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def fov_range_of(scene: LoadedScene, fov_range=None) -> tuple[float, float]:
+    """The fov range views are drawn from: ``fov_range`` when given, else the scene's default
+    camera fov -+ FOV_SPREAD."""
+    if fov_range is None:
+        f = float(scene.defaults.camera_fov)
+        fov_range = (f * (1.0 - FOV_SPREAD), f * (1.0 + FOV_SPREAD))
+    return check_fov_range(fov_range)
+
+
+def _cameras(scene: LoadedScene, origins, targets, fovs, width: int, height: int) -> list[Camera]:
+    cams = []
+    for o, t, f in zip(origins, targets, fovs):
+        if np.linalg.norm(t - o) < 1e-6:
+            t = t + np.array([0.0, 0.0, -1e-3])
+        cams.append(make_camera(o, t, scene.defaults.camera_up, float(f), width, height))
+    return cams
+
+
+def random_views(scene: LoadedScene, n: int, width: int, height: int, fov_range, seed_seq: np.random.SeedSequence
+                 ) -> list[View]:
+    """``n`` views, each its own light (uniform in light_box), camera (origin uniform in camera_box,
+    target uniform in target_box) and horizontal fov (uniform in ``fov_range``), from ``seed_seq``."""
+    rl, rc, rt, rf = (np.random.default_rng(s) for s in seed_seq.spawn(4))
+    lo, hi = check_fov_range(fov_range)
+    lights = _uniform(rl, scene.light_box, n)
+    origins = _uniform(rc, scene.camera_box, n)
+    targets = _uniform(rt, scene.target_box, n)
+    fovs = lo + rf.random(n) * (hi - lo)
+    cams = _cameras(scene, origins, targets, fovs, width, height)
+    return [View(lights[i], cams[i], i, i) for i in range(n)]
+
+
+def sample_views(scene: LoadedScene, split: str, n_lights: int, n_cameras: int, width: int, height: int, seed: int,
+                 layout: str = "independent", fov_range=None) -> list[View]:
+    """The ``n_lights * n_cameras`` views of one split, drawn from a split-specific stream.
+
+    ``independent``: every view its own light, camera and fov (in ``fov_range_of(scene, fov_range)``);
+    ``grid``: every light with every camera, at the scene's default fov (the former layout)."""
     if n_lights < 1 or n_cameras < 1:
         raise ValueError(f"data: {split} needs at least one light and one camera, got {n_lights} and {n_cameras}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"data.layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     ss = np.random.SeedSequence([seed, SPLITS.index(split)])
+    if layout == "independent":
+        return random_views(scene, n_lights * n_cameras, width, height, fov_range_of(scene, fov_range), ss)
     rl, rc, rt = (np.random.default_rng(s) for s in ss.spawn(3))
     lights = _uniform(rl, scene.light_box, n_lights)
     origins = _uniform(rc, scene.camera_box, n_cameras)
     targets = _uniform(rt, scene.target_box, n_cameras)
-    d = scene.defaults
-    cams = []
-    for o, t in zip(origins, targets):
-        if np.linalg.norm(t - o) < 1e-6:
-            t = t + np.array([0.0, 0.0, -1e-3])
-        cams.append(make_camera(o, t, d.camera_up, d.camera_fov, width, height))
+    cams = _cameras(scene, origins, targets, np.full(n_cameras, scene.defaults.camera_fov), width, height)
     return [View(lights[i], cams[j], i, j) for i in range(n_lights) for j in range(n_cameras)]
+
+
+def spec_views(scene: LoadedScene, spec: DataSpec, split: str) -> list[View]:
+    """The views of one split of ``spec``."""
+    return sample_views(scene, split, spec.lights[split], spec.cameras[split], spec.width, spec.height, spec.seed,
+                        spec.layout, spec.fov_range)
+
+
+def user_views(scene: LoadedScene, n: int, width: int, height: int, seed: int, fov_range=None) -> list[View]:
+    """``n`` user-like configurations (light, camera, fov) inside the scene's boxes, from a stream
+    of their own (``USER_STREAM``; no split draws from it), so they are neither training, validation
+    nor test views."""
+    if n < 1:
+        raise ValueError(f"the user-like split needs at least one configuration, got {n}")
+    return random_views(scene, int(n), width, height, fov_range_of(scene, fov_range),
+                        np.random.SeedSequence([int(seed), USER_STREAM]))
+
+
+def coverage(views: list[View], samples: int | None = None) -> dict:
+    """How much of light and view space a list of views covers: distinct lights, cameras (origin,
+    target, fov) and fovs, the fov range, and ``samples`` beside it."""
+    lights = {tuple(np.round(v.light, 9)) for v in views}
+    cams = {tuple(np.round(np.r_[v.camera.origin, v.camera.target, v.camera.fov], 9)) for v in views}
+    fovs = np.array([float(v.camera.fov) for v in views]) if views else np.zeros(0)
+    out = {"views": len(views), "distinct_lights": len(lights), "distinct_cameras": len(cams),
+           "distinct_fovs": int(len(np.unique(np.round(fovs, 9)))),
+           "fov_range": [float(fovs.min()), float(fovs.max())] if len(fovs) else None}
+    if samples is not None:
+        out["samples"] = int(samples)
+    return out
 
 
 def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
@@ -118,6 +208,8 @@ def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
+            "fov_range": list(fov_range_of(scene, spec.fov_range)) if spec.layout == "independent" else None,
+            "fov": float(scene.defaults.camera_fov),
 
 
 def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
@@ -215,7 +307,7 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     independent estimate of every target (``Dataset.target_b``; its shards count in ``seconds``)."""
     from tqdm import tqdm
 
-    views = sample_views(scene, split, spec.lights[split], spec.cameras[split], spec.width, spec.height, spec.seed)
+    views = spec_views(scene, spec, split)
     root = Path(cache_dir) / dataset_key(scene, spec)
     root.mkdir(parents=True, exist_ok=True)
     meta = root / "spec.json"
@@ -270,8 +362,9 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     )
 
 
-def spec_from_config(dcfg, seed: int) -> DataSpec:
-    """A DataSpec from the ``data`` config section; validates counts and sizes."""
+def spec_from_config(dcfg, seed: int, fov_range=None) -> DataSpec:
+    """A DataSpec from the ``data`` config section and the scene's ``fov_range`` (None: the scene's
+    default); validates counts, sizes, the layout and the fov range."""
     for key in ("width", "height", "spp", "views_per_shard"):
         if int(getattr(dcfg, key)) < 1:
             raise ValueError(f"data.{key} must be >= 1, got {getattr(dcfg, key)}")
@@ -284,3 +377,8 @@ def spec_from_config(dcfg, seed: int) -> DataSpec:
         views_per_shard=int(dcfg.views_per_shard),
         seed=int(seed),
     )
+    layout = str(dcfg.get("layout", "independent") if hasattr(dcfg, "get") else getattr(dcfg, "layout", "independent"))
+    if layout not in LAYOUTS:
+        raise ValueError(f"data.layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
+        layout=layout,
+        fov_range=None if fov_range is None else check_fov_range(fov_range),
