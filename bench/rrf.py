@@ -255,44 +255,52 @@ def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: t
     }
 
 
-def user_split_errors(scene, model: ensemble.RRFModel, views, pt_spp: int, reference_spp: int,
-                      seeds: tuple[int, int]) -> tuple[dict, list]:
-    """The user-like split: per configuration (light, camera, fov) the RRF frame (``render_frame``) and
-    a ``pt_spp`` path-traced frame, both scored against a ``reference_spp`` pixel-centre reference
-    (independent seeds ``seeds[0] + k``, ``seeds[1] + k``): indirect relMSE and HDR-FLIP of the
-    indirect channel (the targets), FLIP of the full frame beside them. Returns (record, images):
-    images[k] = (rrf, pt, reference) indirect (H, W, 3) of configuration k, for the error maps."""
-    from rrf.realtime.renderer import render_frame
+def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tuple[int, int]) -> list:
+    """Per user-like configuration (light, camera, fov): a ``pt_spp`` path-traced frame and a
+    ``reference_spp`` pixel-centre reference (``render_reference``, independent seeds ``seeds[0] + k``,
+    ``seeds[1] + k``), as [(pt, reference), ...]; they do not depend on the model, so several models
+    can be scored on the same frames."""
     from rrf.scene.reference import render_reference
 
     if reference_spp <= pt_spp:
         raise ValueError(f"bench.user_split.reference_spp ({reference_spp}) must exceed pt_spp ({pt_spp})")
-    rows, images = [], []
+    out = []
     before = np.array(scene.light_position, np.float64)
     try:
         for k, v in enumerate(views):
-            fr = render_frame(scene, model, v.camera, v.light[None])
             scene.set_light(v.light)
-            pt = render_reference(scene, v.camera, int(pt_spp), seed=int(seeds[0]) + k)
-            ref = render_reference(scene, v.camera, int(reference_spp), seed=int(seeds[1]) + k)
-            scene.set_light(before)
-            rrf_full = fr.direct + fr.indirect
-            for name, img in (("rrf", fr.indirect), ("pt", pt.indirect), ("reference", ref.indirect)):
-                if not np.isfinite(img).all():
-                    raise RuntimeError(f"user-like configuration {k}: the {name} indirect image has non-finite pixels")
-            rows.append({
-                "config": k, "light": v.light.tolist(), "origin": np.asarray(v.camera.origin).tolist(),
-                "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
-                "hit_fraction": float(fr.gbuffer.hit.mean()),
-                "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
-                "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
-                "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
-                "pt_seconds": float(pt.seconds), "reference_seconds": float(ref.seconds),
-            })
-            images.append((fr.indirect, pt.indirect, ref.indirect))
+            out.append((render_reference(scene, v.camera, int(pt_spp), seed=int(seeds[0]) + k),
+                        render_reference(scene, v.camera, int(reference_spp), seed=int(seeds[1]) + k)))
     finally:
         scene.set_light(before)
-    return user_split_summary(rows, int(pt_spp), int(reference_spp)), images
+    return out
+
+
+def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> tuple[dict, list]:
+    """The user-like split: per configuration the RRF frame (``render_frame``) and the path-traced frame
+    of ``frames`` (:func:`user_split_frames`), both scored against its reference: indirect relMSE and
+    HDR-FLIP of the indirect channel (the targets), FLIP of the full frame beside them. Returns
+    (record, images): images[k] = (rrf, pt, reference) indirect (H, W, 3) of configuration k."""
+    from rrf.realtime.renderer import render_frame
+
+    rows, images = [], []
+    for k, (v, (pt, ref)) in enumerate(zip(views, frames)):
+        fr = render_frame(scene, model, v.camera, v.light[None])
+        rrf_full = fr.direct + fr.indirect
+        for name, img in (("rrf", fr.indirect), ("pt", pt.indirect), ("reference", ref.indirect)):
+            if not np.isfinite(img).all():
+                raise RuntimeError(f"user-like configuration {k}: the {name} indirect image has non-finite pixels")
+        rows.append({
+            "config": k, "light": v.light.tolist(), "origin": np.asarray(v.camera.origin).tolist(),
+            "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
+            "hit_fraction": float(fr.gbuffer.hit.mean()),
+            "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
+            "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
+            "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
+            "rrf_ms": float(fr.times_ms["total"]), "pt_seconds": float(pt.seconds), "reference_seconds": float(ref.seconds),
+        })
+        images.append((fr.indirect, pt.indirect, ref.indirect))
+    return user_split_summary(rows, int(frames[0][0].spp), int(frames[0][1].spp)), images
 
 
 def user_split_summary(rows: list[dict], pt_spp: int, reference_spp: int) -> dict:

@@ -241,7 +241,8 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     log(f"[{name}] user-like split: {len(views)} configurations at {u.width}x{u.height}, path tracing at "
         f"{u.pt_spp} spp, reference at {u.reference_spp} spp")
     t0 = time.perf_counter()
-    rec, images = bench.user_split_errors(scene, model, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919))
+    frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919))
+    rec, images = bench.user_split_errors(scene, model, views, frames)
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
     if out_dir is not None and int(u.worst_shown) > 0:

@@ -68,11 +68,19 @@ class CameraConfig:
     height: int = 256
 
 
+class ViewLayout(enum.StrEnum):
+    """Training views: each its own light, camera and fov, or the lights x cameras grid."""
+
+    independent = "independent"
+    grid = "grid"
+
+
 @dataclass
 class DataConfig:
     """Training data: lights x cameras views of ``width`` x ``height`` pixel-centre samples; with
     ``layout=independent`` every one of those views has its own light, camera and fov."""
 
+    layout: ViewLayout = ViewLayout.independent
     train_lights: int = 24
     train_cameras: int = 6
     val_lights: int = 4
@@ -92,18 +100,10 @@ class DataConfig:
 @dataclass
 class ModelConfig:
     hidden: List[int] = field(default_factory=lambda: [20, 10])
-class ViewLayout(enum.StrEnum):
-    """Training views: each its own light, camera and fov, or the lights x cameras grid."""
-
-    independent = "independent"
-    grid = "grid"
-
-
     # Sizes tried smallest first until the error target is met (empty: only ``hidden``).
     grow: List[List[int]] = field(default_factory=list)
     attributes: Optional[List[str]] = None  # None: chosen from the scene's data
 
-    layout: ViewLayout = ViewLayout.independent
 
 @dataclass
 class PartitionConfig:
@@ -279,10 +279,27 @@ class OptimizerRaceConfig:
 
 
 @dataclass
+class UserSplitConfig:
+    """bench_rrf's user-like split: random (light, camera, fov) configurations inside the scene's boxes
+    (their own seed stream), RRF and a pt_spp path tracer against a reference_spp pixel-centre reference."""
+
+    enabled: bool = True
+    configs: int = 16
+    width: int = 128
+    height: int = 128
+    pt_spp: int = 64
+    reference_spp: int = 1024
+    worst_shown: int = 4  # configurations in the error-map contact sheet (the worst by RRF relMSE)
+
+
+@dataclass
 class RrfBenchSection:
     """``bench.*`` of bench_rrf."""
 
     scenes: List[str] = field(default_factory=lambda: ["cornell_box", "cornell_glossy", "textured_room"])
+    # Mitsuba XML scenes benchmarked after ``scenes``: paths to FILE.xml, each with its boxes in
+    # FILE.boxes.json beside it ({"light_box": .., "camera_box": .., "target_box": .., "fov_range"?: ..}).
+    xml_scenes: List[str] = field(default_factory=list)
     # Training budgets: debug (the debug preset's data/model/partition/train sections), default (this
     # run's own sections), or the name of another configs/preset file. The last one listed is the
     # scene's main model (errors, rates, timings).
@@ -305,28 +322,12 @@ class RrfBenchSection:
     target_speedup: float = 300.0
     extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
     # Training sections of named budgets as Hydra composes them (configs/bench_rrf.yaml: debug = the
-@dataclass
-class UserSplitConfig:
-    """bench_rrf's user-like split: random (light, camera, fov) configurations inside the scene's boxes
-    (their own seed stream), RRF and a pt_spp path tracer against a reference_spp pixel-centre reference."""
-
-    enabled: bool = True
-    configs: int = 16
-    width: int = 128
-    height: int = 128
-    pt_spp: int = 64
-    reference_spp: int = 1024
-    worst_shown: int = 4  # configurations in the error-map contact sheet (the worst by RRF relMSE)
-
-
     # debug preset's data, model, partition, train).
     budget_sections: Dict[str, Any] = field(default_factory=dict)
     optim: OptimizerRaceConfig = field(default_factory=OptimizerRaceConfig)
+    user_split: UserSplitConfig = field(default_factory=UserSplitConfig)
 
 
-    # Mitsuba XML scenes benchmarked after ``scenes``: paths to FILE.xml, each with its boxes in
-    # FILE.boxes.json beside it ({"light_box": .., "camera_box": .., "target_box": .., "fov_range"?: ..}).
-    xml_scenes: List[str] = field(default_factory=list)
 @dataclass
 class BenchRrfConfig(Sections):
     spp: int = 4096  # equal-quality reference (independent seed) on every bench.eq_stride-th pixel
@@ -352,7 +353,6 @@ class ReprojectBenchSection:
     speed_reference_width: int = 256
     camera_offset: List[float] = field(default_factory=lambda: list(CAMERA_OFFSET))  # off the symmetric pose (cracks)
     run_speeds: List[str] = field(default_factory=lambda: ["slow", "moderate", "fast"])  # keys of speeds to run
-    user_split: UserSplitConfig = field(default_factory=UserSplitConfig)
     ns: List[int] = field(default_factory=lambda: [2, 4, 8])
     methods: List[BFrameMethod] = field(default_factory=lambda: list(BFrameMethod))
     ffmpeg: bool = True  # minterpolate (skipped anyway when no ffmpeg binary is found)

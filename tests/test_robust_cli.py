@@ -130,6 +130,7 @@ def _cases(t: Path, f: Path) -> dict:
         "train_empty_box": ("train_rrf", [*train, "scene.light_box=[]"], "scene.light_box must be [[x0,y0,z0],[x1,y1,z1]]"),
         "train_inverted_box": ("train_rrf", [*train, "scene.target_box=[[1,0,0],[0,1,1]]"], "scene.target_box is inverted along x"),
         "train_bad_attribute": ("train_rrf", [*train, "model.attributes=[position,colour]"], "unknown attribute"),
+        "train_bad_fov_range": ("train_rrf", [*train, "scene.fov_range=[50,10]"], "scene.fov_range must satisfy 0 < lo <= hi < 180"),
         "train_zero_width": ("train_rrf", [*train, "model.hidden=[0]"], "model sizes must be lists of positive widths"),
         "train_bad_optimizer": ("train_rrf", [*train, "train.optimizer=sgd"], "bad value for train.optimizer: Invalid value 'sgd', expected one of [adam, lm]"),
         # --- render_rrf

@@ -204,12 +204,12 @@ def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
             "boxes": [scene.light_box.tolist(), scene.camera_box.tolist(), scene.target_box.tolist()],
             "intensity": scene.light_intensity.tolist(),
             "spec": spec.__dict__,
+            "fov_range": list(fov_range_of(scene, spec.fov_range)) if spec.layout == "independent" else None,
+            "fov": float(scene.defaults.camera_fov),
         },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
-            "fov_range": list(fov_range_of(scene, spec.fov_range)) if spec.layout == "independent" else None,
-            "fov": float(scene.defaults.camera_fov),
 
 
 def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
@@ -368,6 +368,9 @@ def spec_from_config(dcfg, seed: int, fov_range=None) -> DataSpec:
     for key in ("width", "height", "spp", "views_per_shard"):
         if int(getattr(dcfg, key)) < 1:
             raise ValueError(f"data.{key} must be >= 1, got {getattr(dcfg, key)}")
+    layout = str(dcfg.get("layout", "independent") if hasattr(dcfg, "get") else getattr(dcfg, "layout", "independent"))
+    if layout not in LAYOUTS:
+        raise ValueError(f"data.layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     return DataSpec(
         lights={s: int(getattr(dcfg, f"{s}_lights")) for s in SPLITS},
         cameras={s: int(getattr(dcfg, f"{s}_cameras")) for s in SPLITS},
@@ -376,9 +379,6 @@ def spec_from_config(dcfg, seed: int, fov_range=None) -> DataSpec:
         spp=int(dcfg.spp),
         views_per_shard=int(dcfg.views_per_shard),
         seed=int(seed),
-    )
-    layout = str(dcfg.get("layout", "independent") if hasattr(dcfg, "get") else getattr(dcfg, "layout", "independent"))
-    if layout not in LAYOUTS:
-        raise ValueError(f"data.layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
         layout=layout,
         fov_range=None if fov_range is None else check_fov_range(fov_range),
+    )
