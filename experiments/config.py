@@ -56,6 +56,9 @@ class SceneConfig:
     light_box: Optional[List[List[Any]]] = None  # [[x0,y0,z0],[x1,y1,z1]]; None: the scene's default
     camera_box: Optional[List[List[Any]]] = None
     target_box: Optional[List[List[Any]]] = None
+    # Horizontal fov range (degrees) of the training, validation and test views (data.layout=independent)
+    # and of bench_rrf's user-like split; None: the scene's camera fov -+ 20 % (rrf.scene.training_data).
+    fov_range: Optional[List[float]] = None
 
 
 @dataclass
