@@ -52,7 +52,7 @@ def test_cornell_keeps_per_object_ids(scenes):
     """optimize=False: the white walls sharing one BSDF are not merged."""
     sc = scenes("cornell_box")
     assert sc.object_ids == CORNELL_IDS
-    assert sc.fingerprint == "builtin:cornell_box:v2"
+    assert sc.fingerprint == "builtin:cornell_box:v3"
     assert len(set(sc.registry_ids.tolist())) == len(CORNELL_IDS)
 
 
@@ -195,6 +195,6 @@ def test_builtin_fingerprints_and_objects_unchanged(scenes, name):
     """Built-in scenes keep their fingerprints (model caches and runs stay valid) and one object per
     shape, in shape order, none placed by an instance."""
     sc = scenes(name)
-    assert sc.fingerprint == f"builtin:{name}:v2"
+    assert sc.fingerprint == f"builtin:{name}:v3"
     assert sc.object_ids == [sh.id() for sh in sc.mi_scene.shapes()]
     assert (sc.instance_ids == 0).all() and [sc.handle_of(o) for o in sc.object_ids] == sc.object_ids

@@ -344,7 +344,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
         cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
         tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
-        fingerprint = f"builtin:{name}:v2"  # v2: wall seams closed
+        fingerprint = f"builtin:{name}:v3"  # v3: walls closed from inside (library._closed_room)
 
     params = mi.traverse(scene)
     light_key = _light_param_key(params)
