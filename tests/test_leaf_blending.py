@@ -32,12 +32,9 @@ def _points(n, seed=1, r=1.2):
     return rng.uniform(-r, r, (n, 6)).astype(np.float32)
 
 
-def _dense(ids, w, L):
-    ids, w = np.asarray(ids), np.asarray(w)
-    D = np.zeros((ids.shape[0], L))
-    rows = np.repeat(np.arange(ids.shape[0]), ids.shape[1])
-    ok = ids.ravel() >= 0
-    np.add.at(D, (rows[ok], ids.ravel()[ok]), w.ravel()[ok])
+def _dense(pairs, N, L):
+    D = np.zeros((N, L))
+    np.add.at(D, (pairs.row, pairs.leaf_of), pairs.weight)
     return D
 
 
@@ -46,15 +43,18 @@ def _dense(ids, w, L):
 def test_weights_partition_of_unity_and_bruteforce(tree):
     table = partition.blend_table(tree, 0.1)
     X = _points(3000)
-    leaf, ids, w = partition.blend_lookup(tree, table, X[:, :3])
-    w = np.asarray(w)
-    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-6)
-    assert np.all(w >= 0)
-    assert np.all(np.asarray(leaf) == partition.lookup_bruteforce(tree, X[:, :3]))
-    assert partition.blend_overflow(table, X[:, :3], leaf).max() <= ensemble.BLEND_K
+    pairs = partition.blend_lookup(tree, table, X[:, :3])
+    W = _dense(pairs, len(X), tree.num_leaves)
+    np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-6)
+    assert np.all(pairs.weight > 0)
+    assert np.all(pairs.leaf == partition.lookup_bruteforce(tree, X[:, :3]))
+    counts = np.bincount(pairs.row, minlength=len(X))
+    np.testing.assert_array_equal(counts, partition.support_count(table, X[:, :3], pairs.leaf))
     ref = partition.blend_weights_bruteforce(table, X[:, :3])  # Python loop over every leaf
-    np.testing.assert_allclose(_dense(ids, w, tree.num_leaves), ref, atol=2e-6)
-    assert (np.count_nonzero(w > 0, axis=1) > 1).mean() > 0.1  # the test really blends
+    np.testing.assert_allclose(W, ref, atol=2e-6)
+    assert (counts > 1).mean() > 0.1  # the test really blends
+    # the inner boxes are conservative: every blended point was weighed
+    assert pairs.boundary >= np.count_nonzero(counts > 1)
 
 
 def test_blended_prediction_equals_loop_over_leaves():
@@ -72,11 +72,11 @@ def test_equals_unblended_away_from_boundaries():
     m = _model(_irregular_tree())
     X = _points(4000, seed=3)
     table = ensemble.model_blend_table(m)
-    _, ids, w = partition.blend_lookup(m.tree, table, X[:, :3])
-    alone = np.all(np.asarray(w)[:, 1:] == 0, axis=1)  # inside no other leaf's support
-    assert np.all(np.asarray(w)[alone, 0] == 1.0)
+    pairs = partition.blend_lookup(m.tree, table, X[:, :3])
+    alone = np.bincount(pairs.row, minlength=len(X)) == 1  # inside no other leaf's support
+    assert np.all(pairs.weight[: len(X)][alone] == 1.0)
     assert 0.2 < alone.mean() < 0.95
-    assert np.all(partition.blend_overflow(table, X[alone, :3], np.asarray(ids)[alone, 0]) == 1)
+    assert np.all(partition.support_count(table, X[alone, :3], pairs.leaf[alone]) == 1)
     np.testing.assert_array_equal(np.asarray(ensemble.predict_blended(m, X))[alone],
                                   np.asarray(ensemble.predict_grouped(m, X))[alone])
     # blending off (width 0 or a model trained without overlap): the unblended prediction everywhere
@@ -89,7 +89,7 @@ def test_continuous_across_the_split_plane():
     m = _model(tree, seed=4)
     jumps = {}
     for h in (1e-2, 1e-3, 1e-4):
-        x = np.arange(-0.3, 0.3, h, dtype=np.float64)
+        x = h * np.arange(-300, 300, dtype=np.float64)  # one shape for every step: one compile
         X = np.zeros((x.size, 6), np.float32)
         X[:, 0], X[:, 1], X[:, 2], X[:, 5] = x, 0.3, -0.2, 1.0
         b = np.asarray(ensemble.predict_blended(m, X), np.float64)
@@ -106,19 +106,21 @@ def test_static_shapes_no_retrace_for_more_boundary_points():
     table = ensemble.model_blend_table(m)
     N = 2048
     plan = ensemble.blend_plan(N, m.num_leaves)
+    ensemble.predict_rows_blended(m, _points(N, seed=9), partition.blend_lookup(m.tree, table, _points(N, seed=9)[:, :3]), plan)
     before = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
     counts = []
-    for spread in (0.02, 0.5, 1.0):  # few, some, many points near the planes
+    for spread in (0.1, 0.5, 1.0):  # many, some, few points near the x = 0 plane
         rng = np.random.default_rng(int(spread * 100))
         X = rng.uniform(-1, 1, (N, 6)).astype(np.float32)
         X[:, 0] = rng.normal(0.0, spread, N).clip(-1, 1)  # crowd the x = 0 plane
-        _, ids, w = partition.blend_lookup(m.tree, table, X[:, :3])
         rows = np.flatnonzero(rng.random(N) < 0.9).astype(np.int32)
-        _, pairs = ensemble.predict_rows_blended(m, X, np.asarray(ids), w, rows, plan)
-        counts.append(pairs)
+        pairs = partition.blend_lookup(m.tree, table, X[:, :3], rows=rows)
+        assert pairs.row.size <= plan.rows  # within the plan's room (beyond it: one more compile)
+        ensemble.predict_rows_blended(m, X, pairs, plan)
+        counts.append(pairs.boundary)
     after = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
-    assert len(set(counts)) == 3  # different numbers of pairs ...
-    assert after[0] - before[0] <= 1 and after[1] - before[1] <= 1  # ... one trace each
+    assert len(set(counts)) == 3  # different numbers of boundary points ...
+    assert after == before  # ... no new trace
 
 
 def test_checkpoint_keeps_the_overlap(tmp_path):

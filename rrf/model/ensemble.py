@@ -232,13 +232,11 @@ def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, n_used, X, lights,
 
 
 @partial(jax.jit, static_argnames=("clip", "light_col", "chunk"))
-def _blended_kernel(params, c, s, m, os, src, slot, weight, tile_leaf, n_used, X, lights, colors, clip, light_col,
-                    chunk):
-    """Blended outputs (N, 3): sum_k weight[:, k] * out[slot[:, k]] over the (point, leaf) pairs'
-    slots (slot == n_tiles * tile: an unused pair, a zero row)."""
+def _blended_kernel(params, c, s, m, os, src, slot_w, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
+    """Blended outputs (N, 3): each slot's output times its pair's weight, summed into its row
+    (src; N for an empty slot, dropped)."""
     out = _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk)
-    out = jnp.concatenate([out, jnp.zeros((1, 3), out.dtype)])
-    return jnp.einsum("nk,nkc->nc", weight, out[slot], precision=jax.lax.Precision.HIGHEST)
+    return jax.ops.segment_sum(out * slot_w[:, None], src, num_segments=X.shape[0] + 1)[:-1]
 
 
 def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
@@ -327,49 +325,45 @@ def predict_rows(model: RRFModel, X, leaf_rows: np.ndarray, rows: np.ndarray, pl
                            light_col=light_col, chunk=plan.chunk)
 
 
-BLEND_K = 8  # (leaf, weight) pairs per point: a corner of 3 split axes in a regular tree needs 2^3
 BLEND_WIDTH = 1.0  # render-time blend ramps, as a fraction of the training overlap (renderer default)
+BLEND_ROOM = 2  # pair capacity of the blended plan, in rows: enough unless most points blend 2+ leaves
 
 
-def blend_plan(rows: int, num_leaves: int, k: int = BLEND_K) -> StaticPlan:
-    """The static plan of blended evaluation: room for k pairs per row, the unblended plan's tile
-    (steps beyond the pairs in use are skipped, so the room costs index memory only)."""
+def blend_plan(rows: int, num_leaves: int, room: int = BLEND_ROOM) -> StaticPlan:
+    """The static plan of blended evaluation: room for ``room`` pairs per row, the unblended plan's
+    tile (steps beyond the pairs in use are skipped, so the room costs index memory only)."""
     tile = static_plan(rows, num_leaves).tile
-    return static_plan(int(rows) * int(k), num_leaves, tile)
+    return static_plan(int(rows) * int(room), num_leaves, tile)
 
 
-def pair_slots(ids: np.ndarray, weight: np.ndarray, rows: np.ndarray, L: int, plan: StaticPlan):
-    """Host-side grouping of (point, leaf) pairs: the pairs of ``rows`` (sorted row indices) with
-    weight > 0, grouped by leaf like :func:`grouping_indices`. Returns (src (n_tiles * tile,) row
-    of each slot, slot (N, k) the slot of each pair (n_tiles * tile for an unused one), tile_leaf,
-    n_used, pairs (the number of pairs evaluated))."""
-    ids = np.asarray(ids)
-    use = np.zeros(ids.shape, bool)
-    use[rows] = np.asarray(weight)[rows] > 0
-    pr, pk = np.nonzero(use)
-    pl = ids[pr, pk]
-    order, flat, tile_leaf, tiles_per = _sorted_slots(pl, L, plan.tile, plan.n_tiles)
-    src = np.full(plan.n_tiles * plan.tile, ids.shape[0], np.int32)
-    src[flat] = pr[order]
-    slot = np.full(ids.shape, plan.n_tiles * plan.tile, np.int32)
-    slot[pr[order], pk[order]] = flat
-    return src, slot, tile_leaf, int(tiles_per.sum()), int(pr.size)
+def pair_slots(pairs, L: int, plan: StaticPlan, num_rows: int):
+    """Host-side grouping of (point, leaf) pairs (:class:`partition.BlendPairs`) by leaf like
+    :func:`grouping_indices`. Returns (src (n_tiles * tile,) row of each slot, num_rows for an
+    empty one; slot_w (n_tiles * tile,) the pair's weight, 0 when empty; tile_leaf; n_used)."""
+    order, flat, tile_leaf, tiles_per = _sorted_slots(pairs.leaf_of, L, plan.tile, plan.n_tiles)
+    src = np.full(plan.n_tiles * plan.tile, num_rows, np.int32)
+    src[flat] = pairs.row[order]
+    slot_w = np.zeros(plan.n_tiles * plan.tile, np.float32)
+    slot_w[flat] = pairs.weight[order]
+    return src, slot_w, tile_leaf, int(tiles_per.sum())
 
 
-def predict_rows_blended(model: RRFModel, X, ids, weight, rows: np.ndarray, plan: StaticPlan,
-                         lights=None, colors=None, light_col: int = -1) -> tuple[jax.Array, int]:
-    """Leaf-blended prediction (N, 3) at the given rows of X, with static shapes, and the number of
-    (point, leaf) pairs evaluated. ids, weight (N, k): :func:`partition.blend_lookup`'s pairs; plan:
-    :func:`blend_plan` for N rows. Only pairs with weight > 0 go through a network; a row whose only
-    pair is its own leaf (weight 1) equals :func:`predict_rows`' output exactly."""
-    if X.shape[0] * ids.shape[1] != plan.rows:
-        raise ValueError(f"X has {X.shape[0]} rows x {ids.shape[1]} pairs, the plan was made for {plan.rows}")
-    src, slot, tile_leaf, n_used, pairs = pair_slots(ids, weight, rows, model.num_leaves, plan)
+def predict_rows_blended(model: RRFModel, X, pairs, plan: StaticPlan | None = None,
+                         lights=None, colors=None, light_col: int = -1) -> jax.Array:
+    """Leaf-blended prediction (N, 3) of the rows of X that ``pairs`` (:func:`partition.blend_lookup`)
+    covers, with static shapes (other rows 0). Only pairs with weight > 0 go through a network; a
+    row whose only pair is its own leaf (weight 1) equals :func:`predict_rows`' output exactly.
+    ``plan``: :func:`blend_plan` for N rows; when the pairs exceed its room, the plan of room
+    ceil(pairs / N) is used (one more compile)."""
+    N = X.shape[0]
+    plan = plan or blend_plan(N, model.num_leaves)
+    if pairs.row.size > plan.rows:
+        plan = blend_plan(N, model.num_leaves, -(-pairs.row.size // max(N, 1)) + 1)
+    src, slot_w, tile_leaf, n_used = pair_slots(pairs, model.num_leaves, plan, N)
     lights, colors = _no_lights(lights, colors)
-    pred = _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
-                           src, slot, weight, tile_leaf, np.int32(n_used), X, lights, colors, clip=model.clip,
+    return _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
+                           src, slot_w, tile_leaf, np.int32(n_used), X, lights, colors, clip=model.clip,
                            light_col=light_col, chunk=plan.chunk)
-    return pred, pairs
 
 
 def model_blend_table(model: RRFModel, width: float = 1.0) -> partition.BlendTable:
@@ -377,15 +371,13 @@ def model_blend_table(model: RRFModel, width: float = 1.0) -> partition.BlendTab
     return partition.blend_table(model.tree, model.overlap, width)
 
 
-def predict_blended(model: RRFModel, X, width: float = 1.0, k: int = BLEND_K) -> jax.Array:
+def predict_blended(model: RRFModel, X, width: float = 1.0) -> jax.Array:
     """Leaf-blended prediction (N, 3) of complete samples X (N, D) (see partition's blending notes)."""
     X = jnp.asarray(X, jnp.float32)
     if X.shape[0] == 0:
         return jnp.zeros((0, 3), jnp.float32)
-    _, ids, w = partition.blend_lookup(model.tree, model_blend_table(model, width), X[:, :3], k)
-    plan = blend_plan(X.shape[0], model.num_leaves, k)
-    rows = np.arange(X.shape[0], dtype=np.int32)
-    return predict_rows_blended(model, X, np.asarray(ids), w, rows, plan)[0]
+    pairs = partition.blend_lookup(model.tree, model_blend_table(model, width), X[:, :3])
+    return predict_rows_blended(model, X, pairs)
 
 
 def predict_grouped(model: RRFModel, X, tile: int | None = None) -> jax.Array:

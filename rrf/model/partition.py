@@ -205,7 +205,9 @@ def in_box(points, lo, hi) -> np.ndarray:
 class BlendTable(NamedTuple):
     """Per-model blending arrays (host numpy): leaf boxes lo, hi (L, 3), ramp half-widths delta
     (L, 3), candidates nbr (L, C) int32 (the leaf itself first, then every leaf whose support
-    intersects its closed box, padded with -1) and the root box rlo, rhi (3,)."""
+    intersects its closed box, padded with -1), the root box rlo, rhi (3,). Every leaf whose support
+    contains a point of leaf l's closed box is among l's candidates, so the blended set is the same
+    from both sides of a split plane (continuity)."""
 
     lo: np.ndarray
     hi: np.ndarray
@@ -213,6 +215,8 @@ class BlendTable(NamedTuple):
     nbr: np.ndarray
     rlo: np.ndarray
     rhi: np.ndarray
+    cbox: np.ndarray  # (L, C, 9) the candidates' lo, hi, delta per leaf (_candidate_boxes)
+    inner: tuple | None = None  # (ilo, ihi) of inner_margins
 
 
 def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
@@ -234,7 +238,9 @@ def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
     r, c = np.nonzero(touch)
     pos = np.arange(r.size) - np.searchsorted(r, r)  # rank of each neighbour within its row
     nbr[r, 1 + pos] = c
-    return BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32))
+    t = BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32), None)
+    t = t._replace(cbox=_candidate_boxes(t))
+    return t._replace(inner=inner_margins(t))
 
 
 def _smoothstep(t):
@@ -251,41 +257,119 @@ def _face_weights(p, lo, hi, d):
     return jnp.prod(rise * fall, axis=-1)
 
 
-@partial(jax.jit, static_argnames=("k",))
-def _blend_weights(lo, hi, delta, nbr, rlo, rhi, points, leaf0, k: int):
+def _candidate_boxes(table: BlendTable) -> np.ndarray:
+    """(L, C, 9) float32 per leaf and candidate: support box lo, hi and ramp half-width delta; an
+    empty slot is a far-away box (weight 0 everywhere). One contiguous row per leaf, so the jitted
+    weights gather one row per point instead of 9 * C scattered values."""
+    c = np.maximum(table.nbr, 0)
+    box = np.concatenate([table.lo[c], table.hi[c], table.delta[c]], axis=2).astype(np.float32)
+    empty = table.nbr < 0
+    box[empty] = np.r_[np.full(3, 3e38), np.full(3, -3e38), np.ones(3)].astype(np.float32)
+    return box
+
+
+BLEND_CHUNK = 2048  # boundary points per step of the weight kernel; steps beyond the count are skipped
+
+
+@partial(jax.jit, static_argnames=("chunk",))
+def _blend_weights(cbox, nbr, rlo, rhi, points, leaf0, rows, n_rows, chunk: int):
+    """(cap, C) normalised weights of the candidates of points[rows[i]] (rows padded to a static
+    capacity, a multiple of ``chunk``); steps at or beyond ``n_rows`` are skipped (zeros)."""
+    C = cbox.shape[1]
+
+    def step(args):
+        i, r = args
+
+        def active(_):
+            p = jnp.clip(points[r], rlo, rhi)[:, None, :]
+            b = cbox[leaf0[r]]  # (chunk, C, 9): one row gather per point
+            w = _face_weights(p, b[..., 0:3], b[..., 3:6], b[..., 6:9])
+            total = jnp.sum(w, axis=1, keepdims=True)
+            # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
+            return jnp.where(w == total, 1.0, w / total)
+
+        return jax.lax.cond(i * chunk < n_rows, active, lambda _: jnp.zeros((chunk, C), points.dtype), None)
+
+    nc = rows.shape[0] // chunk
+    return jax.lax.map(step, (jnp.arange(nc, dtype=jnp.int32), rows.reshape(nc, chunk))).reshape(-1, C)
+
+
+def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
+    """(ilo, ihi) (L, 3): a point of leaf l strictly inside [ilo[l], ihi[l]] is in no other leaf's
+    support. Leaf boxes tile space, so a candidate c's support reaches into l only across a face
+    that separates them, by at most delta[c] along that face's axis: per face, the largest such
+    delta of the candidates on that side (0 at faces nobody crosses)."""
+    lo, hi, d, nbr = table.lo, table.hi, table.delta, table.nbr
+    c = np.maximum(nbr[:, 1:], 0)
+    ok = (nbr[:, 1:] >= 0)[..., None]
+    below = ok & (hi[c] <= lo[:, None])  # (L, C-1, 3): candidate on the low side along the axis
+    above = ok & (lo[c] >= hi[:, None])
+    mlo = np.max(np.where(below, d[c], 0.0), axis=1, initial=0.0)
+    mhi = np.max(np.where(above, d[c], 0.0), axis=1, initial=0.0)
+    return (lo + mlo).astype(np.float32), (hi - mhi).astype(np.float32)
+
+
+@partial(jax.jit, static_argnames=("depth",))
+def _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth: int):
+    """(leaf (N,), inside (N,) bool): each point's leaf (:func:`lookup`) and whether it lies strictly
+    inside that leaf's inner box (ibox (L, 6) = ilo, ihi)."""
+    lf = _lookup(axis, split, left, right, leaf, points, depth=depth)
     p = jnp.clip(points, rlo, rhi)
-    cand = nbr[leaf0]  # (N, C)
-    valid = cand >= 0
-    c = jnp.maximum(cand, 0)
-    w = jnp.where(valid, _face_weights(p[:, None, :], lo[c], hi[c], delta[c]), 0.0)
-    if w.shape[1] > k:  # keep the k largest (the own leaf always among them); overflow is counted
-        w, j = jax.lax.top_k(w, k)
-        c = jnp.take_along_axis(c, j, axis=1)
-    elif w.shape[1] < k:
-        pad = k - w.shape[1]
-        w = jnp.pad(w, ((0, 0), (0, pad)))
-        c = jnp.pad(c, ((0, 0), (0, pad)))
-    ids = jnp.where(w > 0, c, -1)
-    total = jnp.sum(w, axis=1, keepdims=True)
-    # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
-    return ids, jnp.where(w == total, 1.0, w / total)
+    b = ibox[lf]
+    return lf, jnp.all((p > b[:, :3]) & (p < b[:, 3:]), axis=1)
 
 
-def blend_lookup(tree: KDTree, table: BlendTable, points, k: int = 8):
-    """(leaf (N,), ids (N, k) int32, weights (N, k) float32): each point's own leaf (:func:`lookup`)
-    and up to k (leaf, weight) pairs, weight > 0 first for slots in use, ids -1 and weight 0 for the
-    rest; weights sum to 1 per point. Jitted, vectorised over points (C candidates each, C fixed per
-    model): no loop over leaves. A point inside more than k supports keeps the k largest weights,
-    renormalised (see :func:`blend_overflow`)."""
+class BlendPairs(NamedTuple):
+    """Leaf blending of N points (host numpy): ``leaf`` (N,) each point's own leaf; the (point,
+    leaf) pairs of the points asked for: ``row`` (P,) point index (each point's own pair first, in
+    row order, then the other leaves of boundary points), ``leaf_of`` (P,), ``weight`` (P,) (summing
+    to 1 per point, all > 0: a clamped position is in its own leaf's closed box, where the own weight
+    is >= 1/8); ``boundary`` the points whose candidates were weighed (outside their leaf's inner
+    box)."""
+
+    leaf: np.ndarray
+    row: np.ndarray
+    leaf_of: np.ndarray
+    weight: np.ndarray
+    boundary: int
+
+
+def blend_lookup(tree: KDTree, table: BlendTable, points, rows=None, chunk: int = BLEND_CHUNK) -> BlendPairs:
+    """Each point's own leaf (:func:`lookup`) and its (leaf, weight) pairs, for the points ``rows``
+    (sorted indices; None: all). Points inside their leaf's inner box (:func:`inner_margins`) get
+    the single pair (own leaf, 1) on the host; the others (boundary points) are compacted into a
+    static capacity of N rows and weighed by the jitted kernel over their C candidates, skipping
+    the unused chunks: shapes depend on (N, C) only, cost on the boundary count. Exact: every leaf
+    whose support contains a point is among its candidates (no cap)."""
     points = jnp.asarray(points, jnp.float32)
-    leaf = lookup(tree, points)
-    ids, w = _blend_weights(table.lo, table.hi, table.delta, table.nbr, table.rlo, table.rhi, points, leaf, k=k)
-    return leaf, ids, w
+    N = points.shape[0]
+    rows = np.arange(N, dtype=np.int32) if rows is None else np.asarray(rows, np.int32)
+    ilo, ihi = table.inner if table.inner is not None else inner_margins(table)
+    leaf_d, inside = _lookup_inner(tree.axis, tree.split, tree.left, tree.right, tree.leaf,
+                                   np.concatenate([ilo, ihi], axis=1), table.rlo, table.rhi, points, depth=tree.depth)
+    leaf, inside = np.asarray(leaf_d), np.asarray(inside)
+    lr = leaf[rows]
+    pos = np.flatnonzero(~inside[rows]) if table.nbr.shape[1] > 1 else np.zeros(0, np.int64)
+    b = rows[pos]
+    cap = -(-max(N, 1) // chunk) * chunk
+    padded = np.zeros(cap, np.int32)
+    padded[: b.size] = b
+    w = np.asarray(_blend_weights(table.cbox, table.nbr, table.rlo, table.rhi, points, leaf_d, padded,
+                                  np.int32(b.size), chunk=chunk))[: b.size]
+    # every point's own pair (weight 1 inside its inner box), then the boundary points' other leaves
+    own_w = np.ones(rows.size, np.float32)
+    own_w[pos] = w[:, 0]
+    bi, ci = np.nonzero(w[:, 1:] > 0)
+    ci += 1
+    row = np.concatenate([rows, b[bi]])
+    leaf_of = np.concatenate([lr, table.nbr[lr[pos[bi]], ci]]).astype(np.int32)
+    weight = np.concatenate([own_w, w[bi, ci]])
+    return BlendPairs(leaf, row, leaf_of, weight, int(b.size))
 
 
-def blend_overflow(table: BlendTable, points, leaf) -> np.ndarray:
+def support_count(table: BlendTable, points, leaf) -> np.ndarray:
     """(N,) int: how many leaves' supports contain each point (host numpy; diagnostics and the
-    reference for :func:`blend_lookup`'s cap)."""
+    the number of pairs :func:`blend_lookup` gives each point)."""
     p = np.clip(np.asarray(points, np.float32), table.rlo, table.rhi)
     cand = table.nbr[np.asarray(leaf)]
     c = np.maximum(cand, 0)
