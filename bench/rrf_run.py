@@ -151,6 +151,12 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     u = b.user_split
     if u.enabled:
         out["user_split"] = user_split(scene, model, main_cfg, u, _seed(cfg.seed, 6, len(name)), log, name, out_dir)
+        # 1c. the seam figure (bench.seams) at the user-like split's first configuration
+        from bench import seams
+        from rrf.scene.training_data import user_views
+        sv = user_views(scene, 1, int(u.width), int(u.height), int(main_cfg.seed), main_cfg.scene.get("fov_range"))
+        out["seams"] = seams.bench_seams(scene, model, sv, int(u.reference_spp), _seed(cfg.seed, 7, len(name)), log,
+                                         name, out_dir)
 
     # 5. per-stage timing at the benchmark size (default camera and light)
     cam = env.camera(cfg.camera, scene)
@@ -345,6 +351,9 @@ def target_summary(res: dict, b) -> list[str]:
         u = sc.get("user_split")
         if u:
             lines.append(user_split_line(name, u))
+        if sc.get("seams"):
+            from bench.seams import seams_line
+            lines.append(seams_line(name, sc["seams"]))
     return lines
 
 

@@ -118,3 +118,22 @@ def seams_table(rows: dict) -> str:
                      f"{r['unblended']['rms']:.4f} | {r['blended']['rms']:.4f} | {r['blended']['ref_rms_denoised']:.4f} | "
                      f"{r['unblended']['ratio']:.2f} | {r['blended']['ratio']:.2f} |")
     return "\n".join(lines)
+
+
+def bench_seams(scene, model, views, spp: int, seed: int, log, name: str, out_dir: Path | None) -> dict:
+    """experiments.bench_rrf's seam figure on one scene: :func:`scene_seams` at the first of
+    ``views`` (the user-like split's first configuration), two references at ``spp``, the error
+    maps as ``seams_<name>.png`` in ``out_dir``."""
+    log(f"[{name}] seam figure: {views[0].camera.width}x{views[0].camera.height}, two references at {spp} spp")
+    fig = None if out_dir is None else Path(out_dir) / f"seams_{name}.png"
+    return scene_seams(scene, model, views[0], int(spp), (int(seed), int(seed) + 7919), fig)
+
+
+def seams_line(name: str, s: dict, target: float = 1.5) -> str:
+    """One sentence of the seam figure for the benchmark's target summary."""
+    b, u = s["blended"], s["unblended"]
+    return (f"{name}: seam figure (rms jump of the indirect light across {b['pairs']} leaf-boundary pixel pairs over "
+            f"the {s['spp']}-spp reference's noise-corrected jump {b['ref_rms_denoised']:.4g}; its noise "
+            f"{b['ref_noise_rms']:.4g}) blended {b['ratio']:.2f}, unblended {u['ratio']:.2f} (target <= {target:g}: "
+            f"{'met' if b['ratio'] <= target else 'NOT met'}); {100 * s['blend_fraction']:.0f} % of hit pixels blend, "
+            f"{s['pairs_per_pixel']:.2f} (point, leaf) pairs per pixel.")
