@@ -296,17 +296,24 @@ def _blend_weights(cbox, nbr, rlo, rhi, points, leaf0, rows, n_rows, chunk: int)
 
 def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
     """(ilo, ihi) (L, 3): a point of leaf l strictly inside [ilo[l], ihi[l]] is in no other leaf's
-    support. Leaf boxes tile space, so a candidate c's support reaches into l only across a face
-    that separates them, by at most delta[c] along that face's axis: per face, the largest such
-    delta of the candidates on that side (0 at faces nobody crosses)."""
+    support. Leaf boxes tile space, so a candidate c's support reaches into l only within delta[c, a]
+    of l's face on *every* axis a that separates the two boxes: it suffices to widen one of those
+    faces' margins. Each candidate widens the separating face where it reaches least (relative to
+    l's extent), so a large diagonal neighbour does not widen a whole face for the sake of a corner."""
     lo, hi, d, nbr = table.lo, table.hi, table.delta, table.nbr
     c = np.maximum(nbr[:, 1:], 0)
     ok = (nbr[:, 1:] >= 0)[..., None]
     below = ok & (hi[c] <= lo[:, None])  # (L, C-1, 3): candidate on the low side along the axis
     above = ok & (lo[c] >= hi[:, None])
-    mlo = np.max(np.where(below, d[c], 0.0), axis=1, initial=0.0)
-    mhi = np.max(np.where(above, d[c], 0.0), axis=1, initial=0.0)
-    return (lo + mlo).astype(np.float32), (hi - mhi).astype(np.float32)
+    ext = np.maximum(hi - lo, 1e-30)[:, None, :]
+    cost = np.where(below | above, d[c] / ext, np.inf)  # (L, C-1, 3)
+    pick = np.argmin(cost, axis=2)[..., None] == np.arange(3)  # the one face each candidate widens
+    mlo = np.max(np.where(below & pick, d[c], 0.0), axis=1, initial=0.0)
+    mhi = np.max(np.where(above & pick, d[c], 0.0), axis=1, initial=0.0)
+    # a face nobody crosses (the root box's, where the walls of a room lie) bounds nothing
+    ilo = np.where(mlo > 0, lo + mlo, -np.inf)
+    ihi = np.where(mhi > 0, hi - mhi, np.inf)
+    return ilo.astype(np.float32), ihi.astype(np.float32)
 
 
 @partial(jax.jit, static_argnames=("depth",))
