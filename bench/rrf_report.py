@@ -50,7 +50,7 @@ def user_split_table(res: dict) -> str:
 def user_split_sheet(rec: dict, images: list, path: Path, worst: int) -> str:
     """Contact sheet of the ``worst`` configurations by RRF indirect relMSE: one row each, columns
     RRF | path tracer | reference (indirect, 3x exposure, sRGB) | RRF error | PT error (per-pixel relMSE,
-    frames.metrics.relmse_map, sqrt-scaled to the sheet's largest value, magma). Returns the path."""
+    frames.metrics.relmse_map, sqrt-scaled, the sheet's 99.5th percentile at the top of magma). Returns the path."""
     from matplotlib import colormaps
 
     from bench.figures import save_png
@@ -58,7 +58,7 @@ def user_split_sheet(rec: dict, images: list, path: Path, worst: int) -> str:
 
     order = np.argsort([-r["rrf_relmse"] for r in rec["per_config"]])[:worst]
     errs = [(relmse_map(images[k][0], images[k][2]), relmse_map(images[k][1], images[k][2])) for k in order]
-    top = max(float(max(np.sqrt(a).max(), np.sqrt(b).max())) for a, b in errs) or 1.0
+    top = float(np.percentile(np.sqrt(np.concatenate([np.r_[a.ravel(), b.ravel()] for a, b in errs])), 99.5)) or 1.0
     cmap = colormaps["magma"]
     emap = lambda e: (cmap(np.clip(np.sqrt(e) / top, 0, 1))[..., :3] * 255 + 0.5).astype(np.uint8)  # noqa: E731
     rows = []

@@ -213,16 +213,16 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 # rerun the command and copy the keys below from its metrics.json.
 GOLDEN = {
     "cornell_box": dict(attributes=["position", "light", "normal", "diffuse"], num_partitions=4, num_params=620,
-                        model_bytes=3280, samples={"train": 6228, "val": 1152, "test": 1052},
-                        val_relmse_indirect=0.19104011595472614, test_relmse_indirect=0.17591211670686696),
+                        model_bytes=3280, samples={"train": 6414, "val": 1099, "test": 1103},
+                        val_relmse_indirect=0.15915151509028672, test_relmse_indirect=0.1303841423859728),
     "cornell_glossy": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                            num_partitions=4, num_params=844, model_bytes=4400,
-                           samples={"train": 6228, "val": 1152, "test": 1052},
-                           val_relmse_indirect=0.21648366751927994, test_relmse_indirect=0.2620969582077762),
+                           samples={"train": 6414, "val": 1099, "test": 1103},
+                           val_relmse_indirect=0.1616666446240103, test_relmse_indirect=0.16091735378863428),
     "textured_room": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                           num_partitions=4, num_params=844, model_bytes=4400,
-                          samples={"train": 5586, "val": 1132, "test": 944},
-                          val_relmse_indirect=0.14607403408905484, test_relmse_indirect=0.13586637061321255),
+                          samples={"train": 6146, "val": 1067, "test": 1039},
+                          val_relmse_indirect=0.11289178160712332, test_relmse_indirect=0.10195896417871111),
 }
 RTOL = 0.02
 
