@@ -15,3 +15,8 @@ hydra:
   output_subdir: .hydra
   job:
     chdir: false
+
+# The main job moves the scene's movable object: declare it (its built-in range, rrf.scene.library
+# SceneDefaults.movable_ranges) so the RRF is trained with its pose as an input.
+scene:
+  movable_builtin: true

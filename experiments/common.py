@@ -105,7 +105,9 @@ def init_backend(cfg):
 def load_scene_from_config(scfg):
     from rrf.scene.load import load_scene
 
-    return load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box)
+    from rrf.scene.poses import declare_from_config
+
+    return declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box), scfg)
 
 
 def camera_from_config(ccfg, scene):

@@ -50,12 +50,32 @@ class BackendConfig:
 
 
 @dataclass
+class MovableConfig:
+    object: str = "???"
+    translation: List[List[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    angle: List[float] = field(default_factory=lambda: [0.0, 0.0])
+
+
+@dataclass
+class PoseConfig:
+    object: str = "???"
+    translation: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    angle: float = 0.0
+
+
+@dataclass
 class SceneConfig:
     name: str = "cornell_box"  # a built-in scene, or xml
     path: Optional[str] = None  # Mitsuba 3 XML file for name=xml
     light_box: Optional[List[List[Any]]] = None  # [[x0,y0,z0],[x1,y1,z1]]; None: the scene's default
     camera_box: Optional[List[List[Any]]] = None
     target_box: Optional[List[List[Any]]] = None
+    # Movable objects (rrf.scene.poses): each {object: ID, translation: [[x0,y0,z0],[x1,y1,z1]] (min/max
+    # corner of its offset, world units), angle: [a0, a1] (degrees about its vertical axis through its rest
+    # pivot)}; only a scene that declares some gets pose attributes. movable_builtin: also declare the
+    # built-in scene's own (SceneDefaults.movable_ranges; the main job sets it).
+    movable: List[MovableConfig] = field(default_factory=list)
+    movable_builtin: bool = False
     # Horizontal fov range (degrees) of the training, validation and test views (data.layout=independent)
     # and of bench_rrf's user-like split; None: the scene's camera fov -+ 20 % (rrf.scene.training_data).
     fov_range: Optional[List[float]] = None
@@ -163,9 +183,10 @@ class AnimateSection:
     reference_spp: int = 256
     camera_sweep: float = 0.35  # world units the camera moves sideways over the sequence
     light_sweep: float = 0.3
-    # The RRF is trained with objects at rest: a moved object's indirect light is extrapolated, so
-    # its error grows with the move (measured: relMSE 0.005 at rest, 0.2 after a 0.25 move).
-    object_sweep: float = 0.1
+    # The box's slide (world units; it turns 120 deg per unit). The main job declares the scene's movable
+    # object (configs/animate.yaml: scene.movable_builtin), so the RRF takes its pose as input; the
+    # motion must stay inside the declared range (built-in: slides up to 0.32).
+    object_sweep: float = 0.3
     out_dir: str = "runs/animate"
 
 
@@ -208,6 +229,9 @@ class RenderRrfConfig(RunSections):
     light: Optional[List[float]] = None  # point light position; None: the scene's default
     lights: Optional[List[List[Any]]] = None  # several lights, by linearity
     light_colors: Optional[List[List[Any]]] = None  # RGB relative to the trained light
+    # Poses of the run's declared movable objects: [{object: ID, translation: [x,y,z], angle: DEG}, ..]
+    # (unlisted ones at rest); a pose outside the declared range is an error.
+    pose: List[PoseConfig] = field(default_factory=list)
     out: Optional[str] = None  # output frame file
 
 

@@ -24,6 +24,7 @@ def run_render(cfg) -> dict:
     from rrf.realtime.renderer import blend_of, render_timed
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
+    from rrf.scene.poses import set_poses
 
     out = require_output_path(cfg.out)
     if not cfg.run_dir:
@@ -31,6 +32,8 @@ def run_render(cfg) -> dict:
     info = init_backend(cfg)
     scene, model, meta = load_run(cfg.run_dir)
     cam = camera_from_config(cfg.camera, scene)
+    pose = {str(p.object): ([float(v) for v in p.translation], float(p.angle)) for p in cfg.pose}
+    set_poses(scene, pose)  # checked against the run's declared ranges before anything is rendered
     if cfg.lights is not None:
         lights = np.asarray(cfg.lights, np.float64).reshape(-1, 3)
         colors = None if cfg.light_colors is None else np.asarray(cfg.light_colors, np.float64).reshape(-1, 3)
@@ -43,7 +46,8 @@ def run_render(cfg) -> dict:
     record.update({
         "stats_ms": stats, "repeats": int(cfg.render.repeats), "width": cam.width, "height": cam.height,
         "num_lights": int(len(lights)), "num_partitions": int(model.num_leaves), "model_bytes": int(model.model_bytes),
-        "attributes": [n for n, _ in model.attributes], "backend": info.variant, "jax_backend": jax.default_backend(),
+        "attributes": [n for n, _ in model.attributes], "poses": {k: {"translation": t, "angle": a} for k, (t, a) in pose.items()},
+        "backend": info.variant, "jax_backend": jax.default_backend(),
         "versions": package_versions(),
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
     })

@@ -21,6 +21,25 @@ def check_settings(animate: Mapping) -> None:
         raise ValueError(f"animate.reference_spp must be >= 1, got {animate['reference_spp']}")
 
 
+def main_motion(scene, config: Mapping):
+    """The main job's motion (rrf.scene.motion.default_motion) from the command's resolved config."""
+    from rrf.scene.motion import default_motion
+
+    a, cam = config["animate"], config["camera"]
+    return default_motion(scene, int(cam["width"]), int(cam["height"]), float(a["camera_sweep"]),
+                          float(a["light_sweep"]), float(a["object_sweep"]))
+
+
+def check_motion_range(scene, config: Mapping):
+    """ValueError (one line) when the main job's object motion leaves the scene's declared movable
+    range (rrf.scene.poses); returns the motion."""
+    from rrf.scene.poses import check_motion
+
+    motion = main_motion(scene, config)
+    check_motion(scene, motion.object_id, motion.object_translation, motion.object_angle_deg)
+    return motion
+
+
 def sequence_rates(recs: list, n: int) -> dict:
     """Frame rates and per-stage times from the frames the sequence rendered (its warm-up render
     excluded): ``effective_fps`` = frames shown / (sum of I-frame and B-frame ms, the B-frames'
@@ -59,7 +78,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     from reproject.run import params_from_config
     from frames.atomic import write_json_atomic
     from rrf.realtime.renderer import render_timed
-    from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
+    from rrf.scene.motion import apply_state, object_pivot, state_at
+    from rrf.scene.poses import describe as describe_movable
     from sequence.report import contact_sheet, error_maps, metric_plots, timing_table, write_report, write_video
     from sequence.run import equal_error_path_tracing, reference_noise, render_sequence
 
@@ -68,8 +88,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     n = int(a["n"])
     out = Path(a["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
-    motion = default_motion(scene, int(cam["width"]), int(cam["height"]), float(a["camera_sweep"]),
-                            float(a["light_sweep"]), float(a["object_sweep"]))
+    motion = check_motion_range(scene, config)
     kwargs, _fallback = params_from_config(config["reproject"])
     seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, SearchParams(**kwargs), int(a["reference_every"]),
                           int(a["reference_spp"]), seed=seed)
@@ -97,7 +116,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     summary = {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
         "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": seed, "model_dir": model_dir,
-        "attributes": tm["attributes"], "num_partitions": tm["num_partitions"], "num_params": tm["num_params"],
+        "attributes": tm["attributes"], "movable": describe_movable(scene), "num_partitions": tm["num_partitions"], "num_params": tm["num_params"],
         "model_bytes": tm["model_bytes"], "datagen_s": tm["datagen_s"], "train_s": tm["train_s"],
         "val_relmse_indirect": tm["val_relmse_indirect"], "reference_spp": int(a["reference_spp"]),
         **rates, "stage_ms": warmed,

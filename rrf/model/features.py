@@ -8,6 +8,9 @@ A training matrix X (N, D) is the concatenation of per-attribute columns in the 
 - light (3): point-light position.
 - normal (3): unit shading normal.
 - diffuse (3), specular (3): BSDF albedos in [0, 1]; roughness (1).
+- pose_<id> (4): the pose of a declared movable object (offset and angle, each mapped from its declared
+  range to [-1, 1]; rrf.scene.poses); present only in scenes that declare movable objects, after the
+  fixed attributes, ordered by name.
 
 No Mitsuba here: the data generator produces the per-attribute arrays.
 """
@@ -32,7 +35,25 @@ NAMES: tuple[str, ...] = tuple(n for n, _ in ATTRIBUTES)
 ALWAYS_KEPT = ("position", "normal")
 BSDF_PARAMS = ("diffuse", "specular", "roughness")
 
+POSE_PREFIX = "pose_"
+POSE_WIDTH = 4
+
 Attributes = tuple[tuple[str, int], ...]
+
+
+def is_pose(name: str) -> bool:
+    return str(name).startswith(POSE_PREFIX) and len(str(name)) > len(POSE_PREFIX)
+
+
+def width_of(name: str) -> int:
+    """Column count of an attribute name (-1 if unknown)."""
+    return POSE_WIDTH if is_pose(name) else WIDTHS.get(name, -1)
+
+
+def canonical(names: Iterable[str]) -> list[str]:
+    """``names`` in canonical column order: the fixed attributes, then pose attributes by name."""
+    names = list(names)
+    return [n for n in NAMES if n in names] + sorted(n for n in names if is_pose(n))
 
 
 def as_attributes(names_or_pairs: Iterable) -> Attributes:
@@ -44,16 +65,16 @@ def as_attributes(names_or_pairs: Iterable) -> Attributes:
     pairs = []
     for item in names_or_pairs:
         if isinstance(item, str):
-            pairs.append((item, WIDTHS.get(item, -1)))
+            pairs.append((item, width_of(item)))
         else:
             name, width = item
             pairs.append((str(name), int(width)))
-    unknown = [n for n, _ in pairs if n not in WIDTHS]
+    unknown = [n for n, _ in pairs if width_of(n) < 0]
     if unknown:
-        raise ValueError(f"unknown attribute(s) {unknown}; known: {list(NAMES)}")
-    bad = [(n, w) for n, w in pairs if WIDTHS[n] != w]
+        raise ValueError(f"unknown attribute(s) {unknown}; known: {list(NAMES)} and pose_<object id>")
+    bad = [(n, w) for n, w in pairs if width_of(n) != w]
     if bad:
-        raise ValueError(f"wrong attribute width(s) {bad}; expected {[(n, WIDTHS[n]) for n, _ in bad]}")
+        raise ValueError(f"wrong attribute width(s) {bad}; expected {[(n, width_of(n)) for n, _ in bad]}")
     names = [n for n, _ in pairs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -97,18 +118,19 @@ def select_attributes(
     position and normal are always kept; ``view`` and ``roughness`` are dropped when every material
     is diffuse (``all_diffuse=True``, or detected as max specular albedo < tol); a BSDF parameter
     constant over the data (max - min < tol in every column) is dropped; ``light`` is dropped when
-    constant (fixed light). Returns (name, width) pairs in canonical order.
+    constant (fixed light). A pose attribute (present only where the scene declares movable objects)
+    is kept unless constant over the data. Returns (name, width) pairs in canonical order.
     """
     present = {k: np.asarray(v) for k, v in arrays.items()}
-    unknown = [k for k in present if k not in WIDTHS]
+    unknown = [k for k in present if width_of(k) < 0]
     if unknown:
-        raise ValueError(f"unknown attribute array(s) {unknown}; known: {list(NAMES)}")
+        raise ValueError(f"unknown attribute array(s) {unknown}; known: {list(NAMES)} and pose_<object id>")
     for k, v in present.items():
-        if v.ndim != 2 or v.shape[1] != WIDTHS[k]:
-            raise ValueError(f"attribute '{k}' must have shape (N, {WIDTHS[k]}), got {v.shape}")
+        if v.ndim != 2 or v.shape[1] != width_of(k):
+            raise ValueError(f"attribute '{k}' must have shape (N, {width_of(k)}), got {v.shape}")
     if override is not None:
         wanted = list(override)
-        bad = [n for n in wanted if n not in WIDTHS]
+        bad = [n for n in wanted if width_of(n) < 0]
         if bad:
             raise ValueError(f"unknown attribute(s) in override {bad}; known: {list(NAMES)}")
         missing = [n for n in wanted if n not in present]
@@ -116,7 +138,7 @@ def select_attributes(
             raise ValueError(f"override names attribute(s) with no data {missing}")
         if "position" not in wanted:
             raise ValueError("override must include 'position' (partitioning uses it)")
-        return tuple((n, WIDTHS[n]) for n in NAMES if n in wanted)
+        return tuple((n, width_of(n)) for n in canonical(wanted))
 
     missing = [n for n in ALWAYS_KEPT if n not in present]
     if missing:
@@ -125,19 +147,17 @@ def select_attributes(
         spec = present.get("specular")
         all_diffuse = spec is None or spec.size == 0 or float(np.max(spec)) < tol
     chosen = []
-    for name in NAMES:
-        if name not in present:
-            continue
+    for name in canonical(present):
         if name in ALWAYS_KEPT:
             chosen.append(name)
             continue
         if all_diffuse and name in ("view", "roughness", "specular"):
             continue
-        if name in BSDF_PARAMS or name == "light":
+        if name in BSDF_PARAMS or name == "light" or is_pose(name):
             if _range(present[name]) < tol:
                 continue
         chosen.append(name)
-    return tuple((n, WIDTHS[n]) for n in chosen)
+    return tuple((n, width_of(n)) for n in chosen)
 
 
 def assemble(arrays: Mapping[str, np.ndarray], attributes: Sequence[tuple[str, int]]) -> np.ndarray:

@@ -20,6 +20,7 @@ from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
 from rrf.scene.gbuffer import GBuffer, direct_light, trace_gbuffer
 from rrf.scene.load import LoadedScene
+from rrf.scene import poses as posing
 
 STAGES = ("gbuffer", "direct", "traversal", "rrf", "total")
 
@@ -132,8 +133,13 @@ def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
 
 
 def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
-                 pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH) -> RenderedFrame:
+                 pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH,
+                 poses: dict | None = None) -> RenderedFrame:
     """Render one frame; ``lights`` (K, 3) world positions, ``colors`` (K, 3) relative RGB.
+
+    ``poses`` {object id: (translation (3,), angle degrees)}: move those declared movable objects
+    there first (they stay there). A model with pose attributes (rrf.scene.poses) reads every declared
+    object's pose from the scene; a pose outside its declared range is a one-line ValueError.
 
     ``pixels`` (flat row-major indices): trace rays and shade only those pixels (the B-frames'
     re-render of failed pixels); every other pixel comes back black and untraced (G-buffer
@@ -152,6 +158,9 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     stage then also computes the (leaf, weight) pairs.
     """
     L, C = _check_lights(lights, colors)
+    if poses:
+        posing.set_poses(scene, poses)
+    pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
@@ -173,11 +182,12 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
+        gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
         sub = view.pixels
         if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
-            Xh, rows_hit = subset_matrix(g, attrs, sub, subset_bucket(sub.size, hit.size))
+            Xh, rows_hit = subset_matrix(gm, attrs, sub, subset_bucket(sub.size, hit.size))
         else:
-            sub, Xh, rows_hit = None, frame_matrix(g, attrs), hit
+            sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
         X = jax.device_put(Xh)
         pairs = None
         if blend > 0 and model.overlap > 0:

@@ -15,6 +15,7 @@ from typing import Mapping
 from rrf.model import checkpoint
 from rrf.realtime.training import MODEL_FILE, train_scene
 from rrf.scene.load import LoadedScene, load_scene
+from rrf.scene.poses import declare_from_config
 
 #: Config sections that decide what ``train_scene`` produces (the model cache key).
 TRAINING_SECTIONS = ("scene", "data", "model", "partition", "train", "seed")
@@ -32,6 +33,7 @@ def load_run(run_dir: str | Path):
     sc = meta.get("scene_config") or {}
     scene = load_scene(sc.get("name", ck.meta.get("scene_name")), sc.get("path"), sc.get("light_box"),
                        sc.get("camera_box"), sc.get("target_box"))
+    declare_from_config(scene, sc)  # the run's declared movable objects (none: a static model)
     if scene.fingerprint != ck.meta.get("scene_fingerprint"):
         raise ValueError(f"run_dir {run_dir}: the model was trained on another version of scene {scene.name}")
     return scene, ck.model, meta

@@ -26,7 +26,12 @@ class SceneDefaults:
     camera_target: list
     camera_up: list = field(default_factory=lambda: [0.0, 1.0, 0.0])
     camera_fov: float = 40.0
-    movable: tuple = ()
+    movable: tuple = ()  # ids of the objects the main job and the benchmarks move
+    # Their declared ranges when a config sets scene.movable_builtin (rrf.scene.poses): per id the offset
+    # box (world units, min/max corner) and the angle range (degrees about the vertical axis through the
+    # rest pivot). Covers the main job's motion (offset (0, 0, object_sweep), angle 0..120*object_sweep deg)
+    # up to object_sweep = 0.32; the x and y offsets are not declared (the box slides on the floor).
+    movable_ranges: dict = field(default_factory=dict)
 
 
 def _rgb(v):
@@ -159,6 +164,7 @@ CORNELL_DEFAULTS = SceneDefaults(
     camera_target=[0.0, 0.0, 0.0],
     camera_fov=39.3077,
     movable=("small-box",),
+    movable_ranges={"small-box": {"translation": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.32]], "angle": [0.0, 40.0]}},
 )
 
 
@@ -191,6 +197,7 @@ ROOM_DEFAULTS = SceneDefaults(
     camera_target=[0.0, -0.25, 0.0],
     camera_fov=42.0,
     movable=("box",),
+    movable_ranges={"box": {"translation": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.32]], "angle": [0.0, 40.0]}},
 )
 
 

@@ -72,6 +72,7 @@ class LoadedScene:
     has_diffuse: np.ndarray = None  # (K,) bool: False for conductors (no diffuse albedo)
     _objects: list = field(default=None, repr=False)  # SceneObject per object
     _handles: dict = field(default=None, repr=False)  # movable unit (shape or instance id) -> object indices
+    movable: dict = None  # declared movable objects: object id -> rrf.scene.poses.MovableRange (None/{}: static)
 
     @property
     def bbox(self) -> np.ndarray:

@@ -197,8 +197,12 @@ def coverage(views: list[View], samples: int | None = None) -> dict:
 
 
 def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
+    from rrf.scene import poses
+
+    moving = {"movable": poses.key(scene)} if poses.key(scene) else {}  # a static scene keeps its key
     blob = json.dumps(
         {
+            **moving,
             "v": DATA_VERSION,
             "scene": scene.fingerprint,
             "boxes": [scene.light_box.tolist(), scene.camera_box.tolist(), scene.target_box.tolist()],
@@ -213,17 +217,26 @@ def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
 
 
 def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
-    """Attributes and the indirect target of every hit pixel of one view (float32 arrays)."""
+    """Attributes and the indirect target of every hit pixel of one view (float32 arrays). In a scene
+    with declared movable objects the view's own pose (rrf.scene.poses) is applied for the trace and
+    recorded (``pose_<id>`` columns; the objects' positions and normals in their rest frames)."""
+    from rrf.scene import poses
+
     scene.set_light(view.light)
-    tv = trace_gbuffer(scene, view.camera)
-    g = tv.gbuffer
-    hit = g.hit.reshape(-1)
-    o, d = tv.origins[hit], tv.dirs[hit]
-    full = trace_paths(scene, o, d, spp, seed, -1)
-    direct = trace_paths(scene, o, d, spp, seed, 2)
+    pose_cols = poses.apply_view_pose(scene, view)
+    try:
+        tv = trace_gbuffer(scene, view.camera)
+        g = poses.localize(scene, tv.gbuffer)
+        hit = g.hit.reshape(-1)
+        o, d = tv.origins[hit], tv.dirs[hit]
+        full = trace_paths(scene, o, d, spp, seed, -1)
+        direct = trace_paths(scene, o, d, spp, seed, 2)
+    finally:
+        poses.rest(scene)
     n = int(hit.sum())
     flat = lambda a, w: a.reshape(-1, w)[hit].astype(np.float32)
     return {
+        **{k: np.broadcast_to(v, (n, v.size)).copy() for k, v in pose_cols.items()},
         "position": flat(g.position, 3),
         "view": flat(g.view, 3),
         "light": np.broadcast_to(view.light.astype(np.float32), (n, 3)).copy(),
@@ -238,13 +251,19 @@ def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
 
 def view_target(scene: LoadedScene, view: View, spp: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(indirect target (n, 3) float32, hit pixel indices (n,)) of one view: the target of
-    :func:`view_samples` with another seed, without the attributes."""
+    :func:`view_samples` with another seed, without the attributes (at the view's same pose)."""
+    from rrf.scene import poses
+
     scene.set_light(view.light)
-    tv = trace_gbuffer(scene, view.camera)
-    hit = tv.gbuffer.hit.reshape(-1)
-    o, d = tv.origins[hit], tv.dirs[hit]
-    full = trace_paths(scene, o, d, spp, seed, -1)
-    direct = trace_paths(scene, o, d, spp, seed, 2)
+    poses.apply_view_pose(scene, view)
+    try:
+        tv = trace_gbuffer(scene, view.camera)
+        hit = tv.gbuffer.hit.reshape(-1)
+        o, d = tv.origins[hit], tv.dirs[hit]
+        full = trace_paths(scene, o, d, spp, seed, -1)
+        direct = trace_paths(scene, o, d, spp, seed, 2)
+    finally:
+        poses.rest(scene)
     return (full - direct).astype(np.float32), np.nonzero(hit)[0].astype(np.int32)
 
 
@@ -350,6 +369,7 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     gen_s = float(sum(float(p.get("seconds", 0.0)) for p in parts + noise_parts))
     cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0] if key != "seconds"}
     names = ("position", "view", "light", "normal", "diffuse", "specular", "roughness")
+    names += tuple(sorted(k for k in cat if k.startswith("pose_")))  # declared movable objects only
     return Dataset(
         arrays={n: cat[n] for n in names},
         target=cat["target"],
