@@ -136,3 +136,32 @@ def test_bad_bench_override_is_one_line(capsys):
     assert ex.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "\n" not in err
+
+
+def test_xml_scene_entries_and_their_one_line_errors(tmp_path):
+    from types import SimpleNamespace
+
+    from bench.rrf_run import budget_config, scene_entries, xml_entry
+
+    room = __import__("pathlib").Path(__file__).parent / "data" / "scenes" / "rooms" / "glossy_room.xml"
+    e = xml_entry(str(room))
+    assert e["name"] == "xml" and e["path"] == str(room) and len(e["light_box"]) == 2 and e["fov_range"] is None
+    b = SimpleNamespace(scenes=["cornell_box"], get=lambda k, d=None: [str(room)] if k == "xml_scenes" else d)
+    assert [x["name"] for x in scene_entries(b)] == ["cornell_box", "xml"]
+    bare = tmp_path / "bare.xml"
+    bare.write_text("<scene version='3.0.0'/>")
+    for path, words in ((tmp_path / "nope.xml", "no such file"), (bare, "needs its boxes in")):
+        with pytest.raises(ValueError, match=words) as ex:
+            xml_entry(str(path))
+        assert "\n" not in str(ex.value)
+    (tmp_path / "bare.boxes.json").write_text('{"light_box": [[0,0,0],[1,1,1]]}')
+    with pytest.raises(ValueError, match="lacks camera_box, target_box"):
+        xml_entry(str(bare))
+    with pytest.raises(ValueError, match="unknown scene"):
+        scene_entries(SimpleNamespace(scenes=["nope"], get=lambda k, d=None: d))
+    from omegaconf import OmegaConf
+
+    from experiments.config import BenchRrfConfig
+
+    c = budget_config(OmegaConf.structured(BenchRrfConfig), "xml", "default", e)
+    assert c.scene.path == str(room) and c.scene.camera_box == e["camera_box"] and c.scene.name == "xml"
