@@ -88,3 +88,20 @@ def test_seam_points_and_inside_rays():
     np.testing.assert_array_equal(rays_inside_room(o, d), [True, False, False])
     with pytest.raises(ValueError, match="odd"):
         seam_cameras(None, 1, 32, 0)
+
+
+def test_open_cylinder_inside_is_lit(scenes, tiny_camera):
+    """textured_room's cylinder is an open tube; seen from above, its inside gets light (two-sided)."""
+    from rrf.scene.camera import primary_rays
+    from rrf.scene.gbuffer import trace_gbuffer
+    from rrf.scene.reference import trace_paths
+
+    sc = scenes("textured_room")
+    # from above the opening onto the far inside wall (one-sided: all 81 pixels black at 64 spp)
+    cam = tiny_camera(origin=(0.5, 0.4, -0.25), target=(0.5, -0.6, -0.63), fov=4.0, width=9, height=9)
+    g = trace_gbuffer(sc, cam).gbuffer
+    tube = g.object_id == sc.object_ids.index("cylinder")
+    assert tube.all()
+    o, d = primary_rays(cam)
+    L = trace_paths(sc, o, d, 64, seed=0, max_depth=-1).reshape(9, 9, 3)
+    assert (L[tube].max(axis=1) > 0).all()

@@ -3,6 +3,10 @@
 Units: world units of Mitsuba's Cornell box ([-1, 1]^3 room). Light intensity is radiant intensity
 (W/sr, linear RGB). Boxes are ``[[x0, y0, z0], [x1, y1, z1]]``. Light boxes keep at least 0.2 units
 between the light and every surface so indirect targets have bounded fireflies (1/r^2 <= 25).
+
+The rooms are [-1, 1]^3 open at +z (toward their cameras), closed from inside (``_closed_room``): no
+pixel-centre ray passes between two walls, and no wall reaches outside the room (rrf.scene.leaks
+counts leaking rays; ``python -m bench.room_leaks`` measures them against the open-seamed walls).
 """
 from __future__ import annotations
 
@@ -203,7 +207,7 @@ ROOM_DEFAULTS = SceneDefaults(
 
 def textured_room(mi, closed: bool = True) -> tuple[dict, SceneDefaults]:
     """A room of primitives: checkerboard floor, coloured walls, a diffuse box, a rough plastic
-    cylinder and a glossy principled sphere."""
+    open cylinder (two-sided: its inside is lit too) and a glossy principled sphere."""
     T = mi.ScalarTransform4f
     wall = lambda c: {"type": "diffuse", "reflectance": _rgb(c)}
     d = {
@@ -235,7 +239,10 @@ def textured_room(mi, closed: bool = True) -> tuple[dict, SceneDefaults]:
             "p0": [0.5, -1.0, -0.45],
             "p1": [0.5, -0.3, -0.45],
             "radius": 0.18,
-            "bsdf": {"type": "roughplastic", "alpha": 0.15, "diffuse_reflectance": _rgb([0.3, 0.6, 0.3])},
+            # Mitsuba's cylinder is an open tube: cameras above it see its inside, which a one-sided BSDF
+            # renders black (56 of the closed room's in-room pixels over 50 seam-aimed cameras did)
+            "bsdf": {"type": "twosided",
+                     "bsdf": {"type": "roughplastic", "alpha": 0.15, "diffuse_reflectance": _rgb([0.3, 0.6, 0.3])}},
         },
         "sphere": {
             "type": "sphere",
