@@ -112,7 +112,7 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     from bench import rrf as bench
     from rrf.scene.training_data import generate_split, spec_from_config, spec_views
     from rrf.realtime.training import design_matrix
-    from rrf.realtime.renderer import render_moving, render_timed
+    from rrf.realtime.renderer import blend_of, render_moving, render_timed
     from rrf.scene.load import load_scene
 
     b = cfg.bench
@@ -166,8 +166,9 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     mf = int(cfg.render.motion_frames)
     log(f"[{name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
         f"{int(cfg.render.repeats)} repeats of one warmed view")
-    _, moving = render_moving(scene, model, mf, cam.width, cam.height)
-    frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats))
+    blend = blend_of(cfg.render)  # render.blend_leaves=false times the renderer without leaf blending
+    _, moving = render_moving(scene, model, mf, cam.width, cam.height, blend=blend)
+    frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats), blend=blend)
     stats = moving
     out["stages"] = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
                      "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
