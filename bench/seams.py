@@ -93,14 +93,14 @@ def scene_seams(scene, model, view, spp: int, seeds: tuple[int, int], figure_pat
     g = frames["unblended"].gbuffer
     hit = g.hit
     pos = g.position.reshape(-1, 3)
-    leaf_flat, _, w = partition.blend_lookup(model.tree, ensemble.model_blend_table(model, width), pos)
-    leaf = np.asarray(leaf_flat).reshape(hit.shape)
-    w = np.asarray(w)[hit.reshape(-1)]
+    pairs = partition.blend_lookup(model.tree, ensemble.model_blend_table(model, width), pos,
+                                   rows=np.flatnonzero(hit.reshape(-1)))
+    leaf = pairs.leaf.reshape(hit.shape)
+    per_px = np.bincount(pairs.row, minlength=hit.size)[hit.reshape(-1)]
     p, q = boundary_pairs(leaf, hit, g.object_id)
     out = {"spp": int(spp), "width": int(view.camera.width), "height": int(view.camera.height),
            "blend_width": float(width), "overlap": float(model.overlap),
-           "blend_fraction": float(np.mean(np.count_nonzero(w > 0, axis=1) > 1)),
-           "pairs_per_pixel": float(np.mean(np.count_nonzero(w > 0, axis=1)))}
+           "blend_fraction": float(np.mean(per_px > 1)), "pairs_per_pixel": float(np.mean(per_px))}
     for k, fr in frames.items():
         out[k] = seam_figure(fr.indirect, ra.indirect, rb.indirect, p, q)
     if figure_path is not None:

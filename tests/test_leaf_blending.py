@@ -132,3 +132,24 @@ def test_checkpoint_keeps_the_overlap(tmp_path):
 def test_bad_blend_width_is_refused():
     with pytest.raises(ValueError, match="blend width"):
         partition.blend_table(partition.uniform_tree([0, 0, 0], [1, 1, 1], 1), 0.1, 1.5)
+
+
+def test_seam_figure_on_an_analytic_step():
+    from bench.seams import boundary_pairs, seam_figure
+
+    leaf = np.zeros((128, 32), int)
+    leaf[:, 16:] = 1
+    hit = np.ones((128, 32), bool)
+    hit[0, :] = False
+    p, q = boundary_pairs(leaf, hit)
+    assert p.size == 127 and np.all(q - p == 1)  # one horizontal pair per hit row, none vertical
+    true = np.broadcast_to((0.5 + 0.02 * np.arange(32))[None, :, None], (128, 32, 3)).copy()  # jump 0.02
+    rng = np.random.default_rng(0)
+    a, b = (true + rng.normal(0, 0.03, true.shape) for _ in range(2))  # references: noise above the jump
+    f = seam_figure(true, a, b, p, q)
+    assert f["ref_rms_noisy"] > 1.4 * 0.02
+    assert f["ref_rms_denoised"] == pytest.approx(0.02, rel=0.25)  # the noise part removed
+    assert f["ratio"] == pytest.approx(1.0, rel=0.25)
+    seam = true.copy()
+    seam[:, 16:] += 0.1  # a prediction with a seam
+    assert seam_figure(seam, a, b, p, q)["ratio"] > 4
