@@ -11,8 +11,10 @@ d_x = x[p] - x[q] per pair and channel. Figures (mean over pairs and channels):
 The reference's jump holds its true gradient and Monte Carlo noise. With two independent references
 a, b at the same spp, m = (a + b) / 2 and d_a - d_b = difference of pure noise, so
 E[d_m^2] = d_true^2 + E[(d_a - d_b)^2] / 4: ``ref_rms_denoised`` = sqrt(max(mean d_m^2 -
-mean (d_a - d_b)^2 / 4, 0)) estimates the noise-free reference's rms jump. The seam ratio is the
-RRF's rms jump over it (target <= 1.5); the ratio against the noisy mean reference is reported too
+mean (d_a - d_b)^2 / 4, 0)) estimates the noise-free reference's rms jump (``ratio_range``: the
+ratio at +-2 standard errors of that estimate, which is wide where the references' noise dwarfs the
+true jump: raise their spp). The seam ratio is the RRF's rms jump over it (target <= 1.5); the
+ratio against the noisy mean reference is reported too
 (optimistic: the noise inflates its denominator).
 """
 from __future__ import annotations
@@ -52,12 +54,18 @@ def seam_figure(pred: np.ndarray, ref_a: np.ndarray, ref_b: np.ndarray, p: np.nd
     dp, da, db = _jumps(pred, p, q), _jumps(ref_a, p, q), _jumps(ref_b, p, q)
     dm = 0.5 * (da + db)
     noise = np.mean((da - db) ** 2) / 4.0
-    ref_rms = float(np.sqrt(max(np.mean(dm ** 2) - noise, 0.0)))
+    z = (dm ** 2 - (da - db) ** 2 / 4.0).ravel()  # unbiased per-sample estimates of the true squared jump
+    se = float(np.std(z) / np.sqrt(z.size))
+    ref_rms = float(np.sqrt(max(np.mean(z), 0.0)))
     rms = float(np.sqrt(np.mean(dp ** 2)))
+    lo_hi = [float(np.sqrt(max(np.mean(z) + k * se, 0.0))) for k in (-2.0, 2.0)]
     return {"pairs": int(p.size), "mean_abs": float(np.mean(np.abs(dp))), "rms": rms,
             "ref_mean_abs": float(np.mean(np.abs(dm))), "ref_rms_noisy": float(np.sqrt(np.mean(dm ** 2))),
             "ref_rms_denoised": ref_rms, "ref_noise_rms": float(np.sqrt(noise)),
             "ratio": rms / ref_rms if ref_rms > 0 else float("inf"),
+            # +-2 standard errors of the denoised reference jump, as a ratio range
+            "ratio_range": [rms / lo_hi[1] if lo_hi[1] > 0 else float("inf"),
+                            rms / lo_hi[0] if lo_hi[0] > 0 else float("inf")],
             "ratio_vs_noisy": rms / float(np.sqrt(np.mean(dm ** 2)))}
 
 
@@ -134,6 +142,7 @@ def seams_line(name: str, s: dict, target: float = 1.5) -> str:
     b, u = s["blended"], s["unblended"]
     return (f"{name}: seam figure (rms jump of the indirect light across {b['pairs']} leaf-boundary pixel pairs over "
             f"the {s['spp']}-spp reference's noise-corrected jump {b['ref_rms_denoised']:.4g}; its noise "
-            f"{b['ref_noise_rms']:.4g}) blended {b['ratio']:.2f}, unblended {u['ratio']:.2f} (target <= {target:g}: "
+            f"{b['ref_noise_rms']:.4g}) blended {b['ratio']:.2f} (+-2 s.e.: {b['ratio_range'][0]:.2f}-{b['ratio_range'][1]:.2f}), "
+            f"unblended {u['ratio']:.2f} (target <= {target:g}: "
             f"{'met' if b['ratio'] <= target else 'NOT met'}); {100 * s['blend_fraction']:.0f} % of hit pixels blend, "
             f"{s['pairs_per_pixel']:.2f} (point, leaf) pairs per pixel.")
