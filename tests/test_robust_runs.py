@@ -213,16 +213,16 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 # rerun the command and copy the keys below from its metrics.json.
 GOLDEN = {
     "cornell_box": dict(attributes=["position", "light", "normal", "diffuse"], num_partitions=4, num_params=620,
-                        model_bytes=3280, samples={"train": 6414, "val": 1099, "test": 1103},
-                        val_relmse_indirect=0.15915151509028672, test_relmse_indirect=0.1303841423859728),
+                        model_bytes=3280, samples={"train": 6414, "val": 1097, "test": 1102},
+                        val_relmse_indirect=0.15903427306827808, test_relmse_indirect=0.12573418303829903),
     "cornell_glossy": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                            num_partitions=4, num_params=844, model_bytes=4400,
-                           samples={"train": 6414, "val": 1099, "test": 1103},
-                           val_relmse_indirect=0.1616666446240103, test_relmse_indirect=0.16091735378863428),
+                           samples={"train": 6414, "val": 1097, "test": 1102},
+                           val_relmse_indirect=0.16071331621949098, test_relmse_indirect=0.1634167828694947),
     "textured_room": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
                           num_partitions=4, num_params=844, model_bytes=4400,
-                          samples={"train": 6146, "val": 1067, "test": 1039},
-                          val_relmse_indirect=0.11289178160712332, test_relmse_indirect=0.10195896417871111),
+                          samples={"train": 6142, "val": 1066, "test": 1038},
+                          val_relmse_indirect=0.10455075858246675, test_relmse_indirect=0.09970239914811103),
 }
 RTOL = 0.02
 
