@@ -47,8 +47,19 @@ def test_object_ids_match_mitsuba_shapes(mi, wide_cornell):
     assert {"floor", "back", "red-wall", "green-wall", "small-box", "large-box"} <= set(got[got == expected].ravel())
     floor = g.object_id == sc.object_index("floor")
     assert floor.sum() > 10
-    np.testing.assert_allclose(g.position[floor][:, 1], -1.0, atol=1e-5)
-    np.testing.assert_allclose(g.normal[floor], np.broadcast_to([0, 1, 0], g.normal[floor].shape), atol=1e-5)
+    # the floor's mesh owns the seam strips that close the room from inside (rrf.scene.library):
+    # pixel-centre rays through a seam (here, by symmetry, the floor-wall diagonals) hit a strip
+    # within STRIP of the floor plane, at a side wall (|x| ~ 1); every other floor hit lies on the plane
+    from rrf.scene.library import STRIP
+
+    p = g.position[floor]
+    on_plane = np.abs(p[:, 1] + 1.0) < 1e-5
+    assert on_plane.mean() > 0.5
+    np.testing.assert_allclose(p[~on_plane][:, 1], -1.0, atol=STRIP)
+    assert (np.abs(np.abs(p[~on_plane][:, 0]) - 1.0) < STRIP).all()
+    n = g.normal[floor]
+    np.testing.assert_allclose(n[on_plane], np.broadcast_to([0, 1, 0], n[on_plane].shape), atol=1e-5)
+    np.testing.assert_allclose(np.abs(n[~on_plane]), np.broadcast_to([0.5**0.5, 0.5**0.5, 0], n[~on_plane].shape), atol=1e-4)  # 45-degree strips
 
 
 def test_hits_and_background(wide_cornell):

@@ -98,7 +98,6 @@ def _seam_strips(walls: dict) -> dict:
 def _wall_mesh(mi, to_world, corners: np.ndarray, extra: list, bsdf):
     """A wall rectangle as a mesh: its snapped corners (same winding, so the same normal; the
     rectangle's uv) plus the triangles of the seam strips it owns, all with its BSDF."""
-    import drjit as dr
 
     inv = np.linalg.inv(np.array(to_world.matrix, np.float64).reshape(4, 4))
     pts = np.concatenate([corners] + [t for t in extra]) if extra else corners
@@ -109,9 +108,11 @@ def _wall_mesh(mi, to_world, corners: np.ndarray, extra: list, bsdf):
     props["bsdf"] = bsdf
     mesh = mi.Mesh("wall", len(pts), len(faces), props=props, has_vertex_normals=False, has_vertex_texcoords=True)
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(pts.astype(np.float32).T))
-    params["faces"] = dr.ravel(mi.Vector3u(np.array(faces, np.uint32).T))
-    params["vertex_texcoords"] = dr.ravel(mi.Point2f(uv.astype(np.float32).T))
+    # flat buffers of the variant's own array types (scalar variants have no Point3f from an ndarray)
+    flat = lambda key, a: type(params[key])(np.ascontiguousarray(a).ravel())  # noqa: E731
+    params["vertex_positions"] = flat("vertex_positions", pts.astype(np.float32))
+    params["faces"] = flat("faces", np.array(faces, np.uint32))
+    params["vertex_texcoords"] = flat("vertex_texcoords", uv.astype(np.float32))
     params.update()
     return mesh
 
