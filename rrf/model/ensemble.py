@@ -366,9 +366,22 @@ def predict_rows_blended(model: RRFModel, X, pairs, plan: StaticPlan | None = No
                            light_col=light_col, chunk=plan.chunk)
 
 
+_BLEND_TABLES: dict = {}  # (id(tree), overlap, width) -> (tree, table): built once per model, not per frame
+
+
 def model_blend_table(model: RRFModel, width: float = 1.0) -> partition.BlendTable:
-    """The model's :class:`partition.BlendTable`: ramps of ``width`` times its training overlap."""
-    return partition.blend_table(model.tree, model.overlap, width)
+    """The model's :class:`partition.BlendTable`: ramps of ``width`` times its training overlap.
+    Memoised per (tree, overlap, width): the renderer asks for it every frame (the entry keeps its
+    tree alive, so an id is never reused while its entry exists; at most 8 entries are kept)."""
+    key = (id(model.tree), float(model.overlap), float(width))
+    hit = _BLEND_TABLES.get(key)
+    if hit is not None and hit[0] is model.tree:
+        return hit[1]
+    table = partition.blend_table(model.tree, model.overlap, width)
+    if len(_BLEND_TABLES) >= 8:
+        _BLEND_TABLES.clear()
+    _BLEND_TABLES[key] = (model.tree, table)
+    return table
 
 
 def predict_blended(model: RRFModel, X, width: float = 1.0) -> jax.Array:
