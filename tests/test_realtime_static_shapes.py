@@ -5,6 +5,7 @@ A small random model over the Cornell box (8 leaves; position, light, normal, di
 frames; references are independent: the per-sample gather prediction (``predict_gather``) and a full
 render of the same state.
 """
+import dataclasses
 import logging
 
 import jax
@@ -91,10 +92,14 @@ def test_padded_prediction_equals_the_content_dependent_one(setup):
     np.testing.assert_allclose(fr.indirect, _indirect_gather(model, g, st.light), rtol=1e-5, atol=1e-6)
 
 
-def test_moving_sequence_compiles_only_on_the_first_frame(setup):
+@pytest.mark.parametrize("overlap", [0.0, 0.1], ids=["unblended", "blended"])
+def test_moving_sequence_compiles_only_on_the_first_frame(setup, overlap):
     """Camera, light and object move (a different number of hit pixels and leaves each frame): after
-    the first frame nothing compiles, neither the lookup nor the grouped kernel nor anything else."""
+    the first frame nothing compiles, neither the lookup nor the grouped kernel nor anything else;
+    with a training overlap the renderer blends leaves (its default), and that compiles nothing
+    per frame either (a different number of boundary points and pairs every frame)."""
     scene, model, motion, pivot = setup
+    model = dataclasses.replace(model, overlap=overlap)
     handler = _Compiles()
     log = logging.getLogger("jax")
     old_level = log.level
@@ -127,6 +132,8 @@ def test_moving_sequence_compiles_only_on_the_first_frame(setup):
         jax.config.update("jax_log_compiles", False)
     assert len(set(hits)) == len(hits), hits  # the pixels per leaf changed every frame
     assert all(not c for c in per_frame[1:]), per_frame
+    if overlap:  # the frames did blend: boundary pixels differ from the one-leaf prediction
+        assert not np.allclose(fr.indirect, renderer.render_frame(scene, model, st.camera, st.light[None], blend=0.0).indirect)
     assert ensemble._grouped_kernel._cache_size() >= 1
 
 
