@@ -10,6 +10,14 @@ Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and bac
       forward:  (1 - alpha) I_t[q^f] + alpha I_{t+1}[q^f + V^f_t[q^f].xy]
       backward: (1 - alpha) I_t[q^b + V^b_{t+1}[q^b].xy] + alpha I_{t+1}[q^b]
 - both converged, different surfaces: the nearer (smaller z) one alone, I_t[q^f] or I_{t+1}[q^b];
+- colour consistency (``color_tol`` > 0; 0 switches it off): a blended pixel whose two colours
+  c_t, c_{t+1} disagree, max over channels of |c_t - c_{t+1}| / sqrt(((c_t + c_{t+1}) / 2)^2 + 0.01)
+  > color_tol, is marked failed (code COLOR_REJECTED) and keeps the blend in the compiled frame; a
+  re-render callback then replaces it. Two converged searches on the same surface only follow the
+  geometry: where the shading itself changed between the I-frames (a moving light's shadow edge or
+  highlight, or the I-frames' own errors differing) the blend is wrong by up to half the difference.
+  The test bounds that worst case in the relMSE metric's own terms (its + 0.01 regulariser), so
+  color_tol = 2 * sqrt(r) keeps blended pixels whose worst-case relMSE is at most r.
 - one converged: that one alone; none: failed, filled by the fallback. Built in here are the
   "residual" fallback, the lower-residual direction's own colour, and "farther", the own colour of
   the direction whose search ended on the farther surface (ties by residual), for disocclusions; a
@@ -26,11 +34,12 @@ from .search import SearchResult
 
 # Codes of the ``source`` map: where each pixel's colour came from.
 BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD, FAILED = 0, 1, 2, 3, 4
+COLOR_REJECTED = 5  # both converged on the same surface, the colours disagree (color_tol): failed, blend kept
 
 
 class Shading(NamedTuple):
     rgb: jnp.ndarray  # (H, W, 3) linear radiance; failed pixels hold the residual fallback
-    fail: jnp.ndarray  # (H, W) bool: neither search converged
+    fail: jnp.ndarray  # (H, W) bool: neither search converged, or the blend's colours disagree (color_tol)
     source: jnp.ndarray  # (H, W) int32 code, see BLEND_FORWARD ... FAILED
 
 
@@ -79,21 +88,34 @@ def classify(fwd: SearchResult, bwd: SearchResult, alpha, eps1, eps2, fill: str 
     return Visibility(use_blend, only_f, only_b, fail, fwd_better, pick_f)
 
 
-def compose(vis: Visibility, alpha, c0_f, c1_b, cross) -> Shading:
+def color_disagree(c_t, c_t1, color_tol) -> jnp.ndarray:
+    """(...) bool: max over channels |c_t - c_t1| / sqrt(((c_t + c_t1) / 2)^2 + 0.01) > color_tol; all
+    False for color_tol <= 0 (the test off). NaN-free for finite colours."""
+    tol = jnp.asarray(color_tol, c_t.dtype)
+    d = jnp.abs(c_t - c_t1) / jnp.sqrt(jnp.square(0.5 * (c_t + c_t1)) + 0.01)
+    return (tol > 0) & (jnp.max(d, axis=-1) > tol)
+
+
+def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0) -> Shading:
     """The B-frame colour from the decisions and three colours per pixel: I_t[q^f], I_{t+1}[q^b] and
     ``cross`` = I_{t+1}[q^f + V^f_t[q^f]] where the forward pair is the better one, else
-    I_t[q^b + V^b_{t+1}[q^b]] (only the blend reads it, so one lookup per pixel serves both pairs)."""
+    I_t[q^b + V^b_{t+1}[q^b]] (only the blend reads it, so one lookup per pixel serves both pairs).
+    ``color_tol`` > 0: blended pixels whose pair of colours disagree (:func:`color_disagree`) are
+    marked failed (source COLOR_REJECTED) and keep the blend's colour."""
     a = jnp.asarray(alpha, c0_f.dtype)
     w = lambda m: m[..., None]
-    blend = jnp.where(w(vis.fwd_better), (1.0 - a) * c0_f + a * cross, (1.0 - a) * cross + a * c1_b)
+    c_t = jnp.where(w(vis.fwd_better), c0_f, cross)  # the blend's frame-t colour
+    c_t1 = jnp.where(w(vis.fwd_better), cross, c1_b)  # and its frame-(t + 1) colour
+    blend = (1.0 - a) * c_t + a * c_t1
+    rejected = vis.use_blend & color_disagree(c_t, c_t1, color_tol)
     fallback = jnp.where(w(vis.pick_f), c0_f, c1_b)
     rgb = jnp.where(w(vis.use_blend), blend, jnp.where(w(vis.only_f), c0_f, jnp.where(w(vis.only_b), c1_b, fallback)))
     source = jnp.select(
-        [vis.use_blend & vis.fwd_better, vis.use_blend, vis.only_f, vis.only_b],
-        [BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
+        [rejected, vis.use_blend & vis.fwd_better, vis.use_blend, vis.only_f, vis.only_b],
+        [COLOR_REJECTED, BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
         FAILED,
     ).astype(jnp.int32)
-    return Shading(rgb=rgb, fail=vis.fail, source=source)
+    return Shading(rgb=rgb, fail=vis.fail | rejected, source=source)
 
 
 def shade(
@@ -108,6 +130,7 @@ def shade(
     eps2,
     color_filter: str = "bilinear",
     fill: str = "residual",
+    color_tol=0.0,
 ) -> Shading:
     """Combine the two searches into the B-frame colour (see module docstring)."""
     look = bilinear if color_filter == "bilinear" else nearest
@@ -116,4 +139,4 @@ def shade(
     c1_b = look(rgb1, bwd.pos)  # I_{t+1}[q^b]
     c1_f = look(rgb1, fwd.pos + bilinear(vf[..., :2], fwd.pos))  # I_{t+1}[q^f + V^f_t[q^f]]
     c0_b = look(rgb0, bwd.pos + bilinear(vb[..., :2], bwd.pos))  # I_t[q^b + V^b_{t+1}[q^b]]
-    return compose(vis, alpha, c0_f, c1_b, jnp.where(vis.fwd_better[..., None], c1_f, c0_b))
+    return compose(vis, alpha, c0_f, c1_b, jnp.where(vis.fwd_better[..., None], c1_f, c0_b), color_tol)

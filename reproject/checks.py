@@ -72,6 +72,12 @@ class SearchFields:
         converged and agree and yet another seed converged on a nearer surface or to a lower residual).
     nearest_iterations: the first this many fixed-point iterations use nearest flow lookups (one texel
         instead of four); the last iteration is always bilinear (the number is capped at iterations - 1).
+    color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
+        searches converged on the same surface but whose two colours disagree by more than this
+        (relative, with the relMSE metric's + 0.01 regulariser) is marked failed, so a re-render
+        callback shades it; without one it keeps the blend. 0 (default) switches the test off: with
+        only the built-in fill there is nothing better to show. The main job sets it
+        (configs/animate.yaml; its trade curve: README, "The main job on this machine").
 
     A field's config key (``reproject.KEY``) is its name unless its metadata names another.
     """
@@ -86,11 +92,12 @@ class SearchFields:
     fill: Fill = Fill.residual
     extra_seeds: ExtraSeeds = ExtraSeeds.where_needed
     nearest_iterations: int = 0
+    color_tol: float = 0.0
 
     def __post_init__(self):
         # Static fields are always plain Python values; eps may be tracers inside jit (then unchecked).
         check_search_params(self.eps1, self.eps2, self.iterations, self.plain, self.dual, self.latest, self.color_filter,
-                            self.fill, self.extra_seeds, self.nearest_iterations)
+                            self.fill, self.extra_seeds, self.nearest_iterations, self.color_tol)
         for name in ("color_filter", "fill", "extra_seeds"):  # plain strings in the pytree metadata and records
             object.__setattr__(self, name, str(getattr(self, name)))
 
@@ -101,7 +108,7 @@ def config_key(f: dataclasses.Field) -> str:
 
 
 def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True, latest=True, color_filter="bilinear",
-                        fill="residual", extra_seeds="where_needed", nearest_iterations=0) -> None:
+                        fill="residual", extra_seeds="where_needed", nearest_iterations=0, color_tol=0.0) -> None:
     """ValueError (one line) for values SearchParams does not accept; traced eps values are not checked."""
     if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
@@ -122,3 +129,5 @@ def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True
         raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")
     if isinstance(eps2, (int, float)) and not (math.isfinite(eps2) and eps2 >= 0):
         raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {eps2!r}")
+    if isinstance(color_tol, (int, float)) and (isinstance(color_tol, bool) or not (math.isfinite(color_tol) and color_tol >= 0)):
+        raise ValueError(f"color_tol must be a finite number >= 0 (0: no colour test), got {color_tol!r}")

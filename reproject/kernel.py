@@ -212,7 +212,7 @@ def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) 
     offset = jnp.where(sel, n, 0)  # forward pair: frame t + 1's colour; backward pair: frame t's
     look = bilinear_flat if params.color_filter == "bilinear" else nearest_flat
     cross = look(buf.colors, h, w, pos, offset)
-    sh = compose(vis, a, fwd.color, bwd.color, cross)
+    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol)
     return Shading(sh.rgb.reshape(h, w, 3), sh.fail.reshape(h, w), sh.source.reshape(h, w))
 
 

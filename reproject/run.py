@@ -41,7 +41,7 @@ def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
 def params_record(params: SearchFields, fallback) -> dict:
     """The search parameters under their config keys (plain values), and the fallback."""
     rec = {config_key(f): getattr(params, f.name) for f in dataclasses.fields(SearchFields)}
-    rec.update(eps1=float(params.eps1), eps2=float(params.eps2))
+    rec.update(eps1=float(params.eps1), eps2=float(params.eps2), color_tol=float(params.color_tol))
     rec["fallback"] = fallback if isinstance(fallback, str) else "callback"
     return rec
 

@@ -1,0 +1,106 @@
+"""The blend's colour-consistency test (SearchParams.color_tol): it marks failed exactly the blended pixels
+whose two I-frame colours disagree, keeps their blended colour, and hands exactly them to a re-render."""
+import numpy as np
+import pytest
+
+from frames.exr import FrameBuffers
+from reproject import blend
+from reproject.interpolate import interpolate
+from reproject.params import SearchParams
+from reproject.synthetic import LayeredScene
+
+H, W = 32, 48
+SHIFT = (2.0, -2.0)  # pixels per interval: at alpha = 1/2 every search ends on a pixel centre (exact lookups)
+
+
+def _disagree_np(c_t, c_t1):
+    """The rule's quantity, written out in float64 numpy (independent of blend.color_disagree)."""
+    c_t, c_t1 = np.asarray(c_t, np.float64), np.asarray(c_t1, np.float64)
+    return np.max(np.abs(c_t - c_t1) / np.sqrt((0.5 * (c_t + c_t1)) ** 2 + 0.01), axis=-1)
+
+
+def _shadowed_pair(light_change=0.1, shadow=0.3):
+    """Translating background, the whole scene 10 % brighter at t + 1 (the light moved a little) and a
+    shadow that appears in frame t + 1 over a rectangle of its pixels (it does not follow the surface)."""
+    sc = LayeredScene(height=H, width=W, bg_shift=SHIFT, light_change=light_change)
+    prev, nxt = sc.frames()
+    rgb1 = nxt.rgb.copy()
+    rgb1[8:20, 14:30] *= shadow
+    return prev, FrameBuffers(rgb1, nxt.depth, None, nxt.bwd)
+
+
+def _expected(prev, nxt, tol):
+    """Pixels both searches reach (sources p -/+ SHIFT/2 on screen) whose colour pair disagrees."""
+    sx, sy = int(SHIFT[0] / 2), int(SHIFT[1] / 2)
+    y, x = np.mgrid[0:H, 0:W]
+    y0, x0, y1, x1 = y - sy, x - sx, y + sy, x + sx
+    inside = (y0 >= 0) & (y0 < H) & (x0 >= 0) & (x0 < W) & (y1 >= 0) & (y1 < H) & (x1 >= 0) & (x1 < W)
+    c_t = prev.rgb[np.clip(y0, 0, H - 1), np.clip(x0, 0, W - 1)]
+    c_t1 = nxt.rgb[np.clip(y1, 0, H - 1), np.clip(x1, 0, W - 1)]
+    return inside, inside & (_disagree_np(c_t, c_t1) > tol)
+
+
+@pytest.mark.parametrize("tol", [0.3, 0.8])
+def test_color_test_marks_exactly_the_disagreeing_pixels(tol):
+    prev, nxt = _shadowed_pair()
+    off = interpolate(prev, nxt, 2, SearchParams(color_tol=0.0))[0]
+    on = interpolate(prev, nxt, 2, SearchParams(color_tol=tol))[0]
+    both, want = _expected(prev, nxt, tol)
+    assert want.sum() > 50 and (both & ~want).sum() > 200  # the case has pixels on both sides of the test
+    # Without the test: every pixel both searches reach is blended, nothing else fails there.
+    assert np.all(np.isin(off.source[both], [blend.BLEND_FORWARD, blend.BLEND_BACKWARD]))
+    assert not (off.source == blend.COLOR_REJECTED).any()
+    rejected = on.source == blend.COLOR_REJECTED
+    np.testing.assert_array_equal(rejected, want)
+    np.testing.assert_array_equal(on.fail, off.fail | want)  # rejected pixels are failed, nothing else changes
+    np.testing.assert_array_equal(on.source[~want], off.source[~want])
+    np.testing.assert_array_equal(on.rgb, off.rgb)  # the compiled frame keeps the blend there
+
+
+def test_uniform_light_change_below_tolerance_marks_nothing():
+    """A 10 % brighter frame everywhere (the blend follows it linearly) stays blended at tol 0.3; at 0.05 every
+    blended pixel bright enough to show it is rejected, as the numpy rule says."""
+    prev, nxt = _shadowed_pair(light_change=0.1, shadow=1.0)
+    off = interpolate(prev, nxt, 2, SearchParams())[0]
+    on = interpolate(prev, nxt, 2, SearchParams(color_tol=0.3))[0]
+    np.testing.assert_array_equal(on.fail, off.fail)
+    np.testing.assert_array_equal(on.source, off.source)
+    tight = interpolate(prev, nxt, 2, SearchParams(color_tol=0.05))[0]
+    _, want = _expected(prev, nxt, 0.05)
+    assert want.sum() > 100
+    np.testing.assert_array_equal(tight.source == blend.COLOR_REJECTED, want)
+
+
+def test_rerender_fallback_gets_exactly_the_rejected_and_failed_pixels():
+    prev, nxt = _shadowed_pair()
+    calls = []
+
+    def fallback(mask, alpha):
+        calls.append(mask.copy())
+        return np.full((H, W, 3), 7.0, np.float32)
+
+    base = interpolate(prev, nxt, 2, SearchParams(color_tol=0.3))[0]
+    out = interpolate(prev, nxt, 2, SearchParams(color_tol=0.3), fallback=fallback)[0]
+    assert len(calls) == 1
+    np.testing.assert_array_equal(calls[0], base.fail)
+    assert (base.source == blend.COLOR_REJECTED).sum() > 50
+    np.testing.assert_array_equal(out.rgb[base.fail], 7.0)
+    np.testing.assert_array_equal(out.rgb[~base.fail], base.rgb[~base.fail])
+
+
+def test_color_disagree_matches_numpy_and_is_off_at_zero():
+    rng = np.random.default_rng(0)
+    c0 = rng.uniform(0, 2, (500, 3)).astype(np.float32)
+    c1 = (c0 * rng.uniform(0.5, 1.5, (500, 3))).astype(np.float32)
+    for tol in (0.1, 0.4):
+        got = np.asarray(blend.color_disagree(c0, c1, tol))
+        d = _disagree_np(c0, c1)
+        keep = np.abs(d - tol) > 1e-5  # float32 against float64 at the threshold itself
+        np.testing.assert_array_equal(got[keep], (d > tol)[keep])
+    assert not np.asarray(blend.color_disagree(c0, c1, 0.0)).any()
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_bad_color_tol_is_one_line_error(bad):
+    with pytest.raises(ValueError, match="color_tol"):
+        SearchParams(color_tol=bad)
