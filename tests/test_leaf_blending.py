@@ -101,24 +101,79 @@ def test_continuous_across_the_split_plane():
     assert jumps[1e-4][0] < 0.02 * ub
 
 
+def _host_slots(pairs, L, plan, num_rows):
+    """Reference: the host grouping of (point, leaf) pairs the renderer used before the device path
+    (a stable numpy sort by leaf into the plan's tiles, ensemble._sorted_slots)."""
+    order, flat, tile_leaf, tiles_per = ensemble._sorted_slots(pairs.leaf_of, L, plan.tile, plan.n_tiles)
+    src = np.full(plan.n_tiles * plan.tile, num_rows, np.int32)
+    src[flat] = pairs.row[order]
+    slot_w = np.zeros(plan.n_tiles * plan.tile, np.float32)
+    slot_w[flat] = pairs.weight[order]
+    return src, slot_w, tile_leaf, int(tiles_per.sum())
+
+
+def test_stable_ranks_equal_a_stable_sort():
+    rng = np.random.default_rng(11)
+    for K, P in ((5, 64), (58, 4096), (300, 2048)):
+        key = rng.integers(0, K, P).astype(np.int32)
+        key[: P // 3] = K - 1  # a long run of one key across blocks
+        rank, counts = (np.asarray(a) for a in ensemble._stable_ranks(jax.numpy.asarray(key), K))
+        order = np.argsort(key, kind="stable")
+        ref = np.empty(P, np.int64)
+        ref[order] = np.arange(P) - (np.cumsum(np.bincount(key, minlength=K)) - np.bincount(key, minlength=K))[key[order]]
+        np.testing.assert_array_equal(rank, ref)
+        np.testing.assert_array_equal(counts, np.bincount(key, minlength=K))
+
+
+def test_device_slots_equal_the_host_grouping():
+    m = _model(_irregular_tree(), seed=6)
+    N = 3000
+    X = _points(N, seed=7)
+    active = np.random.default_rng(8).random(N) < 0.8
+    slots = ensemble.blend_slots(m, X, active)
+    pairs = partition.blend_lookup(m.tree, ensemble.model_blend_table(m), X[:, :3], rows=np.flatnonzero(active))
+    src, w, tl, n_used = _host_slots(pairs, m.num_leaves, slots.plan, N)
+    np.testing.assert_array_equal(np.asarray(slots.src), src)
+    np.testing.assert_array_equal(np.asarray(slots.slot_w), w)
+    np.testing.assert_array_equal(np.asarray(slots.tile_leaf), tl)
+    assert int(slots.n_used) == n_used
+    assert int(slots.boundary) == pairs.boundary and int(slots.extra) == pairs.row.size - active.sum()
+    pred = ensemble.predict_slots(m, X, slots, active)
+    assert np.all(pred[~active] == 0)
+    np.testing.assert_allclose(pred[active], np.asarray(ensemble.predict_blended(m, X))[active], rtol=1e-6, atol=1e-7)
+
+
+def test_pairs_beyond_the_room_redo_the_frame(caplog):
+    """Room 1 (no slot for any extra pair): the frame is redone with the room it needs, never
+    evaluated with pairs missing."""
+    m = _model(_irregular_tree(), seed=10)
+    X = _points(1024, seed=12)
+    active = np.ones(len(X), bool)
+    tight = ensemble.blend_slots(m, X, active, room=1)
+    assert tight.extra_cap == 0 and int(tight.extra) > 0
+    with caplog.at_level("WARNING", logger="rrf.model.ensemble"):
+        pred = ensemble.predict_slots(m, X, tight, active)
+    assert "redoing the frame" in caplog.text
+    np.testing.assert_array_equal(pred, ensemble.predict_slots(m, X, ensemble.blend_slots(m, X, active), active))
+
+
 def test_static_shapes_no_retrace_for_more_boundary_points():
     m = _model(_irregular_tree(), seed=5)
-    table = ensemble.model_blend_table(m)
     N = 2048
-    plan = ensemble.blend_plan(N, m.num_leaves)
-    ensemble.predict_rows_blended(m, _points(N, seed=9), partition.blend_lookup(m.tree, table, _points(N, seed=9)[:, :3]), plan)
-    before = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
+    X0 = _points(N, seed=9)
+    ensemble.predict_slots(m, X0, ensemble.blend_slots(m, X0, np.ones(N, bool)), np.ones(N, bool))
+    before = (ensemble._blended_kernel._cache_size(), ensemble._blend_slots._cache_size())
     counts = []
     for spread in (0.1, 0.5, 1.0):  # many, some, few points near the x = 0 plane
         rng = np.random.default_rng(int(spread * 100))
         X = rng.uniform(-1, 1, (N, 6)).astype(np.float32)
         X[:, 0] = rng.normal(0.0, spread, N).clip(-1, 1)  # crowd the x = 0 plane
-        rows = np.flatnonzero(rng.random(N) < 0.9).astype(np.int32)
-        pairs = partition.blend_lookup(m.tree, table, X[:, :3], rows=rows)
-        assert pairs.row.size <= plan.rows  # within the plan's room (beyond it: one more compile)
-        ensemble.predict_rows_blended(m, X, pairs, plan)
-        counts.append(pairs.boundary)
-    after = (ensemble._blended_kernel._cache_size(), partition._blend_weights._cache_size())
+        active = rng.random(N) < 0.9
+        slots = ensemble.blend_slots(m, X, active)
+        assert int(slots.extra) <= slots.extra_cap  # within the plan's room (beyond it: one more compile)
+        ensemble.predict_slots(m, X, slots, active)
+        counts.append(int(slots.boundary))
+    after = (ensemble._blended_kernel._cache_size(), ensemble._blend_slots._cache_size())
     assert len(set(counts)) == 3  # different numbers of boundary points ...
     assert after == before  # ... no new trace
 

@@ -26,6 +26,7 @@ threshold alone.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from functools import partial
@@ -41,6 +42,8 @@ try:  # tqdm is a declared dependency; keep working without it
     from tqdm.auto import tqdm
 except Exception:  # pragma: no cover
     tqdm = None
+
+_log = logging.getLogger(__name__)
 
 
 @partial(
@@ -327,6 +330,7 @@ def predict_rows(model: RRFModel, X, leaf_rows: np.ndarray, rows: np.ndarray, pl
 
 BLEND_WIDTH = 1.0  # render-time blend ramps, as a fraction of the training overlap (renderer default)
 BLEND_ROOM = 2  # pair capacity of the blended plan, in rows: enough unless most points blend 2+ leaves
+RANK_BLOCK = 32  # elements per block of the device counting sort (_stable_ranks)
 
 
 def blend_plan(rows: int, num_leaves: int, room: int = BLEND_ROOM) -> StaticPlan:
@@ -336,48 +340,123 @@ def blend_plan(rows: int, num_leaves: int, room: int = BLEND_ROOM) -> StaticPlan
     return static_plan(int(rows) * int(room), num_leaves, tile)
 
 
-def pair_slots(pairs, L: int, plan: StaticPlan, num_rows: int):
-    """Host-side grouping of (point, leaf) pairs (:class:`partition.BlendPairs`) by leaf like
-    :func:`grouping_indices`. Returns (src (n_tiles * tile,) row of each slot, num_rows for an
-    empty one; slot_w (n_tiles * tile,) the pair's weight, 0 when empty; tile_leaf; n_used)."""
-    order, flat, tile_leaf, tiles_per = _sorted_slots(pairs.leaf_of, L, plan.tile, plan.n_tiles)
-    src = np.full(plan.n_tiles * plan.tile, num_rows, np.int32)
-    src[flat] = pairs.row[order]
-    slot_w = np.zeros(plan.n_tiles * plan.tile, np.float32)
-    slot_w[flat] = pairs.weight[order]
-    return src, slot_w, tile_leaf, int(tiles_per.sum())
+def _stable_ranks(key, K: int):
+    """(rank (P,), counts (K,)) of int keys in [0, K) (P a multiple of RANK_BLOCK): rank[i] = the
+    elements before i with the same key, i.e. a stable counting sort's position within its key, on
+    the device without a sort (XLA's CPU sort of 131k keys costs ~7 ms). Blocks of RANK_BLOCK:
+    ranks inside a block by pairwise comparison, per-block key counts by a one-hot sum, their
+    exclusive prefix over blocks by an associative scan (~2 ms for 131k keys on 2 cores)."""
+    b = RANK_BLOCK
+    kb = key.reshape(-1, b)
+    before = jnp.arange(b)[None, :] < jnp.arange(b)[:, None]  # [i, j]: j before i
+    within = jnp.sum((kb[:, :, None] == kb[:, None, :]) & before[None], axis=2, dtype=jnp.int32)
+    hist = jnp.sum(kb[:, :, None] == jnp.arange(K, dtype=key.dtype)[None, None], axis=1, dtype=jnp.int32)
+    start = jax.lax.associative_scan(jnp.add, hist, axis=0) - hist
+    return (jnp.take_along_axis(start, kb, axis=1) + within).reshape(-1), jnp.sum(hist, axis=0)
 
 
-def predict_rows_blended(model: RRFModel, X, pairs, plan: StaticPlan | None = None,
-                         lights=None, colors=None, light_col: int = -1) -> jax.Array:
-    """Leaf-blended prediction (N, 3) of the rows of X that ``pairs`` (:func:`partition.blend_lookup`)
-    covers, with static shapes (other rows 0). Only pairs with weight > 0 go through a network; a
-    row whose only pair is its own leaf (weight 1) equals :func:`predict_rows`' output exactly.
-    ``plan``: :func:`blend_plan` for N rows; when the pairs exceed its room, the plan of room
-    ceil(pairs / N) is used (one more compile)."""
+def _device_slots(leaf_of, row, weight, L: int, tile: int, n_tiles: int, num_rows: int):
+    """Device twin of :func:`grouping_indices` for (row, leaf, weight) pairs (leaf_of == L: no pair):
+    (src (n_tiles * tile,) row of each slot, num_rows for an empty one; slot_w the pair's weight, 0
+    when empty; tile_leaf (n_tiles,); n_used tiles). A leaf's pairs keep their order, so the layout
+    equals the host grouping's slot for slot."""
+    pad = -leaf_of.shape[0] % RANK_BLOCK
+    key = jnp.concatenate([leaf_of, jnp.full(pad, L, leaf_of.dtype)])
+    rank, counts = _stable_ranks(key, L + 1)
+    rank = rank[: leaf_of.shape[0]]
+    tiles_per = (counts[:L] + tile - 1) // tile
+    ends = jnp.cumsum(tiles_per)
+    n_used = ends[-1]
+    ok = leaf_of < L
+    slot = jnp.where(ok, (ends - tiles_per)[jnp.minimum(leaf_of, L - 1)] * tile + rank, n_tiles * tile)
+    src = jnp.full(n_tiles * tile, num_rows, jnp.int32).at[slot].set(row, mode="drop")
+    slot_w = jnp.zeros(n_tiles * tile, weight.dtype).at[slot].set(weight, mode="drop")
+    t = jnp.arange(n_tiles, dtype=jnp.int32)
+    tile_leaf = jnp.where(t < n_used, jnp.searchsorted(ends, t, side="right"), 0).astype(jnp.int32)
+    return src, slot_w, tile_leaf, n_used.astype(jnp.int32)
+
+
+class BlendSlots(NamedTuple):
+    """A frame's blended evaluation plan on the device (:func:`blend_slots`): the slot arrays of
+    :func:`_device_slots`, the boundary points weighed and the extra pairs found (``extra`` > the
+    room's ``extra_cap`` means pairs are missing: :func:`predict_slots` then redoes the frame with
+    more room), and the plan they were made for."""
+
+    src: jax.Array
+    slot_w: jax.Array
+    tile_leaf: jax.Array
+    n_used: jax.Array
+    boundary: jax.Array
+    extra: jax.Array
+    plan: StaticPlan
+    extra_cap: int
+    width: float
+
+
+@partial(jax.jit, static_argnames=("chunk", "extra_cap", "tile", "n_tiles"))
+def _blend_slots(tree, table, points, active, chunk: int, extra_cap: int, tile: int, n_tiles: int):
+    d = partition.blend_pairs(tree, table, points, active, extra_cap, chunk)
+    src, slot_w, tile_leaf, n_used = _device_slots(d.leaf_of, d.row, d.weight, table.lo.shape[0], tile, n_tiles,
+                                                   points.shape[0])
+    return src, slot_w, tile_leaf, n_used, d.boundary, d.extra
+
+
+def _device_table(table: partition.BlendTable) -> partition.BlendTable:
+    """The table's arrays on the device once (the renderer passes them every frame)."""
+    return jax.tree_util.tree_map(jnp.asarray, table)
+
+
+def blend_slots(model: RRFModel, X, active, width: float = BLEND_WIDTH, room: int = BLEND_ROOM) -> BlendSlots:
+    """The leaf-blended grouping of the rows of X (N, D) where ``active`` (N,) bool, all on the
+    device in one jitted program (lookup, boundary weights, pairs, counting sort into tiles): no host
+    round trip before :func:`predict_slots`. Room for ``room`` pairs per row (:func:`blend_plan`);
+    shapes depend on (N, room, the model) only, so frames of one size never recompile."""
     N = X.shape[0]
-    plan = plan or blend_plan(N, model.num_leaves)
-    if pairs.row.size > plan.rows:
-        plan = blend_plan(N, model.num_leaves, -(-pairs.row.size // max(N, 1)) + 1)
-    src, slot_w, tile_leaf, n_used = pair_slots(pairs, model.num_leaves, plan, N)
+    plan = blend_plan(N, model.num_leaves, room)
+    table = model_blend_table(model, width, device=True)
+    extra_cap = plan.rows - N
+    out = _blend_slots(model.tree, table, jnp.asarray(X)[:, :3], jnp.asarray(active, bool), chunk=partition.BLEND_CHUNK,
+                       extra_cap=extra_cap, tile=plan.tile, n_tiles=plan.n_tiles)
+    return BlendSlots(*out, plan=plan, extra_cap=extra_cap, width=float(width))
+
+
+def predict_slots(model: RRFModel, X, slots: BlendSlots, active, lights=None, colors=None,
+                  light_col: int = -1) -> np.ndarray:
+    """Leaf-blended prediction (N, 3) on the host of the active rows of X (others 0) from
+    :func:`blend_slots`. Only pairs with weight > 0 go through a network; a row whose only pair is
+    its own leaf (weight 1) equals :func:`predict_rows`' output bit for bit. When the frame found
+    more pairs than its room holds (``slots.extra`` > ``extra_cap``, read with the result), the frame
+    is redone with the room it needs (one more compile, logged): no pair is ever dropped."""
     lights, colors = _no_lights(lights, colors)
-    return _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
-                           src, slot_w, tile_leaf, np.int32(n_used), X, lights, colors, clip=model.clip,
-                           light_col=light_col, chunk=plan.chunk)
+    pred = _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
+                           slots.src, slots.slot_w, slots.tile_leaf, slots.n_used, X, lights, colors, clip=model.clip,
+                           light_col=light_col, chunk=slots.plan.chunk)
+    out, extra = jax.device_get((pred, slots.extra))
+    if int(extra) > slots.extra_cap:
+        N = X.shape[0]
+        room = -(-(N + int(extra)) // max(N, 1))
+        _log.warning("leaf blending: %d extra pairs exceed the room of %d pairs per row; redoing the frame with "
+                     "room %d (one more compile)", int(extra), slots.plan.rows // max(N, 1), room)
+        again = blend_slots(model, X, active, slots.width, room)
+        return predict_slots(model, X, again, active, lights, colors, light_col)
+    return out
 
 
-_BLEND_TABLES: dict = {}  # (id(tree), overlap, width) -> (tree, table): built once per model, not per frame
+_BLEND_TABLES: dict = {}  # (id(tree), overlap, width, device) -> (tree, table): built once per model, not per frame
 
 
-def model_blend_table(model: RRFModel, width: float = 1.0) -> partition.BlendTable:
-    """The model's :class:`partition.BlendTable`: ramps of ``width`` times its training overlap.
-    Memoised per (tree, overlap, width): the renderer asks for it every frame (the entry keeps its
-    tree alive, so an id is never reused while its entry exists; at most 8 entries are kept)."""
-    key = (id(model.tree), float(model.overlap), float(width))
+def model_blend_table(model: RRFModel, width: float = 1.0, device: bool = False) -> partition.BlendTable:
+    """The model's :class:`partition.BlendTable`: ramps of ``width`` times its training overlap
+    (``device``: its arrays on the device). Memoised per (tree, overlap, width): the renderer asks
+    for it every frame (the entry keeps its tree alive, so an id is never reused while its entry
+    exists; at most 8 entries are kept)."""
+    key = (id(model.tree), float(model.overlap), float(width), bool(device))
     hit = _BLEND_TABLES.get(key)
     if hit is not None and hit[0] is model.tree:
         return hit[1]
     table = partition.blend_table(model.tree, model.overlap, width)
+    if device:
+        table = _device_table(table)
     if len(_BLEND_TABLES) >= 8:
         _BLEND_TABLES.clear()
     _BLEND_TABLES[key] = (model.tree, table)
@@ -389,8 +468,10 @@ def predict_blended(model: RRFModel, X, width: float = 1.0) -> jax.Array:
     X = jnp.asarray(X, jnp.float32)
     if X.shape[0] == 0:
         return jnp.zeros((0, 3), jnp.float32)
-    pairs = partition.blend_lookup(model.tree, model_blend_table(model, width), X[:, :3])
-    return predict_rows_blended(model, X, pairs)
+    active = np.ones(X.shape[0], bool)
+    if width <= 0 or model.overlap <= 0:  # no ramps: every point alone in its leaf
+        return predict_grouped(model, X)
+    return jnp.asarray(predict_slots(model, X, blend_slots(model, X, active, width), active))
 
 
 def predict_grouped(model: RRFModel, X, tile: int | None = None) -> jax.Array:

@@ -207,7 +207,9 @@ class BlendTable(NamedTuple):
     (L, 3), candidates nbr (L, C) int32 (the leaf itself first, then every leaf whose support
     intersects its closed box, padded with -1), the root box rlo, rhi (3,). Every leaf whose support
     contains a point of leaf l's closed box is among l's candidates, so the blended set is the same
-    from both sides of a split plane (continuity)."""
+    from both sides of a split plane (continuity). The device lookup uses per-zone lists instead
+    (:func:`zone_tables`): ``ibox`` (L, 6) the inner boxes (ilo, ihi of :func:`inner_margins`),
+    ``zcand`` (L * 27, Cz) and ``zbox`` (L * 27, Cz, 9)."""
 
     lo: np.ndarray
     hi: np.ndarray
@@ -215,8 +217,10 @@ class BlendTable(NamedTuple):
     nbr: np.ndarray
     rlo: np.ndarray
     rhi: np.ndarray
-    cbox: np.ndarray  # (L, C, 9) the candidates' lo, hi, delta per leaf (_candidate_boxes)
     inner: tuple | None = None  # (ilo, ihi) of inner_margins
+    ibox: np.ndarray | None = None
+    zcand: np.ndarray | None = None
+    zbox: np.ndarray | None = None
 
 
 def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
@@ -238,9 +242,10 @@ def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
     r, c = np.nonzero(touch)
     pos = np.arange(r.size) - np.searchsorted(r, r)  # rank of each neighbour within its row
     nbr[r, 1 + pos] = c
-    t = BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32), None)
-    t = t._replace(cbox=_candidate_boxes(t))
-    return t._replace(inner=inner_margins(t))
+    t = BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32))
+    ilo, ihi = inner_margins(t)
+    zcand, zbox = zone_tables(t, ilo, ihi)
+    return t._replace(inner=(ilo, ihi), ibox=np.concatenate([ilo, ihi], axis=1), zcand=zcand, zbox=zbox)
 
 
 def _smoothstep(t):
@@ -257,41 +262,53 @@ def _face_weights(p, lo, hi, d):
     return jnp.prod(rise * fall, axis=-1)
 
 
-def _candidate_boxes(table: BlendTable) -> np.ndarray:
-    """(L, C, 9) float32 per leaf and candidate: support box lo, hi and ramp half-width delta; an
-    empty slot is a far-away box (weight 0 everywhere). One contiguous row per leaf, so the jitted
-    weights gather one row per point instead of 9 * C scattered values."""
-    c = np.maximum(table.nbr, 0)
-    box = np.concatenate([table.lo[c], table.hi[c], table.delta[c]], axis=2).astype(np.float32)
-    empty = table.nbr < 0
-    box[empty] = np.r_[np.full(3, 3e38), np.full(3, -3e38), np.ones(3)].astype(np.float32)
-    return box
+ZONES = 27  # per leaf: 3 zones per axis (below the inner box, inside it, above it)
 
 
-BLEND_CHUNK = 2048  # boundary points per step of the weight kernel; steps beyond the count are skipped
+def zone_tables(table: BlendTable, ilo: np.ndarray, ihi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(zcand (L * 27, Cz) int32, zbox (L * 27, Cz, 9) float32): per leaf and zone, the leaves whose
+    support can reach a point of the zone (the leaf itself first, the others in ``nbr`` order, -1
+    padding) and their support boxes (lo, hi, delta; a padding slot is a far-away box).
+
+    Along each axis a point of leaf l (clamped to the root box, so inside l's closed box) is in zone
+    0 when p <= ilo, else 2 when p >= ihi, else 1 (:func:`zone_of`); the zones' closed boxes
+    [lo, ilo], [ilo, ihi], [ihi, hi] (clipped to the leaf) hold every point sent there. A candidate
+    enters a zone's list when its open support meets the zone's closed box (a closed box where its
+    ramp is 0), so every leaf with a weight > 0 at a point is in the point's list: exact, and the
+    lists are short (8 at most on the 57-leaf cornell_glossy model, against 26 candidates per leaf)
+    because a point near one face never meets the neighbours across the others."""
+    lo, hi, d, nbr = table.lo, table.hi, table.delta, table.nbr
+    L, C = nbr.shape
+    zl = np.stack([lo, np.maximum(lo, ilo), np.maximum(lo, ihi)], axis=1)  # (L, 3 zones, 3 axes)
+    zh = np.stack([np.minimum(hi, ilo), np.minimum(hi, ihi), hi], axis=1)
+    zi = np.stack(np.unravel_index(np.arange(ZONES), (3, 3, 3)), axis=1)  # (27, 3) zone per axis
+    zlo = zl[:, zi, np.arange(3)]  # (L, 27, 3)
+    zhi = zh[:, zi, np.arange(3)]
+    c = np.maximum(nbr, 0)
+    cl, ch, cd = lo[c][:, None], hi[c][:, None], d[c][:, None]  # (L, 1, C, 3)
+    a, b = zlo[:, :, None], zhi[:, :, None]  # (L, 27, 1, 3)
+    meets = np.where(cd > 0, (cl - cd < b) & (ch + cd > a), (cl <= b) & (ch >= a)).all(axis=3)
+    meets &= (nbr >= 0)[:, None, :]
+    meets[:, :, 0] = True  # the own leaf: always a pair (weight >= 1/8 in its closed box)
+    counts = meets.sum(axis=2).reshape(-1)
+    Cz = int(counts.max(initial=1))
+    zcand = np.full((L * ZONES, Cz), -1, np.int32)
+    r, k = np.nonzero(meets.reshape(L * ZONES, C))  # row-major: candidates keep their nbr order
+    pos = np.arange(r.size) - np.searchsorted(r, r)
+    zcand[r, pos] = nbr.reshape(L, 1, C).repeat(ZONES, axis=1).reshape(L * ZONES, C)[r, k]
+    z = np.maximum(zcand, 0)
+    zbox = np.concatenate([lo[z], hi[z], d[z]], axis=2).astype(np.float32)
+    zbox[zcand < 0] = np.r_[np.full(3, 3e38), np.full(3, -3e38), np.ones(3)].astype(np.float32)
+    return zcand, zbox
 
 
-@partial(jax.jit, static_argnames=("chunk",))
-def _blend_weights(cbox, nbr, rlo, rhi, points, leaf0, rows, n_rows, chunk: int):
-    """(cap, C) normalised weights of the candidates of points[rows[i]] (rows padded to a static
-    capacity, a multiple of ``chunk``); steps at or beyond ``n_rows`` are skipped (zeros)."""
-    C = cbox.shape[1]
+def zone_of(p, ib):
+    """(...,) int32 zone (0..26) of clamped points p (..., 3) in leaves with inner boxes ib (..., 6)."""
+    z = jnp.where(p <= ib[..., :3], 0, jnp.where(p >= ib[..., 3:], 2, 1))
+    return z[..., 0] * 9 + z[..., 1] * 3 + z[..., 2]
 
-    def step(args):
-        i, r = args
 
-        def active(_):
-            p = jnp.clip(points[r], rlo, rhi)[:, None, :]
-            b = cbox[leaf0[r]]  # (chunk, C, 9): one row gather per point
-            w = _face_weights(p, b[..., 0:3], b[..., 3:6], b[..., 6:9])
-            total = jnp.sum(w, axis=1, keepdims=True)
-            # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
-            return jnp.where(w == total, 1.0, w / total)
-
-        return jax.lax.cond(i * chunk < n_rows, active, lambda _: jnp.zeros((chunk, C), points.dtype), None)
-
-    nc = rows.shape[0] // chunk
-    return jax.lax.map(step, (jnp.arange(nc, dtype=jnp.int32), rows.reshape(nc, chunk))).reshape(-1, C)
+BLEND_CHUNK = 2048  # boundary points per step of the weight loop; the loop runs only over the steps in use
 
 
 def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
@@ -326,6 +343,82 @@ def _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth:
     return lf, jnp.all((p > b[:, :3]) & (p < b[:, 3:]), axis=1)
 
 
+class DevicePairs(NamedTuple):
+    """Leaf blending of N points on the device, static shapes (:func:`blend_pairs`): ``leaf`` (N,)
+    each point's own leaf; the (point, leaf, weight) pairs in N + E slots: slot i < N is point i's
+    own pair (leaf_of = L, i.e. no pair, for an inactive point), slots N.. the other leaves of the
+    boundary points in point order (leaf_of = L where unused); ``boundary`` (scalar) the points
+    weighed; ``extra`` (scalar) the other pairs found, which may exceed E (then the pairs beyond E
+    are missing: the caller must check and redo with more room, never use the result)."""
+
+    leaf: jax.Array
+    row: jax.Array
+    leaf_of: jax.Array
+    weight: jax.Array
+    boundary: jax.Array
+    extra: jax.Array
+
+
+@partial(jax.jit, static_argnames=("depth", "chunk", "extra_cap"))
+def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, points, active, depth: int,
+                 chunk: int, extra_cap: int):
+    N = points.shape[0]
+    L = ibox.shape[0]
+    Cz = zcand.shape[1]
+    lf, inside = _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth=depth)
+    own_key = jnp.where(active, lf, L).astype(jnp.int32)
+    own_w = jnp.ones(N, points.dtype)
+    e_row = jnp.full(extra_cap, N, jnp.int32)
+    e_leaf = jnp.full(extra_cap, L, jnp.int32)
+    e_w = jnp.zeros(extra_cap, points.dtype)
+    if Cz == 1:  # no leaf's support reaches another: every point is alone
+        z = jnp.zeros((), jnp.int32)
+        return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e_row]),
+                           jnp.concatenate([own_key, e_leaf]), jnp.concatenate([own_w, e_w]), z, z)
+    boundary = active & ~inside
+    nb = jnp.sum(boundary, dtype=jnp.int32)
+    cap = -(-N // chunk) * chunk
+    bidx = jnp.nonzero(boundary, size=cap, fill_value=N)[0].astype(jnp.int32)  # boundary points first
+    p_all = jnp.clip(points, rlo, rhi)
+    lane = jnp.arange(chunk, dtype=jnp.int32)
+
+    def step(i, carry):
+        own_w, e_row, e_leaf, e_w, ne = carry
+        r = jax.lax.dynamic_slice(bidx, (i * chunk,), (chunk,))
+        ok = i * chunk + lane < nb
+        rc = jnp.minimum(r, N - 1)
+        p, lr = p_all[rc], lf[rc]
+        key = lr * ZONES + zone_of(p, ibox[lr])
+        b = zbox[key]  # (chunk, Cz, 9): one row gather per point
+        w = _face_weights(p[:, None, :], b[..., 0:3], b[..., 3:6], b[..., 6:9])
+        total = jnp.sum(w, axis=1, keepdims=True)
+        # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
+        w = jnp.where(w == total, 1.0, w / total)
+        own_w = own_w.at[jnp.where(ok, r, N)].set(w[:, 0], mode="drop")
+        m = ((w[:, 1:] > 0) & ok[:, None]).reshape(-1)
+        pos = ne + jnp.cumsum(m, dtype=jnp.int32) - m  # point order, then candidate order
+        dst = jnp.where(m & (pos < extra_cap), pos, extra_cap)
+        e_row = e_row.at[dst].set(jnp.repeat(r, Cz - 1), mode="drop")
+        e_leaf = e_leaf.at[dst].set(zcand[key][:, 1:].reshape(-1), mode="drop")
+        e_w = e_w.at[dst].set(w[:, 1:].reshape(-1), mode="drop")
+        return own_w, e_row, e_leaf, e_w, ne + jnp.sum(m, dtype=jnp.int32)
+
+    steps = (nb + chunk - 1) // chunk  # a traced trip count: the unused steps do not run
+    own_w, e_row, e_leaf, e_w, ne = jax.lax.fori_loop(0, steps, step, (own_w, e_row, e_leaf, e_w, jnp.int32(0)))
+    return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e_row]),
+                       jnp.concatenate([own_key, e_leaf]), jnp.concatenate([own_w, e_w]), nb, ne)
+
+
+def blend_pairs(tree: KDTree, table: BlendTable, points, active, extra_cap: int, chunk: int = BLEND_CHUNK) -> DevicePairs:
+    """The :class:`DevicePairs` of ``points`` (N, 3) (device or host), of the points where ``active``
+    (N,) bool: one jitted program (lookup, inner-box test, zone weights of the boundary points,
+    compaction of their other pairs into ``extra_cap`` slots), no host round trip. Shapes depend on
+    (N, extra_cap, the table) only; the cost of the weights on the number of boundary points."""
+    return _blend_pairs(tree.axis, tree.split, tree.left, tree.right, tree.leaf, table.ibox, table.zbox, table.zcand,
+                        table.rlo, table.rhi, jnp.asarray(points, jnp.float32), jnp.asarray(active, bool),
+                        depth=tree.depth, chunk=int(chunk), extra_cap=int(extra_cap))
+
+
 class BlendPairs(NamedTuple):
     """Leaf blending of N points (host numpy): ``leaf`` (N,) each point's own leaf; the (point,
     leaf) pairs of the points asked for: ``row`` (P,) point index (each point's own pair first, in
@@ -343,35 +436,21 @@ class BlendPairs(NamedTuple):
 
 def blend_lookup(tree: KDTree, table: BlendTable, points, rows=None, chunk: int = BLEND_CHUNK) -> BlendPairs:
     """Each point's own leaf (:func:`lookup`) and its (leaf, weight) pairs, for the points ``rows``
-    (sorted indices; None: all). Points inside their leaf's inner box (:func:`inner_margins`) get
-    the single pair (own leaf, 1) on the host; the others (boundary points) are compacted into a
-    static capacity of N rows and weighed by the jitted kernel over their C candidates, skipping
-    the unused chunks: shapes depend on (N, C) only, cost on the boundary count. Exact: every leaf
-    whose support contains a point is among its candidates (no cap)."""
+    (sorted indices; None: all), on the host: :func:`blend_pairs` with room for every pair
+    (diagnostics and tests; the renderer keeps the pairs on the device). Exact: every leaf whose
+    support contains a point is in its zone's list (no cap)."""
     points = jnp.asarray(points, jnp.float32)
     N = points.shape[0]
-    rows = np.arange(N, dtype=np.int32) if rows is None else np.asarray(rows, np.int32)
-    ilo, ihi = table.inner if table.inner is not None else inner_margins(table)
-    leaf_d, inside = _lookup_inner(tree.axis, tree.split, tree.left, tree.right, tree.leaf,
-                                   np.concatenate([ilo, ihi], axis=1), table.rlo, table.rhi, points, depth=tree.depth)
-    leaf, inside = np.asarray(leaf_d), np.asarray(inside)
-    lr = leaf[rows]
-    pos = np.flatnonzero(~inside[rows]) if table.nbr.shape[1] > 1 else np.zeros(0, np.int64)
-    b = rows[pos]
-    cap = -(-max(N, 1) // chunk) * chunk
-    padded = np.zeros(cap, np.int32)
-    padded[: b.size] = b
-    w = np.asarray(_blend_weights(table.cbox, table.nbr, table.rlo, table.rhi, points, leaf_d, padded,
-                                  np.int32(b.size), chunk=chunk))[: b.size]
-    # every point's own pair (weight 1 inside its inner box), then the boundary points' other leaves
-    own_w = np.ones(rows.size, np.float32)
-    own_w[pos] = w[:, 0]
-    bi, ci = np.nonzero(w[:, 1:] > 0)
-    ci += 1
-    row = np.concatenate([rows, b[bi]])
-    leaf_of = np.concatenate([lr, table.nbr[lr[pos[bi]], ci]]).astype(np.int32)
-    weight = np.concatenate([own_w, w[bi, ci]])
-    return BlendPairs(leaf, row, leaf_of, weight, int(b.size))
+    active = np.ones(N, bool) if rows is None else np.isin(np.arange(N), np.asarray(rows))
+    cap = max(1, N * (table.zcand.shape[1] - 1))
+    d = jax.device_get(blend_pairs(tree, table, points, active, cap, chunk))
+    if int(d.extra) > cap:  # pragma: no cover - the room holds every candidate of every point
+        raise AssertionError(f"blend_lookup: {int(d.extra)} pairs for {cap} slots")
+    own = np.flatnonzero(active)
+    ext = N + np.arange(int(d.extra))
+    keep = np.concatenate([own, ext])
+    return BlendPairs(np.asarray(d.leaf), d.row[keep], d.leaf_of[keep].astype(np.int32), d.weight[keep],
+                      int(d.boundary))
 
 
 def support_count(table: BlendTable, points, leaf) -> np.ndarray:
