@@ -73,13 +73,12 @@ def predict_from_leaves(model, X, leaf, lights=None, colors=None, light_col: int
 def predict_frame(model, X, leaf, hit, lights=None, colors=None, light_col: int = -1, plan=None, pairs=None):
     """The rrf stage with static shapes: X (H*W, D) every pixel, leaf (H*W,) their leaves (host or
     device), hit (H*W,) bool the pixels to shade. Returns (H*W, 3) on the host, 0 where not hit.
-    ``pairs`` (:class:`partition.BlendPairs` of the hit rows): blend the leaves (leaf unused)."""
-    rows = np.flatnonzero(hit).astype(np.int32)
+    ``pairs`` (:class:`ensemble.BlendSlots` of the hit rows, on the device): blend the leaves (leaf unused)."""
     if pairs is not None:
-        pred = ensemble.predict_rows_blended(model, X, pairs, plan,
-                                             None if lights is None else np.asarray(lights, np.float32),
-                                             None if colors is None else np.asarray(colors, np.float32), light_col)
-        return np.where(hit[:, None], np.asarray(pred), np.float32(0.0))
+        pred = ensemble.predict_slots(model, X, pairs, hit, None if lights is None else np.asarray(lights, np.float32),
+                                      None if colors is None else np.asarray(colors, np.float32), light_col)
+        return np.where(hit[:, None], pred, np.float32(0.0))
+    rows = np.flatnonzero(hit).astype(np.int32)
     plan = plan or ensemble.static_plan(X.shape[0], model.num_leaves)
     pred = ensemble.predict_rows(model, X, np.asarray(leaf)[rows], rows, plan,
                                  None if lights is None else np.asarray(lights, np.float32),
@@ -190,10 +189,10 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
             sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
         X = jax.device_put(Xh)
         pairs = None
-        if blend > 0 and model.overlap > 0:
-            pairs = partition.blend_lookup(model.tree, ensemble.model_blend_table(model, blend), X[:, :3],
-                                           rows=np.flatnonzero(rows_hit))
-            leaf = pairs.leaf
+        if blend > 0 and model.overlap > 0:  # lookup, weights and pair grouping stay on the device
+            pairs = ensemble.blend_slots(model, X, rows_hit, blend)
+            jax.block_until_ready(pairs.src)
+            leaf = None
         else:
             leaf = np.asarray(partition.lookup(model.tree, X[:, :3]))
         t3 = time.perf_counter()
