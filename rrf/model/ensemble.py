@@ -345,13 +345,15 @@ def _stable_ranks(key, K: int):
     elements before i with the same key, i.e. a stable counting sort's position within its key, on
     the device without a sort (XLA's CPU sort of 131k keys costs ~7 ms). Blocks of RANK_BLOCK:
     ranks inside a block by pairwise comparison, per-block key counts by a one-hot sum, their
-    exclusive prefix over blocks by an associative scan (~2 ms for 131k keys on 2 cores)."""
+    exclusive prefix over blocks by an associative scan (~3 ms for 131k keys on 2 cores, loaded)."""
     b = RANK_BLOCK
     kb = key.reshape(-1, b)
     before = jnp.arange(b)[None, :] < jnp.arange(b)[:, None]  # [i, j]: j before i
     within = jnp.sum((kb[:, :, None] == kb[:, None, :]) & before[None], axis=2, dtype=jnp.int32)
     hist = jnp.sum(kb[:, :, None] == jnp.arange(K, dtype=key.dtype)[None, None], axis=1, dtype=jnp.int32)
-    start = jax.lax.associative_scan(jnp.add, hist, axis=0) - hist
+    # barriers: without them XLA fuses the comparisons into every consumer and recomputes them (8x slower on CPU)
+    hist, within = jax.lax.optimization_barrier((hist, within))
+    start = jax.lax.optimization_barrier(jax.lax.associative_scan(jnp.add, hist, axis=0) - hist)
     return (jnp.take_along_axis(start, kb, axis=1) + within).reshape(-1), jnp.sum(hist, axis=0)
 
 
@@ -369,8 +371,10 @@ def _device_slots(leaf_of, row, weight, L: int, tile: int, n_tiles: int, num_row
     n_used = ends[-1]
     ok = leaf_of < L
     slot = jnp.where(ok, (ends - tiles_per)[jnp.minimum(leaf_of, L - 1)] * tile + rank, n_tiles * tile)
-    src = jnp.full(n_tiles * tile, num_rows, jnp.int32).at[slot].set(row, mode="drop")
-    slot_w = jnp.zeros(n_tiles * tile, weight.dtype).at[slot].set(weight, mode="drop")
+    # one scatter of (row, weight bits) pairs instead of two
+    both = jnp.broadcast_to(jnp.array([num_rows, 0], jnp.int32), (n_tiles * tile, 2)).at[slot].set(
+        jnp.stack([row, jax.lax.bitcast_convert_type(weight, jnp.int32)], axis=1), mode="drop")
+    src, slot_w = both[:, 0], jax.lax.bitcast_convert_type(both[:, 1], weight.dtype)
     t = jnp.arange(n_tiles, dtype=jnp.int32)
     tile_leaf = jnp.where(t < n_used, jnp.searchsorted(ends, t, side="right"), 0).astype(jnp.int32)
     return src, slot_w, tile_leaf, n_used.astype(jnp.int32)

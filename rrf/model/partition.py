@@ -368,22 +368,22 @@ def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, po
     lf, inside = _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth=depth)
     own_key = jnp.where(active, lf, L).astype(jnp.int32)
     own_w = jnp.ones(N, points.dtype)
-    e_row = jnp.full(extra_cap, N, jnp.int32)
-    e_leaf = jnp.full(extra_cap, L, jnp.int32)
-    e_w = jnp.zeros(extra_cap, points.dtype)
+    # the extra pairs as int32 triples (row, leaf, weight bits): one scatter per step instead of three
+    e = jnp.broadcast_to(jnp.array([N, L, 0], jnp.int32), (extra_cap, 3))
     if Cz == 1:  # no leaf's support reaches another: every point is alone
         z = jnp.zeros((), jnp.int32)
-        return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e_row]),
-                           jnp.concatenate([own_key, e_leaf]), jnp.concatenate([own_w, e_w]), z, z)
+        return _pairs(lf, own_key, own_w, e, z, z)
     boundary = active & ~inside
     nb = jnp.sum(boundary, dtype=jnp.int32)
     cap = -(-N // chunk) * chunk
-    bidx = jnp.nonzero(boundary, size=cap, fill_value=N)[0].astype(jnp.int32)  # boundary points first
+    # boundary points first, in point order (a scan and a scatter: cheaper than jnp.nonzero on CPU)
+    at = jax.lax.associative_scan(jnp.add, boundary.astype(jnp.int32)) - 1
+    bidx = jnp.full(cap, N, jnp.int32).at[jnp.where(boundary, at, cap)].set(jnp.arange(N, dtype=jnp.int32), mode="drop")
     p_all = jnp.clip(points, rlo, rhi)
     lane = jnp.arange(chunk, dtype=jnp.int32)
 
     def step(i, carry):
-        own_w, e_row, e_leaf, e_w, ne = carry
+        own_w, e, ne = carry
         r = jax.lax.dynamic_slice(bidx, (i * chunk,), (chunk,))
         ok = i * chunk + lane < nb
         rc = jnp.minimum(r, N - 1)
@@ -394,19 +394,27 @@ def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, po
         total = jnp.sum(w, axis=1, keepdims=True)
         # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
         w = jnp.where(w == total, 1.0, w / total)
+        w = jax.lax.optimization_barrier(w)  # computed once, not fused into each of its consumers
         own_w = own_w.at[jnp.where(ok, r, N)].set(w[:, 0], mode="drop")
         m = ((w[:, 1:] > 0) & ok[:, None]).reshape(-1)
-        pos = ne + jnp.cumsum(m, dtype=jnp.int32) - m  # point order, then candidate order
+        mi = m.astype(jnp.int32)
+        pos = ne + jax.lax.associative_scan(jnp.add, mi) - mi  # point order, then candidate order
         dst = jnp.where(m & (pos < extra_cap), pos, extra_cap)
-        e_row = e_row.at[dst].set(jnp.repeat(r, Cz - 1), mode="drop")
-        e_leaf = e_leaf.at[dst].set(zcand[key][:, 1:].reshape(-1), mode="drop")
-        e_w = e_w.at[dst].set(w[:, 1:].reshape(-1), mode="drop")
-        return own_w, e_row, e_leaf, e_w, ne + jnp.sum(m, dtype=jnp.int32)
+        upd = jnp.stack([jnp.repeat(r, Cz - 1), zcand[key][:, 1:].reshape(-1),
+                         jax.lax.bitcast_convert_type(w[:, 1:].reshape(-1), jnp.int32)], axis=1)
+        e = e.at[dst].set(upd, mode="drop")
+        return own_w, e, ne + jnp.sum(mi)
 
     steps = (nb + chunk - 1) // chunk  # a traced trip count: the unused steps do not run
-    own_w, e_row, e_leaf, e_w, ne = jax.lax.fori_loop(0, steps, step, (own_w, e_row, e_leaf, e_w, jnp.int32(0)))
-    return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e_row]),
-                       jnp.concatenate([own_key, e_leaf]), jnp.concatenate([own_w, e_w]), nb, ne)
+    own_w, e, ne = jax.lax.fori_loop(0, steps, step, (own_w, e, jnp.int32(0)))
+    return _pairs(lf, own_key, own_w, e, nb, ne)
+
+
+def _pairs(lf, own_key, own_w, e, nb, ne) -> DevicePairs:
+    N = lf.shape[0]
+    return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e[:, 0]]),
+                       jnp.concatenate([own_key, e[:, 1]]),
+                       jnp.concatenate([own_w, jax.lax.bitcast_convert_type(e[:, 2], own_w.dtype)]), nb, ne)
 
 
 def blend_pairs(tree: KDTree, table: BlendTable, points, active, extra_cap: int, chunk: int = BLEND_CHUNK) -> DevicePairs:
