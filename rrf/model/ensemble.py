@@ -61,7 +61,7 @@ class RRFModel:
     out_mean (L, 3), out_scale (L,): radiance = net(x_n) * out_scale + out_mean;
     attributes: ((name, width), ...) of X's columns; hidden: hidden layer sizes; clip: input clip;
     overlap: each leaf trained on its box grown by this fraction of its extent per side (the region
-    render-time leaf blending may use, :func:`predict_rows_blended`; 0: no blending).
+    render-time leaf blending may use, :func:`blend_slots`; 0: no blending).
     """
 
     tree: partition.KDTree
