@@ -18,6 +18,15 @@ Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and bac
   highlight, or the I-frames' own errors differing) the blend is wrong by up to half the difference.
   The test bounds that worst case in the relMSE metric's own terms (its + 0.01 regulariser), so
   color_tol = 2 * sqrt(r) keeps blended pixels whose worst-case relMSE is at most r.
+- silhouette test (``reject_silhouettes``): a pixel shown with one direction's colour alone (the nearer
+  of two surfaces, or the only converged search) whose surface is missing from the other I-frame where
+  its own motion puts it (that frame's nearest texel at q^f + V^f_t[q^f], resp. q^b + V^b_{t+1}[q^b], on
+  the screen and farther, not the same surface by eps2) is marked failed (code SILHOUETTE). That is an
+  edge crossing the pixel centre between the I-frames (the floor's front edge receding off a pixel as the
+  camera moves): at t + alpha either surface may be the one seen, and "nearer wins" is a guess. A true
+  occluder arriving over a pixel is seen in both I-frames at its own landing position, so it is kept.
+  The hit's depth at t + alpha stands in for its depth at the other frame (an error of the depth change
+  over the interval, well inside eps2 here).
 - one converged: that one alone; none: failed, filled by the fallback. Built in here are the
   "residual" fallback, the lower-residual direction's own colour, and "farther", the own colour of
   the direction whose search ended on the farther surface (ties by residual), for disocclusions; a
@@ -35,6 +44,7 @@ from .search import SearchResult
 # Codes of the ``source`` map: where each pixel's colour came from.
 BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD, FAILED = 0, 1, 2, 3, 4
 COLOR_REJECTED = 5  # both converged on the same surface, the colours disagree (color_tol): failed, blend kept
+SILHOUETTE = 6  # shown from one direction whose surface the other I-frame lacks there (reject_silhouettes): failed
 
 
 class Shading(NamedTuple):
@@ -96,26 +106,48 @@ def color_disagree(c_t, c_t1, color_tol) -> jnp.ndarray:
     return (tol > 0) & (jnp.max(d, axis=-1) > tol)
 
 
-def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0) -> Shading:
+def missing_at_landing(z_hit, z_landing, landing_inside, eps2) -> jnp.ndarray:
+    """(...) bool: the other I-frame shows something farther than the hit's surface at the hit's landing
+    position (on the screen), not the same surface by eps2: that surface is absent there."""
+    return landing_inside & (z_landing > z_hit) & ~depth_agree(z_hit, z_landing, eps2)
+
+
+def silhouette_mask(vis: Visibility, fwd_depth, bwd_depth, land_f, land_b, height: int, width: int, eps2,
+                    lookup_f, lookup_b) -> jnp.ndarray:
+    """Pixels shown from one direction alone whose surface is missing from the other I-frame (module
+    docstring). ``land_*``: landing positions q + V[q].xy of each direction's hit in the other frame;
+    ``lookup_f(pos)`` / ``lookup_b(pos)``: nearest depth of frame t + 1 / frame t there (one gather each)."""
+    use_f = vis.only_f
+    land = jnp.where(use_f[..., None], land_f, land_b)
+    z_land = jnp.where(use_f, lookup_f(land), lookup_b(land))
+    x, y = land[..., 0], land[..., 1]
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    z_hit = jnp.where(use_f, fwd_depth, bwd_depth)
+    return (vis.only_f | vis.only_b) & missing_at_landing(z_hit, z_land, inside, eps2)
+
+
+def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0, silhouette=None) -> Shading:
     """The B-frame colour from the decisions and three colours per pixel: I_t[q^f], I_{t+1}[q^b] and
     ``cross`` = I_{t+1}[q^f + V^f_t[q^f]] where the forward pair is the better one, else
     I_t[q^b + V^b_{t+1}[q^b]] (only the blend reads it, so one lookup per pixel serves both pairs).
     ``color_tol`` > 0: blended pixels whose pair of colours disagree (:func:`color_disagree`) are
-    marked failed (source COLOR_REJECTED) and keep the blend's colour."""
+    marked failed (source COLOR_REJECTED) and keep the blend's colour. ``silhouette`` (bool, optional;
+    :func:`silhouette_mask`): those pixels are marked failed (source SILHOUETTE) and keep their colour."""
     a = jnp.asarray(alpha, c0_f.dtype)
     w = lambda m: m[..., None]
     c_t = jnp.where(w(vis.fwd_better), c0_f, cross)  # the blend's frame-t colour
     c_t1 = jnp.where(w(vis.fwd_better), cross, c1_b)  # and its frame-(t + 1) colour
     blend = (1.0 - a) * c_t + a * c_t1
     rejected = vis.use_blend & color_disagree(c_t, c_t1, color_tol)
+    sil = jnp.zeros_like(vis.fail) if silhouette is None else (silhouette & (vis.only_f | vis.only_b))
     fallback = jnp.where(w(vis.pick_f), c0_f, c1_b)
     rgb = jnp.where(w(vis.use_blend), blend, jnp.where(w(vis.only_f), c0_f, jnp.where(w(vis.only_b), c1_b, fallback)))
     source = jnp.select(
-        [rejected, vis.use_blend & vis.fwd_better, vis.use_blend, vis.only_f, vis.only_b],
-        [COLOR_REJECTED, BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
+        [rejected, sil, vis.use_blend & vis.fwd_better, vis.use_blend, vis.only_f, vis.only_b],
+        [COLOR_REJECTED, SILHOUETTE, BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
         FAILED,
     ).astype(jnp.int32)
-    return Shading(rgb=rgb, fail=vis.fail | rejected, source=source)
+    return Shading(rgb=rgb, fail=vis.fail | rejected | sil, source=source)
 
 
 def shade(
@@ -131,6 +163,9 @@ def shade(
     color_filter: str = "bilinear",
     fill: str = "residual",
     color_tol=0.0,
+    z0: jnp.ndarray | None = None,
+    z1: jnp.ndarray | None = None,
+    reject_silhouettes: bool = False,
 ) -> Shading:
     """Combine the two searches into the B-frame colour (see module docstring)."""
     look = bilinear if color_filter == "bilinear" else nearest
@@ -139,4 +174,13 @@ def shade(
     c1_b = look(rgb1, bwd.pos)  # I_{t+1}[q^b]
     c1_f = look(rgb1, fwd.pos + bilinear(vf[..., :2], fwd.pos))  # I_{t+1}[q^f + V^f_t[q^f]]
     c0_b = look(rgb0, bwd.pos + bilinear(vb[..., :2], bwd.pos))  # I_t[q^b + V^b_{t+1}[q^b]]
-    return compose(vis, alpha, c0_f, c1_b, jnp.where(vis.fwd_better[..., None], c1_f, c0_b), color_tol)
+    sil = None
+    if reject_silhouettes:
+        if z0 is None or z1 is None:
+            raise ValueError("reject_silhouettes needs both I-frames' depths z0, z1")
+        h, w = z0.shape
+        land_f = fwd.pos + bilinear(vf[..., :2], fwd.pos)
+        land_b = bwd.pos + bilinear(vb[..., :2], bwd.pos)
+        sil = silhouette_mask(vis, fwd.depth, bwd.depth, land_f, land_b, h, w, eps2,
+                              lambda q: nearest(z1, q), lambda q: nearest(z0, q))
+    return compose(vis, alpha, c0_f, c1_b, jnp.where(vis.fwd_better[..., None], c1_f, c0_b), color_tol, sil)

@@ -78,6 +78,10 @@ class SearchFields:
         callback shades it; without one it keeps the blend. 0 (default) switches the test off: with
         only the built-in fill there is nothing better to show. The main job sets it
         (configs/animate.yaml; its trade curve: README, "The main job on this machine").
+    reject_silhouettes: mark failed the pixels shown from one direction alone whose surface the other
+        I-frame lacks where its motion puts it (an edge crossing the pixel centre between the I-frames;
+        reproject.blend), so a re-render callback shades them; one nearest depth lookup per pixel. Off by
+        default for the same reason as color_tol; the main job turns it on.
 
     A field's config key (``reproject.KEY``) is its name unless its metadata names another.
     """
@@ -93,11 +97,13 @@ class SearchFields:
     extra_seeds: ExtraSeeds = ExtraSeeds.where_needed
     nearest_iterations: int = 0
     color_tol: float = 0.0
+    reject_silhouettes: bool = False
 
     def __post_init__(self):
         # Static fields are always plain Python values; eps may be tracers inside jit (then unchecked).
         check_search_params(self.eps1, self.eps2, self.iterations, self.plain, self.dual, self.latest, self.color_filter,
-                            self.fill, self.extra_seeds, self.nearest_iterations, self.color_tol)
+                            self.fill, self.extra_seeds, self.nearest_iterations, self.color_tol,
+                            self.reject_silhouettes)
         for name in ("color_filter", "fill", "extra_seeds"):  # plain strings in the pytree metadata and records
             object.__setattr__(self, name, str(getattr(self, name)))
 
@@ -108,7 +114,8 @@ def config_key(f: dataclasses.Field) -> str:
 
 
 def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True, latest=True, color_filter="bilinear",
-                        fill="residual", extra_seeds="where_needed", nearest_iterations=0, color_tol=0.0) -> None:
+                        fill="residual", extra_seeds="where_needed", nearest_iterations=0, color_tol=0.0,
+                        reject_silhouettes=False) -> None:
     """ValueError (one line) for values SearchParams does not accept; traced eps values are not checked."""
     if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
@@ -129,5 +136,7 @@ def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True
         raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")
     if isinstance(eps2, (int, float)) and not (math.isfinite(eps2) and eps2 >= 0):
         raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {eps2!r}")
+    if not isinstance(reject_silhouettes, bool):
+        raise ValueError(f"reject_silhouettes must be true or false, got {reject_silhouettes!r}")
     if isinstance(color_tol, (int, float)) and (isinstance(color_tol, bool) or not (math.isfinite(color_tol) and color_tol >= 0)):
         raise ValueError(f"color_tol must be a finite number >= 0 (0: no colour test), got {color_tol!r}")

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .blend import Shading, classify, compose, depth_agree
+from .blend import Shading, classify, compose, depth_agree, silhouette_mask
 from .params import SearchParams
 from .sample import bilinear_flat, corners, lerp2, nearest_flat, pixel_centers
 from .search import seed_choice
@@ -72,6 +72,10 @@ def pack(rgb, z, v) -> jnp.ndarray:
     h, w = z.shape
     return jnp.concatenate([v[..., :2], z[..., None], v[..., 2:3], rgb, jnp.zeros((h, w, 1), rgb.dtype)],
                            -1).reshape(h * w, 8)
+
+
+#: pack()'s depth column (shade_pass's silhouette test reads it; keep it with the layout).
+PACK_DEPTH = 2
 
 
 def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
@@ -212,7 +216,12 @@ def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) 
     offset = jnp.where(sel, n, 0)  # forward pair: frame t + 1's colour; backward pair: frame t's
     look = bilinear_flat if params.color_filter == "bilinear" else nearest_flat
     cross = look(buf.colors, h, w, pos, offset)
-    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol)
+    sil = None
+    if params.reject_silhouettes:  # blend.silhouette_mask: one nearest depth fetch per pixel in the other frame
+        sil = silhouette_mask(vis, fwd.depth, bwd.depth, fwd.pos + fwd.vq, bwd.pos + bwd.vq, h, w, params.eps2,
+                              lambda q: nearest_flat(buf.pb[:, PACK_DEPTH], h, w, q),
+                              lambda q: nearest_flat(buf.pf[:, PACK_DEPTH], h, w, q))
+    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil)
     return Shading(sh.rgb.reshape(h, w, 3), sh.fail.reshape(h, w), sh.source.reshape(h, w))
 
 

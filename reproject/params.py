@@ -19,7 +19,7 @@ from .checks import COLOR_FILTERS, EXTRA_SEEDS, FILLS, SearchFields, check_searc
     jax.tree_util.register_dataclass,
     data_fields=["eps1", "eps2", "color_tol"],
     meta_fields=["iterations", "plain", "dual", "latest", "color_filter", "fill", "extra_seeds",
-                 "nearest_iterations"],
+                 "nearest_iterations", "reject_silhouettes"],
 )
 @dataclasses.dataclass(frozen=True)
 class SearchParams(SearchFields):

@@ -104,3 +104,58 @@ def test_color_disagree_matches_numpy_and_is_off_at_zero():
 def test_bad_color_tol_is_one_line_error(bad):
     with pytest.raises(ValueError, match="color_tol"):
         SearchParams(color_tol=bad)
+
+
+# ---- silhouette test (SearchParams.reject_silhouettes) ----
+
+
+def _sampled_edges():
+    """A static box (depth 5) over a background (depth 10), flows zero, whose sampled extent changes between
+    the I-frames: its right column (x = 30) is lost at t + 1 (an edge receding past the pixel centres) and a
+    column on its left (x = 9) is gained (an edge arriving)."""
+    rng = np.random.default_rng(1)
+    rgb0 = rng.uniform(0.2, 1.0, (H, W, 3)).astype(np.float32)
+    rgb1 = rgb0.copy()
+    z0 = np.full((H, W), 10.0, np.float32)
+    z0[6:26, 10:31] = 5.0
+    z1 = np.full((H, W), 10.0, np.float32)
+    z1[6:26, 9:30] = 5.0
+    flow = np.zeros((H, W, 3), np.float32)
+    want = np.zeros((H, W), bool)
+    want[6:26, 30] = want[6:26, 9] = True
+    return FrameBuffers(rgb0, z0, flow, None), FrameBuffers(rgb1, z1, None, flow), want
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_silhouette_rule_marks_exactly_the_edge_pixels(n):
+    prev, nxt, want = _sampled_edges()
+    for off, on in zip(interpolate(prev, nxt, n, SearchParams()), interpolate(prev, nxt, n, SearchParams(reject_silhouettes=True))):
+        assert not off.fail.any()  # everything converges: the edges show the nearer surface
+        np.testing.assert_array_equal(off.source[want] >= blend.ONLY_FORWARD, True)
+        np.testing.assert_array_equal(on.source == blend.SILHOUETTE, want)
+        np.testing.assert_array_equal(on.fail, want)
+        np.testing.assert_array_equal(on.rgb, off.rgb)
+
+
+def test_silhouette_rule_keeps_an_occluder_moving_on_pixel_centres():
+    """A box moving 2 px per interval over a static background: at alpha = 1/2 its every point lands on the
+    box in the other frame, so nothing is a receding edge (arriving and leaving box edges stay as they were)."""
+    sc = LayeredScene(height=H, width=W, fg_box=(10, 8, 26, 22), fg_velocity=(2.0, 0.0), fg_depth=5.0)
+    prev, nxt = sc.frames()
+    off = interpolate(prev, nxt, 2, SearchParams())[0]
+    on = interpolate(prev, nxt, 2, SearchParams(reject_silhouettes=True))[0]
+    assert (off.source >= blend.ONLY_FORWARD).sum() > 20  # there are pixels shown from one side
+    assert not (on.source == blend.SILHOUETTE).any()
+    np.testing.assert_array_equal(on.fail, off.fail)
+
+
+def test_silhouette_rule_dense_reference_agrees():
+    """The dense reference kernel (reproject.dense) applies the same rule."""
+    from reproject.dense import frame_fn
+
+    prev, nxt, want = _sampled_edges()
+    import jax.numpy as jnp
+    z = jnp.zeros((H, W, 2), jnp.float32)
+    out = frame_fn(prev.rgb, prev.depth, prev.fwd, nxt.rgb, nxt.depth, nxt.bwd, 0.5, z, z, 0.0, 0.0,
+                   SearchParams(reject_silhouettes=True, latest=False))
+    np.testing.assert_array_equal(np.asarray(out.source) == blend.SILHOUETTE, want)
