@@ -2,9 +2,10 @@
 
 Computes what ``reproject.dense`` computes (the rules of search.py, init.py and blend.py) with
 fewer texel fetches per pixel:
-- packed buffers: each I-frame is one (H*W, 8) buffer (flow x, y, depth, flow z, r, g, b, 0), so the
-  final lookup of a search (flow xy bilinear for the residual, depth and flow z nearest, colour)
-  fetches the four texels around q once; the nearest texel is one of them (sample.corners).
+- packed buffers: each I-frame is one (H*W, 8) buffer (flow x, y, r, g, b, depth, flow z, 0), so the
+  final lookup of a search reads the interpolated channels (flow xy for the residual, colour) in one
+  bilinear fetch of the first five and depth and flow z in one fetch of the nearest texel, which is
+  one of the four corners (sample.corners); both fetches are materialised once (``materialize``).
 - the first plain iteration reads the flow at the pixel centre itself (bilinear there is that texel).
 - one cross-colour lookup per pixel (the better pair's other frame, both frames' colour stacked in
   one buffer) instead of one per direction.
@@ -68,14 +69,14 @@ class Buffers(NamedTuple):
 
 
 def pack(rgb, z, v) -> jnp.ndarray:
-    """(N, 8) buffer: flow x, flow y, depth, flow z, r, g, b, 0."""
+    """(N, 8) buffer: flow x, flow y, r, g, b (interpolated), depth, flow z (nearest), 0."""
     h, w = z.shape
-    return jnp.concatenate([v[..., :2], z[..., None], v[..., 2:3], rgb, jnp.zeros((h, w, 1), rgb.dtype)],
+    return jnp.concatenate([v[..., :2], rgb, z[..., None], v[..., 2:3], jnp.zeros((h, w, 1), rgb.dtype)],
                            -1).reshape(h * w, 8)
 
 
 #: pack()'s depth column (shade_pass's silhouette test reads it; keep it with the layout).
-PACK_DEPTH = 2
+PACK_DEPTH = 5
 
 
 def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
@@ -86,23 +87,36 @@ def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
                    pixel_centers(h, w, rgb0.dtype).reshape(n, 2))
 
 
+def materialize(tree, token):
+    """``tree`` computed once, into buffers: the body of a one-trip ``fori_loop`` whose trip count
+    depends on the traced scalar ``token`` (so XLA cannot unroll it away).
+
+    XLA's CPU backend fuses a gather into every consumer of its result and runs it again in each
+    (``optimization_barrier`` does not stop that: it is expanded before fusion); a gather of packed
+    rows with several consumers costs 2-3x a single fused one. A loop boundary is a real one."""
+    n = jnp.maximum(jnp.int32(1), (token > 0).astype(jnp.int32))
+    return jax.lax.fori_loop(0, n, lambda _, c: tree, jax.tree.map(jnp.zeros_like, tree))
+
+
 def final_lookup(packed, h, w, p, q, s, color_filter: str) -> Hit:
-    """One fetch of the four texels around q: residual, extrapolated depth, colour, flow at q."""
+    """The four texels around q, fetched once: residual, extrapolated depth, colour, flow at q.
+
+    The interpolated channels (flow xy, colour) come from one bilinear lookup of the packed rows'
+    first five channels, depth and flow z from one gather at the nearest corner's index (the same texel as ``nearest``:
+    the corner right where fu >= 0.5, down where fv >= 0.5), both materialised once."""
     c = corners(h, w, q)
-    t00, t01, t10, t11 = packed[c.k00], packed[c.k01], packed[c.k10], packed[c.k11]
-    vq = lerp2(t00[..., 0:2], t01[..., 0:2], t10[..., 0:2], t11[..., 0:2], c.fu, c.fv)
-    right, down = (c.fu >= 0.5)[..., None], (c.fv >= 0.5)[..., None]
-    near = jnp.where(down, jnp.where(right, t11, t10), jnp.where(right, t01, t00))
-    if color_filter == "bilinear":
-        color = lerp2(t00[..., 4:7], t01[..., 4:7], t10[..., 4:7], t11[..., 4:7], c.fu, c.fv)
-    else:
-        color = near[..., 4:7]
+    right, down = c.fu >= 0.5, c.fv >= 0.5
+    k_near = jnp.where(down, jnp.where(right, c.k11, c.k10), jnp.where(right, c.k01, c.k00))
+    near = packed[k_near][..., 2:7]  # r, g, b, depth, flow z of the nearest texel
+    li = slice(0, 5) if color_filter == "bilinear" else slice(0, 2)  # the interpolated channels
+    interp = lerp2(packed[c.k00, li], packed[c.k01, li], packed[c.k10, li], packed[c.k11, li], c.fu, c.fv)
+    near, interp = materialize((near, interp), s)
+    vq = interp[..., 0:2]
+    color = interp[..., 2:5] if color_filter == "bilinear" else near[..., 0:3]
     d = q + s * vq - p
     inside = (q[..., 0] >= 0) & (q[..., 0] < w) & (q[..., 1] >= 0) & (q[..., 1] < h)
     e = jnp.where(inside, jnp.hypot(d[..., 0], d[..., 1]), jnp.inf)
-    # Materialise the hit: otherwise XLA fuses the texel fetches into each of their many consumers
-    # (seed choice, selects, shading) and fetches them again for every one.
-    return Hit(*jax.lax.optimization_barrier((q, e, near[..., 2] + s * near[..., 3], inside, color, vq)))
+    return Hit(q, e, near[..., 3] + s * near[..., 4], inside, color, vq)
 
 
 def iterate(vflat, h, w, p, s, q, n_nearest: int, n_bilinear: int):
@@ -167,7 +181,7 @@ def needs_extra(fwd: Hit, bwd: Hit, params: SearchParams) -> jnp.ndarray:
 #: Capacities of the compacted extra-seed set, as fractions of the frame's pixels: a frame runs the
 #: extra seeds on the smallest bucket that holds its pixels (``lax.switch``; every bucket is compiled
 #: once, so a changing count never recompiles), at most 4x the work of an exact fit.
-BUCKETS = (1 / 64, 1 / 16, 1 / 4, 1.0)
+BUCKETS = (1 / 64, 1 / 16, 1 / 8, 1 / 4, 1.0)
 
 
 def bucket_sizes(n_pixels: int) -> tuple[int, ...]:
@@ -185,16 +199,22 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     n = h * w
     need = needs_extra(fwd, bwd, params)
     count = jnp.sum(need, dtype=jnp.int32)
+    # Each needed pixel's slot in the compacted list (jnp.nonzero keeps pixel order): the results are
+    # merged back by a gather at these slots, which XLA fuses into the select; a scatter into the
+    # full arrays would run row by row.
+    slot = jnp.cumsum(need, dtype=jnp.int32) - 1
 
     def run(size):
         def go():
-            idx = jnp.nonzero(need, size=size, fill_value=n)[0]  # the needed pixels, then n (dropped)
+            idx = jnp.nonzero(need, size=size, fill_value=n)[0]  # the needed pixels, then n (unused)
             ti = jnp.minimum(idx, n - 1)
+            at = jnp.clip(slot, 0, size - 1)
             out = []
             for h0, own, other, s, disp, scale in ((fwd, buf.pf, buf.pb, a, disp_f, sf), (bwd, buf.pb, buf.pf, 1.0 - a, disp_b, sb)):
                 cands = [Hit(*(x[ti] for x in h0))] + [_search(k, own, other, h, w, buf.p, ti, s, disp, scale, params) for k in rest]
                 best = _best(cands, params)
-                out.append(Hit(*(full.at[idx].set(b, mode="drop") for full, b in zip(h0, best))))
+                out.append(Hit(*(jnp.where(need.reshape(need.shape + (1,) * (full.ndim - 1)), b[at], full)
+                                 for full, b in zip(h0, best))))
             return tuple(out)
         return go
 
@@ -215,7 +235,7 @@ def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) 
     pos = jnp.where(sel[:, None], fwd.pos + fwd.vq, bwd.pos + bwd.vq)
     offset = jnp.where(sel, n, 0)  # forward pair: frame t + 1's colour; backward pair: frame t's
     look = bilinear_flat if params.color_filter == "bilinear" else nearest_flat
-    cross = look(buf.colors, h, w, pos, offset)
+    cross = materialize(look(buf.colors, h, w, pos, offset), a)  # one fused fetch, however many consumers
     sil = None
     if params.reject_silhouettes:  # blend.silhouette_mask: one nearest depth fetch per pixel in the other frame
         sil = silhouette_mask(vis, fwd.depth, bwd.depth, fwd.pos + fwd.vq, bwd.pos + bwd.vq, h, w, params.eps2,
