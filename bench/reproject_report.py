@@ -73,8 +73,11 @@ def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate"
                             "met": gap >= need})
     if timing:
         S = f"{timing['width']}x{timing['height']}"
-        out.append({"case": f"timing {S}", "target": "B-frame <= 5% of an RRF I-frame", "value": 100 * timing["ratio_vs_rrf"],
-                    "unit": f"% ({timing['bframe_ms']:.1f} / {timing['rrf_iframe_ms']:.1f} ms)", "met": timing["ratio_vs_rrf"] <= 0.05})
+        for limit in (0.10, 0.05):  # issue 12: at most 10 % (aim 5 %)
+            out.append({"case": f"timing {S}", "target": f"B-frame <= {100 * limit:.0f}% of an RRF I-frame",
+                        "value": 100 * timing["ratio_vs_rrf"],
+                        "unit": f"% ({timing['bframe_ms']:.1f} / {timing['rrf_iframe_ms']:.1f} ms)",
+                        "met": timing["ratio_vs_rrf"] <= limit})
         out.append({"case": f"timing {S}", "target": f"B-frame <= 0.1% of a path-traced reference ({timing['reference_spp']} spp)",
                     "value": 100 * timing["ratio_vs_reference"],
                     "unit": f"% ({timing['bframe_ms']:.1f} ms / {timing['reference_ms'] / 1e3:.1f} s)",
