@@ -112,6 +112,9 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         rs = [r for r in checked if r["kind"] == kind]
         if rs:
             by_kind[kind] = {m: float(np.mean([r[m] for r in rs])) for m in ("relmse", "psnr", "flip")}
+            # The same frames rendered by the RRF (for the B-frames: what reprojection costs in error).
+            by_kind[kind].update(rrf_relmse=float(np.mean([r["rrf_relmse"] for r in rs])),
+                                 rrf_psnr=float(np.mean([r["rrf_psnr"] for r in rs])))
     tm = train_metrics
     summary = {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
@@ -123,6 +126,9 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         "path_tracing_equal_error_fps": 1.0 / max(ee["seconds_at_target"], 1e-9),
         "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
         "mean_fail_fraction": float(np.mean([r.get("fail_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
+        "mean_color_rejected_fraction": float(np.mean([r.get("color_rejected_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
+        "mean_silhouette_fraction": float(np.mean([r.get("silhouette_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
+        "color_tol": float(kwargs.get("color_tol", 0.0)), "reject_silhouettes": bool(kwargs.get("reject_silhouettes", False)),
         "frames": recs, **dict(record),
     }
     files = {

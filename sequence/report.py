@@ -157,25 +157,34 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"{s['reference_noise_relmse']:.4f} (half the relMSE between two independent references), which is "
         "included in every error below. Mean over the checked frames:",
         "",
-        "| frames | relMSE | PSNR dB | FLIP |",
-        "|---|---|---|---|",
+        "| frames | relMSE | PSNR dB | FLIP | RRF render of the same frames: relMSE | PSNR dB |",
+        "|---|---|---|---|---|---|",
     ]
     for kind in ("I", "B"):
         if kind in s["error_by_kind"]:
             e = s["error_by_kind"][kind]
-            lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} |")
+            rrf = (f"{e['rrf_relmse']:.4f} | {e['rrf_psnr']:.2f}" if "rrf_relmse" in e else "- | -")
+            lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} | {rrf} |")
     lines += [
         "",
         f"![metrics]({files['plots']})",
         "",
         f"![error maps]({files['errors']})",
         "",
-        f"Mean B-frame fail fraction: {s['mean_fail_fraction']:.4%}.",
+        f"Mean B-frame fail fraction (pixels the fallback shaded): {s['mean_fail_fraction']:.4%}, of which "
+        f"{s.get('mean_color_rejected_fraction', 0.0):.4%} converged but failed the colour-consistency test "
+        f"(reproject.color_tol = {s.get('color_tol', 0.0):g}; 0 = off) and "
+        f"{s.get('mean_silhouette_fraction', 0.0):.4%} lay on an edge that crossed the pixel between the I-frames "
+        f"(reproject.reject_silhouettes = {str(s.get('reject_silhouettes', False)).lower()}).",
         "",
-        "The RRF is trained with every object at rest (as in the paper: dynamic light and view, static "
-        "geometry), so the moving object's indirect light is extrapolated: the error grows with its "
-        "displacement over the sequence (see the plot). B-frames add the reprojection error, which sits on "
-        "geometric edges and where surfaces were hidden in one I-frame.",
+        ("The RRF takes the moving object's pose as an input (declared movable: "
+         f"{', '.join(s['movable'])}), so its indirect light follows the motion. " if s.get("movable") else
+         "The RRF is trained with every object at rest (as in the paper: dynamic light and view, static "
+         "geometry), so the moving object's indirect light is extrapolated: the error grows with its "
+         "displacement over the sequence (see the plot). ")
+        + "B-frames add the reprojection error, which sits on geometric edges, where surfaces were hidden in "
+        "one I-frame, and where the shading changed between the I-frames (the moving light's shadows), which "
+        "the colour-consistency test hands to the renderer.",
         "",
     ]
     path = out_dir / "report.md"

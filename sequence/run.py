@@ -76,11 +76,15 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
 
     rerender: the B-frames' failed pixels are re-rendered by the RRF renderer at the B-frame's own
     state (:func:`rerender_fallback`; its time is part of the B-frame's ``ms`` and also reported as
-    ``fallback_ms``); False keeps reprojection's built-in fill. A checked frame's every-frame RRF
+    ``fallback_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts every pixel
+    the fallback shaded: no search converged, or (``search_params.color_tol`` > 0) the blend's two
+    colours disagreed (``color_rejected_fraction``), or (``reject_silhouettes``) an edge crossed the pixel
+    between the I-frames (``silhouette_fraction``). A checked frame's every-frame RRF
     render is timed too (``rrf_ms``, ``rrf_stages_ms``): with the I-frames, these are the RRF renders
     of frames in motion the report's rates come from."""
     from tqdm import tqdm
 
+    from reproject.blend import COLOR_REJECTED, SILHOUETTE
     from reproject.interpolate import interpolate
 
     out = Path(out_dir)
@@ -121,7 +125,9 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             f = a + bf.k
             shown[f] = bf.rgb
             records[f].update(ms=bf.ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
-                              fail_fraction=bf.fail_fraction, alpha=bf.alpha)
+                              fail_fraction=bf.fail_fraction, alpha=bf.alpha,
+                              color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
+                              silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)))
             ch = unstack(("R", "G", "B"), bf.rgb)
             ch["fail"] = bf.fail.astype(np.float32)
             write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
