@@ -212,7 +212,7 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
             out = []
             for h0, own, other, s, disp, scale in ((fwd, buf.pf, buf.pb, a, disp_f, sf), (bwd, buf.pb, buf.pf, 1.0 - a, disp_b, sb)):
                 cands = [Hit(*(x[ti] for x in h0))] + [_search(k, own, other, h, w, buf.p, ti, s, disp, scale, params) for k in rest]
-                best = _best(cands, params)
+                best = materialize(_best(cands, params), s)  # else XLA fuses the seed choice into the per-pixel merge
                 out.append(Hit(*(jnp.where(need.reshape(need.shape + (1,) * (full.ndim - 1)), b[at], full)
                                  for full, b in zip(h0, best))))
             return tuple(out)
