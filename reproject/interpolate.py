@@ -24,6 +24,7 @@ import numpy as np
 
 from frames.exr import FrameBuffers
 
+from .blend import FAILED
 from .kernel import interval_fn, latest_scales
 from .params import SearchParams
 
@@ -41,6 +42,22 @@ class BFrame(NamedTuple):
     fallback_ms: float
     source: np.ndarray  # (H, W) int32, blend.BLEND_FORWARD ... blend.FAILED
     extra_fraction: float = 0.0  # pixels that ran the extra seeds (reproject.kernel.extra_pass)
+
+    @property
+    def unconverged(self) -> np.ndarray:
+        """(H, W) bool: no search converged (the frame file's ``fail`` channel, DESIGN.md)."""
+        return self.source == FAILED
+
+    @property
+    def rejected(self) -> np.ndarray:
+        """(H, W) bool: a search converged but a rule (``color_tol``, ``reject_silhouettes``) marked the
+        pixel failed, so the fallback shaded it (the frame file's ``rejected`` channel)."""
+        return self.fail & (self.source != FAILED)
+
+    def frame_channels(self) -> dict:
+        """The frame file's channels: R, G, B, ``fail`` (no search converged) and ``rejected``."""
+        return {"R": self.rgb[..., 0], "G": self.rgb[..., 1], "B": self.rgb[..., 2],
+                "fail": self.unconverged.astype(np.float32), "rejected": self.rejected.astype(np.float32)}
 
 
 def check_n(n) -> int:

@@ -3,8 +3,8 @@
 ``run_interpolation(prev_path, next_path, n, out_dir, params)`` reads I-frame ``prev_path``
 (R, G, B, Z, fwd.*) and ``next_path`` (R, G, B, Z, bwd.*), validates everything (files,
 channels, values, sizes, n, params) before writing anything, then writes ``out_dir/b_K.exr``
-(R, G, B, fail) for K = 1..n-1 and ``out_dir/interpolate.json`` =
-{"n", "frames": [{"k", "alpha", "ms", "fail_fraction"}, ...], ...}; every file atomically, and
+(R, G, B, fail, rejected) for K = 1..n-1 and ``out_dir/interpolate.json`` =
+{"n", "frames": [{"k", "alpha", "ms", "fail_fraction", "rejected_fraction"}, ...], ...}; every file atomically, and
 on a failure while writing it removes what it wrote. Bad input raises ValueError (FrameFileError
 is one) with a one-line message. JAX is imported only after the frame files have been checked.
 """
@@ -87,7 +87,8 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
     frames = interpolate(prev, nxt, n, params, fallback=fallback)
     record = {
         "n": n,
-        "frames": [{"k": f.k, "alpha": f.alpha, "ms": f.ms, "fail_fraction": f.fail_fraction} for f in frames],
+        "frames": [{"k": f.k, "alpha": f.alpha, "ms": f.ms, "fail_fraction": float(np.mean(f.unconverged)),
+                    "rejected_fraction": float(np.mean(f.rejected))} for f in frames],
         "prev": str(prev_path), "next": str(next_path),
         "width": int(prev.depth.shape[1]), "height": int(prev.depth.shape[0]),
         "params": params_record(params, fallback),
@@ -101,7 +102,7 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
         out.mkdir(parents=True, exist_ok=True)
         for f in frames:
             path = out / f"b_{f.k}.exr"
-            write_frame(path, {"R": f.rgb[..., 0], "G": f.rgb[..., 1], "B": f.rgb[..., 2], "fail": f.fail.astype(np.float32)})
+            write_frame(path, f.frame_channels())
             written.append(path)
         _write_json_atomic(out / "interpolate.json", record)
     except BaseException:

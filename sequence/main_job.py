@@ -126,6 +126,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         "path_tracing_equal_error_fps": 1.0 / max(ee["seconds_at_target"], 1e-9),
         "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
         "mean_fail_fraction": float(np.mean([r.get("fail_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
+        "mean_rerendered_fraction": float(np.mean([r.get("rerendered_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
         "mean_color_rejected_fraction": float(np.mean([r.get("color_rejected_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
         "mean_silhouette_fraction": float(np.mean([r.get("silhouette_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
         "color_tol": float(kwargs.get("color_tol", 0.0)), "reject_silhouettes": bool(kwargs.get("reject_silhouettes", False)),

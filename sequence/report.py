@@ -171,7 +171,8 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         "",
         f"![error maps]({files['errors']})",
         "",
-        f"Mean B-frame fail fraction (pixels the fallback shaded): {s['mean_fail_fraction']:.4%}, of which "
+        f"Mean B-frame fraction of pixels the fallback shaded: {s.get('mean_rerendered_fraction', s['mean_fail_fraction']):.4%}: "
+        f"{s['mean_fail_fraction']:.4%} where no search converged, "
         f"{s.get('mean_color_rejected_fraction', 0.0):.4%} converged but failed the colour-consistency test "
         f"(reproject.color_tol = {s.get('color_tol', 0.0):g}; 0 = off) and "
         f"{s.get('mean_silhouette_fraction', 0.0):.4%} lay on an edge that crossed the pixel between the I-frames "

@@ -15,7 +15,6 @@ import numpy as np
 
 from frames import metrics
 from frames.exr import FrameBuffers, write_frame
-from frames.exr import unstack
 
 from bench.figures import save_png
 from bench.ladder import time_at_error
@@ -76,10 +75,11 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
 
     rerender: the B-frames' failed pixels are re-rendered by the RRF renderer at the B-frame's own
     state (:func:`rerender_fallback`; its time is part of the B-frame's ``ms`` and also reported as
-    ``fallback_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts every pixel
-    the fallback shaded: no search converged, or (``search_params.color_tol`` > 0) the blend's two
-    colours disagreed (``color_rejected_fraction``), or (``reject_silhouettes``) an edge crossed the pixel
-    between the I-frames (``silhouette_fraction``). A checked frame's every-frame RRF
+    ``fallback_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts the pixels where
+    no search converged (the frames' ``fail`` channel, DESIGN.md); ``rerendered_fraction`` every pixel
+    the fallback shaded: those, and the pixels a rule rejected (the ``rejected`` channel): the blend's two
+    colours disagreed (``search_params.color_tol`` > 0; ``color_rejected_fraction``) or an edge crossed the
+    pixel between the I-frames (``reject_silhouettes``; ``silhouette_fraction``). A checked frame's every-frame RRF
     render is timed too (``rrf_ms``, ``rrf_stages_ms``): with the I-frames, these are the RRF renders
     of frames in motion the report's rates come from."""
     from tqdm import tqdm
@@ -125,11 +125,10 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             f = a + bf.k
             shown[f] = bf.rgb
             records[f].update(ms=bf.ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
-                              fail_fraction=bf.fail_fraction, alpha=bf.alpha,
+                              fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
                               color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
                               silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)))
-            ch = unstack(("R", "G", "B"), bf.rgb)
-            ch["fail"] = bf.fail.astype(np.float32)
+            ch = bf.frame_channels()  # fail: no search converged (DESIGN.md); rejected: a rule's re-render
             write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
             bar.update(1)
     bar.close()

@@ -159,3 +159,31 @@ def test_silhouette_rule_dense_reference_agrees():
     out = frame_fn(prev.rgb, prev.depth, prev.fwd, nxt.rgb, nxt.depth, nxt.bwd, 0.5, z, z, 0.0, 0.0,
                    SearchParams(reject_silhouettes=True, latest=False))
     np.testing.assert_array_equal(np.asarray(out.source) == blend.SILHOUETTE, want)
+
+
+def test_frame_file_channels_keep_fail_for_unconverged_pixels(tmp_path):
+    # DESIGN.md: a frame file's `fail` is 1 where no search converged; pixels a rule rejected (and the
+    # fallback re-shaded) go to the added `rejected` channel, so the contract's meaning is unchanged.
+    from frames.exr import read_frame
+    from reproject.run import run_interpolation
+    from frames.exr import write_frame
+
+    prev, nxt = _shadowed_pair()
+    out = interpolate(prev, nxt, 2, SearchParams(color_tol=0.3))[0]
+    ch = out.frame_channels()
+    np.testing.assert_array_equal(ch["fail"] > 0, out.source == blend.FAILED)
+    np.testing.assert_array_equal(ch["rejected"] > 0, out.source == blend.COLOR_REJECTED)
+    np.testing.assert_array_equal((ch["fail"] > 0) | (ch["rejected"] > 0), out.fail)
+    assert (ch["rejected"] > 0).sum() > 50 and not ((ch["fail"] > 0) & (ch["rejected"] > 0)).any()
+    # The same through the interpolate command's writer.
+    pa, pb = tmp_path / "a.exr", tmp_path / "b.exr"
+    write_frame(pa, {"R": prev.rgb[..., 0], "G": prev.rgb[..., 1], "B": prev.rgb[..., 2], "Z": prev.depth,
+                     "fwd.X": prev.fwd[..., 0], "fwd.Y": prev.fwd[..., 1], "fwd.Z": prev.fwd[..., 2]})
+    write_frame(pb, {"R": nxt.rgb[..., 0], "G": nxt.rgb[..., 1], "B": nxt.rgb[..., 2], "Z": nxt.depth,
+                     "bwd.X": nxt.bwd[..., 0], "bwd.Y": nxt.bwd[..., 1], "bwd.Z": nxt.bwd[..., 2]})
+    rec = run_interpolation(pa, pb, 2, tmp_path / "out", SearchParams(color_tol=0.3))
+    got = read_frame(tmp_path / "out" / "b_1.exr", required=("R", "G", "B", "fail", "rejected"))
+    np.testing.assert_array_equal(got["fail"], ch["fail"])
+    np.testing.assert_array_equal(got["rejected"], ch["rejected"])
+    assert rec["frames"][0]["fail_fraction"] == pytest.approx(float(np.mean(ch["fail"] > 0)))
+    assert rec["frames"][0]["rejected_fraction"] == pytest.approx(float(np.mean(ch["rejected"] > 0)))
