@@ -69,6 +69,29 @@ def sequence_rates(recs: list, n: int) -> dict:
     }
 
 
+def fast_mode_summary(recs: list, rates: Mapping) -> dict:
+    """The B-frames made a second time with the rejection rules off (``alt_*`` records of
+    ``render_sequence``): effective fps with those B-frames and the same I-frames, their median ms and
+    fallback ms, and their mean relMSE on the checked B-frames beside the RRF renders of the same
+    frames (``rrf_relmse``); the shown mode's figures beside them for the report's table."""
+    from frames.timing import summarize
+
+    b = [r for r in recs if r["kind"] == "B"]
+    i_s = sum(r["ms"] for r in recs if r["kind"] == "I") / 1000.0
+    total_s = i_s + sum(r["alt_ms"] for r in b) / 1000.0
+    checked = [r for r in b if "alt_relmse" in r]
+    out = {"rules": "reject_silhouettes=false, color_tol=0 (only unconverged pixels re-rendered)",
+           "effective_fps": len(recs) / max(total_s, 1e-9), "bframe_ms": summarize([r["alt_ms"] for r in b]),
+           "bframe_fallback_ms": summarize([r["alt_fallback_ms"] for r in b]),
+           "mean_rerendered_fraction": float(np.mean([r["alt_rerendered_fraction"] for r in b])),
+           "shown_effective_fps": rates["effective_fps"], "rrf_every_frame_fps": rates["rrf_every_frame_fps"]}
+    if checked:
+        out.update(b_relmse=float(np.mean([r["alt_relmse"] for r in checked])),
+                   shown_b_relmse=float(np.mean([r["relmse"] for r in checked])),
+                   b_rrf_relmse=float(np.mean([r["rrf_relmse"] for r in checked])))
+    return out
+
+
 def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: Mapping, record: Mapping) -> dict:
     """Render the sequence into ``config["animate"]["out_dir"]``; write its frames, video, plots,
     ``metrics.json`` (the summary, with ``record`` merged in) and ``report.md``; return the summary."""
@@ -90,8 +113,11 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     out.mkdir(parents=True, exist_ok=True)
     motion = check_motion_range(scene, config)
     kwargs, _fallback = params_from_config(config["reproject"])
+    rules_on = bool(kwargs.get("reject_silhouettes", False)) or float(kwargs.get("color_tol", 0.0)) > 0
+    alt = (SearchParams(**{**kwargs, "reject_silhouettes": False, "color_tol": 0.0})
+           if bool(a.get("compare_fast", True)) and rules_on and n > 1 else None)
     seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, SearchParams(**kwargs), int(a["reference_every"]),
-                          int(a["reference_spp"]), seed=seed)
+                          int(a["reference_spp"]), seed=seed, alt_params=alt)
     recs = seq["frames"]
     pivot = object_pivot(scene, motion.object_id)
     s0 = state_at(motion, 0.0, pivot)
@@ -132,6 +158,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         "color_tol": float(kwargs.get("color_tol", 0.0)), "reject_silhouettes": bool(kwargs.get("reject_silhouettes", False)),
         "frames": recs, **dict(record),
     }
+    if alt is not None:
+        summary["fast_mode"] = fast_mode_summary(recs, rates)
     files = {
         "video": write_video(out, seq["shown"], int(a["fps"])),
         "contact": contact_sheet(out, seq["shown"], recs),

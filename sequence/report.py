@@ -114,6 +114,27 @@ def timing_table(scene_name: str, model_bytes: int, stats: dict, bframe_ms: dict
     return markdown_table(head, rows)
 
 
+def fast_mode_lines(s: dict) -> list[str]:
+    """The report's two-mode table (``summary["fast_mode"]``, main_job.fast_mode_summary): the shown
+    B-frames (rejection rules on) against the same intervals' B-frames with the rules off; none without it."""
+    fm = s.get("fast_mode")
+    if not fm:
+        return []
+    rrf_fps = fm["rrf_every_frame_fps"]
+
+    def row(name, fps, bms, rel):
+        err = (f"{rel:.4f} | {rel / fm['b_rrf_relmse']:.2f}x" if rel is not None and "b_rrf_relmse" in fm else "- | -")
+        return f"| {name} | {fps:.1f} | {fps / rrf_fps:.2f}x | {bms:.1f} | {err} |"
+
+    return ["", "Both B-frame modes on the same I-frames (one run; B-frame relMSE on the checked B-frames, "
+            f"against {fm.get('b_rrf_relmse', float('nan')):.4f} for RRF renders of the same frames):", "",
+            "| B-frames | effective fps | / RRF every frame | B-frame ms (median) | B relMSE | / RRF renders |",
+            "|---|---|---|---|---|---|",
+            row("shown: rejection rules on, their pixels re-rendered", fm["shown_effective_fps"], s["bframe_ms"]["median"],
+                fm.get("shown_b_relmse")),
+            row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse")), ""]
+
+
 def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
     from frames.atomic import write_atomic
 
@@ -141,6 +162,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"B-frame ms {s['bframe_ms']['median']:.1f} ({s['bframe_ms']['min']:.1f}-{s['bframe_ms']['max']:.1f}), of which "
         f"re-rendering failed pixels {s['bframe_fallback_ms']['median']:.1f} "
         f"({s['bframe_fallback_ms']['min']:.1f}-{s['bframe_fallback_ms']['max']:.1f})",
+        *fast_mode_lines(s),
         f"- Path tracing at equal error (relMSE {s['equal_error']['target_relmse']:.4f}): "
         f"{s['path_tracing_equal_error_fps']:.3f} fps ({s['equal_error']['seconds_at_target']:.2f} s per frame"
         f"{'' if s['equal_error']['reached'] else ', extrapolated'})",

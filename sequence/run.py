@@ -70,7 +70,8 @@ def rerender_fallback(scene, model, motion: Motion, pivot, u_prev: float, u_next
 
 
 def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, search_params, reference_every: int,
-                    reference_spp: int, seed: int = 0, progress: bool = True, rerender: bool = True) -> dict:
+                    reference_spp: int, seed: int = 0, progress: bool = True, rerender: bool = True,
+                    alt_params=None) -> dict:
     """Render, interpolate, write frames (EXR + PNG) and evaluate; returns the per-frame records.
 
     rerender: the B-frames' failed pixels are re-rendered by the RRF renderer at the B-frame's own
@@ -81,7 +82,11 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     colours disagreed (``search_params.color_tol`` > 0; ``color_rejected_fraction``) or an edge crossed the
     pixel between the I-frames (``reject_silhouettes``; ``silhouette_fraction``). A checked frame's every-frame RRF
     render is timed too (``rrf_ms``, ``rrf_stages_ms``): with the I-frames, these are the RRF renders
-    of frames in motion the report's rates come from."""
+    of frames in motion the report's rates come from.
+
+    alt_params (a second SearchParams, optional): every interval's B-frames are made a second time with
+    it, right after the shown ones and with the same fallback kind (not shown, not written): each B-frame
+    record gets ``alt_ms`` and, on checked frames, ``alt_relmse`` / ``alt_psnr`` (the main job's fast mode)."""
     from tqdm import tqdm
 
     from reproject.blend import COLOR_REJECTED, SILHOUETTE
@@ -95,6 +100,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     i_idx = list(range(0, F, n))
     records = [dict(frame=f, u=float(times[f]), kind="I" if f % n == 0 else "B") for f in range(F)]
     shown: dict[int, np.ndarray] = {}
+    alt_shown: dict[int, np.ndarray] = {}
 
     # I-frames (warm-up renders first, full and one per subset bucket, so the timings exclude compilation).
     s0 = state_at(motion, 0.0, pivot)
@@ -131,6 +137,12 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             ch = bf.frame_channels()  # fail: no search converged (DESIGN.md); rejected: a rule's re-render
             write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
             bar.update(1)
+        if alt_params is not None:
+            fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
+            for bf in interpolate(prev, nxt, n, alt_params, fallback=fb):
+                f = a + bf.k
+                records[f].update(alt_ms=bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction)
+                alt_shown[f] = bf.rgb
     bar.close()
     for f in i_idx:
         st, poses, fr = iframes[f]
@@ -157,6 +169,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             rrf_relmse=metrics.relmse(rrf_every, ref.full), rrf_psnr=metrics.psnr(rrf_every, ref.full),
             reference_s=ref.seconds,
         )
+        if f in alt_shown:
+            r.update(alt_relmse=metrics.relmse(alt_shown[f], ref.full), alt_psnr=metrics.psnr(alt_shown[f], ref.full))
         _png(out / "frames" / f"reference_{f:04d}.png", ref.full)
         np.save(out / "frames" / f"relmse_map_{f:04d}.npy", metrics.relmse_map(shown[f], ref.full).astype(np.float32))
     apply_state(scene, state_at(motion, 0.0, pivot))

@@ -40,6 +40,14 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     total_s = sum(f["ms"] for f in m["frames"]) / 1000.0
     assert np.isclose(m["effective_fps"], len(m["frames"]) / total_s, rtol=1e-6)
     assert 0.0 <= m["mean_fail_fraction"] <= 1.0
+    # The rejection rules are on in the main job: the fast mode (rules off) is timed and scored from the same
+    # run, its effective rate from the same I-frames and its own B-frames.
+    fm = m["fast_mode"]
+    i_s = sum(f["ms"] for f in m["frames"] if f["kind"] == "I") / 1000.0
+    alt_s = sum(f["alt_ms"] for f in m["frames"] if f["kind"] == "B") / 1000.0
+    assert np.isclose(fm["effective_fps"], len(m["frames"]) / (i_s + alt_s), rtol=1e-6)
+    assert np.isfinite(fm["b_relmse"]) and np.isfinite(fm["shown_b_relmse"])
+    assert "fast:" in (out / "report.md").read_text()
     # No frame came out black: every shown frame has light where the scene is lit.
     from PIL import Image  # matplotlib's dependency
 
