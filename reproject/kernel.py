@@ -94,7 +94,7 @@ def materialize(tree, token):
     XLA's CPU backend fuses a gather into every consumer of its result and runs it again in each
     (``optimization_barrier`` does not stop that: it is expanded before fusion); a gather of packed
     rows with several consumers costs 2-3x a single fused one. A loop boundary is a real one."""
-    n = jnp.maximum(jnp.int32(1), (token > 0).astype(jnp.int32))
+    n = jnp.maximum(jnp.int32(1), (jnp.asarray(token) > 0).astype(jnp.int32))  # always 1
     return jax.lax.fori_loop(0, n, lambda _, c: tree, jax.tree.map(jnp.zeros_like, tree))
 
 
@@ -102,8 +102,9 @@ def final_lookup(packed, h, w, p, q, s, color_filter: str) -> Hit:
     """The four texels around q, fetched once: residual, extrapolated depth, colour, flow at q.
 
     The interpolated channels (flow xy, colour) come from one bilinear lookup of the packed rows'
-    first five channels, depth and flow z from one gather at the nearest corner's index (the same texel as ``nearest``:
-    the corner right where fu >= 0.5, down where fv >= 0.5), both materialised once."""
+    first five channels, depth and flow z from one gather at the nearest corner's index (the same
+    texel as ``nearest``: the corner right where fu >= 0.5, down where fv >= 0.5), both materialised
+    once (``materialize``)."""
     c = corners(h, w, q)
     right, down = c.fu >= 0.5, c.fv >= 0.5
     k_near = jnp.where(down, jnp.where(right, c.k11, c.k10), jnp.where(right, c.k01, c.k00))
