@@ -24,8 +24,10 @@ scene:
 # B-frames whose reprojection is unreliable go to the RRF re-render (reproject.blend): pixels shown from one
 # direction on an edge that crossed the pixel centre between the I-frames, and blended pixels whose two
 # colours disagree by more than color_tol (a moving light's shadows, the moving box's wrong matches).
-# Trade measured on the default sequence (README, "The main job on this machine"): B-frame relMSE 3.1x ->
-# 1.2x that of RRF renders of the same frames, for a re-render call in nearly every B-frame.
+# Trade measured on the default sequence (README, "The main job on this machine"; fresh clone, load ~1):
+# B-frame relMSE 3.06x -> 1.23x that of RRF renders of the same frames, effective frame rate 2.62x -> 1.34x
+# that of RRF every frame (a re-render call in nearly every B-frame). The report shows both modes from
+# one run (animate.compare_fast); reproject.reject_silhouettes=false reproject.color_tol=0 shows the fast one.
 reproject:
   reject_silhouettes: true
   color_tol: 0.3
