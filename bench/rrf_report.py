@@ -9,6 +9,14 @@ from bench.figures import pyplot, save_figure
 from bench.tables import markdown_table, median_range, sig
 
 
+
+def met_word(value: float, target: float, met: str, missed: str) -> str:
+    """``met`` / ``missed`` for value <= target; "no target" where the scene has none (NaN: an XML scene
+    without a ``bench.targets`` entry)."""
+    if target != target:
+        return "no target"
+    return met if value <= target else missed
+
 def error_table(res: dict) -> str:
     rows = []
     for name, sc in res["scenes"].items():
@@ -20,8 +28,8 @@ def error_table(res: dict) -> str:
         rows.append([name, sc["main_budget"], sig(e["target"], 3), sig(s["measured"]), sig(s["ref_noise_one"]),
                      sig(s["est_true"]), sig(s["vs_mean_of_refs"]), sig(im["measured"]), sig(im["ref_noise_one"]),
                      sig(im["est_true"]), sig(ia["measured"]),
-                     "yes" if s["measured"] <= e["target"] else "no",
-                     "yes" if s["est_true"] <= e["target"] else "no"])
+                     met_word(s["measured"], e["target"], "yes", "no"),
+                     met_word(s["est_true"], e["target"], "yes", "no")])
     return markdown_table(["scene", "budget", "target", "samples: measured", "ref noise (one ref)", "est. true",
                    "vs mean of 2 refs", "images (hit px): measured", "ref noise", "est. true",
                    "images (all px): measured", "measured <= target", "est. true <= target"], rows)

@@ -319,13 +319,15 @@ def extra_models(paths) -> list:
 
 
 def target_summary(res: dict, b) -> list[str]:
+    from bench.rrf_report import met_word
+
     lines = []
     for name, sc in res["scenes"].items():
         e = sc["errors"]
         s, im = e["samples"], e["images"]["hit_pixels"]
         lines.append(
             f"{name}: test indirect relMSE {s['measured']:.4f} on samples ({im['measured']:.4f} on full images, hit "
-            f"pixels) vs target {e['target']:g}: {'met' if s['measured'] <= e['target'] else 'NOT met'} as measured; "
+            f"pixels) vs target {e['target']:g}: {met_word(s['measured'], e['target'], 'met', 'NOT met')} as measured; "
             f"the reference's own noise is {s['ref_noise_one']:.4f} ({100 * s['ref_noise_one'] / max(s['measured'], 1e-30):.0f} % "
             f"of the measured error), est. true error {s['est_true']:.4f}.")
         r = sc["rates"]

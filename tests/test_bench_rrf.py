@@ -165,3 +165,14 @@ def test_xml_scene_entries_and_their_one_line_errors(tmp_path):
 
     c = budget_config(OmegaConf.structured(BenchRrfConfig), "xml", "default", e)
     assert c.scene.path == str(room) and c.scene.camera_box == e["camera_box"] and c.scene.name == "xml"
+
+
+def test_a_scene_without_a_test_target_says_so():
+    # An XML scene has no bench.targets entry (NaN): its test-split line and table cells say "no target",
+    # never "NOT met" against NaN.
+    from bench.rrf_report import met_word
+
+    nan = float("nan")
+    assert met_word(0.004, nan, "met", "NOT met") == "no target"
+    assert met_word(0.004, 0.01, "met", "NOT met") == "met"
+    assert met_word(0.02, 0.01, "met", "NOT met") == "NOT met"
