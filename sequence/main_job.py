@@ -69,6 +69,12 @@ def sequence_rates(recs: list, n: int) -> dict:
     }
 
 
+def b_mean(recs: list, key: str) -> float:
+    """Mean of a B-frame record field over the sequence's B-frames (0 without B-frames)."""
+    vals = [r.get(key, 0.0) for r in recs if r["kind"] == "B"]
+    return float(np.mean(vals)) if vals else 0.0
+
+
 def fast_mode_summary(recs: list, rates: Mapping) -> dict:
     """The B-frames made a second time with the rejection rules off (``alt_*`` records of
     ``render_sequence``): effective fps with those B-frames and the same I-frames, their median ms and
@@ -83,7 +89,7 @@ def fast_mode_summary(recs: list, rates: Mapping) -> dict:
     out = {"rules": "reject_silhouettes=false, color_tol=0 (only unconverged pixels re-rendered)",
            "effective_fps": len(recs) / max(total_s, 1e-9), "bframe_ms": summarize([r["alt_ms"] for r in b]),
            "bframe_fallback_ms": summarize([r["alt_fallback_ms"] for r in b]),
-           "mean_rerendered_fraction": float(np.mean([r["alt_rerendered_fraction"] for r in b])),
+           "mean_rerendered_fraction": b_mean(recs, "alt_rerendered_fraction"),
            "shown_effective_fps": rates["effective_fps"], "rrf_every_frame_fps": rates["rrf_every_frame_fps"]}
     if checked:
         out.update(b_relmse=float(np.mean([r["alt_relmse"] for r in checked])),
@@ -151,10 +157,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         **rates, "stage_ms": warmed,
         "path_tracing_equal_error_fps": 1.0 / max(ee["seconds_at_target"], 1e-9),
         "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
-        "mean_fail_fraction": float(np.mean([r.get("fail_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
-        "mean_rerendered_fraction": float(np.mean([r.get("rerendered_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
-        "mean_color_rejected_fraction": float(np.mean([r.get("color_rejected_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
-        "mean_silhouette_fraction": float(np.mean([r.get("silhouette_fraction", 0.0) for r in recs if r["kind"] == "B"])) if n > 1 else 0.0,
+        **{f"mean_{k}": b_mean(recs, k) for k in ("fail_fraction", "rerendered_fraction", "color_rejected_fraction",
+                                                   "silhouette_fraction")},
         "color_tol": float(kwargs.get("color_tol", 0.0)), "reject_silhouettes": bool(kwargs.get("reject_silhouettes", False)),
         "frames": recs, **dict(record),
     }

@@ -206,8 +206,9 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
          "geometry), so the moving object's indirect light is extrapolated: the error grows with its "
          "displacement over the sequence (see the plot). ")
         + "B-frames add the reprojection error, which sits on geometric edges, where surfaces were hidden in "
-        "one I-frame, and where the shading changed between the I-frames (the moving light's shadows), which "
-        "the colour-consistency test hands to the renderer.",
+        "one I-frame, and where the shading changed between the I-frames (the moving light's shadows)"
+        + (", which the rejection rules hand to the renderer." if s.get("color_tol", 0.0) > 0 or s.get("reject_silhouettes")
+           else "."),
         "",
     ]
     path = out_dir / "report.md"
