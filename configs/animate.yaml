@@ -27,7 +27,8 @@ scene:
 # Trade measured on the default sequence (README, "The main job on this machine"; fresh clone, load ~1):
 # B-frame relMSE 3.06x -> 1.23x that of RRF renders of the same frames, effective frame rate 2.62x -> 1.34x
 # that of RRF every frame (a re-render call in nearly every B-frame). The report shows both modes from
-# one run (animate.compare_fast); reproject.reject_silhouettes=false reproject.color_tol=0 shows the fast one.
+# one run (animate.compare_fast; its silhouettes rule animate.fast_silhouettes, default mix);
+# reproject.silhouettes=mix reproject.color_tol=0 shows the fast one.
 reproject:
-  reject_silhouettes: true
+  silhouettes: reject
   color_tol: 0.3

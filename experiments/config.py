@@ -187,10 +187,12 @@ class AnimateSection:
     # object (configs/animate.yaml: scene.movable_builtin), so the RRF takes its pose as input; the
     # motion must stay inside the declared range (built-in: slides up to 0.32).
     object_sweep: float = 0.3
-    # With a rejection rule on (reproject.reject_silhouettes, reproject.color_tol), also run every interval's
-    # B-frames with both rules off (the fast mode: only unconverged pixels re-rendered), timed and scored
-    # the same way: the report gives both modes' frame rate and error from one run.
+    # With a rejection rule on (reproject.silhouettes=reject, reproject.color_tol), also run every interval's
+    # B-frames with both rules off (the fast mode: only unconverged pixels re-rendered; its silhouettes
+    # rule is fast_silhouettes, nearer or mix), timed and scored the same way: the report gives both
+    # modes' frame rate and error from one run.
     compare_fast: bool = True
+    fast_silhouettes: str = "mix"
     out_dir: str = "runs/animate"
 
 

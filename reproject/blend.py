@@ -18,15 +18,23 @@ Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and bac
   highlight, or the I-frames' own errors differing) the blend is wrong by up to half the difference.
   The test bounds that worst case in the relMSE metric's own terms (its + 0.01 regulariser), so
   color_tol = 2 * sqrt(r) keeps blended pixels whose worst-case relMSE is at most r.
-- silhouette test (``reject_silhouettes``): a pixel shown with one direction's colour alone (the nearer
-  of two surfaces, or the only converged search) whose surface is missing from the other I-frame where
-  its own motion puts it (that frame's nearest texel at q^f + V^f_t[q^f], resp. q^b + V^b_{t+1}[q^b], on
-  the screen and farther, not the same surface by eps2) is marked failed (code SILHOUETTE). That is an
-  edge crossing the pixel centre between the I-frames (the floor's front edge receding off a pixel as the
-  camera moves): at t + alpha either surface may be the one seen, and "nearer wins" is a guess. A true
-  occluder arriving over a pixel is seen in both I-frames at its own landing position, so it is kept.
-  The hit's depth at t + alpha stands in for its depth at the other frame (an error of the depth change
-  over the interval, well inside eps2 here).
+- silhouette test (``silhouettes`` "reject" or "mix"): a pixel shown with one direction's colour alone (the
+  nearer of two surfaces, or the only converged search) whose surface is missing from the other I-frame
+  where its own motion puts it (that frame's nearest texel at q^f + V^f_t[q^f], resp. q^b + V^b_{t+1}[q^b],
+  on the screen and farther, not the same surface by eps2). That is an edge crossing the pixel centre
+  between the I-frames (the floor's front edge receding off a pixel as the camera moves): at t + alpha
+  either surface may be the one seen, and "nearer wins" is a guess. A true occluder arriving over a pixel
+  is seen in both I-frames at its own landing position, so it is kept. The hit's depth at t + alpha
+  stands in for its depth at the other frame (an error of the depth change over the interval, well
+  inside eps2 here). "reject": marked failed (code SILHOUETTE) for a re-render callback. "mix": shown
+  as the shown surface's pair blended in time, (1 - alpha) I_t[q^f] + alpha I_{t+1}[q^f + V^f_t[q^f]]
+  (forward; backward alike): what frame t shows there and what frame t + 1 shows where that surface
+  went. With the crossing time uniform over the interval, the surface is seen at t + alpha with
+  probability 1 - alpha (it is lost by t + 1), so this is the expected colour, the least-squares
+  estimate (code SILHOUETTE_MIXED, not failed; at alpha = 1/2 a quarter of the squared error of the
+  wrong guess, where nearer-wins makes it on half of such pixels). Its weakness: where the test fires
+  although the shown surface is there (measured on the main job's moving box, README), the mix blends
+  a wrong colour in that "reject" only costs a re-render for.
 - one converged: that one alone; none: failed, filled by the fallback. Built in here are the
   "residual" fallback, the lower-residual direction's own colour, and "farther", the own colour of
   the direction whose search ended on the farther surface (ties by residual), for disocclusions; a
@@ -44,7 +52,8 @@ from .search import SearchResult
 # Codes of the ``source`` map: where each pixel's colour came from.
 BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD, FAILED = 0, 1, 2, 3, 4
 COLOR_REJECTED = 5  # both converged on the same surface, the colours disagree (color_tol): failed, blend kept
-SILHOUETTE = 6  # shown from one direction whose surface the other I-frame lacks there (reject_silhouettes): failed
+SILHOUETTE = 6  # shown from one direction whose surface the other I-frame lacks there (silhouettes="reject"): failed
+SILHOUETTE_MIXED = 7  # the same pixels with silhouettes="mix": the shown surface's pair blended in time, not failed
 
 
 class Shading(NamedTuple):
@@ -126,28 +135,40 @@ def silhouette_mask(vis: Visibility, fwd_depth, bwd_depth, land_f, land_b, heigh
     return (vis.only_f | vis.only_b) & missing_at_landing(z_hit, z_land, inside, eps2)
 
 
-def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0, silhouette=None) -> Shading:
+def pair_forward(vis: Visibility) -> jnp.ndarray:
+    """(...) bool: the pixel's colour pair is the forward one (I_t[q^f], I_{t+1}[q^f + V^f_t[q^f]]): the
+    better pair where the two searches blend, the shown direction's pair where one is shown alone (a
+    mixed silhouette reads it), backward elsewhere (unread)."""
+    return jnp.where(vis.use_blend, vis.fwd_better, vis.only_f)
+
+
+def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0, silhouette=None, mix_silhouettes: bool = False) -> Shading:
     """The B-frame colour from the decisions and three colours per pixel: I_t[q^f], I_{t+1}[q^b] and
-    ``cross`` = I_{t+1}[q^f + V^f_t[q^f]] where the forward pair is the better one, else
-    I_t[q^b + V^b_{t+1}[q^b]] (only the blend reads it, so one lookup per pixel serves both pairs).
+    ``cross`` = I_{t+1}[q^f + V^f_t[q^f]] where :func:`pair_forward`, else I_t[q^b + V^b_{t+1}[q^b]]
+    (only the blend and a mixed silhouette read it, so one lookup per pixel serves both pairs).
     ``color_tol`` > 0: blended pixels whose pair of colours disagree (:func:`color_disagree`) are
     marked failed (source COLOR_REJECTED) and keep the blend's colour. ``silhouette`` (bool, optional;
-    :func:`silhouette_mask`): those pixels are marked failed (source SILHOUETTE) and keep their colour."""
+    :func:`silhouette_mask`): those pixels are marked failed (source SILHOUETTE) and keep their colour,
+    or with ``mix_silhouettes`` show their pair blended in time (source SILHOUETTE_MIXED, not failed)."""
     a = jnp.asarray(alpha, c0_f.dtype)
     w = lambda m: m[..., None]
-    c_t = jnp.where(w(vis.fwd_better), c0_f, cross)  # the blend's frame-t colour
-    c_t1 = jnp.where(w(vis.fwd_better), cross, c1_b)  # and its frame-(t + 1) colour
+    pf = pair_forward(vis)
+    c_t = jnp.where(w(pf), c0_f, cross)  # the pair's frame-t colour
+    c_t1 = jnp.where(w(pf), cross, c1_b)  # and its frame-(t + 1) colour
     blend = (1.0 - a) * c_t + a * c_t1
     rejected = vis.use_blend & color_disagree(c_t, c_t1, color_tol)
     sil = jnp.zeros_like(vis.fail) if silhouette is None else (silhouette & (vis.only_f | vis.only_b))
     fallback = jnp.where(w(vis.pick_f), c0_f, c1_b)
     rgb = jnp.where(w(vis.use_blend), blend, jnp.where(w(vis.only_f), c0_f, jnp.where(w(vis.only_b), c1_b, fallback)))
+    if mix_silhouettes:
+        rgb = jnp.where(w(sil), blend, rgb)
     source = jnp.select(
         [rejected, sil, vis.use_blend & vis.fwd_better, vis.use_blend, vis.only_f, vis.only_b],
-        [COLOR_REJECTED, SILHOUETTE, BLEND_FORWARD, BLEND_BACKWARD, ONLY_FORWARD, ONLY_BACKWARD],
+        [COLOR_REJECTED, SILHOUETTE_MIXED if mix_silhouettes else SILHOUETTE, BLEND_FORWARD, BLEND_BACKWARD,
+         ONLY_FORWARD, ONLY_BACKWARD],
         FAILED,
     ).astype(jnp.int32)
-    return Shading(rgb=rgb, fail=vis.fail | rejected | sil, source=source)
+    return Shading(rgb=rgb, fail=vis.fail | rejected | (sil & (not mix_silhouettes)), source=source)
 
 
 def shade(
@@ -165,7 +186,7 @@ def shade(
     color_tol=0.0,
     z0: jnp.ndarray | None = None,
     z1: jnp.ndarray | None = None,
-    reject_silhouettes: bool = False,
+    silhouettes: str = "nearer",
 ) -> Shading:
     """Combine the two searches into the B-frame colour (see module docstring)."""
     look = bilinear if color_filter == "bilinear" else nearest
@@ -175,12 +196,13 @@ def shade(
     c1_f = look(rgb1, fwd.pos + bilinear(vf[..., :2], fwd.pos))  # I_{t+1}[q^f + V^f_t[q^f]]
     c0_b = look(rgb0, bwd.pos + bilinear(vb[..., :2], bwd.pos))  # I_t[q^b + V^b_{t+1}[q^b]]
     sil = None
-    if reject_silhouettes:
+    if silhouettes != "nearer":
         if z0 is None or z1 is None:
-            raise ValueError("reject_silhouettes needs both I-frames' depths z0, z1")
+            raise ValueError(f"silhouettes={silhouettes!r} needs both I-frames' depths z0, z1")
         h, w = z0.shape
         land_f = fwd.pos + bilinear(vf[..., :2], fwd.pos)
         land_b = bwd.pos + bilinear(vb[..., :2], bwd.pos)
         sil = silhouette_mask(vis, fwd.depth, bwd.depth, land_f, land_b, h, w, eps2,
                               lambda q: nearest(z1, q), lambda q: nearest(z0, q))
-    return compose(vis, alpha, c0_f, c1_b, jnp.where(vis.fwd_better[..., None], c1_f, c0_b), color_tol, sil)
+    return compose(vis, alpha, c0_f, c1_b, jnp.where(pair_forward(vis)[..., None], c1_f, c0_b), color_tol, sil,
+                   silhouettes == "mix")

@@ -29,6 +29,14 @@ class ExtraSeeds(enum.StrEnum):
     everywhere = "everywhere"
 
 
+class Silhouettes(enum.StrEnum):
+    """What a B-frame shows at a pixel an edge crossed between the I-frames (reproject.blend)."""
+
+    nearer = "nearer"
+    reject = "reject"
+    mix = "mix"
+
+
 class Fallback(enum.StrEnum):
     """What a failed pixel shows when no re-render callback is passed (library callers may pass one)."""
 
@@ -38,6 +46,7 @@ class Fallback(enum.StrEnum):
 COLOR_FILTERS = tuple(c.value for c in ColorFilter)
 FILLS = tuple(f.value for f in Fill)
 EXTRA_SEEDS = tuple(e.value for e in ExtraSeeds)
+SILHOUETTES = tuple(e.value for e in Silhouettes)
 
 
 def _init_flag(config_key: str):
@@ -78,10 +87,13 @@ class SearchFields:
         callback shades it; without one it keeps the blend. 0 (default) switches the test off: with
         only the built-in fill there is nothing better to show. The main job sets it
         (configs/animate.yaml; its trade curve: README, "The main job on this machine").
-    reject_silhouettes: mark failed the pixels shown from one direction alone whose surface the other
-        I-frame lacks where its motion puts it (an edge crossing the pixel centre between the I-frames;
-        reproject.blend), so a re-render callback shades them; one nearest depth lookup per pixel. Off by
-        default for the same reason as color_tol; the main job turns it on.
+    silhouettes: pixels shown from one direction alone whose surface the other I-frame lacks where its
+        motion puts it (an edge crossed the pixel centre between the I-frames; reproject.blend; one
+        nearest depth lookup per pixel when not "nearer"). "nearer" (default): the nearer surface, the
+        plain rule; "reject": marked failed, so a re-render callback shades them (without one they keep
+        the nearer surface); "mix": no renderer, the expected colour over the unknown crossing time,
+        (1 - alpha) I_t + alpha I_{t+1} of the shown surface's pair (half the squared error of either
+        guess at alpha = 1/2). The main job uses "reject" (configs/animate.yaml).
 
     A field's config key (``reproject.KEY``) is its name unless its metadata names another.
     """
@@ -97,14 +109,14 @@ class SearchFields:
     extra_seeds: ExtraSeeds = ExtraSeeds.where_needed
     nearest_iterations: int = 0
     color_tol: float = 0.0
-    reject_silhouettes: bool = False
+    silhouettes: Silhouettes = Silhouettes.nearer
 
     def __post_init__(self):
         # Static fields are always plain Python values; eps may be tracers inside jit (then unchecked).
         check_search_params(self.eps1, self.eps2, self.iterations, self.plain, self.dual, self.latest, self.color_filter,
                             self.fill, self.extra_seeds, self.nearest_iterations, self.color_tol,
-                            self.reject_silhouettes)
-        for name in ("color_filter", "fill", "extra_seeds"):  # plain strings in the pytree metadata and records
+                            self.silhouettes)
+        for name in ("color_filter", "fill", "extra_seeds", "silhouettes"):  # plain strings in the pytree metadata and records
             object.__setattr__(self, name, str(getattr(self, name)))
 
 
@@ -115,7 +127,7 @@ def config_key(f: dataclasses.Field) -> str:
 
 def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True, latest=True, color_filter="bilinear",
                         fill="residual", extra_seeds="where_needed", nearest_iterations=0, color_tol=0.0,
-                        reject_silhouettes=False) -> None:
+                        silhouettes="nearer") -> None:
     """ValueError (one line) for values SearchParams does not accept; traced eps values are not checked."""
     if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
@@ -136,7 +148,7 @@ def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True
         raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")
     if isinstance(eps2, (int, float)) and not (math.isfinite(eps2) and eps2 >= 0):
         raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {eps2!r}")
-    if not isinstance(reject_silhouettes, bool):
-        raise ValueError(f"reject_silhouettes must be true or false, got {reject_silhouettes!r}")
+    if silhouettes not in SILHOUETTES:
+        raise ValueError(f"silhouettes must be one of {SILHOUETTES}, got {silhouettes!r}")
     if isinstance(color_tol, (int, float)) and (isinstance(color_tol, bool) or not (math.isfinite(color_tol) and color_tol >= 0)):
         raise ValueError(f"color_tol must be a finite number >= 0 (0: no colour test), got {color_tol!r}")

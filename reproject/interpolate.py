@@ -50,7 +50,7 @@ class BFrame(NamedTuple):
 
     @property
     def rejected(self) -> np.ndarray:
-        """(H, W) bool: a search converged but a rule (``color_tol``, ``reject_silhouettes``) marked the
+        """(H, W) bool: a search converged but a rule (``color_tol``, ``silhouettes="reject"``) marked the
         pixel failed, so the fallback shaded it (the frame file's ``rejected`` channel)."""
         return self.fail & (self.source != FAILED)
 

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .blend import Shading, classify, compose, depth_agree, silhouette_mask
+from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
 from .params import SearchParams
 from .sample import bilinear_flat, corners, lerp2, nearest_flat, pixel_centers
 from .search import seed_choice
@@ -232,17 +232,17 @@ def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) 
     """Visibility rules and colour: the hits' own colours and one cross-colour lookup per pixel."""
     n = h * w
     vis = classify(fwd, bwd, a, params.eps1, params.eps2, params.fill)
-    sel = vis.fwd_better
+    sel = pair_forward(vis)
     pos = jnp.where(sel[:, None], fwd.pos + fwd.vq, bwd.pos + bwd.vq)
     offset = jnp.where(sel, n, 0)  # forward pair: frame t + 1's colour; backward pair: frame t's
     look = bilinear_flat if params.color_filter == "bilinear" else nearest_flat
     cross = materialize(look(buf.colors, h, w, pos, offset), a)  # one fused fetch, however many consumers
     sil = None
-    if params.reject_silhouettes:  # blend.silhouette_mask: one nearest depth fetch per pixel in the other frame
+    if params.silhouettes != "nearer":  # blend.silhouette_mask: one nearest depth fetch per pixel in the other frame
         sil = silhouette_mask(vis, fwd.depth, bwd.depth, fwd.pos + fwd.vq, bwd.pos + bwd.vq, h, w, params.eps2,
                               lambda q: nearest_flat(buf.pb[:, PACK_DEPTH], h, w, q),
                               lambda q: nearest_flat(buf.pf[:, PACK_DEPTH], h, w, q))
-    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil)
+    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil, params.silhouettes == "mix")
     return Shading(sh.rgb.reshape(h, w, 3), sh.fail.reshape(h, w), sh.source.reshape(h, w))
 
 

@@ -12,14 +12,14 @@ from functools import partial
 
 import jax
 
-from .checks import COLOR_FILTERS, EXTRA_SEEDS, FILLS, SearchFields, check_search_params  # noqa: F401  (re-exported)
+from .checks import COLOR_FILTERS, EXTRA_SEEDS, FILLS, SILHOUETTES, SearchFields, check_search_params  # noqa: F401  (re-exported)
 
 
 @partial(
     jax.tree_util.register_dataclass,
     data_fields=["eps1", "eps2", "color_tol"],
     meta_fields=["iterations", "plain", "dual", "latest", "color_filter", "fill", "extra_seeds",
-                 "nearest_iterations", "reject_silhouettes"],
+                 "nearest_iterations", "silhouettes"],
 )
 @dataclasses.dataclass(frozen=True)
 class SearchParams(SearchFields):

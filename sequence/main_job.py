@@ -19,6 +19,9 @@ def check_settings(animate: Mapping) -> None:
         raise ValueError(f"animate.n must be >= 1, got {animate['n']}")
     if int(animate["reference_spp"]) < 1:
         raise ValueError(f"animate.reference_spp must be >= 1, got {animate['reference_spp']}")
+    fast = animate.get("fast_silhouettes", "mix")
+    if fast not in ("nearer", "mix"):
+        raise ValueError(f"animate.fast_silhouettes must be nearer or mix (the fast mode re-renders nothing), got {fast!r}")
 
 
 def main_motion(scene, config: Mapping):
@@ -75,7 +78,7 @@ def b_mean(recs: list, key: str) -> float:
     return float(np.mean(vals)) if vals else 0.0
 
 
-def fast_mode_summary(recs: list, rates: Mapping) -> dict:
+def fast_mode_summary(recs: list, rates: Mapping, silhouettes: str = "nearer") -> dict:
     """The B-frames made a second time with the rejection rules off (``alt_*`` records of
     ``render_sequence``): effective fps with those B-frames and the same I-frames, their median ms and
     fallback ms, and their mean relMSE on the checked B-frames beside the RRF renders of the same
@@ -86,7 +89,8 @@ def fast_mode_summary(recs: list, rates: Mapping) -> dict:
     i_s = sum(r["ms"] for r in recs if r["kind"] == "I") / 1000.0
     total_s = i_s + sum(r["alt_ms"] for r in b) / 1000.0
     checked = [r for r in b if "alt_relmse" in r]
-    out = {"rules": "reject_silhouettes=false, color_tol=0 (only unconverged pixels re-rendered)",
+    out = {"rules": f"silhouettes={silhouettes}, color_tol=0 (only unconverged pixels re-rendered)",
+           "silhouettes": silhouettes, "mean_silhouette_mixed_fraction": b_mean(recs, "alt_silhouette_mixed_fraction"),
            "effective_fps": len(recs) / max(total_s, 1e-9), "bframe_ms": summarize([r["alt_ms"] for r in b]),
            "bframe_fallback_ms": summarize([r["alt_fallback_ms"] for r in b]),
            "mean_rerendered_fraction": b_mean(recs, "alt_rerendered_fraction"),
@@ -119,8 +123,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     out.mkdir(parents=True, exist_ok=True)
     motion = check_motion_range(scene, config)
     kwargs, _fallback = params_from_config(config["reproject"])
-    rules_on = bool(kwargs.get("reject_silhouettes", False)) or float(kwargs.get("color_tol", 0.0)) > 0
-    alt = (SearchParams(**{**kwargs, "reject_silhouettes": False, "color_tol": 0.0})
+    rules_on = kwargs.get("silhouettes", "nearer") == "reject" or float(kwargs.get("color_tol", 0.0)) > 0
+    alt = (SearchParams(**{**kwargs, "silhouettes": str(a.get("fast_silhouettes", "mix")), "color_tol": 0.0})
            if bool(a.get("compare_fast", True)) and rules_on and n > 1 else None)
     seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, SearchParams(**kwargs), int(a["reference_every"]),
                           int(a["reference_spp"]), seed=seed, alt_params=alt)
@@ -159,11 +163,11 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
         "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
         **{f"mean_{k}": b_mean(recs, k) for k in ("fail_fraction", "rerendered_fraction", "color_rejected_fraction",
                                                    "silhouette_fraction")},
-        "color_tol": float(kwargs.get("color_tol", 0.0)), "reject_silhouettes": bool(kwargs.get("reject_silhouettes", False)),
+        "color_tol": float(kwargs.get("color_tol", 0.0)), "silhouettes": str(kwargs.get("silhouettes", "nearer")),
         "frames": recs, **dict(record),
     }
     if alt is not None:
-        summary["fast_mode"] = fast_mode_summary(recs, rates)
+        summary["fast_mode"] = fast_mode_summary(recs, rates, alt.silhouettes)
     files = {
         "video": write_video(out, seq["shown"], int(a["fps"])),
         "contact": contact_sheet(out, seq["shown"], recs),

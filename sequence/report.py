@@ -198,7 +198,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"{s.get('mean_color_rejected_fraction', 0.0):.4%} converged but failed the colour-consistency test "
         f"(reproject.color_tol = {s.get('color_tol', 0.0):g}; 0 = off) and "
         f"{s.get('mean_silhouette_fraction', 0.0):.4%} lay on an edge that crossed the pixel between the I-frames "
-        f"(reproject.reject_silhouettes = {str(s.get('reject_silhouettes', False)).lower()}).",
+        f"(reproject.silhouettes = {s.get('silhouettes', 'nearer')}; reject: re-rendered).",
         "",
         ("The RRF takes the moving object's pose as an input (declared movable: "
          f"{', '.join(s['movable'])}), so its indirect light follows the motion. " if s.get("movable") else
@@ -207,7 +207,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
          "displacement over the sequence (see the plot). ")
         + "B-frames add the reprojection error, which sits on geometric edges, where surfaces were hidden in "
         "one I-frame, and where the shading changed between the I-frames (the moving light's shadows)"
-        + (", which the rejection rules hand to the renderer." if s.get("color_tol", 0.0) > 0 or s.get("reject_silhouettes")
+        + (", which the rejection rules hand to the renderer." if s.get("color_tol", 0.0) > 0 or s.get("silhouettes") == "reject"
            else "."),
         "",
     ]

@@ -80,7 +80,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     no search converged (the frames' ``fail`` channel, DESIGN.md); ``rerendered_fraction`` every pixel
     the fallback shaded: those, and the pixels a rule rejected (the ``rejected`` channel): the blend's two
     colours disagreed (``search_params.color_tol`` > 0; ``color_rejected_fraction``) or an edge crossed the
-    pixel between the I-frames (``reject_silhouettes``; ``silhouette_fraction``). A checked frame's every-frame RRF
+    pixel between the I-frames (``silhouettes="reject"``; ``silhouette_fraction``; with "mix" such pixels
+    are blended in time instead, ``silhouette_mixed_fraction``, not re-rendered). A checked frame's every-frame RRF
     render is timed too (``rrf_ms``, ``rrf_stages_ms``): with the I-frames, these are the RRF renders
     of frames in motion the report's rates come from.
 
@@ -89,7 +90,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     record gets ``alt_ms`` and, on checked frames, ``alt_relmse`` / ``alt_psnr`` (the main job's fast mode)."""
     from tqdm import tqdm
 
-    from reproject.blend import COLOR_REJECTED, SILHOUETTE
+    from reproject.blend import COLOR_REJECTED, SILHOUETTE, SILHOUETTE_MIXED
     from reproject.interpolate import interpolate
 
     out = Path(out_dir)
@@ -133,7 +134,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             records[f].update(ms=bf.ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
                               fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
                               color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
-                              silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)))
+                              silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)),
+                              silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
             ch = bf.frame_channels()  # fail: no search converged (DESIGN.md); rejected: a rule's re-render
             write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
             bar.update(1)
@@ -141,7 +143,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
             for bf in interpolate(prev, nxt, n, alt_params, fallback=fb):
                 f = a + bf.k
-                records[f].update(alt_ms=bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction)
+                records[f].update(alt_ms=bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
+                                  alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
                 alt_shown[f] = bf.rgb
     bar.close()
     for f in i_idx:

@@ -47,7 +47,7 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     alt_s = sum(f["alt_ms"] for f in m["frames"] if f["kind"] == "B") / 1000.0
     assert np.isclose(fm["effective_fps"], len(m["frames"]) / (i_s + alt_s), rtol=1e-6)
     assert np.isfinite(fm["b_relmse"]) and np.isfinite(fm["shown_b_relmse"])
-    assert "fast:" in (out / "report.md").read_text()
+    assert "fast: silhouettes=mix" in (out / "report.md").read_text() and fm["silhouettes"] == "mix"
     # No frame came out black: every shown frame has light where the scene is lit.
     from PIL import Image  # matplotlib's dependency
 

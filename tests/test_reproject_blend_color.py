@@ -106,7 +106,7 @@ def test_bad_color_tol_is_one_line_error(bad):
         SearchParams(color_tol=bad)
 
 
-# ---- silhouette test (SearchParams.reject_silhouettes) ----
+# ---- silhouette test (SearchParams.silhouettes) ----
 
 
 def _sampled_edges():
@@ -129,12 +129,50 @@ def _sampled_edges():
 @pytest.mark.parametrize("n", [2, 4])
 def test_silhouette_rule_marks_exactly_the_edge_pixels(n):
     prev, nxt, want = _sampled_edges()
-    for off, on in zip(interpolate(prev, nxt, n, SearchParams()), interpolate(prev, nxt, n, SearchParams(reject_silhouettes=True))):
+    for off, on in zip(interpolate(prev, nxt, n, SearchParams()), interpolate(prev, nxt, n, SearchParams(silhouettes="reject"))):
         assert not off.fail.any()  # everything converges: the edges show the nearer surface
         np.testing.assert_array_equal(off.source[want] >= blend.ONLY_FORWARD, True)
         np.testing.assert_array_equal(on.source == blend.SILHOUETTE, want)
         np.testing.assert_array_equal(on.fail, want)
         np.testing.assert_array_equal(on.rgb, off.rgb)
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_mixed_silhouettes_blend_the_two_surfaces_in_time(n):
+    """silhouettes="mix": the same edge pixels, not failed, shown as (1 - alpha) I_t + alpha I_{t+1} (zero
+    flow: both at the pixel itself); every other pixel as with the plain rule."""
+    prev, nxt, want = _sampled_edges()
+    nxt = nxt._replace(rgb=np.roll(prev.rgb, 5, axis=1) * 0.7)  # another colour at every pixel at t + 1
+    for k, (off, mix) in enumerate(zip(interpolate(prev, nxt, n, SearchParams()),
+                                       interpolate(prev, nxt, n, SearchParams(silhouettes="mix"))), 1):
+        a = k / n
+        np.testing.assert_array_equal(mix.source == blend.SILHOUETTE_MIXED, want)
+        assert not mix.fail.any()
+        np.testing.assert_allclose(mix.rgb[want], (1 - a) * prev.rgb[want] + a * nxt.rgb[want], atol=1e-6)
+        np.testing.assert_array_equal(mix.rgb[~want], off.rgb[~want])
+
+
+def test_mixed_silhouettes_lower_the_error_at_random_subpixel_edges():
+    """Against the synthetic scenes' exact frames at alpha = 1/2: over boxes at random sub-pixel positions and
+    velocities (some over a moving background), the time blend's squared error on the edge pixels it
+    changes is well below nearer-wins' (the expected-colour argument of reproject.blend)."""
+    rng = np.random.default_rng(7)
+    err = {"nearer": 0.0, "mix": 0.0}
+    count = 0
+    for trial in range(16):
+        x0, y0 = rng.uniform(8, 12), rng.uniform(6, 9)
+        sc = LayeredScene(height=H, width=W, fg_box=(x0, y0, x0 + 20.3, y0 + 14.7), fg_depth=5.0,
+                          fg_velocity=tuple(rng.uniform(-1.5, 1.5, 2)),
+                          bg_shift=(rng.uniform(-1.5, 1.5), 0.0) if trial % 2 else (0.0, 0.0))
+        prev, nxt = sc.frames()
+        gt = sc.ground_truth(2)[0]
+        out = {m: interpolate(prev, nxt, 2, SearchParams(silhouettes=m))[0] for m in err}
+        sel = out["mix"].source == blend.SILHOUETTE_MIXED
+        count += int(sel.sum())
+        for m in err:
+            err[m] += float(np.square(out[m].rgb - gt)[sel].sum())
+    assert count > 100
+    assert err["mix"] < 0.9 * err["nearer"], err  # measured 0.83 (16 boxes); nearer-wins would give 1
 
 
 def test_silhouette_rule_keeps_an_occluder_moving_on_pixel_centres():
@@ -143,13 +181,14 @@ def test_silhouette_rule_keeps_an_occluder_moving_on_pixel_centres():
     sc = LayeredScene(height=H, width=W, fg_box=(10, 8, 26, 22), fg_velocity=(2.0, 0.0), fg_depth=5.0)
     prev, nxt = sc.frames()
     off = interpolate(prev, nxt, 2, SearchParams())[0]
-    on = interpolate(prev, nxt, 2, SearchParams(reject_silhouettes=True))[0]
+    on = interpolate(prev, nxt, 2, SearchParams(silhouettes="reject"))[0]
     assert (off.source >= blend.ONLY_FORWARD).sum() > 20  # there are pixels shown from one side
     assert not (on.source == blend.SILHOUETTE).any()
     np.testing.assert_array_equal(on.fail, off.fail)
 
 
-def test_silhouette_rule_dense_reference_agrees():
+@pytest.mark.parametrize("mode, code", [("reject", blend.SILHOUETTE), ("mix", blend.SILHOUETTE_MIXED)])
+def test_silhouette_rule_dense_reference_agrees(mode, code):
     """The dense reference kernel (reproject.dense) applies the same rule."""
     from reproject.dense import frame_fn
 
@@ -157,8 +196,14 @@ def test_silhouette_rule_dense_reference_agrees():
     import jax.numpy as jnp
     z = jnp.zeros((H, W, 2), jnp.float32)
     out = frame_fn(prev.rgb, prev.depth, prev.fwd, nxt.rgb, nxt.depth, nxt.bwd, 0.5, z, z, 0.0, 0.0,
-                   SearchParams(reject_silhouettes=True, latest=False))
-    np.testing.assert_array_equal(np.asarray(out.source) == blend.SILHOUETTE, want)
+                   SearchParams(silhouettes=mode, latest=False))
+    np.testing.assert_array_equal(np.asarray(out.source) == code, want)
+
+
+@pytest.mark.parametrize("bad", [True, "on", ""])
+def test_bad_silhouettes_is_one_line_error(bad):
+    with pytest.raises(ValueError, match="silhouettes must be one of"):
+        SearchParams(silhouettes=bad)
 
 
 def test_frame_file_channels_keep_fail_for_unconverged_pixels(tmp_path):

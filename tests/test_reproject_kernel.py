@@ -69,6 +69,20 @@ def test_default_kernel_equals_dense_kernel_for_n(n):
         _assert_same_frames(out.rgb[k], out.fail[k], out.source[k], r.rgb, r.fail, r.source, f"n={n} k={k + 1}")
 
 
+@pytest.mark.parametrize("mode", ["reject", "mix"])
+@pytest.mark.parametrize("case", ["demo", "layered"])
+def test_silhouette_modes_equal_the_dense_kernel(case, mode):
+    prev, nxt = _cases()[case]
+    params = SearchParams(extra_seeds="everywhere", silhouettes=mode)
+    out, arrs, alphas = _kernel(prev, nxt, 4, params)
+    code = blend.SILHOUETTE if mode == "reject" else blend.SILHOUETTE_MIXED
+    flagged = 0
+    for k, r in enumerate(jax.device_get(dense.frames(*arrs, alphas, params))):
+        _assert_same_frames(out.rgb[k], out.fail[k], out.source[k], r.rgb, r.fail, r.source, f"{case} {mode} k={k + 1}")
+        flagged += int((out.source[k] == code).sum())
+    assert flagged > 0  # the rule acts on these cases
+
+
 def _where_needed_reference(arrs, alphas, params):
     """The where_needed rule composed from the dense pieces: per direction the first enabled seed's search
     and the all-seeds search, both at every pixel; the all-seeds one kept where the first seed's two

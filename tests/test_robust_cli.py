@@ -156,6 +156,10 @@ def _cases(t: Path, f: Path) -> dict:
         "animate_reference_spp_0": ("animate", [*anim, f"run_dir={t / 'run'}", "animate.reference_spp=0"], "animate.reference_spp must be >= 1"),
         "animate_other_scene": ("animate", [*anim, f"run_dir={t / 'other'}"], "trained on another version of scene"),
         "animate_unknown_key": ("animate", [*anim, "animate.bogus=1"], "unknown config key 'animate.bogus'"),
+        "animate_bad_fast_silhouettes": ("animate", [*anim, f"run_dir={t / 'run'}", "animate.fast_silhouettes=reject"],
+                                         "animate.fast_silhouettes must be nearer or mix"),
+        "interp_bad_silhouettes": ("interpolate", [*interp, f"prev={f / 'A.exr'}", f"next={f / 'B.exr'}", "reproject.silhouettes=on"],
+                                   "bad value for reproject.silhouettes: Invalid value 'on', expected one of [nearer, reject, mix]"),
     }
 
 
