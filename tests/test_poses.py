@@ -104,6 +104,23 @@ def test_pose_outside_the_declared_range_is_refused_by_the_renderer(mi, tiny_cam
     _one_line(e)
 
 
+def test_subset_render_of_a_posed_model_equals_the_full_render_there(mi, tiny_camera):
+    """The re-render path (pixels=) moves only the traced pixels' rows into the object's rest frame; its
+    shaded pixels, the moved box's among them, equal the full render's."""
+    from rrf.realtime import renderer
+
+    sc, model, cam = _scene(True), _random_posed_model(), tiny_camera()
+    light = [[0.0, 0.6, 0.0]]
+    full = renderer.render_frame(sc, model, cam, light, poses={BOX: ([0.0, 0.0, 0.2], 20.0)})
+    box = full.gbuffer.object_id == list(sc.object_ids).index(BOX)
+    pixels = np.sort(np.concatenate([np.flatnonzero(box)[::2], np.arange(0, 480, 7)]))
+    pixels = np.unique(pixels)
+    assert box.reshape(-1)[pixels].sum() > 5 and renderer.subset_bucket(pixels.size, 480) < 480
+    part = renderer.render_frame(sc, model, cam, light, pixels=pixels)
+    np.testing.assert_allclose(part.rgb.reshape(-1, 3)[pixels], full.rgb.reshape(-1, 3)[pixels], rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(np.delete(part.rgb.reshape(-1, 3), pixels, axis=0), 0.0)
+
+
 def test_render_rrf_refuses_a_pose_outside_the_range_and_writes_nothing(mi, tmp_path):
     sc = _scene(True)
     run = tmp_path / "run"

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import functools
 import math
 import time
 from functools import partial
@@ -155,8 +156,13 @@ class StaticPlan(NamedTuple):
 def static_plan(rows: int, num_leaves: int, tile: int | None = None) -> StaticPlan:
     """The :class:`StaticPlan` for a frame of ``rows`` pixels (rows = H * W). Default tile: the
     :func:`grouping_plan` choice for the pixels spread evenly over the leaves (a function of
-    (rows, L) only, so every frame of a size and model shares one compiled kernel)."""
-    rows, L = max(int(rows), 1), max(int(num_leaves), 1)
+    (rows, L) only, so every frame of a size and model shares one compiled kernel). Memoised: the
+    renderer asks for it every frame."""
+    return _static_plan(max(int(rows), 1), max(int(num_leaves), 1), None if tile is None else int(tile))
+
+
+@functools.lru_cache(maxsize=256)
+def _static_plan(rows: int, L: int, tile: int | None) -> StaticPlan:
     if tile is None:
         tile, _ = grouping_plan(np.full(L, -(-rows // L)))
     tile = int(tile)

@@ -181,11 +181,14 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
-        gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
         sub = view.pixels
         if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
-            Xh, rows_hit = subset_matrix(gm, attrs, sub, subset_bucket(sub.size, hit.size))
+            # the traced pixels' rows only (an (n, 1) G-buffer): the pose frame and X follow the pixel count
+            g_rows = GBuffer(*(np.take(a.reshape(-1, *a.shape[2:]), sub, axis=0)[:, None] for a in g))
+            gm = posing.model_inputs(scene, g_rows, pose_cols)  # g_rows itself for a static scene
+            Xh, rows_hit = subset_matrix(gm, attrs, np.arange(sub.size), subset_bucket(sub.size, hit.size))
         else:
+            gm = posing.model_inputs(scene, g, pose_cols)
             sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
         X = jax.device_put(Xh)
         pairs = None

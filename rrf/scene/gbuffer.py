@@ -192,36 +192,40 @@ class TracedView(NamedTuple):
     pixels: np.ndarray | None = None  # flat indices of the traced pixels (None: all); state/origins/dirs follow them
 
 
-def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
-    H, W = cam.height, cam.width
+def _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
+    """Per-ray G-buffer fields (GBuffer's names, float32 / int32 rows) of traced rays."""
     fwd = np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64)
     fwd /= np.linalg.norm(fwd)
     depth = np.where(valid, t * (d @ fwd), np.inf)
     spec = np.where(valid[:, None], scene.specular[np.maximum(oid, 0)], 0.0)
     rough = np.where(valid, scene.roughness[np.maximum(oid, 0)], 0.0)
-    zero = lambda a: np.where(valid[:, None], a, 0.0)
-    return GBuffer(
-        position=zero(pos).reshape(H, W, 3).astype(np.float32),
-        normal=zero(nrm).reshape(H, W, 3).astype(np.float32),
-        depth=depth.reshape(H, W).astype(np.float32),
-        view=(-d).reshape(H, W, 3).astype(np.float32),
-        ray_dir=d.reshape(H, W, 3).astype(np.float32),
-        diffuse=zero(diffuse).reshape(H, W, 3).astype(np.float32),
-        specular=spec.reshape(H, W, 3).astype(np.float32),
-        roughness=rough.reshape(H, W).astype(np.float32),
-        object_id=oid.reshape(H, W).astype(np.int32),
-    )
+    zero = lambda a: np.where(valid[:, None], a, 0.0)  # noqa: E731
+    return dict(position=zero(pos).astype(np.float32), normal=zero(nrm).astype(np.float32),
+                depth=depth.astype(np.float32), view=(-d).astype(np.float32), ray_dir=d.astype(np.float32),
+                diffuse=zero(diffuse).astype(np.float32), specular=spec.astype(np.float32),
+                roughness=rough.astype(np.float32), object_id=oid.astype(np.int32))
 
 
-def _scatter_rays(n: int, pixels: np.ndarray, valid, pos, nrm, t, diffuse, oid, d):
-    """Per-ray results of the traced pixels into full-frame rows; untraced rows are background
-    with zero view and ray direction."""
-    full = lambda a, fill, dt: np.full((n, *np.shape(a)[1:]), fill, dt)  # noqa: E731
-    out = [full(valid, False, bool), full(pos, 0.0, np.float64), full(nrm, 0.0, np.float64), full(t, 0.0, np.float64),
-           full(diffuse, 0.0, np.float64), full(oid, -1, np.int64), full(d, 0.0, np.float64)]
-    for o, a in zip(out, (valid, pos, nrm, t, diffuse, oid, d)):
-        o[pixels] = a
-    return out
+def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
+    """The full frame's G-buffer from one ray per pixel (row-major)."""
+    H, W = cam.height, cam.width
+    rows = _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d)
+    return GBuffer(**{k: v.reshape(H, W, *v.shape[1:]) for k, v in rows.items()})
+
+
+def _assemble_subset(scene, cam, pixels: np.ndarray, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
+    """The G-buffer of a frame of which only ``pixels`` were traced: their rows as in :func:`_assemble`,
+    every other pixel background (depth inf, object id -1) with zero view and ray direction. The work
+    follows the traced pixels (the full-frame arrays are only filled in)."""
+    H, W = cam.height, cam.width
+    rows = _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d)
+    fill = {"depth": np.inf, "object_id": -1}
+    out = {}
+    for k, v in rows.items():
+        full = np.full((H * W, *v.shape[1:]), fill[k], v.dtype) if k in fill else np.zeros((H * W, *v.shape[1:]), v.dtype)
+        full[pixels] = v
+        out[k] = full.reshape(H, W, *v.shape[1:])
+    return GBuffer(**out)
 
 
 def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = None) -> TracedView:
@@ -242,8 +246,7 @@ def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = N
         attrs, state = (valid, pos, nrm, t, diffuse, oid), None
     if pixels is None:
         return TracedView(_assemble(scene, cam, *attrs, d), state, o, d)
-    *attrs_full, d_full = _scatter_rays(cam.width * cam.height, pixels, *attrs, d)
-    return TracedView(_assemble(scene, cam, *attrs_full, d_full), state, o, d, pixels)
+    return TracedView(_assemble_subset(scene, cam, pixels, *attrs, d), state, o, d, pixels)
 
 
 def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
@@ -253,17 +256,18 @@ def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
         direct = _direct_from_state(scene, view.state)
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1]
-    if view.pixels is not None:  # shadow rays were cast for the traced pixels only
-        full = np.zeros((H * W, 3), np.float64)
-        full[view.pixels] = direct
-        direct = full
-    direct = np.where(view.gbuffer.hit.reshape(-1)[:, None], direct, 0.0)
+    rows = slice(None) if view.pixels is None else view.pixels  # shadow rays were cast for these pixels
+    direct = np.where(view.gbuffer.hit.reshape(-1)[rows][:, None], direct, 0.0)
     if scene.light_position is not None:
         # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
         # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
-        at_light = np.all(view.gbuffer.position.reshape(-1, 3) == np.asarray(scene.light_position, np.float32), axis=1)
+        at_light = np.all(view.gbuffer.position.reshape(-1, 3)[rows] == np.asarray(scene.light_position, np.float32), axis=1)
         direct[at_light & np.isnan(direct).any(axis=1)] = 0.0
-    return direct.reshape(H, W, 3).astype(np.float32)
+    if view.pixels is None:
+        return direct.reshape(H, W, 3).astype(np.float32)
+    full = np.zeros((H * W, 3), np.float32)
+    full[view.pixels] = direct
+    return full.reshape(H, W, 3)
 
 
 def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) -> tuple[GBuffer, np.ndarray | None]:
