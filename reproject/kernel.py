@@ -200,22 +200,22 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     n = h * w
     need = needs_extra(fwd, bwd, params)
     count = jnp.sum(need, dtype=jnp.int32)
-    # Each needed pixel's slot in the compacted list (jnp.nonzero keeps pixel order): the results are
-    # merged back by a gather at these slots, which XLA fuses into the select; a scatter into the
-    # full arrays would run row by row.
-    slot = jnp.cumsum(need, dtype=jnp.int32) - 1
+    slot = jnp.cumsum(need, dtype=jnp.int32) - 1  # each needed pixel's place in the compacted list
 
     def run(size):
         def go():
-            idx = jnp.nonzero(need, size=size, fill_value=n)[0]  # the needed pixels, then n (unused)
+            # the needed pixels in pixel order, then n (unused): a scan and a scatter (cheaper than
+            # jnp.nonzero on XLA's CPU backend)
+            idx = jnp.full(size, n, jnp.int32).at[jnp.where(need, slot, size)].set(jnp.arange(n, dtype=jnp.int32),
+                                                                                  mode="drop")
             ti = jnp.minimum(idx, n - 1)
-            at = jnp.clip(slot, 0, size - 1)
             out = []
             for h0, own, other, s, disp, scale in ((fwd, buf.pf, buf.pb, a, disp_f, sf), (bwd, buf.pb, buf.pf, 1.0 - a, disp_b, sb)):
                 cands = [Hit(*(x[ti] for x in h0))] + [_search(k, own, other, h, w, buf.p, ti, s, disp, scale, params) for k in rest]
-                best = materialize(_best(cands, params), s)  # else XLA fuses the seed choice into the per-pixel merge
-                out.append(Hit(*(jnp.where(need.reshape(need.shape + (1,) * (full.ndim - 1)), b[at], full)
-                                 for full, b in zip(h0, best))))
+                best = materialize(_best(cands, params), s)  # else XLA fuses the seed choice into the merge
+                # merged back by a scatter of the compacted rows (the unused slots' index n is dropped):
+                # a gather of every pixel's slot with a select costs twice as much at a few % needed
+                out.append(Hit(*(full.at[idx].set(b, mode="drop") for full, b in zip(h0, best))))
             return tuple(out)
         return go
 
