@@ -123,12 +123,15 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         (sa, pa, fa), (sb, pb, fb) = iframes[a], iframes[b]
         flows[a, b] = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
     for a, b in zip(i_idx[:-1], i_idx[1:]):
+        # the kernel compiles in the first interval's untimed warm-up call; later intervals run once,
+        # timed as a viewer would run them (no warm second run)
+        first = a == i_idx[0]
         fwd, bwd = flows[a, b]
         fa, fb = iframes[a][2], iframes[b][2]
         prev = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
         nxt = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
         fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-        for bf in interpolate(prev, nxt, n, search_params, fallback=fb):
+        for bf in interpolate(prev, nxt, n, search_params, fallback=fb, warmup=first):
             f = a + bf.k
             shown[f] = bf.rgb
             records[f].update(ms=bf.ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
@@ -141,7 +144,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             bar.update(1)
         if alt_params is not None:
             fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-            for bf in interpolate(prev, nxt, n, alt_params, fallback=fb):
+            for bf in interpolate(prev, nxt, n, alt_params, fallback=fb, warmup=first):
                 f = a + bf.k
                 records[f].update(alt_ms=bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
                                   alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
