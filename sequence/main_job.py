@@ -46,7 +46,7 @@ def check_motion_range(scene, config: Mapping):
 def sequence_rates(recs: list, n: int) -> dict:
     """Frame rates and per-stage times from the frames the sequence rendered (its warm-up render
     excluded): ``effective_fps`` = frames shown / (sum of I-frame and B-frame ms, the B-frames'
-    re-render of failed pixels included); ``rrf_every_frame_fps`` = 1000 / median ms of the RRF
+    share of their interval's motion flows and re-render of failed pixels included); ``rrf_every_frame_fps`` = 1000 / median ms of the RRF
     renders of frames in motion (the I-frames and the checked frames' every-frame RRF renders);
     ``stage_ms_motion`` = per-stage median/min/max over those same renders. (The contract's
     ``stage_ms``, re-renders of one warmed view, is added by :func:`run_main_job`.)"""
@@ -62,12 +62,14 @@ def sequence_rates(recs: list, n: int) -> dict:
         "stage_ms_motion": stages, "iframe_ms": summarize(i_ms), "bframe_ms": summarize(b_ms),
         "bframe_reproject_ms": summarize([r.get("reproject_ms", r["ms"]) for r in b] or [0.0]),
         "bframe_fallback_ms": summarize([r.get("fallback_ms", 0.0) for r in b] or [0.0]),
+        "bframe_flow_ms": summarize([r.get("flow_ms", 0.0) for r in b] or [0.0]),
         "rrf_renders_in_motion": len(renders), "sequence_compute_s": total_s,
         "effective_fps": len(recs) / max(total_s, 1e-9),
         "rrf_every_frame_fps": 1000.0 / stages["total"]["median"],
         "timing_note": ("rates and stage_ms_motion from the frames this sequence rendered (warm-up render excluded): "
                         "I-frames and checked frames' RRF renders for stage_ms_motion and rrf_every_frame_fps; every "
-                        "I-frame and B-frame (failed pixels re-rendered, included) for effective_fps; stage_ms "
+                        "I-frame and B-frame (with its share of the interval's motion flows and its re-render of failed pixels) "
+                        "for effective_fps; stage_ms "
                         "(DESIGN.md) re-renders one warmed view"),
     }
 

@@ -160,6 +160,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"(median of {s['rrf_renders_in_motion']} RRF renders in motion)",
         f"- I-frame ms {s['iframe_ms']['median']:.1f} ({s['iframe_ms']['min']:.1f}-{s['iframe_ms']['max']:.1f}); "
         f"B-frame ms {s['bframe_ms']['median']:.1f} ({s['bframe_ms']['min']:.1f}-{s['bframe_ms']['max']:.1f}), of which "
+        f"its share of the interval's motion flows {s.get('bframe_flow_ms', {}).get('median', 0.0):.1f} and "
         f"re-rendering failed pixels {s['bframe_fallback_ms']['median']:.1f} "
         f"({s['bframe_fallback_ms']['min']:.1f}-{s['bframe_fallback_ms']['max']:.1f})",
         *fast_mode_lines(s),

@@ -9,6 +9,8 @@ an RRF render of its own (what rendering every frame with the RRF would show).
 """
 from __future__ import annotations
 
+import time
+
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +78,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
 
     rerender: the B-frames' failed pixels are re-rendered by the RRF renderer at the B-frame's own
     state (:func:`rerender_fallback`; its time is part of the B-frame's ``ms`` and also reported as
-    ``fallback_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts the pixels where
+    ``fallback_ms``; so is the B-frame's share of its interval's flow computation, ``flow_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts the pixels where
     no search converged (the frames' ``fail`` channel, DESIGN.md); ``rerendered_fraction`` every pixel
     the fallback shaded: those, and the pixels a rule rejected (the ``rejected`` channel): the blend's two
     colours disagreed (``search_params.color_tol`` > 0; ``color_rejected_fraction``) or an edge crossed the
@@ -118,10 +120,12 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         shown[f] = fr.rgb
         bar.update(1)
     # Flows between neighbouring I-frames, then B-frames.
-    flows = {}
+    flows, flow_share = {}, {}  # flow_share: the interval's flow time per B-frame (ms), part of its cost
     for a, b in zip(i_idx[:-1], i_idx[1:]):
         (sa, pa, fa), (sb, pb, fb) = iframes[a], iframes[b]
+        t0 = time.perf_counter()
         flows[a, b] = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
+        flow_share[a, b] = 1e3 * (time.perf_counter() - t0) / max(n - 1, 1)
     for a, b in zip(i_idx[:-1], i_idx[1:]):
         # the kernel compiles in the first interval's untimed warm-up call; later intervals run once,
         # timed as a viewer would run them (no warm second run)
@@ -134,7 +138,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         for bf in interpolate(prev, nxt, n, search_params, fallback=fb, warmup=first):
             f = a + bf.k
             shown[f] = bf.rgb
-            records[f].update(ms=bf.ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
+            records[f].update(ms=flow_share[a, b] + bf.ms, flow_ms=flow_share[a, b], reproject_ms=bf.reproject_ms,
+                              fallback_ms=bf.fallback_ms,
                               fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
                               color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
                               silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)),
@@ -146,7 +151,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
             for bf in interpolate(prev, nxt, n, alt_params, fallback=fb, warmup=first):
                 f = a + bf.k
-                records[f].update(alt_ms=bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
+                records[f].update(alt_ms=flow_share[a, b] + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
                                   alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
                 alt_shown[f] = bf.rgb
     bar.close()

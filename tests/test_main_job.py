@@ -32,6 +32,8 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     assert len(checked) >= 2
     for f in m["frames"]:
         assert f["ms"] > 0 and np.isfinite(f["ms"])
+        if f["kind"] == "B":  # a B-frame's cost includes its share of the interval's motion flows
+            assert f["flow_ms"] > 0 and np.isclose(f["ms"], f["flow_ms"] + f["reproject_ms"] + f["fallback_ms"], rtol=1e-6)
     for f in checked:
         assert np.isfinite(f["relmse"]) and np.isfinite(f["rrf_relmse"])
     for stage in ("gbuffer", "direct", "traversal", "rrf", "total"):

@@ -22,25 +22,21 @@ def motion_flow(g: GBuffer, cam_from: Camera, cam_to: Camera, poses_from: np.nda
     """(H, W, 3) float32 flow from the frame of ``g`` (camera ``cam_from``, object poses
     ``poses_from`` (K, 4, 4)) to the frame with ``cam_to`` and ``poses_to``."""
     H, W = g.depth.shape
-    hit = g.object_id >= 0
+    h = g.object_id.reshape(-1) >= 0
     pos = g.position.reshape(-1, 3).astype(np.float64)
-    oid = np.maximum(g.object_id.reshape(-1), 0)
+    oid = g.object_id.reshape(-1)
     rel = np.einsum("kij,kjl->kil", np.asarray(poses_to, np.float64), np.linalg.inv(np.asarray(poses_from, np.float64)))
-    R, t = rel[oid, :3, :3], rel[oid, :3, 3]
-    moved = np.einsum("nij,nj->ni", R, pos) + t
+    moved = pos  # objects at rest keep their points: only the moved objects' pixels are transformed
+    for k in np.flatnonzero(~np.all(np.isclose(rel, np.eye(4), rtol=0.0, atol=0.0), axis=(1, 2))):
+        sel = oid == k
+        if sel.any():
+            moved = moved.copy() if moved is pos else moved
+            moved[sel] = pos[sel] @ rel[k, :3, :3].T + rel[k, :3, 3]
     proj = np.asarray(project(cam_to, moved, np))
     centre = pixel_centres(W, H).reshape(-1, 2)
-    surf_xy = proj[:, :2] - centre
-    surf_z = proj[:, 2] - g.depth.reshape(-1).astype(np.float64)
-    behind = proj[:, 2] <= 1e-9
-    dirs = g.ray_dir.reshape(-1, 3).astype(np.float64)
-    pd = np.asarray(project_direction(cam_to, dirs, np))
-    bg_xy = pd[:, :2] - centre
-    bg_behind = pd[:, 2] <= 1e-9
-    h = hit.reshape(-1)
-    xy = np.where(h[:, None], surf_xy, bg_xy)
-    bad = np.where(h, behind, bg_behind)
+    pd = np.asarray(project_direction(cam_to, g.ray_dir.reshape(-1, 3).astype(np.float64), np))
+    xy = np.where(h[:, None], proj[:, :2], pd[:, :2]) - centre  # surface points, or directions at infinity
+    bad = np.where(h, proj[:, 2] <= 1e-9, pd[:, 2] <= 1e-9)  # behind the other camera
     xy = np.where(bad[:, None], np.sign(xy + 1e-30) * OFFSCREEN, np.clip(xy, -OFFSCREEN, OFFSCREEN))
-    z = np.where(h, surf_z, 0.0)
-    z = np.where(h & behind, 0.0, z)
+    z = np.where(h & ~bad, proj[:, 2] - g.depth.reshape(-1).astype(np.float64), 0.0)
     return np.concatenate([xy, z[:, None]], axis=1).reshape(H, W, 3).astype(np.float32)
