@@ -25,8 +25,8 @@ scene:
 # direction on an edge that crossed the pixel centre between the I-frames, and blended pixels whose two
 # colours disagree by more than color_tol (a moving light's shadows, the moving box's wrong matches).
 # Trade measured on the default sequence (README, "The main job on this machine"; fresh clone, load ~1):
-# B-frame relMSE 3.06x -> 1.23x that of RRF renders of the same frames, effective frame rate 2.62x -> 1.34x
-# that of RRF every frame (a re-render call in nearly every B-frame). The report shows both modes from
+# B-frame relMSE 2.90x (fast mode) -> 1.23x that of RRF renders of the same frames, effective frame rate
+# 2.02x -> 1.33x that of RRF every frame (a re-render call in nearly every B-frame). The report shows both modes from
 # one run (animate.compare_fast; its silhouettes rule animate.fast_silhouettes, default mix);
 # reproject.silhouettes=mix reproject.color_tol=0 shows the fast one.
 reproject:
