@@ -121,6 +121,9 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         bar.update(1)
     # Flows between neighbouring I-frames, then B-frames.
     flows, flow_share = {}, {}  # flow_share: the interval's flow time per B-frame (ms), part of its cost
+    if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
+        s_, p_, f_ = iframes[i_idx[0]]
+        flows_between(f_.gbuffer, s_, p_, f_.gbuffer, s_, p_)
     for a, b in zip(i_idx[:-1], i_idx[1:]):
         (sa, pa, fa), (sb, pb, fb) = iframes[a], iframes[b]
         t0 = time.perf_counter()
