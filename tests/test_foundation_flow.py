@@ -190,3 +190,20 @@ def test_points_behind_the_next_camera_go_far_off_screen(scene):
     assert np.isfinite(fwd).all()
     land = pixel_centres(W, H).reshape(-1, 2) + fwd[:, :2]
     assert (np.abs(land[behind]) > 0.5 * OFFSCREEN).any(axis=1).all()
+
+
+def test_flow_kernel_compiles_once_per_frame_size(scene):
+    """Cameras and object poses change every frame: the jitted flow program compiles once for a frame
+    size (the main job's B-frames count the flows' time)."""
+    from rrf.scene import flow
+
+    cams = [make_camera(**{**CAM0, "origin": (0.05 * k, 0.0, 3.9)}) for k in range(4)]
+    g = render_gbuffer(scene, cams[0], with_direct=False)[0]
+    P = np.repeat(np.eye(4)[None], len(scene.poses), axis=0)
+    motion_flow(g, cams[0], cams[1], P, P)
+    before = flow._flow_kernel._cache_size()
+    for k in range(1, 4):
+        Q = P.copy()
+        Q[-1] = _rot_y(5.0 * k, [0.3, -0.7, 0.4])
+        motion_flow(g, cams[0], cams[k], P, Q)
+    assert flow._flow_kernel._cache_size() == before
