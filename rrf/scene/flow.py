@@ -28,7 +28,10 @@ def motion_flow(g: GBuffer, cam_from: Camera, cam_to: Camera, poses_from: np.nda
     motions and the camera frame are formed on the host in float64; the per-pixel work is one jitted
     float32 program (:func:`_flow_kernel`; compiled once per frame size and object count)."""
     H, W = g.depth.shape
-    rel = np.einsum("kij,kjl->kil", np.asarray(poses_to, np.float64), np.linalg.inv(np.asarray(poses_from, np.float64)))
+    rel = np.einsum("kij,kjl->kil", np.asarray(poses_to, np.float64).reshape(-1, 4, 4),
+                    np.linalg.inv(np.asarray(poses_from, np.float64).reshape(-1, 4, 4)))
+    if len(rel) == 0:  # no objects: every pixel is background (the kernel still gathers a row)
+        rel = np.eye(4)[None]
     r, u, f = basis(cam_to)
     tx, ty = tan_half_fov(cam_to)
     out = _flow_kernel(g.position.reshape(-1, 3), g.object_id.reshape(-1), g.depth.reshape(-1), g.ray_dir.reshape(-1, 3),
