@@ -107,6 +107,16 @@ def primary_rays(cam: Camera, pixels: np.ndarray | None = None) -> tuple[np.ndar
     return o, d
 
 
+def view_to_screen(right, up, forward, tx: float, ty: float, width: int, height: int, xp=jnp):
+    """Screen (x, y) in pixels from view-space coordinates (components along the camera's right, up
+    and forward axes; ``tx``, ``ty`` the tangents of the half fields of view): the one definition of
+    the screen convention (x right, y down, pixel centres at +0.5). A forward component ~0 is clamped."""
+    safe = xp.where(xp.abs(forward) > 1e-12, forward, 1e-12)
+    x = (1.0 + right / (safe * tx)) * (0.5 * width)
+    y = (1.0 - up / (safe * ty)) * (0.5 * height)
+    return x, y
+
+
 def project(cam: Camera, points, xp=jnp):
     """World points (..., 3) to (screen x, screen y, view depth). Works with jnp (jittable) or np.
 
@@ -116,9 +126,7 @@ def project(cam: Camera, points, xp=jnp):
     tx, ty = tan_half_fov(cam)
     d = points - xp.asarray(cam.origin)
     z = d @ f
-    safe = xp.where(xp.abs(z) > 1e-12, z, 1e-12)
-    x = (1.0 + (d @ r) / (safe * tx)) * (0.5 * cam.width)
-    y = (1.0 - (d @ u) / (safe * ty)) * (0.5 * cam.height)
+    x, y = view_to_screen(d @ r, d @ u, z, tx, ty, cam.width, cam.height, xp)
     return xp.stack([x, y, z], axis=-1)
 
 
@@ -127,9 +135,7 @@ def project_direction(cam: Camera, dirs, xp=jnp):
     r, u, f = (xp.asarray(v) for v in basis(cam))
     tx, ty = tan_half_fov(cam)
     z = dirs @ f
-    safe = xp.where(xp.abs(z) > 1e-12, z, 1e-12)
-    x = (1.0 + (dirs @ r) / (safe * tx)) * (0.5 * cam.width)
-    y = (1.0 - (dirs @ u) / (safe * ty)) * (0.5 * cam.height)
+    x, y = view_to_screen(dirs @ r, dirs @ u, z, tx, ty, cam.width, cam.height, xp)
     return xp.stack([x, y, z], axis=-1)
 
 

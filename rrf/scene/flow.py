@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rrf.scene.camera import Camera, basis, tan_half_fov
+from rrf.scene.camera import Camera, basis, tan_half_fov, view_to_screen
 from rrf.scene.gbuffer import GBuffer
 
 OFFSCREEN = 1.0e4  # px: displacement used when the carried point is behind the other camera
@@ -53,13 +53,10 @@ def _flow_kernel(pos, object_id, depth, ray_dir, rot, trans, frame, origin, tan_
     p = [pos[:, j] for j in range(3)]
     moved = [m[:, 3 * i] * p[0] + m[:, 3 * i + 1] * p[1] + m[:, 3 * i + 2] * p[2] + m[:, 9 + i] for i in range(3)]
 
-    def screen(v):  # v: 3 columns; view-space x, y over forward distance -> pixels; and the forward distance
+    def screen(v):  # v: 3 columns (world offsets or directions) -> screen (N, 2) px and the forward distance
         c = [frame[i, 0] * v[0] + frame[i, 1] * v[1] + frame[i, 2] * v[2] for i in range(3)]  # elementwise: no tiny dots
-        z = c[2]
-        safe = jnp.where(jnp.abs(z) > 1e-12, z, 1e-12)
-        x = (1.0 + c[0] / (safe * tan_xy[0])) * (0.5 * width)
-        y = (1.0 - c[1] / (safe * tan_xy[1])) * (0.5 * height)
-        return jnp.stack([x, y], axis=1), z
+        x, y = view_to_screen(c[0], c[1], c[2], tan_xy[0], tan_xy[1], width, height)
+        return jnp.stack([x, y], axis=1), c[2]
 
     surf, zs = screen([moved[i] - origin[i] for i in range(3)])
     bg, zb = screen([ray_dir[:, i] for i in range(3)])
