@@ -11,12 +11,15 @@ replaces stays as the reference (``reproject.dense.frame_fn``).
 Fallbacks for failed pixels: "residual" (the lower-residual direction's own colour, in the
 compiled function) or a callable ``fallback(mask, alpha) -> (H, W, 3)`` that re-renders; it is
 called on the host with the boolean mask (only when some pixel failed) and its image replaces
-exactly the masked pixels.
+exactly the masked pixels. A callable that also has ``many(masks, alphas) -> (images, costs)``
+(:class:`BatchFallback`) gets all of an interval's frames with failed pixels in one call (a
+renderer can shade them together); the call's wall time is split over those frames in proportion
+to the ``costs`` it reports (its own per-frame work, any unit).
 """
 from __future__ import annotations
 
 import time
-from typing import Callable, NamedTuple, Union
+from typing import Callable, NamedTuple, Protocol, Union
 
 import jax
 import jax.numpy as jnp
@@ -29,6 +32,15 @@ from .kernel import interval_fn, latest_scales
 from .params import SearchParams
 
 Fallback = Union[str, Callable[[np.ndarray, float], np.ndarray]]
+
+
+class BatchFallback(Protocol):
+    """A fallback that can re-render several frames' failed pixels in one call."""
+
+    def __call__(self, mask: np.ndarray, alpha: float) -> np.ndarray: ...
+
+    def many(self, masks: list, alphas: list) -> tuple[list, list]:
+        """(images (H, W, 3) per frame, costs >= 0 per frame: how the call's time splits over them)."""
 
 
 class BFrame(NamedTuple):
@@ -105,12 +117,7 @@ def _apply_fallback(fallback: Fallback, rgb: np.ndarray, fail: np.ndarray, alpha
     if not fail.any():
         return rgb, 0.0
     t0 = time.perf_counter()
-    img = np.asarray(fallback(fail.copy(), float(alpha)), np.float32)
-    if img.shape != rgb.shape:
-        raise ValueError(f"fallback callback returned shape {img.shape}, expected {rgb.shape}")
-    if not np.isfinite(img[fail]).all():
-        raise ValueError("fallback callback returned NaN or infinite values on failed pixels")
-    out = np.where(fail[..., None], img, rgb)
+    out = _check_image(fallback(fail.copy(), float(alpha)), rgb, fail)
     return out, (time.perf_counter() - t0) * 1e3
 
 
@@ -126,12 +133,46 @@ def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool):
     return out, (time.perf_counter() - t0) * 1e3
 
 
+def _check_image(img, rgb: np.ndarray, fail: np.ndarray) -> np.ndarray:
+    img = np.asarray(img, np.float32)
+    if img.shape != rgb.shape:
+        raise ValueError(f"fallback callback returned shape {img.shape}, expected {rgb.shape}")
+    if not np.isfinite(img[fail]).all():
+        raise ValueError("fallback callback returned NaN or infinite values on failed pixels")
+    return np.where(fail[..., None], img, rgb)
+
+
+def _apply_many(fallback, rgbs: list, fails: list, alphas) -> tuple[list, list]:
+    """``fallback.many`` over the frames with failed pixels: (images, fallback ms per frame)."""
+    todo = [i for i, f in enumerate(fails) if f.any()]
+    ms = [0.0] * len(rgbs)
+    if not todo:
+        return rgbs, ms
+    t0 = time.perf_counter()
+    imgs, costs = fallback.many([fails[i].copy() for i in todo], [float(alphas[i]) for i in todo])
+    wall = (time.perf_counter() - t0) * 1e3
+    if len(imgs) != len(todo) or len(costs) != len(todo):
+        raise ValueError(f"fallback.many returned {len(imgs)} images and {len(costs)} costs for {len(todo)} frames")
+    c = np.maximum(np.asarray(costs, np.float64), 0.0)
+    share = c / c.sum() if c.sum() > 0 else np.full(len(todo), 1.0 / len(todo))
+    out = list(rgbs)
+    for j, i in enumerate(todo):
+        out[i] = _check_image(imgs[j], rgbs[i], fails[i])
+        ms[i] = wall * float(share[j])
+    return out, ms
+
+
 def _frames(out, alphas, ms_each: float, fallback: Fallback, n_pixels: int) -> list[BFrame]:
+    rgbs = [np.asarray(out.rgb[i], np.float32) for i in range(len(alphas))]
+    fails = [np.asarray(out.fail[i], bool) for i in range(len(alphas))]
+    if callable(getattr(fallback, "many", None)):
+        rgbs, fb_ms_all = _apply_many(fallback, rgbs, fails, alphas)
+    else:
+        done = [_apply_fallback(fallback, r, f, a) for r, f, a in zip(rgbs, fails, alphas)]
+        rgbs, fb_ms_all = [d[0] for d in done], [d[1] for d in done]
     frames = []
     for i, a in enumerate(alphas):
-        rgb = np.asarray(out.rgb[i], np.float32)
-        fail = np.asarray(out.fail[i], bool)
-        rgb, fb_ms = _apply_fallback(fallback, rgb, fail, a)
+        rgb, fail, fb_ms = rgbs[i], fails[i], fb_ms_all[i]
         frames.append(BFrame(k=i + 1, alpha=float(a), rgb=rgb, fail=fail, fail_fraction=float(out.fail_fraction[i]),
                              ms=ms_each + fb_ms, reproject_ms=ms_each, fallback_ms=fb_ms,
                              source=np.asarray(out.source[i], np.int32),

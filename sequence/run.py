@@ -24,7 +24,7 @@ from bench.rrf import path_tracing_ladder, reference_noise  # noqa: F401  (refer
 from rrf.scene.motion import Motion, apply_state, flows_between, object_pivot, state_at
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import render_reference
-from rrf.realtime.renderer import render_frame, warm_up
+from rrf.realtime.renderer import render_frame, shade_subsets, subset_image, trace_subset, warm_up
 
 
 def frame_count(frames: int, n: int) -> int:
@@ -51,24 +51,56 @@ def _png(path: Path, rgb: np.ndarray) -> None:
     save_png(path, metrics.to_png_uint8(rgb))
 
 
-def rerender_fallback(scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None):
-    """The B-frames' re-render of failed pixels, for ``reproject.interpolate(..., fallback=...)``:
+class RerenderFallback:
+    """The B-frames' re-render of failed pixels, for ``reproject.interpolate(..., fallback=...)``.
+
     ``fallback(mask (H, W) bool, alpha) -> (H, W, 3)`` moves the scene to the B-frame's own state
     (time u_prev + alpha * (u_next - u_prev) of ``motion``: camera, light and object) and renders
     exactly the masked pixels with the RRF renderer (primary and shadow rays for those pixels only),
-    so a failed pixel is shaded as an I-frame would shade it. ``calls`` (optional) collects one
-    record per call: alpha, pixels, and the render's stage times (ms)."""
+    so a failed pixel is shaded as an I-frame would shade it. ``many(masks, alphas)`` does the same
+    for several B-frames of the interval: each frame's rays are traced at its own state, then all
+    frames' rows go through the rrf stage in one jitted run (``renderer.shade_subsets``), which
+    saves that stage's fixed cost per frame; the costs it reports split the call's time over the
+    frames (each frame's own tracing, plus the shared stage in proportion to its rows). ``calls``
+    (optional) collects one record per frame: alpha, pixels, and its stage times (ms)."""
 
-    def fallback(mask: np.ndarray, alpha: float) -> np.ndarray:
-        st = state_at(motion, float(u_prev + alpha * (u_next - u_prev)), pivot)
-        apply_state(scene, st)
+    def __init__(self, scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None):
+        self.scene, self.model, self.motion, self.pivot = scene, model, motion, pivot
+        self.u_prev, self.u_next, self.calls = float(u_prev), float(u_next), calls
+
+    def _trace(self, mask: np.ndarray, alpha: float):
+        t0 = time.perf_counter()
+        st = state_at(self.motion, float(self.u_prev + alpha * (self.u_next - self.u_prev)), self.pivot)
+        apply_state(self.scene, st)
         pixels = np.flatnonzero(np.asarray(mask).reshape(-1))
-        fr = render_frame(scene, model, st.camera, st.light[None], pixels=pixels)
-        if calls is not None:
-            calls.append({"alpha": float(alpha), "pixels": int(pixels.size), "stages_ms": fr.times_ms})
-        return fr.rgb
+        tr = trace_subset(self.scene, self.model, st.camera, st.light[None], pixels=pixels)
+        return tr, 1e3 * (time.perf_counter() - t0)
 
-    return fallback
+    def __call__(self, mask: np.ndarray, alpha: float) -> np.ndarray:
+        return self.many([mask], [alpha])[0][0]
+
+    def many(self, masks: list, alphas: list) -> tuple[list, list]:
+        traced = [self._trace(m, a) for m, a in zip(masks, alphas)]
+        t0 = time.perf_counter()
+        rows, st = shade_subsets(self.model, [t for t, _ in traced])
+        shared = 1e3 * (time.perf_counter() - t0)
+        n_rows = np.array([max(t.row.size, 0) for t, _ in traced], np.float64)
+        part = n_rows / n_rows.sum() if n_rows.sum() > 0 else np.full(len(traced), 1.0 / len(traced))
+        imgs, costs = [], []
+        for (tr, own_ms), r, p, a in zip(traced, rows, part, alphas):
+            imgs.append(subset_image(tr, tr.direct + r))
+            costs.append(own_ms + shared * float(p))
+            if self.calls is not None:
+                self.calls.append({"alpha": float(a), "pixels": int(tr.pixels.size), "frames_in_call": len(traced),
+                                   "stages_ms": {**tr.times_ms, "trace_ms": own_ms, "shared_rrf_ms": shared * float(p),
+                                                 **{f"batch_{k}": v for k, v in st.items()}}})
+        return imgs, costs
+
+
+def rerender_fallback(scene, model, motion: Motion, pivot, u_prev: float, u_next: float,
+                      calls: list | None = None) -> RerenderFallback:
+    """:class:`RerenderFallback` for the interval between I-frames at u_prev and u_next."""
+    return RerenderFallback(scene, model, motion, pivot, u_prev, u_next, calls)
 
 
 def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, search_params, reference_every: int,

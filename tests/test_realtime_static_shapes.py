@@ -199,3 +199,45 @@ def test_rerender_fallback_at_the_bframe_state(setup):
     ref = renderer.render_frame(scene, model, st.camera, st.light[None]).rgb
     np.testing.assert_allclose(img[mask], ref[mask], rtol=1e-5, atol=1e-6)
     assert calls[0]["pixels"] == int(mask.sum()) and calls[0]["alpha"] == 0.25
+
+
+def test_batched_rerender_of_several_bframes_equals_one_by_one(setup):
+    """``many``: each B-frame traced at its own state, all rows shaded in one run; every frame's image
+    equals its own one-frame re-render (and the full render at its state), only at its mask; the costs
+    are positive and every frame is recorded."""
+    from sequence.run import rerender_fallback
+
+    scene, model, motion, pivot = setup
+    rng = np.random.default_rng(11)
+    masks = [rng.random((20, 24)) < f for f in (0.05, 0.3, 0.0001)]
+    masks[2][7, 7] = True
+    alphas = [0.25, 0.5, 0.75]
+    calls = []
+    imgs, costs = rerender_fallback(scene, model, motion, pivot, 0.1, 0.7, calls).many(masks, alphas)
+    assert len(imgs) == 3 and all(c > 0 for c in costs) and len(calls) == 3
+    assert all(c["frames_in_call"] == 3 for c in calls)
+    for m, a, img in zip(masks, alphas, imgs):
+        one = rerender_fallback(scene, model, motion, pivot, 0.1, 0.7)(m, a)
+        np.testing.assert_allclose(img, one, rtol=1e-5, atol=1e-6)
+        st = state_at(motion, 0.1 + a * 0.6, pivot)
+        apply_state(scene, st)
+        ref = renderer.render_frame(scene, model, st.camera, st.light[None]).rgb
+        np.testing.assert_allclose(img[m], ref[m], rtol=1e-5, atol=1e-6)
+        assert np.all(img[~m] == 0)
+
+
+def test_subset_render_with_two_lights_equals_the_full_render(setup):
+    """A light-attribute model renders a subset under two coloured lights (one input row per pixel and
+    light, outputs weighted by the colours) as the full render does."""
+    scene, model, motion, pivot = setup
+    st = state_at(motion, 0.35, pivot)
+    apply_state(scene, st)
+    lights = np.array([st.light, st.light + np.array([0.2, -0.1, 0.1])])
+    colors = np.array([[1.0, 0.5, 0.2], [0.3, 0.9, 1.2]])
+    full = renderer.render_frame(scene, model, st.camera, lights, colors)
+    mask = np.zeros((20, 24), bool)
+    mask[2:15:2, 3:20:3] = True
+    part = renderer.render_frame(scene, model, st.camera, lights, colors, pixels=np.flatnonzero(mask))
+    np.testing.assert_allclose(part.indirect[mask], full.indirect[mask], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(part.direct[mask], full.direct[mask], rtol=1e-5, atol=1e-6)
+    assert np.abs(full.indirect[mask]).max() > 0

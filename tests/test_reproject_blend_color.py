@@ -88,6 +88,48 @@ def test_rerender_fallback_gets_exactly_the_rejected_and_failed_pixels():
     np.testing.assert_array_equal(out.rgb[~base.fail], base.rgb[~base.fail])
 
 
+def test_batch_fallback_gets_every_failed_frame_in_one_call_and_splits_its_time():
+    """A fallback with ``many``: one call per interval with the frames that have failed pixels (masks
+    equal to the per-frame calls'), images replace exactly those pixels, and the call's wall time is
+    split over the frames by the costs it reports."""
+    prev, nxt = _shadowed_pair()
+
+    class Batch:
+        def __init__(self):
+            self.calls = []
+
+        def __call__(self, mask, alpha):  # pragma: no cover - interpolate must use many()
+            raise AssertionError("per-frame call on a batch fallback")
+
+        def many(self, masks, alphas):
+            self.calls.append(([m.copy() for m in masks], list(alphas)))
+            return [np.full((H, W, 3), 1.0 + a, np.float32) for a in alphas], [1.0 if a < 0.5 else 3.0 for a in alphas]
+
+    singles = []
+    base = interpolate(prev, nxt, 4, SearchParams(color_tol=0.3),
+                       fallback=lambda m, a: (singles.append((m.copy(), a)), np.zeros((H, W, 3), np.float32))[1])
+    fb = Batch()
+    out = interpolate(prev, nxt, 4, SearchParams(color_tol=0.3), fallback=fb)
+    assert len(fb.calls) == 1
+    masks, alphas = fb.calls[0]
+    assert alphas == [a for _, a in singles] and len(singles) >= 2
+    for m, (m1, _) in zip(masks, singles):
+        np.testing.assert_array_equal(m, m1)
+    for bf, b0 in zip(out, base):
+        if bf.fail.any():
+            np.testing.assert_array_equal(bf.rgb[bf.fail], 1.0 + bf.alpha)
+        np.testing.assert_array_equal(bf.fail, b0.fail)
+        np.testing.assert_array_equal(bf.rgb[~bf.fail], b0.rgb[~b0.fail])  # the kernel's own colours
+    shown = [bf for bf in out if bf.fail.any()]
+    total = sum(bf.fallback_ms for bf in shown)
+    assert total > 0
+    for bf in shown:
+        cost = 1.0 if bf.alpha < 0.5 else 3.0
+        np.testing.assert_allclose(bf.fallback_ms, total * cost / sum(1.0 if b.alpha < 0.5 else 3.0 for b in shown),
+                                   rtol=1e-9)
+        assert bf.ms == pytest.approx(bf.reproject_ms + bf.fallback_ms)
+
+
 def test_color_disagree_matches_numpy_and_is_off_at_zero():
     rng = np.random.default_rng(0)
     c0 = rng.uniform(0, 2, (500, 3)).astype(np.float32)

@@ -18,7 +18,7 @@ import numpy as np
 from frames.timing import summarize
 from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
-from rrf.scene.gbuffer import GBuffer, direct_light, trace_gbuffer
+from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, trace_gbuffer, trace_rows
 from rrf.scene.load import LoadedScene
 from rrf.scene import poses as posing
 
@@ -107,18 +107,6 @@ def subset_bucket(n: int, total: int) -> int:
     return next(b for b in subset_buckets(total) if b >= int(n))
 
 
-def subset_matrix(g: GBuffer, attributes, pixels: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
-    """(X (rows, D) float32, hit (rows,) bool) of the traced ``pixels`` (sorted flat indices) of
-    ``g``, compacted in that order and padded with zero rows (not hit) up to ``rows``."""
-    n = pixels.size
-    X = np.zeros((rows, features.total_width(attributes)), np.float32)
-    for name, sl in features.slices(attributes).items():
-        X[:n, sl] = np.take(getattr(g, name).reshape(-1, sl.stop - sl.start), pixels, axis=0)
-    hit = np.zeros(rows, bool)
-    hit[:n] = g.hit.reshape(-1)[pixels]
-    return X, hit
-
-
 def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
     L = np.asarray(lights, np.float64).reshape(-1, 3)
     C = np.ones_like(L) if colors is None else np.asarray(colors, np.float64).reshape(-1, 3)
@@ -129,6 +117,137 @@ def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
     if not (np.isfinite(L).all() and np.isfinite(C).all()):
         raise ValueError("light positions and colours must be finite")
     return L, C
+
+
+class SubsetTrace(NamedTuple):
+    """One frame's traced pixel subset, ready for the rrf stage (:func:`shade_subsets`): the
+    G-buffer rows of ``pixels`` (sorted flat indices of an ``shape`` frame; fields (n, 1, ...)), their
+    direct light (n, 3) summed over the lights, and the model's complete input rows ``X`` (hit
+    pixels x lights, light columns filled in), each with its pixel's row ``row`` (into 0..n-1) and
+    the colour ``weight`` (3,) its output is scaled by. ``times_ms``: gbuffer, direct, inputs."""
+
+    shape: tuple
+    pixels: np.ndarray
+    gbuffer: GBuffer
+    direct: np.ndarray
+    X: np.ndarray
+    row: np.ndarray
+    weight: np.ndarray
+    times_ms: dict
+
+
+def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
+                 pixels: np.ndarray | None = None) -> SubsetTrace:
+    """Primary and shadow rays for ``pixels`` only, in the scene's current state, and the model's
+    input rows of the hit ones (the first half of a subset render; the scene may move afterwards:
+    the rows hold everything the rrf stage needs)."""
+    L, C = _check_lights(lights, colors)
+    names = [n for n, _ in model.attributes]
+    uses_light = "light" in names
+    if not uses_light and len(L) != 1:
+        raise ValueError("this model was trained for a fixed light: render it with exactly one light")
+    pose_cols = posing.pose_columns(scene, names)
+    base_intensity = np.array(scene.light_intensity, np.float64)
+    base_position = np.array(scene.light_position, np.float64)
+    t0 = time.perf_counter()
+    view = trace_rows(scene, cam, np.arange(cam.width * cam.height) if pixels is None else pixels)
+    g = view.gbuffer
+    t1 = time.perf_counter()
+    direct = np.zeros((g.depth.shape[0], 3), np.float32)
+    try:
+        for pos, col in zip(L, C):
+            scene.set_light(pos, base_intensity * col)
+            direct += direct_rows(scene, view)
+    finally:
+        scene.set_light(base_position, base_intensity)
+    t2 = time.perf_counter()
+    hit_rows = np.flatnonzero(g.hit.reshape(-1)).astype(np.int32)
+    gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
+    X1 = np.empty((hit_rows.size, features.total_width(model.attributes)), np.float32)
+    sl = features.slices(model.attributes)
+    for name, c in sl.items():
+        if name != "light":
+            X1[:, c] = np.take(getattr(gm, name).reshape(-1, c.stop - c.start), hit_rows, axis=0)
+    if uses_light:  # one row per (hit pixel, light): the output is sum_k c_k * Phi(x, l_k)
+        X = np.repeat(X1[None], len(L), axis=0)
+        X[:, :, sl["light"]] = L.astype(np.float32)[:, None, :]
+        X = X.reshape(-1, X1.shape[1])
+        row = np.tile(hit_rows, len(L))
+        weight = np.repeat(C.astype(np.float32), hit_rows.size, axis=0)
+    else:
+        X, row, weight = X1, hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
+    t3 = time.perf_counter()
+    return SubsetTrace((cam.height, cam.width), view.pixels, g, direct, X, row, weight,
+                       {"gbuffer": 1e3 * (t1 - t0), "direct": 1e3 * (t2 - t1), "inputs": 1e3 * (t3 - t2)})
+
+
+def shade_subsets(model: ensemble.RRFModel, traces, blend: float = ensemble.BLEND_WIDTH) -> tuple[list, dict]:
+    """The rrf stage of several :func:`trace_subset` results of one frame size in one jitted run
+    (lookup or blended pairs, grouped networks) per chunk of at most H * W rows, each chunk padded to
+    the smallest of :func:`subset_buckets` (so no frame content recompiles). Returns each trace's
+    indirect rows (n, 3) float32 (0 where not hit) and the stage times {"traversal", "rrf"} in ms."""
+    traces = list(traces)
+    if not traces:
+        return [], {"traversal": 0.0, "rrf": 0.0}
+    shapes = {tuple(t.shape) for t in traces}
+    if len(shapes) != 1:
+        raise ValueError(f"shade_subsets: traces of different frame sizes {sorted(shapes)}")
+    H, W = shapes.pop()
+    total = H * W
+    X = np.concatenate([t.X for t in traces]) if len(traces) > 1 else traces[0].X
+    weight = np.concatenate([t.weight for t in traces]) if len(traces) > 1 else traces[0].weight
+    out = np.zeros((X.shape[0], 3), np.float32)
+    times = {"traversal": 0.0, "rrf": 0.0}
+    for lo in range(0, X.shape[0], total):
+        n = min(total, X.shape[0] - lo)
+        rows = subset_bucket(n, total)
+        Xp = np.zeros((rows, X.shape[1]), np.float32)
+        Xp[:n] = X[lo:lo + n]
+        hit = np.zeros(rows, bool)
+        hit[:n] = True
+        t0 = time.perf_counter()
+        Xd = jax.device_put(Xp)
+        pairs, leaf = None, None
+        if blend > 0 and model.overlap > 0:
+            pairs = ensemble.blend_slots(model, Xd, hit, blend)
+            jax.block_until_ready(pairs.src)
+        else:
+            leaf = np.asarray(partition.lookup(model.tree, Xd[:, :3]))
+        t1 = time.perf_counter()
+        out[lo:lo + n] = predict_frame(model, Xd, leaf, hit, pairs=pairs)[:n]
+        t2 = time.perf_counter()
+        times["traversal"] += 1e3 * (t1 - t0)
+        times["rrf"] += 1e3 * (t2 - t1)
+    out *= weight
+    res, k = [], 0
+    for t in traces:
+        ind = np.zeros((t.pixels.size, 3), np.float32)
+        np.add.at(ind, t.row, out[k:k + t.row.size])
+        k += t.row.size
+        res.append(ind)
+    return res, times
+
+
+def subset_image(trace: SubsetTrace, rows: np.ndarray) -> np.ndarray:
+    """(H, W, 3) image with ``rows`` (n, 3) at the trace's pixels, 0 elsewhere."""
+    H, W = trace.shape
+    img = np.zeros((H * W, 3), np.float32)
+    img[trace.pixels] = rows
+    return img.reshape(H, W, 3)
+
+
+def _frame_gbuffer(trace: SubsetTrace) -> GBuffer:
+    """The full-frame G-buffer of a subset trace: its rows at its pixels, every other pixel untraced
+    background (depth inf, object id -1, zero vectors)."""
+    H, W = trace.shape
+    fill = {"depth": np.inf, "object_id": -1}
+    out = {}
+    for k, v in trace.gbuffer._asdict().items():
+        rows = v.reshape(v.shape[0], *v.shape[2:])
+        full = np.full((H * W, *rows.shape[1:]), fill.get(k, 0), rows.dtype)
+        full[trace.pixels] = rows
+        out[k] = full.reshape(H, W, *rows.shape[1:])
+    return GBuffer(**out)
 
 
 def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
@@ -159,11 +278,21 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     L, C = _check_lights(lights, colors)
     if poses:
         posing.set_poses(scene, poses)
+    if pixels is not None:
+        t0 = time.perf_counter()
+        tr = trace_subset(scene, model, cam, L, C, pixels)
+        (rows,), st = shade_subsets(model, [tr], blend)
+        g = _frame_gbuffer(tr)
+        t1 = time.perf_counter()
+        times = {"gbuffer": tr.times_ms["gbuffer"], "direct": tr.times_ms["direct"],
+                 "traversal": tr.times_ms["inputs"] + st["traversal"], "rrf": st["rrf"]}
+        times["total"] = 1e3 * (t1 - t0)
+        return RenderedFrame(subset_image(tr, tr.direct), subset_image(tr, rows), g, times)
     pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
-    view = trace_gbuffer(scene, cam, pixels=pixels)
+    view = trace_gbuffer(scene, cam)
     g = view.gbuffer
     t1 = time.perf_counter()
     direct = np.zeros((*g.shape, 3), np.float32)
@@ -181,19 +310,11 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
-        sub = view.pixels
-        if sub is not None and subset_bucket(sub.size, hit.size) < hit.size:
-            # the traced pixels' rows only (an (n, 1) G-buffer): the pose frame and X follow the pixel count
-            g_rows = GBuffer(*(np.take(a.reshape(-1, *a.shape[2:]), sub, axis=0)[:, None] for a in g))
-            gm = posing.model_inputs(scene, g_rows, pose_cols)  # g_rows itself for a static scene
-            Xh, rows_hit = subset_matrix(gm, attrs, np.arange(sub.size), subset_bucket(sub.size, hit.size))
-        else:
-            gm = posing.model_inputs(scene, g, pose_cols)
-            sub, Xh, rows_hit = None, frame_matrix(gm, attrs), hit
-        X = jax.device_put(Xh)
+        gm = posing.model_inputs(scene, g, pose_cols)
+        X = jax.device_put(frame_matrix(gm, attrs))
         pairs = None
         if blend > 0 and model.overlap > 0:  # lookup, weights and pair grouping stay on the device
-            pairs = ensemble.blend_slots(model, X, rows_hit, blend)
+            pairs = ensemble.blend_slots(model, X, hit, blend)
             jax.block_until_ready(pairs.src)
             leaf = None
         else:
@@ -201,14 +322,9 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         t3 = time.perf_counter()
         if uses_light:
             col = features.slices(model.attributes)["light"].start
-            rows_out = predict_frame(model, X, leaf, rows_hit, L, C, col, pairs=pairs)
+            indirect = predict_frame(model, X, leaf, hit, L, C, col, pairs=pairs)
         else:
-            rows_out = predict_frame(model, X, leaf, rows_hit, pairs=pairs) * C[0].astype(np.float32)
-        if sub is None:
-            indirect = rows_out
-        else:
-            indirect = np.zeros((hit.size, 3), np.float32)
-            indirect[sub] = rows_out[:sub.size]
+            indirect = predict_frame(model, X, leaf, hit, pairs=pairs) * C[0].astype(np.float32)
         t4 = time.perf_counter()
     else:
         indirect = np.zeros((hit.size, 3), np.float32)
@@ -222,7 +338,7 @@ def warm_up(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, c
     subset render per bucket of :func:`subset_buckets` (B-frames' re-renders then never compile)."""
     render_frame(scene, model, cam, lights, colors)
     total = cam.width * cam.height
-    for b in subset_buckets(total)[:-1]:
+    for b in subset_buckets(total):
         spread = np.linspace(0, total - 1, b).astype(np.int64)  # across the frame: some pixels hit
         render_frame(scene, model, cam, lights, colors, pixels=spread)
 

@@ -228,12 +228,8 @@ def _assemble_subset(scene, cam, pixels: np.ndarray, valid, pos, nrm, t, diffuse
     return GBuffer(**out)
 
 
-def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = None) -> TracedView:
-    """Stage 1 of a frame: the pixel-centre G-buffer (no lighting).
-
-    ``pixels`` (flat row-major indices): cast primary rays for those pixels only (the re-render
-    of a B-frame's failed pixels); the G-buffer keeps the frame's shape and every other pixel is
-    untraced: background (object id -1, depth inf) with zero view and ray direction."""
+def _trace(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None):
+    """(attrs, state, origins, dirs, pixels) of the rays through ``pixels`` (None: every pixel)."""
     if pixels is not None:
         from rrf.scene.camera import check_pixels
 
@@ -244,25 +240,56 @@ def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = N
     else:
         valid, pos, nrm, t, diffuse, oid, _ = _surface_attributes_scalar(scene, o, d)
         attrs, state = (valid, pos, nrm, t, diffuse, oid), None
+    return attrs, state, o, d, pixels
+
+
+def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = None) -> TracedView:
+    """Stage 1 of a frame: the pixel-centre G-buffer (no lighting).
+
+    ``pixels`` (flat row-major indices): cast primary rays for those pixels only (the re-render
+    of a B-frame's failed pixels); the G-buffer keeps the frame's shape and every other pixel is
+    untraced: background (object id -1, depth inf) with zero view and ray direction."""
+    attrs, state, o, d, pixels = _trace(scene, cam, pixels)
     if pixels is None:
         return TracedView(_assemble(scene, cam, *attrs, d), state, o, d)
     return TracedView(_assemble_subset(scene, cam, pixels, *attrs, d), state, o, d, pixels)
 
 
-def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
-    """Stage 2: the direct-only image (H, W, 3) for the scene's current light, from the traced hits."""
-    H, W = view.gbuffer.shape
+def trace_rows(scene: LoadedScene, cam: Camera, pixels: np.ndarray) -> TracedView:
+    """The G-buffer rows of the traced ``pixels`` only (sorted flat indices, ``check_pixels``): a
+    :class:`TracedView` whose gbuffer fields are (n, 1, ...) in pixel order (view.pixels), no
+    full-frame arrays (the B-frames' batched re-render; :func:`direct_rows` lights it)."""
+    attrs, state, o, d, pixels = _trace(scene, cam, pixels)
+    rows = _rows(scene, cam, *attrs, d)
+    return TracedView(GBuffer(**{k: v[:, None] for k, v in rows.items()}), state, o, d, pixels)
+
+
+def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Direct light (n, 3) float64 of the view's traced rays with hit flags (n,) and positions (n, 3)."""
     if view.state is not None:
         direct = _direct_from_state(scene, view.state)
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1]
-    rows = slice(None) if view.pixels is None else view.pixels  # shadow rays were cast for these pixels
-    direct = np.where(view.gbuffer.hit.reshape(-1)[rows][:, None], direct, 0.0)
+    direct = np.where(hit[:, None], direct, 0.0)
     if scene.light_position is not None:
         # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
         # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
-        at_light = np.all(view.gbuffer.position.reshape(-1, 3)[rows] == np.asarray(scene.light_position, np.float32), axis=1)
+        at_light = np.all(position == np.asarray(scene.light_position, np.float32), axis=1)
         direct[at_light & np.isnan(direct).any(axis=1)] = 0.0
+    return direct
+
+
+def direct_rows(scene: LoadedScene, view: TracedView) -> np.ndarray:
+    """Direct light (n, 3) float32 of a :func:`trace_rows` view, for the scene's current light."""
+    g = view.gbuffer
+    return _direct_of_rays(scene, view, g.hit.reshape(-1), g.position.reshape(-1, 3)).astype(np.float32)
+
+
+def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
+    """Stage 2: the direct-only image (H, W, 3) for the scene's current light, from the traced hits."""
+    H, W = view.gbuffer.shape
+    rows = slice(None) if view.pixels is None else view.pixels  # shadow rays were cast for these pixels
+    direct = _direct_of_rays(scene, view, view.gbuffer.hit.reshape(-1)[rows], view.gbuffer.position.reshape(-1, 3)[rows])
     if view.pixels is None:
         return direct.reshape(H, W, 3).astype(np.float32)
     full = np.zeros((H * W, 3), np.float32)
