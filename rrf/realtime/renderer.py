@@ -119,6 +119,22 @@ def _check_lights(lights, colors) -> tuple[np.ndarray, np.ndarray]:
     return L, C
 
 
+def _direct_over_lights(scene: LoadedScene, view, L: np.ndarray, C: np.ndarray, direct_fn, shape) -> np.ndarray:
+    """Direct light (float32, ``shape``) of a traced view summed over lights at L (K, 3) with colours C
+    (K, 3) times the scene's intensity (``direct_fn(scene, view)``: gbuffer.direct_light or
+    direct_rows); the scene's own light is put back afterwards."""
+    base_intensity = np.array(scene.light_intensity, np.float64)
+    base_position = np.array(scene.light_position, np.float64)
+    direct = np.zeros(shape, np.float32)
+    try:
+        for pos, col in zip(L, C):
+            scene.set_light(pos, base_intensity * col)
+            direct += direct_fn(scene, view)
+    finally:
+        scene.set_light(base_position, base_intensity)
+    return direct
+
+
 class SubsetTrace(NamedTuple):
     """One frame's traced pixel subset, ready for the rrf stage (:func:`shade_subsets`): the
     G-buffer rows of ``pixels`` (sorted flat indices of an ``shape`` frame; fields (n, 1, ...)), their
@@ -147,19 +163,11 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     if not uses_light and len(L) != 1:
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     pose_cols = posing.pose_columns(scene, names)
-    base_intensity = np.array(scene.light_intensity, np.float64)
-    base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
     view = trace_rows(scene, cam, np.arange(cam.width * cam.height) if pixels is None else pixels)
     g = view.gbuffer
     t1 = time.perf_counter()
-    direct = np.zeros((g.depth.shape[0], 3), np.float32)
-    try:
-        for pos, col in zip(L, C):
-            scene.set_light(pos, base_intensity * col)
-            direct += direct_rows(scene, view)
-    finally:
-        scene.set_light(base_position, base_intensity)
+    direct = _direct_over_lights(scene, view, L, C, direct_rows, (g.depth.shape[0], 3))
     t2 = time.perf_counter()
     hit_rows = np.flatnonzero(g.hit.reshape(-1)).astype(np.int32)
     gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
@@ -289,19 +297,11 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         times["total"] = 1e3 * (t1 - t0)
         return RenderedFrame(subset_image(tr, tr.direct), subset_image(tr, rows), g, times)
     pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
-    base_intensity = np.array(scene.light_intensity, np.float64)
-    base_position = np.array(scene.light_position, np.float64)
     t0 = time.perf_counter()
     view = trace_gbuffer(scene, cam)
     g = view.gbuffer
     t1 = time.perf_counter()
-    direct = np.zeros((*g.shape, 3), np.float32)
-    try:
-        for pos, col in zip(L, C):
-            scene.set_light(pos, base_intensity * col)
-            direct += direct_light(scene, view)
-    finally:
-        scene.set_light(base_position, base_intensity)
+    direct = _direct_over_lights(scene, view, L, C, direct_light, (*g.shape, 3))
     t2 = time.perf_counter()
     names = [n for n, _ in model.attributes]
     hit = g.hit.reshape(-1)
