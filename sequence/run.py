@@ -84,7 +84,7 @@ class RerenderFallback:
         t0 = time.perf_counter()
         rows, st = shade_subsets(self.model, [t for t, _ in traced])
         shared = 1e3 * (time.perf_counter() - t0)
-        n_rows = np.array([max(t.row.size, 0) for t, _ in traced], np.float64)
+        n_rows = np.array([t.row.size for t, _ in traced], np.float64)
         part = n_rows / n_rows.sum() if n_rows.sum() > 0 else np.full(len(traced), 1.0 / len(traced))
         imgs, costs = [], []
         for (tr, own_ms), r, p, a in zip(traced, rows, part, alphas):

@@ -18,7 +18,7 @@ import numpy as np
 from frames.timing import summarize
 from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
-from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, trace_gbuffer, trace_rows
+from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, frame_of_rows, trace_gbuffer, trace_rows
 from rrf.scene.load import LoadedScene
 from rrf.scene import poses as posing
 
@@ -171,19 +171,12 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     t2 = time.perf_counter()
     hit_rows = np.flatnonzero(g.hit.reshape(-1)).astype(np.int32)
     gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
-    X1 = np.empty((hit_rows.size, features.total_width(model.attributes)), np.float32)
-    sl = features.slices(model.attributes)
-    for name, c in sl.items():
-        if name != "light":
-            X1[:, c] = np.take(getattr(gm, name).reshape(-1, c.stop - c.start), hit_rows, axis=0)
-    if uses_light:  # one row per (hit pixel, light): the output is sum_k c_k * Phi(x, l_k)
-        X = np.repeat(X1[None], len(L), axis=0)
-        X[:, :, sl["light"]] = L.astype(np.float32)[:, None, :]
-        X = X.reshape(-1, X1.shape[1])
+    if uses_light:  # one row block per light (hit pixels, light columns set): the output is sum_k c_k * Phi(x, l_k)
+        X = np.concatenate([pixel_matrix(gm, model.attributes, l) for l in L])
         row = np.tile(hit_rows, len(L))
         weight = np.repeat(C.astype(np.float32), hit_rows.size, axis=0)
     else:
-        X, row, weight = X1, hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
+        X, row, weight = pixel_matrix(gm, model.attributes), hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
     t3 = time.perf_counter()
     return SubsetTrace((cam.height, cam.width), view.pixels, g, direct, X, row, weight,
                        {"gbuffer": 1e3 * (t1 - t0), "direct": 1e3 * (t2 - t1), "inputs": 1e3 * (t3 - t2)})
@@ -244,20 +237,6 @@ def subset_image(trace: SubsetTrace, rows: np.ndarray) -> np.ndarray:
     return img.reshape(H, W, 3)
 
 
-def _frame_gbuffer(trace: SubsetTrace) -> GBuffer:
-    """The full-frame G-buffer of a subset trace: its rows at its pixels, every other pixel untraced
-    background (depth inf, object id -1, zero vectors)."""
-    H, W = trace.shape
-    fill = {"depth": np.inf, "object_id": -1}
-    out = {}
-    for k, v in trace.gbuffer._asdict().items():
-        rows = v.reshape(v.shape[0], *v.shape[2:])
-        full = np.full((H * W, *rows.shape[1:]), fill.get(k, 0), rows.dtype)
-        full[trace.pixels] = rows
-        out[k] = full.reshape(H, W, *rows.shape[1:])
-    return GBuffer(**out)
-
-
 def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, colors=None,
                  pixels: np.ndarray | None = None, blend: float = ensemble.BLEND_WIDTH,
                  poses: dict | None = None) -> RenderedFrame:
@@ -290,7 +269,7 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
         t0 = time.perf_counter()
         tr = trace_subset(scene, model, cam, L, C, pixels)
         (rows,), st = shade_subsets(model, [tr], blend)
-        g = _frame_gbuffer(tr)
+        g = frame_of_rows(tr.gbuffer, tr.pixels, *tr.shape)
         t1 = time.perf_counter()
         times = {"gbuffer": tr.times_ms["gbuffer"], "direct": tr.times_ms["direct"],
                  "traversal": tr.times_ms["inputs"] + st["traversal"], "rrf": st["rrf"]}

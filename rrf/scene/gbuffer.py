@@ -213,18 +213,17 @@ def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
     return GBuffer(**{k: v.reshape(H, W, *v.shape[1:]) for k, v in rows.items()})
 
 
-def _assemble_subset(scene, cam, pixels: np.ndarray, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
-    """The G-buffer of a frame of which only ``pixels`` were traced: their rows as in :func:`_assemble`,
-    every other pixel background (depth inf, object id -1) with zero view and ray direction. The work
-    follows the traced pixels (the full-frame arrays are only filled in)."""
-    H, W = cam.height, cam.width
-    rows = _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d)
+def frame_of_rows(rows: GBuffer, pixels: np.ndarray, height: int, width: int) -> GBuffer:
+    """The (height, width) G-buffer of a frame of which only ``pixels`` were traced: ``rows`` (fields
+    (n, 1, ...), :func:`trace_rows`) at those pixels, every other pixel untraced background (depth inf,
+    object id -1, zero vectors). The work follows the traced pixels (the full-frame arrays are only filled in)."""
     fill = {"depth": np.inf, "object_id": -1}
     out = {}
-    for k, v in rows.items():
-        full = np.full((H * W, *v.shape[1:]), fill[k], v.dtype) if k in fill else np.zeros((H * W, *v.shape[1:]), v.dtype)
-        full[pixels] = v
-        out[k] = full.reshape(H, W, *v.shape[1:])
+    for k, v in rows._asdict().items():
+        r = v.reshape(v.shape[0], *v.shape[2:])
+        full = np.full((height * width, *r.shape[1:]), fill.get(k, 0), r.dtype)
+        full[pixels] = r
+        out[k] = full.reshape(height, width, *r.shape[1:])
     return GBuffer(**out)
 
 
@@ -252,7 +251,9 @@ def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = N
     attrs, state, o, d, pixels = _trace(scene, cam, pixels)
     if pixels is None:
         return TracedView(_assemble(scene, cam, *attrs, d), state, o, d)
-    return TracedView(_assemble_subset(scene, cam, pixels, *attrs, d), state, o, d, pixels)
+    rows = _rows(scene, cam, *attrs, d)
+    g = frame_of_rows(GBuffer(**{k: v[:, None] for k, v in rows.items()}), pixels, cam.height, cam.width)
+    return TracedView(g, state, o, d, pixels)
 
 
 def trace_rows(scene: LoadedScene, cam: Camera, pixels: np.ndarray) -> TracedView:
