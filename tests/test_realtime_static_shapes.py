@@ -241,3 +241,34 @@ def test_subset_render_with_two_lights_equals_the_full_render(setup):
     np.testing.assert_allclose(part.indirect[mask], full.indirect[mask], rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(part.direct[mask], full.direct[mask], rtol=1e-5, atol=1e-6)
     assert np.abs(full.indirect[mask]).max() > 0
+
+
+def test_batched_rerender_on_an_xml_scene_with_moved_instances(mi):
+    """Held-out check on a user-style XML scene (instanced crates, a two-shape group instance, a
+    conductor): two states with one crate moved, each traced at its own state, shaded in one run;
+    every subset pixel equals the full render at its state (instanced pixels among them), finite."""
+    from pathlib import Path
+
+    from rrf.scene.camera import make_camera
+    from tests.test_scene_features import BOXES
+
+    sc = load_scene("xml", str(Path(__file__).parent / "data" / "scenes" / "instances.xml"), **BOXES)
+    model = _model(seed=3)
+    cam = make_camera((0.0, 1.0, 1.6), (0.0, 0.2, 0.0), (0.0, 1.0, 0.0), 50.0, 24, 20)
+    crates = [sc.object_index("crate-a"), sc.object_index("crate-b")]
+    traces, fulls = [], []
+    for dz, light in ((0.0, [0.0, 1.5, 0.6]), (0.25, [0.2, 1.4, 0.8])):
+        M = np.eye(4)
+        M[:3, 3] = [0.0, 0.0, dz]
+        sc.set_pose("crate-a", M)
+        full = renderer.render_frame(sc, model, cam, [light])
+        pix = np.flatnonzero(np.isin(full.gbuffer.object_id, crates).reshape(-1) | (np.arange(480) % 5 == 0))
+        traces.append(renderer.trace_subset(sc, model, cam, [light], pixels=pix))
+        fulls.append(full)
+    sc.set_pose("crate-a", np.eye(4))
+    rows, _ = renderer.shade_subsets(model, traces)
+    for tr, r, full in zip(traces, rows, fulls):
+        img = renderer.subset_image(tr, tr.direct + r).reshape(-1, 3)[tr.pixels]
+        assert np.isfinite(img).all() and np.isin(full.gbuffer.object_id.reshape(-1)[tr.pixels], crates).sum() >= 10
+        np.testing.assert_allclose(img, full.rgb.reshape(-1, 3)[tr.pixels], rtol=1e-5, atol=1e-6)
+    assert not np.array_equal(fulls[0].gbuffer.object_id, fulls[1].gbuffer.object_id)  # the crate did move
