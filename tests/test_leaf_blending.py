@@ -57,6 +57,23 @@ def test_weights_partition_of_unity_and_bruteforce(tree):
     assert pairs.boundary >= np.count_nonzero(counts > 1)
 
 
+def test_flat_root_box_uses_the_exact_form():
+    """A planar scene's root box has no extent along one axis (delta 0 there): the zone table keeps
+    (lo, hi, delta) and the closed-box indicator instead of the ramp slopes, and the weights still
+    equal the brute-force loop; a box with every ramp positive uses the slope form."""
+    flat = partition.uniform_tree([-1, -1, 0.25], [1, 1, 0.25], 3)
+    table = partition.blend_table(flat, 0.1)
+    assert table.zramp is None and table.zbox is not None
+    X = _points(2000, seed=5)
+    X[::2, 2] = 0.25  # half the points on the plane, half clamped onto it
+    pairs = partition.blend_lookup(flat, table, X[:, :3])
+    W = _dense(pairs, len(X), flat.num_leaves)
+    np.testing.assert_allclose(W, partition.blend_weights_bruteforce(table, X[:, :3]), atol=2e-6)
+    assert (np.bincount(pairs.row, minlength=len(X)) > 1).mean() > 0.1
+    solid = partition.blend_table(partition.uniform_tree([-1, -1, -1], [1, 1, 1], 3), 0.1)
+    assert solid.zramp is not None and solid.zbox is None
+
+
 def test_blended_prediction_equals_loop_over_leaves():
     m = _model(_irregular_tree())
     X = _points(1500, seed=2)

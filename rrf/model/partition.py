@@ -209,7 +209,8 @@ class BlendTable(NamedTuple):
     contains a point of leaf l's closed box is among l's candidates, so the blended set is the same
     from both sides of a split plane (continuity). The device lookup uses per-zone lists instead
     (:func:`zone_tables`): ``ibox`` (L, 6) the inner boxes (ilo, ihi of :func:`inner_margins`),
-    ``zcand`` (L * 27, Cz) and ``zbox`` (L * 27, Cz, 9)."""
+    ``zcand`` (L * 27, Cz) and the candidates' boxes in one of two forms (exactly one is set):
+    ``zramp`` (L * 27, 9, Cz) when every ramp is positive, ``zbox`` (L * 27, 9, Cz) otherwise."""
 
     lo: np.ndarray
     hi: np.ndarray
@@ -221,6 +222,7 @@ class BlendTable(NamedTuple):
     ibox: np.ndarray | None = None
     zcand: np.ndarray | None = None
     zbox: np.ndarray | None = None
+    zramp: np.ndarray | None = None
 
 
 def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
@@ -244,8 +246,8 @@ def blend_table(tree: KDTree, overlap: float, width: float = 1.0) -> BlendTable:
     nbr[r, 1 + pos] = c
     t = BlendTable(lo, hi, delta, nbr, np.asarray(tree.lo[0], np.float32), np.asarray(tree.hi[0], np.float32))
     ilo, ihi = inner_margins(t)
-    zcand, zbox = zone_tables(t, ilo, ihi)
-    return t._replace(inner=(ilo, ihi), ibox=np.concatenate([ilo, ihi], axis=1), zcand=zcand, zbox=zbox)
+    zcand, zbox, zramp = zone_tables(t, ilo, ihi)
+    return t._replace(inner=(ilo, ihi), ibox=np.concatenate([ilo, ihi], axis=1), zcand=zcand, zbox=zbox, zramp=zramp)
 
 
 def _smoothstep(t):
@@ -253,22 +255,18 @@ def _smoothstep(t):
     return t * t * (3.0 - 2.0 * t)
 
 
-def _face_weights(p, lo, hi, d):
-    """Unnormalised weights (..., ) of boxes (lo, hi, d broadcast against p (..., 3)); d == 0: the
-    indicator of the closed box."""
-    safe = jnp.where(d > 0, 2.0 * d, 1.0)
-    rise = jnp.where(d > 0, _smoothstep((p - (lo - d)) / safe), (p >= lo).astype(p.dtype))
-    fall = jnp.where(d > 0, _smoothstep(((hi + d) - p) / safe), (p <= hi).astype(p.dtype))
-    return jnp.prod(rise * fall, axis=-1)
-
-
 ZONES = 27  # per leaf: 3 zones per axis (below the inner box, inside it, above it)
 
 
-def zone_tables(table: BlendTable, ilo: np.ndarray, ihi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(zcand (L * 27, Cz) int32, zbox (L * 27, Cz, 9) float32): per leaf and zone, the leaves whose
-    support can reach a point of the zone (the leaf itself first, the others in ``nbr`` order, -1
-    padding) and their support boxes (lo, hi, delta; a padding slot is a far-away box).
+def zone_tables(table: BlendTable, ilo: np.ndarray, ihi: np.ndarray):
+    """(zcand (L * 27, Cz) int32, zbox, zramp): per leaf and zone, the leaves whose support can reach
+    a point of the zone (the leaf itself first, the others in ``nbr`` order, -1 padding) and their
+    support boxes, component-major (L * 27, 9, Cz) float32 so that a point's candidates sit on the
+    minor axis. When every ramp half-width delta is > 0, ``zramp`` holds per candidate and axis the
+    ramp start a = lo - delta, end b = hi + delta and slope 1 / (2 delta) (the weight factor is
+    smoothstep((p - a) / (2 delta)) * smoothstep((b - p) / (2 delta)), :func:`_zone_weights`: no
+    division per point) and ``zbox`` is None; otherwise ``zbox`` holds (lo, hi, delta) (a delta of 0
+    is the closed box's indicator) and ``zramp`` is None. A padding slot is a far-away box (weight 0).
 
     Along each axis a point of leaf l (clamped to the root box, so inside l's closed box) is in zone
     0 when p <= ilo, else 2 when p >= ihi, else 1 (:func:`zone_of`); the zones' closed boxes
@@ -297,9 +295,30 @@ def zone_tables(table: BlendTable, ilo: np.ndarray, ihi: np.ndarray) -> tuple[np
     pos = np.arange(r.size) - np.searchsorted(r, r)
     zcand[r, pos] = nbr.reshape(L, 1, C).repeat(ZONES, axis=1).reshape(L * ZONES, C)[r, k]
     z = np.maximum(zcand, 0)
-    zbox = np.concatenate([lo[z], hi[z], d[z]], axis=2).astype(np.float32)
-    zbox[zcand < 0] = np.r_[np.full(3, 3e38), np.full(3, -3e38), np.ones(3)].astype(np.float32)
-    return zcand, zbox
+    far = np.r_[np.full(3, 3e38), np.full(3, -3e38), np.ones(3)].astype(np.float32)
+    if np.all(d > 0):
+        box = np.concatenate([lo[z] - d[z], hi[z] + d[z], 1.0 / (2.0 * d[z].astype(np.float64))], axis=2)
+    else:
+        box = np.concatenate([lo[z], hi[z], d[z]], axis=2)
+    box = box.astype(np.float32)
+    box[zcand < 0] = far
+    box = np.ascontiguousarray(box.transpose(0, 2, 1))  # (L * 27, 9, Cz)
+    return (zcand, None, box) if np.all(d > 0) else (zcand, box, None)
+
+
+def _zone_weights(p, b, ramps: bool):
+    """Unnormalised weights (n, Cz) of points p (n, 3) against their zone's candidate boxes b
+    (n, 9, Cz) of :func:`zone_tables` (``ramps``: the zramp form, else the zbox form)."""
+    q = p[:, :, None]
+    if ramps:
+        f = _smoothstep((q - b[:, 0:3]) * b[:, 6:9]) * _smoothstep((b[:, 3:6] - q) * b[:, 6:9])
+    else:
+        lo, hi, d = b[:, 0:3], b[:, 3:6], b[:, 6:9]
+        safe = jnp.where(d > 0, 2.0 * d, 1.0)
+        rise = jnp.where(d > 0, _smoothstep((q - (lo - d)) / safe), (q >= lo).astype(q.dtype))
+        fall = jnp.where(d > 0, _smoothstep(((hi + d) - q) / safe), (q <= hi).astype(q.dtype))
+        f = rise * fall
+    return f[:, 0] * f[:, 1] * f[:, 2]
 
 
 def zone_of(p, ib):
@@ -308,7 +327,7 @@ def zone_of(p, ib):
     return z[..., 0] * 9 + z[..., 1] * 3 + z[..., 2]
 
 
-BLEND_CHUNK = 2048  # boundary points per step of the weight loop; the loop runs only over the steps in use
+BLEND_CHUNK = 4096  # boundary points per step of the weight loop; the loop runs only over the steps in use
 
 
 def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
@@ -320,8 +339,11 @@ def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
     lo, hi, d, nbr = table.lo, table.hi, table.delta, table.nbr
     c = np.maximum(nbr[:, 1:], 0)
     ok = (nbr[:, 1:] >= 0)[..., None]
-    below = ok & (hi[c] <= lo[:, None])  # (L, C-1, 3): candidate on the low side along the axis
-    above = ok & (lo[c] >= hi[:, None])
+    # an axis separates two boxes when one lies on the low (high) side of the other along it; an axis
+    # where either box has no extent (a planar scene's root box) separates nothing: they coincide there
+    solid = ((hi - lo) > 0)[:, None, :] & ((hi[c] - lo[c]) > 0)
+    below = ok & solid & (hi[c] <= lo[:, None])  # (L, C-1, 3): candidate on the low side along the axis
+    above = ok & solid & (lo[c] >= hi[:, None])
     ext = np.maximum(hi - lo, 1e-30)[:, None, :]
     cost = np.where(below | above, d[c] / ext, np.inf)  # (L, C-1, 3)
     pick = np.argmin(cost, axis=2)[..., None] == np.arange(3)  # the one face each candidate widens
@@ -359,20 +381,19 @@ class DevicePairs(NamedTuple):
     extra: jax.Array
 
 
-@partial(jax.jit, static_argnames=("depth", "chunk", "extra_cap"))
+@partial(jax.jit, static_argnames=("depth", "chunk", "extra_cap", "ramps"))
 def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, points, active, depth: int,
-                 chunk: int, extra_cap: int):
+                 chunk: int, extra_cap: int, ramps: bool):
     N = points.shape[0]
     L = ibox.shape[0]
     Cz = zcand.shape[1]
     lf, inside = _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth=depth)
     own_key = jnp.where(active, lf, L).astype(jnp.int32)
-    own_w = jnp.ones(N, points.dtype)
-    # the extra pairs as int32 triples (row, leaf, weight bits): one scatter per step instead of three
-    e = jnp.broadcast_to(jnp.array([N, L, 0], jnp.int32), (extra_cap, 3))
     if Cz == 1:  # no leaf's support reaches another: every point is alone
         z = jnp.zeros((), jnp.int32)
-        return _pairs(lf, own_key, own_w, e, z, z)
+        return DevicePairs(lf, jnp.arange(N + extra_cap, dtype=jnp.int32).at[N:].set(N),
+                           jnp.concatenate([own_key, jnp.full(extra_cap, L, jnp.int32)]),
+                           jnp.concatenate([jnp.ones(N, points.dtype), jnp.zeros(extra_cap, points.dtype)]), z, z)
     boundary = active & ~inside
     nb = jnp.sum(boundary, dtype=jnp.int32)
     cap = -(-N // chunk) * chunk
@@ -381,40 +402,46 @@ def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, po
     bidx = jnp.full(cap, N, jnp.int32).at[jnp.where(boundary, at, cap)].set(jnp.arange(N, dtype=jnp.int32), mode="drop")
     p_all = jnp.clip(points, rlo, rhi)
     lane = jnp.arange(chunk, dtype=jnp.int32)
+    col = jnp.arange(1, Cz, dtype=jnp.int32)
 
     def step(i, carry):
-        own_w, e, ne = carry
+        wts, keys, code, ne = carry
         r = jax.lax.dynamic_slice(bidx, (i * chunk,), (chunk,))
         ok = i * chunk + lane < nb
         rc = jnp.minimum(r, N - 1)
         p, lr = p_all[rc], lf[rc]
         key = lr * ZONES + zone_of(p, ibox[lr])
-        b = zbox[key]  # (chunk, Cz, 9): one row gather per point
-        w = _face_weights(p[:, None, :], b[..., 0:3], b[..., 3:6], b[..., 6:9])
+        w = _zone_weights(p, zbox[key], ramps)  # one row gather per point
         total = jnp.sum(w, axis=1, keepdims=True)
         # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
         w = jnp.where(w == total, 1.0, w / total)
         w = jax.lax.optimization_barrier(w)  # computed once, not fused into each of its consumers
-        own_w = own_w.at[jnp.where(ok, r, N)].set(w[:, 0], mode="drop")
-        m = ((w[:, 1:] > 0) & ok[:, None]).reshape(-1)
-        mi = m.astype(jnp.int32)
-        pos = ne + jax.lax.associative_scan(jnp.add, mi) - mi  # point order, then candidate order
-        dst = jnp.where(m & (pos < extra_cap), pos, extra_cap)
-        upd = jnp.stack([jnp.repeat(r, Cz - 1), zcand[key][:, 1:].reshape(-1),
-                         jax.lax.bitcast_convert_type(w[:, 1:].reshape(-1), jnp.int32)], axis=1)
-        e = e.at[dst].set(upd, mode="drop")
-        return own_w, e, ne + jnp.sum(mi)
+        wts = jax.lax.dynamic_update_slice(wts, w, (i * chunk, 0))
+        keys = jax.lax.dynamic_update_slice(keys, key, (i * chunk,))
+        # the other pairs (weight > 0) in point order, then candidate order: per point its count, an
+        # exclusive scan over the chunk's points, the rank within the point's (Cz - 1) candidates
+        m = ((w[:, 1:] > 0) & ok[:, None]).astype(jnp.int32)
+        cnt = jnp.sum(m, axis=1)
+        first = ne + jax.lax.associative_scan(jnp.add, cnt) - cnt
+        within = [jnp.zeros_like(cnt)]
+        for k in range(1, Cz - 1):  # Cz - 1 is small: unrolled adds, no reduce-window
+            within.append(within[-1] + m[:, k - 1])
+        pos = (first[:, None] + jnp.stack(within, axis=1)).reshape(-1)
+        dst = jnp.where((m.reshape(-1) > 0) & (pos < extra_cap), pos, extra_cap)
+        # each pair as one int32: its boundary slot times Cz plus its candidate column
+        code = code.at[dst].set(((i * chunk + lane)[:, None] * Cz + col[None, :]).reshape(-1), mode="drop")
+        return wts, keys, code, ne + jnp.sum(cnt)
 
     steps = (nb + chunk - 1) // chunk  # a traced trip count: the unused steps do not run
-    own_w, e, ne = jax.lax.fori_loop(0, steps, step, (own_w, e, jnp.int32(0)))
-    return _pairs(lf, own_key, own_w, e, nb, ne)
-
-
-def _pairs(lf, own_key, own_w, e, nb, ne) -> DevicePairs:
-    N = lf.shape[0]
-    return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), e[:, 0]]),
-                       jnp.concatenate([own_key, e[:, 1]]),
-                       jnp.concatenate([own_w, jax.lax.bitcast_convert_type(e[:, 2], own_w.dtype)]), nb, ne)
+    init = (jnp.zeros((cap, Cz), points.dtype), jnp.zeros(cap, jnp.int32), jnp.full(extra_cap, -1, jnp.int32),
+            jnp.int32(0))
+    wts, keys, code, ne = jax.lax.fori_loop(0, steps, step, init)
+    own_w = jnp.where(boundary, wts[jnp.clip(at, 0, cap - 1), 0], jnp.ones((), points.dtype))
+    used = code >= 0
+    j, c = jnp.where(used, code // Cz, 0), jnp.where(used, code % Cz, 0)
+    return DevicePairs(lf, jnp.concatenate([jnp.arange(N, dtype=jnp.int32), jnp.where(used, bidx[j], N)]),
+                       jnp.concatenate([own_key, jnp.where(used, zcand[keys[j], c], L)]),
+                       jnp.concatenate([own_w, jnp.where(used, wts[j, c], 0.0)]), nb, ne)
 
 
 def blend_pairs(tree: KDTree, table: BlendTable, points, active, extra_cap: int, chunk: int = BLEND_CHUNK) -> DevicePairs:
@@ -422,9 +449,11 @@ def blend_pairs(tree: KDTree, table: BlendTable, points, active, extra_cap: int,
     (N,) bool: one jitted program (lookup, inner-box test, zone weights of the boundary points,
     compaction of their other pairs into ``extra_cap`` slots), no host round trip. Shapes depend on
     (N, extra_cap, the table) only; the cost of the weights on the number of boundary points."""
-    return _blend_pairs(tree.axis, tree.split, tree.left, tree.right, tree.leaf, table.ibox, table.zbox, table.zcand,
-                        table.rlo, table.rhi, jnp.asarray(points, jnp.float32), jnp.asarray(active, bool),
-                        depth=tree.depth, chunk=int(chunk), extra_cap=int(extra_cap))
+    ramps = table.zramp is not None
+    return _blend_pairs(tree.axis, tree.split, tree.left, tree.right, tree.leaf, table.ibox,
+                        table.zramp if ramps else table.zbox, table.zcand, table.rlo, table.rhi,
+                        jnp.asarray(points, jnp.float32), jnp.asarray(active, bool),
+                        depth=tree.depth, chunk=int(chunk), extra_cap=int(extra_cap), ramps=ramps)
 
 
 class BlendPairs(NamedTuple):
