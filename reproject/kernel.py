@@ -28,6 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from frames.fusion import materialize
+
 from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
 from .params import SearchParams
 from .sample import bilinear_flat, corners, lerp2, nearest_flat, pixel_centers
@@ -85,17 +87,6 @@ def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
     return Buffers(pack(rgb0, z0, vf), pack(rgb1, z1, vb),
                    jnp.concatenate([rgb0.reshape(n, 3), rgb1.reshape(n, 3)], 0),
                    pixel_centers(h, w, rgb0.dtype).reshape(n, 2))
-
-
-def materialize(tree, token):
-    """``tree`` computed once, into buffers: the body of a one-trip ``fori_loop`` whose trip count
-    depends on the traced scalar ``token`` (so XLA cannot unroll it away).
-
-    XLA's CPU backend fuses a gather into every consumer of its result and runs it again in each
-    (``optimization_barrier`` does not stop that: it is expanded before fusion); a gather of packed
-    rows with several consumers costs 2-3x a single fused one. A loop boundary is a real one."""
-    n = jnp.maximum(jnp.int32(1), (jnp.asarray(token) > 0).astype(jnp.int32))  # always 1
-    return jax.lax.fori_loop(0, n, lambda _, c: tree, jax.tree.map(jnp.zeros_like, tree))
 
 
 def final_lookup(packed, h, w, p, q, s, color_filter: str) -> Hit:

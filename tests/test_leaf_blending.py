@@ -151,7 +151,13 @@ def test_device_slots_equal_the_host_grouping():
     pairs = partition.blend_lookup(m.tree, ensemble.model_blend_table(m), X[:, :3], rows=np.flatnonzero(active))
     src, w, tl, n_used = _host_slots(pairs, m.num_leaves, slots.plan, N)
     np.testing.assert_array_equal(np.asarray(slots.src), src)
-    np.testing.assert_array_equal(np.asarray(slots.slot_w), w)
+    ps, pw = np.asarray(slots.pair_slot), np.asarray(slots.pair_w)
+    used = ps < src.size  # each pair's slot: the slot's row is the pair's row, its weight the pair's
+    np.testing.assert_array_equal(np.asarray(slots.pair_row)[used], src[ps[used]])
+    slot_w = np.zeros(src.size, np.float32)
+    slot_w[ps[used]] = pw[used]
+    np.testing.assert_array_equal(slot_w, w)
+    assert used.sum() == np.count_nonzero(src < N)
     np.testing.assert_array_equal(np.asarray(slots.tile_leaf), tl)
     assert int(slots.n_used) == n_used
     assert int(slots.boundary) == pairs.boundary and int(slots.extra) == pairs.row.size - active.sum()

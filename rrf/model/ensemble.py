@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from frames.fusion import materialize
 from rrf.model import features, mlp, normalize, partition, sharding, train
 
 try:  # tqdm is a declared dependency; keep working without it
@@ -241,11 +242,18 @@ def _grouped_kernel(params, c, s, m, os, src, dst, tile_leaf, n_used, X, lights,
 
 
 @partial(jax.jit, static_argnames=("clip", "light_col", "chunk"))
-def _blended_kernel(params, c, s, m, os, src, slot_w, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
-    """Blended outputs (N, 3): each slot's output times its pair's weight, summed into its row
-    (src; N for an empty slot, dropped)."""
+def _blended_kernel(params, c, s, m, os, src, tile_leaf, n_used, pair_slot, pair_row, pair_w, X, lights, colors, clip,
+                    light_col, chunk):
+    """Blended outputs (N, 3): each row's own pair (the first N pairs, in row order) gathered from
+    its slot times its weight, plus the other pairs' weighted outputs summed into their rows (row N:
+    no pair, dropped). A row whose only pair is its own, with weight 1, gets its slot's output
+    exactly."""
     out = _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk)
-    return jax.ops.segment_sum(out * slot_w[:, None], src, num_segments=X.shape[0] + 1)[:-1]
+    N = X.shape[0]
+    take = lambda k: jnp.take(out, pair_slot[k], axis=0, mode="fill", fill_value=0)  # noqa: E731
+    own = take(slice(None, N)) * pair_w[:N, None]
+    others = take(slice(N, None)) * pair_w[N:, None]
+    return own + jax.ops.segment_sum(others, pair_row[N:], num_segments=N + 1)[:-1]
 
 
 def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):
@@ -350,24 +358,26 @@ def _stable_ranks(key, K: int):
     """(rank (P,), counts (K,)) of int keys in [0, K) (P a multiple of RANK_BLOCK): rank[i] = the
     elements before i with the same key, i.e. a stable counting sort's position within its key, on
     the device without a sort (XLA's CPU sort of 131k keys costs ~7 ms). Blocks of RANK_BLOCK:
-    ranks inside a block by pairwise comparison, per-block key counts by a one-hot sum, their
-    exclusive prefix over blocks by an associative scan (~3 ms for 131k keys on 2 cores, loaded)."""
+    ranks inside a block by pairwise comparison, per-block key counts by a one-hot sum (both
+    materialised: fused into their consumer they ran ~2x slower), their exclusive prefix over
+    blocks by an associative scan, read back by a flat gather (~1.2 ms for 74k keys on 2 cores)."""
     b = RANK_BLOCK
     kb = key.reshape(-1, b)
+    nb = kb.shape[0]
     before = jnp.arange(b)[None, :] < jnp.arange(b)[:, None]  # [i, j]: j before i
     within = jnp.sum((kb[:, :, None] == kb[:, None, :]) & before[None], axis=2, dtype=jnp.int32)
     hist = jnp.sum(kb[:, :, None] == jnp.arange(K, dtype=key.dtype)[None, None], axis=1, dtype=jnp.int32)
-    # barriers: without them XLA fuses the comparisons into every consumer and recomputes them (8x slower on CPU)
-    hist, within = jax.lax.optimization_barrier((hist, within))
+    within, hist = materialize((within, hist), key[0] + 1)  # keys are >= 0: a token > 0
     start = jax.lax.optimization_barrier(jax.lax.associative_scan(jnp.add, hist, axis=0) - hist)
-    return (jnp.take_along_axis(start, kb, axis=1) + within).reshape(-1), jnp.sum(hist, axis=0)
+    at = (jnp.arange(nb, dtype=key.dtype)[:, None] * K + kb).reshape(-1)
+    return start.reshape(-1)[at] + within.reshape(-1), jnp.sum(hist, axis=0)
 
 
-def _device_slots(leaf_of, row, weight, L: int, tile: int, n_tiles: int, num_rows: int):
-    """Device twin of :func:`grouping_indices` for (row, leaf, weight) pairs (leaf_of == L: no pair):
-    (src (n_tiles * tile,) row of each slot, num_rows for an empty one; slot_w the pair's weight, 0
-    when empty; tile_leaf (n_tiles,); n_used tiles). A leaf's pairs keep their order, so the layout
-    equals the host grouping's slot for slot."""
+def _device_slots(leaf_of, row, L: int, tile: int, n_tiles: int, num_rows: int):
+    """Device twin of :func:`grouping_indices` for (row, leaf) pairs (leaf_of == L: no pair):
+    (src (n_tiles * tile,) row of each slot, num_rows for an empty one; tile_leaf (n_tiles,);
+    n_used tiles; slot (P,) each pair's slot, n_tiles * tile for no pair). A leaf's pairs keep
+    their order, so the layout equals the host grouping's slot for slot."""
     pad = -leaf_of.shape[0] % RANK_BLOCK
     key = jnp.concatenate([leaf_of, jnp.full(pad, L, leaf_of.dtype)])
     rank, counts = _stable_ranks(key, L + 1)
@@ -377,25 +387,26 @@ def _device_slots(leaf_of, row, weight, L: int, tile: int, n_tiles: int, num_row
     n_used = ends[-1]
     ok = leaf_of < L
     slot = jnp.where(ok, (ends - tiles_per)[jnp.minimum(leaf_of, L - 1)] * tile + rank, n_tiles * tile)
-    # one scatter of (row, weight bits) pairs instead of two
-    both = jnp.broadcast_to(jnp.array([num_rows, 0], jnp.int32), (n_tiles * tile, 2)).at[slot].set(
-        jnp.stack([row, jax.lax.bitcast_convert_type(weight, jnp.int32)], axis=1), mode="drop")
-    src, slot_w = both[:, 0], jax.lax.bitcast_convert_type(both[:, 1], weight.dtype)
+    src = jnp.full(n_tiles * tile, num_rows, jnp.int32).at[slot].set(row, mode="drop")
     t = jnp.arange(n_tiles, dtype=jnp.int32)
     tile_leaf = jnp.where(t < n_used, jnp.searchsorted(ends, t, side="right"), 0).astype(jnp.int32)
-    return src, slot_w, tile_leaf, n_used.astype(jnp.int32)
+    return src, tile_leaf, n_used.astype(jnp.int32), slot.astype(jnp.int32)
 
 
 class BlendSlots(NamedTuple):
-    """A frame's blended evaluation plan on the device (:func:`blend_slots`): the slot arrays of
-    :func:`_device_slots`, the boundary points weighed and the extra pairs found (``extra`` > the
-    room's ``extra_cap`` means pairs are missing: :func:`predict_slots` then redoes the frame with
-    more room), and the plan they were made for."""
+    """A frame's blended evaluation plan on the device (:func:`blend_slots`): the tiles
+    (:func:`_device_slots`' src, tile_leaf, n_used), the (point, leaf, weight) pairs of
+    :func:`partition.blend_pairs` as each pair's slot, row and weight (the N rows' own pairs first,
+    then ``extra_cap`` others), the boundary points weighed and the extra pairs found (``extra`` >
+    ``extra_cap`` means pairs are missing: :func:`predict_slots` then redoes the frame with more
+    room), and the plan they were made for."""
 
     src: jax.Array
-    slot_w: jax.Array
     tile_leaf: jax.Array
     n_used: jax.Array
+    pair_slot: jax.Array
+    pair_row: jax.Array
+    pair_w: jax.Array
     boundary: jax.Array
     extra: jax.Array
     plan: StaticPlan
@@ -406,9 +417,8 @@ class BlendSlots(NamedTuple):
 @partial(jax.jit, static_argnames=("chunk", "extra_cap", "tile", "n_tiles"))
 def _blend_slots(tree, table, points, active, chunk: int, extra_cap: int, tile: int, n_tiles: int):
     d = partition.blend_pairs(tree, table, points, active, extra_cap, chunk)
-    src, slot_w, tile_leaf, n_used = _device_slots(d.leaf_of, d.row, d.weight, table.lo.shape[0], tile, n_tiles,
-                                                   points.shape[0])
-    return src, slot_w, tile_leaf, n_used, d.boundary, d.extra
+    src, tile_leaf, n_used, slot = _device_slots(d.leaf_of, d.row, table.lo.shape[0], tile, n_tiles, points.shape[0])
+    return src, tile_leaf, n_used, slot, d.row, d.weight, d.boundary, d.extra
 
 
 def _device_table(table: partition.BlendTable) -> partition.BlendTable:
@@ -439,8 +449,8 @@ def predict_slots(model: RRFModel, X, slots: BlendSlots, active, lights=None, co
     is redone with the room it needs (one more compile, logged): no pair is ever dropped."""
     lights, colors = _no_lights(lights, colors)
     pred = _blended_kernel(model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale,
-                           slots.src, slots.slot_w, slots.tile_leaf, slots.n_used, X, lights, colors, clip=model.clip,
-                           light_col=light_col, chunk=slots.plan.chunk)
+                           slots.src, slots.tile_leaf, slots.n_used, slots.pair_slot, slots.pair_row, slots.pair_w, X,
+                           lights, colors, clip=model.clip, light_col=light_col, chunk=slots.plan.chunk)
     out, extra = jax.device_get((pred, slots.extra))
     if int(extra) > slots.extra_cap:
         N = X.shape[0]
