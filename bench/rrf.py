@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench.ladder import equal_error_fit, spp_ladder, time_at_error  # noqa: F401  (used by the RRF benchmark)
-from bench.timing import rate, time_calls
+from bench.timing import rate, summarize, time_calls
 from frames import metrics
 from rrf.model import ensemble, features, mlp, normalize, partition, train
 from rrf.scene.camera import Camera, primary_rays
@@ -178,6 +178,21 @@ def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, ga
 
 
 # ------------------------------------------------------------------------------- test errors
+def blend_cost(blended: list, unblended: list, width: float, target: float) -> dict:
+    """Leaf blending's cost from the same states rendered with and without it (renderer.RenderedFrame
+    lists, e.g. of render_moving_modes): per frame the traversal + rrf stages (ms; the stages
+    blending changes), their summaries and the ratio of the medians against ``target``."""
+    if not blended or len(blended) != len(unblended):
+        raise ValueError(f"blend_cost: {len(blended)} blended and {len(unblended)} unblended frames")
+    ms = lambda frames: summarize([f.times_ms["traversal"] + f.times_ms["rrf"] for f in frames])  # noqa: E731
+    b, u = ms(blended), ms(unblended)
+    ratio = b["median"] / max(u["median"], 1e-9)
+    return {"width": float(width), "frames": len(blended), "blended_ms": b, "unblended_ms": u, "ratio": ratio,
+            "target": float(target), "target_met": bool(ratio <= target),
+            "how": "traversal + rrf per frame, frames of a moving camera, light and object, each state rendered "
+                   "with and without blending in alternating order (renderer.render_moving_modes)"}
+
+
 def relmse_hit(x: np.ndarray, ref: np.ndarray, hit: np.ndarray) -> float:
     """relMSE over hit pixels only (H, W, 3 images, hit (H, W))."""
     return metrics.relmse(np.asarray(x)[hit], np.asarray(ref)[hit])

@@ -112,7 +112,7 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     from bench import rrf as bench
     from rrf.scene.training_data import generate_split, spec_from_config, spec_views
     from rrf.realtime.training import design_matrix
-    from rrf.realtime.renderer import blend_of, render_moving, render_timed
+    from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
     from rrf.scene.load import load_scene
 
     b = cfg.bench
@@ -167,9 +167,13 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     log(f"[{name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
         f"{int(cfg.render.repeats)} repeats of one warmed view")
     blend = blend_of(cfg.render)  # render.blend_leaves=false times the renderer without leaf blending
-    _, moving = render_moving(scene, model, mf, cam.width, cam.height, blend=blend)
+    blends = (blend, 0.0) if blend > 0 and model.overlap > 0 else (blend,)  # leaf blending's cost: without it too
+    modes = render_moving_modes(scene, model, mf, cam.width, cam.height, blends)
+    moving = modes[0][1]
     frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats), blend=blend)
     stats = moving
+    if len(modes) > 1:
+        out["blend_cost"] = bench.blend_cost(modes[0][0], modes[1][0], blend, float(b.target_blend_cost))
     out["stages"] = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
                      "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
                      "motion_frames": mf, "repeats": int(cfg.render.repeats),
@@ -357,7 +361,18 @@ def target_summary(res: dict, b) -> list[str]:
         if sc.get("seams"):
             from bench.seams import seams_line
             lines.append(seams_line(name, sc["seams"]))
+        if sc.get("blend_cost"):
+            lines.append(blend_cost_line(name, sc["blend_cost"]))
     return lines
+
+
+def blend_cost_line(name: str, c: dict) -> str:
+    """The leaf-blending cost target's sentence of one scene."""
+    b, u = c["blended_ms"], c["unblended_ms"]
+    return (f"{name}: leaf blending (width {c['width']:g}) costs the renderer's traversal + rrf {b['median']:.1f} ms "
+            f"[{b['min']:.1f}-{b['max']:.1f}] against {u['median']:.1f} ms [{u['min']:.1f}-{u['max']:.1f}] without it "
+            f"({c['frames']} frames in motion each, interleaved): {c['ratio']:.2f}x vs {c['target']:g}x "
+            f"{'met' if c['target_met'] else 'NOT met'}.")
 
 
 def user_split_line(name: str, u: dict) -> str:

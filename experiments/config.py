@@ -353,6 +353,9 @@ class RrfBenchSection:
     eq_stride: int = 2
     target_rate_fraction: float = 0.3
     target_speedup: float = 300.0
+    # leaf blending: the renderer's traversal + rrf stages in motion with blending, at most this many
+    # times those without it (the same frames, interleaved)
+    target_blend_cost: float = 1.3
     extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
     # Training sections of named budgets as Hydra composes them (configs/bench_rrf.yaml: debug = the
     # debug preset's data, model, partition, train).

@@ -15,7 +15,7 @@ from rrf.model import ensemble, mlp, partition
 ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3))
 
 
-def _random_model(seed=0, depth=2, hidden=(8, 4)):
+def _random_model(seed=0, depth=2, hidden=(8, 4), overlap=0.0):
     rng = np.random.default_rng(seed)
     tree = partition.uniform_tree([-1, -1, -1], [1, 1, 1], depth)
     L, D = tree.num_leaves, 12
@@ -23,7 +23,7 @@ def _random_model(seed=0, depth=2, hidden=(8, 4)):
     params = jax.tree_util.tree_map(np.asarray, params)
     f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
     return ensemble.RRFModel(tree, params, np.zeros((L, D), np.float32), np.ones((L, D), np.float32),
-                             f(0.0, 0.05, (L, 3)), f(0.01, 0.02, (L,)), ATT, hidden, 2.0)
+                             f(0.0, 0.05, (L, 3)), f(0.01, 0.02, (L,)), ATT, hidden, 2.0, overlap)
 
 
 def _fake_metrics(model):
@@ -74,7 +74,7 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     import experiments.bench_rrf as B
     from experiments.common import resolved_config
 
-    model = _random_model()
+    model = _random_model(overlap=0.1)  # trained with overlap, as the defaults: the renderer blends leaves
     monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene, env: (model, _fake_metrics(model), "none", True))
     cfg_dir = str((__import__("pathlib").Path(B.__file__).resolve().parent.parent / "configs"))
     with initialize_config_dir(config_dir=cfg_dir, version_base=None):
@@ -106,6 +106,11 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     # timed in motion (warm-up excluded), the warmed view beside it
     assert sc["stages"]["motion_frames"] == 3 and st["total"]["n"] == 3
     assert set(sc["stages"]["ms_warmed_view"]) == set(st) and sc["stages"]["ms_warmed_view"]["total"]["n"] == 2
+    # leaf blending's cost: the same states rendered without it, the ratio of the medians
+    c = sc["blend_cost"]
+    assert c["frames"] == 3 and c["blended_ms"]["n"] == 3 and c["unblended_ms"]["n"] == 3
+    assert c["ratio"] == pytest.approx(c["blended_ms"]["median"] / c["unblended_ms"]["median"])
+    assert c["target"] == 1.3 and c["target_met"] == (c["ratio"] <= 1.3)
     run = tmp_path / "run"
     saved = json.loads((run / "results.json").read_text())
     assert saved["backend"] and saved["versions"]["jax"] and saved["config"]["bench"]["scenes"] == ["cornell_box"]
@@ -125,6 +130,7 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     assert sheet.shape == (2 * 16 + 2, 5 * 16 + 4 * 2, 3)  # 2 worst configurations x (RRF | PT | ref | 2 error maps)
     assert "User-like split" in report and "user_split_cornell_box.png" in report
     assert any("user-like split" in line for line in saved["target_summary"])
+    assert any("leaf blending" in line and "x vs 1.3x" in line for line in saved["target_summary"])
     assert "12 / 12 / 32-47 / 100" in report  # training coverage beside the sample count
 
 

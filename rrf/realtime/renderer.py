@@ -341,27 +341,37 @@ def render_moving(scene: LoadedScene, model, frames: int, width: int, height: in
     movable object move) rendered at u = 0 (the warm-up, excluded) and then at ``frames`` new
     states u = k / frames, each with its own hit pixels and leaves. Returns the timed frames and per
     stage the summary (median, min, max, n) in ms. The scene is put back as it was."""
+    return render_moving_modes(scene, model, frames, width, height, (blend,), sweeps)[0]
+
+
+def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, height: int, blends,
+                        sweeps=MOTION_SWEEPS) -> list[tuple[list[RenderedFrame], dict]]:
+    """:func:`render_moving` for several ``blend`` settings on the same states: each state is
+    rendered once per setting, the order rotated by one per state (so the machine's load falls on
+    all alike); per setting (in ``blends`` order) its timed frames and stage summaries."""
     from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
 
     if int(frames) < 1:
         raise ValueError(f"render.motion_frames must be >= 1, got {frames}")
+    blends = [float(b) for b in blends]
     motion = default_motion(scene, int(width), int(height), *sweeps)
     pivot = object_pivot(scene, motion.object_id)
     poses = {oid: np.array(scene.poses[scene.object_index(oid)]) for oid in scene.object_ids}
     light = np.array(scene.light_position, np.float64)
-    out = []
+    out = [[] for _ in blends]
     try:
         for k in range(int(frames) + 1):
             st = state_at(motion, k / int(frames), pivot)
             apply_state(scene, st)
-            out.append(render_frame(scene, model, st.camera, st.light[None], blend=blend))
+            r = k % len(blends)
+            for i in list(range(r, len(blends))) + list(range(r)):
+                out[i].append(render_frame(scene, model, st.camera, st.light[None], blend=blends[i]))
     finally:
         for oid, M in poses.items():
             if not np.allclose(scene.poses[scene.object_index(oid)], M):
                 scene.set_pose(oid, M)
         scene.set_light(light)
-    timed = out[1:]
-    return timed, {s: summarize([f.times_ms[s] for f in timed]) for s in STAGES}
+    return [(f[1:], {s: summarize([x.times_ms[s] for x in f[1:]]) for s in STAGES}) for f in out]
 
 
 def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5,
