@@ -290,14 +290,19 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     if hit.any():
         attrs = features.without(model.attributes, "light") if uses_light else model.attributes
         gm = posing.model_inputs(scene, g, pose_cols)
-        X = jax.device_put(frame_matrix(gm, attrs))
-        pairs = None
+        # the leaves need the positions only: their program is dispatched first and runs on the
+        # device while the host assembles the rest of X
+        pos = jax.device_put(np.ascontiguousarray(gm.position, np.float32).reshape(-1, 3))
+        pairs = leaf = None
         if blend > 0 and model.overlap > 0:  # lookup, weights and pair grouping stay on the device
-            pairs = ensemble.blend_slots(model, X, hit, blend)
-            jax.block_until_ready(pairs.src)
-            leaf = None
+            pairs = ensemble.blend_slots(model, pos, hit, blend)
         else:
-            leaf = np.asarray(partition.lookup(model.tree, X[:, :3]))
+            leaf = partition.lookup(model.tree, pos)
+        X = jax.device_put(frame_matrix(gm, attrs))
+        if pairs is not None:
+            jax.block_until_ready(pairs.src)
+        else:
+            leaf = np.asarray(leaf)
         t3 = time.perf_counter()
         if uses_light:
             col = features.slices(model.attributes)["light"].start
