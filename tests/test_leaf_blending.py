@@ -74,6 +74,14 @@ def test_flat_root_box_uses_the_exact_form():
     assert solid.zramp is not None and solid.zbox is None
 
 
+def test_one_leaf_blends_to_the_unblended_prediction():
+    """No leaf's support reaches another (the one-candidate path): every point alone, bit for bit."""
+    m = _model(partition.root_tree([-1, -1, -1], [1, 1, 1]))
+    X = _points(500)
+    assert ensemble.model_blend_table(m).zcand.shape[1] == 1
+    np.testing.assert_array_equal(np.asarray(ensemble.predict_blended(m, X)), np.asarray(ensemble.predict_grouped(m, X)))
+
+
 def test_blended_prediction_equals_loop_over_leaves():
     m = _model(_irregular_tree())
     X = _points(1500, seed=2)
