@@ -107,6 +107,9 @@ class LoadedScene:
         pos = np.asarray(position, np.float64).reshape(3)
         if not np.isfinite(pos).all():
             raise SceneError(f"light position must be finite, got {pos.tolist()}")
+        if np.array_equal(pos, self.light_position) and (
+                intensity is None or np.array_equal(np.asarray(intensity, np.float64).reshape(3), self.light_intensity)):
+            return  # already there: no scene update (a renderer sets the light per frame and puts it back)
         key = self._light_key
         vec = mi.variant().startswith("llvm")
         p = mi.Point3f(*[float(v) for v in pos])
