@@ -428,8 +428,9 @@ def _device_table(table: partition.BlendTable) -> partition.BlendTable:
 
 def blend_slots(model: RRFModel, X, active, width: float = BLEND_WIDTH, room: int = BLEND_ROOM) -> BlendSlots:
     """The leaf-blended grouping of the rows of X (N, D) where ``active`` (N,) bool (only X's first
-    three columns, the positions, are read: X may be just those), all on the device in one jitted program (lookup, boundary weights, pairs, counting sort into tiles): no host
-    round trip before :func:`predict_slots`. Room for ``room`` pairs per row (:func:`blend_plan`);
+    three columns, the positions, are read: X may be just those), all on the device in one jitted
+    program (lookup, boundary weights, pairs, counting sort into tiles): no host round trip before
+    :func:`predict_slots`. Room for ``room`` pairs per row (:func:`blend_plan`);
     shapes depend on (N, room, the model) only, so frames of one size never recompile."""
     N = X.shape[0]
     plan = blend_plan(N, model.num_leaves, room)
