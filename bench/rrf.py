@@ -177,7 +177,6 @@ def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, ga
     }
 
 
-# ------------------------------------------------------------------------------- test errors
 def blend_cost(blended: list, unblended: list, width: float, target: float) -> dict:
     """Leaf blending's cost from the same states rendered with and without it (renderer.RenderedFrame
     lists, e.g. of render_moving_modes): per frame the traversal + rrf stages (ms; the stages
@@ -193,6 +192,7 @@ def blend_cost(blended: list, unblended: list, width: float, target: float) -> d
                    "with and without blending in alternating order (renderer.render_moving_modes)"}
 
 
+# ------------------------------------------------------------------------------- test errors
 def relmse_hit(x: np.ndarray, ref: np.ndarray, hit: np.ndarray) -> float:
     """relMSE over hit pixels only (H, W, 3 images, hit (H, W))."""
     return metrics.relmse(np.asarray(x)[hit], np.asarray(ref)[hit])

@@ -250,10 +250,8 @@ def _blended_kernel(params, c, s, m, os, src, tile_leaf, n_used, pair_slot, pair
     exactly."""
     out = _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk)
     N = X.shape[0]
-    take = lambda k: jnp.take(out, pair_slot[k], axis=0, mode="fill", fill_value=0)  # noqa: E731
-    own = take(slice(None, N)) * pair_w[:N, None]
-    others = take(slice(N, None)) * pair_w[N:, None]
-    return own + jax.ops.segment_sum(others, pair_row[N:], num_segments=N + 1)[:-1]
+    weighted = jnp.take(out, pair_slot, axis=0, mode="fill", fill_value=0) * pair_w[:, None]  # (N + E, 3)
+    return weighted[:N] + jax.ops.segment_sum(weighted[N:], pair_row[N:], num_segments=N + 1)[:-1]
 
 
 def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors, clip, light_col, chunk):

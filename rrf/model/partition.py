@@ -415,7 +415,6 @@ def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, po
         total = jnp.sum(w, axis=1, keepdims=True)
         # a lone weight equals the sum exactly: give it exactly 1 (XLA may divide by a reciprocal multiply)
         w = jnp.where(w == total, 1.0, w / total)
-        w = jax.lax.optimization_barrier(w)  # computed once, not fused into each of its consumers
         wts = jax.lax.dynamic_update_slice(wts, w, (i * chunk, 0))
         keys = jax.lax.dynamic_update_slice(keys, key, (i * chunk,))
         # the other pairs (weight > 0) in point order, then candidate order: per point its count, an
