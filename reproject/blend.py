@@ -112,7 +112,10 @@ def color_disagree(c_t, c_t1, color_tol) -> jnp.ndarray:
     False for color_tol <= 0 (the test off). NaN-free for finite colours."""
     tol = jnp.asarray(color_tol, c_t.dtype)
     d = jnp.abs(c_t - c_t1) / jnp.sqrt(jnp.square(0.5 * (c_t + c_t1)) + 0.01)
-    return (tol > 0) & (jnp.max(d, axis=-1) > tol)
+    worst = d[..., 0]
+    for c in range(1, d.shape[-1]):  # elementwise, not a reduction: XLA's CPU reduce over 3 lanes costs more than the rest
+        worst = jnp.maximum(worst, d[..., c])
+    return (tol > 0) & (worst > tol)
 
 
 def missing_at_landing(z_hit, z_landing, landing_inside, eps2) -> jnp.ndarray:

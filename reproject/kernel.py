@@ -32,7 +32,7 @@ from frames.fusion import materialize
 
 from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
 from .params import SearchParams
-from .sample import bilinear_flat, corners, lerp2, nearest_flat, pixel_centers
+from .sample import nearest_flat, pixel_centers, window, window_image, window_lerp, window_nearest_index
 from .search import seed_choice
 
 TRACES: collections.Counter = collections.Counter()
@@ -62,79 +62,95 @@ class FrameOut(NamedTuple):
 
 
 class Buffers(NamedTuple):
-    """One interval's packed inputs (built once per interval)."""
+    """One interval's inputs, laid out for the lookups (built once per interval). Images are padded to at
+    least 2 x 2 (``sample.window_image``); ``*_flat`` are the unpadded (N, C) views."""
 
-    pf: jnp.ndarray  # (N, 8) frame t with its forward flow
-    pb: jnp.ndarray  # (N, 8) frame t + 1 with its backward flow
-    colors: jnp.ndarray  # (2N, 3): frame t's colour, then frame t + 1's
+    flow_f: jnp.ndarray  # (H', W', 2) frame t's forward flow xy (window gathers)
+    flow_b: jnp.ndarray  # (H', W', 2) frame t + 1's backward flow xy
+    flat_f: jnp.ndarray  # (N, 2) the same flows, flat (the pixel-centre reads, nearest steps)
+    flat_b: jnp.ndarray
+    near_f: jnp.ndarray  # (N, 2) depth, flow z of frame t (nearest)
+    near_b: jnp.ndarray  # (N, 2) of frame t + 1
+    colors: jnp.ndarray  # (2 H', W', 3) frame t's colour, then frame t + 1's (window gathers)
+    colors_flat: jnp.ndarray  # (2N, 3) the same, flat (nearest colour filter)
     p: jnp.ndarray  # (N, 2) pixel centres
 
-
-def pack(rgb, z, v) -> jnp.ndarray:
-    """(N, 8) buffer: flow x, flow y, r, g, b (interpolated), depth, flow z (nearest), 0."""
-    h, w = z.shape
-    return jnp.concatenate([v[..., :2], rgb, z[..., None], v[..., 2:3], jnp.zeros((h, w, 1), rgb.dtype)],
-                           -1).reshape(h * w, 8)
-
-
-#: pack()'s depth column (shade_pass's silhouette test reads it; keep it with the layout).
-PACK_DEPTH = 5
+    @property
+    def rows(self) -> int:
+        """H': the row offset of frame t + 1 in ``colors``."""
+        return self.flow_f.shape[0]
 
 
 def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
     h, w = z0.shape
     n = h * w
-    return Buffers(pack(rgb0, z0, vf), pack(rgb1, z1, vb),
+    img = lambda a: window_image(a)
+    return Buffers(img(vf[..., :2]), img(vb[..., :2]), vf[..., :2].reshape(n, 2), vb[..., :2].reshape(n, 2),
+                   jnp.stack([z0, vf[..., 2]], -1).reshape(n, 2), jnp.stack([z1, vb[..., 2]], -1).reshape(n, 2),
+                   jnp.concatenate([img(rgb0), img(rgb1)], 0),
                    jnp.concatenate([rgb0.reshape(n, 3), rgb1.reshape(n, 3)], 0),
                    pixel_centers(h, w, rgb0.dtype).reshape(n, 2))
 
 
-def final_lookup(packed, h, w, p, q, s, color_filter: str) -> Hit:
+class Frame(NamedTuple):
+    """One I-frame's side of the buffers, as a search reads it."""
+
+    flow: jnp.ndarray  # (H', W', 2)
+    flat: jnp.ndarray  # (N, 2)
+    near: jnp.ndarray  # (N, 2) depth, flow z
+    other_flat: jnp.ndarray  # (N, 2) the other direction's flow (dual seed)
+    row: int  # this frame's first row in ``Buffers.colors``
+
+
+def sides(buf: Buffers) -> tuple[Frame, Frame]:
+    return (Frame(buf.flow_f, buf.flat_f, buf.near_f, buf.flat_b, 0),
+            Frame(buf.flow_b, buf.flat_b, buf.near_b, buf.flat_f, buf.rows))
+
+
+def final_lookup(fr: Frame, buf: Buffers, h, w, p, q, s, color_filter: str) -> Hit:
     """The four texels around q, fetched once: residual, extrapolated depth, colour, flow at q.
 
-    The interpolated channels (flow xy, colour) come from one bilinear lookup of the packed rows'
-    first five channels, depth and flow z from one gather at the nearest corner's index (the same
-    texel as ``nearest``: the corner right where fu >= 0.5, down where fv >= 0.5), both materialised
-    once (``materialize``)."""
-    c = corners(h, w, q)
-    right, down = c.fu >= 0.5, c.fv >= 0.5
-    k_near = jnp.where(down, jnp.where(right, c.k11, c.k10), jnp.where(right, c.k01, c.k00))
-    near = packed[k_near][..., 2:7]  # r, g, b, depth, flow z of the nearest texel
-    li = slice(0, 5) if color_filter == "bilinear" else slice(0, 2)  # the interpolated channels
-    interp = lerp2(packed[c.k00, li], packed[c.k01, li], packed[c.k10, li], packed[c.k11, li], c.fu, c.fv)
-    near, interp = materialize((near, interp), s)
-    vq = interp[..., 0:2]
-    color = interp[..., 2:5] if color_filter == "bilinear" else near[..., 0:3]
+    One window of corner indices (materialised once, ``materialize``) serves the flow's and the colour's
+    window gathers (bilinear) and the gather of depth and flow z at the nearest corner (the same texel
+    as ``nearest``: the corner right where fu >= 0.5, down where fv >= 0.5)."""
+    win = materialize(window(h, w, q), s)
+    vq = window_lerp(fr.flow, win)
+    k_near = window_nearest_index(w, win)
+    near = fr.near[k_near]
+    if color_filter == "bilinear":
+        color = window_lerp(buf.colors, win._replace(i0=win.i0 + fr.row))
+    else:
+        color = buf.colors_flat[k_near + (0 if fr.row == 0 else h * w)]
+    vq, color, near = materialize((vq, color, near), s)
     d = q + s * vq - p
     inside = (q[..., 0] >= 0) & (q[..., 0] < w) & (q[..., 1] >= 0) & (q[..., 1] < h)
     e = jnp.where(inside, jnp.hypot(d[..., 0], d[..., 1]), jnp.inf)
-    return Hit(q, e, near[..., 3] + s * near[..., 4], inside, color, vq)
+    return Hit(q, e, near[..., 0] + s * near[..., 1], inside, color, vq)
 
 
-def iterate(vflat, h, w, p, s, q, n_nearest: int, n_bilinear: int):
+def iterate(fr: Frame, h, w, p, s, q, n_nearest: int, n_bilinear: int):
     """The fixed-point iteration q <- p - s V[q].xy: ``n_nearest`` nearest steps, then ``n_bilinear`` bilinear."""
-    q = jax.lax.fori_loop(0, n_nearest, lambda _, q: p - s * nearest_flat(vflat, h, w, q), q)
-    return jax.lax.fori_loop(0, n_bilinear, lambda _, q: p - s * bilinear_flat(vflat, h, w, q), q)
+    q = jax.lax.fori_loop(0, n_nearest, lambda _, q: p - s * nearest_flat(fr.flat, h, w, q), q)
+    return jax.lax.fori_loop(0, n_bilinear, lambda _, q: p - s * window_lerp(fr.flow, window(h, w, q)), q)
 
 
-def _search(kind, own, other, h, w, p, idx, s, disp, scale, params: SearchParams) -> Hit:
-    """Search of seed ``kind`` in the I-frame ``own`` (packed) at pixels ``idx`` (None: all)."""
-    pp = p if idx is None else p[idx]
-    vflat = own[:, 0:2]
+def _search(kind, fr: Frame, buf: Buffers, h, w, idx, s, disp, scale, params: SearchParams) -> Hit:
+    """Search of seed ``kind`` in the I-frame ``fr`` at pixels ``idx`` (None: all)."""
+    pp = buf.p if idx is None else buf.p[idx]
     m = params.iterations
     n_near = min(params.nearest_iterations, max(m - 1, 0))
     at = (lambda a: a) if idx is None else (lambda a: a[idx])
     if kind == "plain" and m >= 1:  # q_1 = p - s V[p]: the texel at the pixel centre, no interpolation
-        q = iterate(vflat, h, w, pp, s, pp - s * at(vflat), max(n_near - 1, 0), m - max(n_near, 1))
+        q = iterate(fr, h, w, pp, s, pp - s * at(fr.flat), max(n_near - 1, 0), m - max(n_near, 1))
     else:
         if kind == "plain":
             q0 = pp
         elif kind == "dual":  # p + s * V_other[p].xy (other direction's flow at the pixel centre)
-            q0 = pp + s * at(other[:, 0:2])
+            q0 = pp + s * at(fr.other_flat)
         else:  # latest: p - scale * d'
             q0 = pp - scale * at(disp)
-        q = iterate(vflat, h, w, pp, s, q0, n_near, m - n_near)
-    return final_lookup(own, h, w, pp, q, s, params.color_filter)
+        q = iterate(fr, h, w, pp, s, q0, n_near, m - n_near)
+    return final_lookup(fr, buf, h, w, pp, q, s, params.color_filter)
 
 
 def _best(hits: list[Hit], params: SearchParams) -> Hit:
@@ -158,8 +174,9 @@ def first_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, params: SearchPara
         run = kinds
     else:
         run = kinds[:1]
-    fwd = _best([_search(k, buf.pf, buf.pb, h, w, buf.p, None, a, disp_f, sf, params) for k in run], params)
-    bwd = _best([_search(k, buf.pb, buf.pf, h, w, buf.p, None, 1.0 - a, disp_b, sb, params) for k in run], params)
+    ff, fb = sides(buf)
+    fwd = _best([_search(k, ff, buf, h, w, None, a, disp_f, sf, params) for k in run], params)
+    bwd = _best([_search(k, fb, buf, h, w, None, 1.0 - a, disp_b, sb, params) for k in run], params)
     return fwd, bwd
 
 
@@ -170,81 +187,100 @@ def needs_extra(fwd: Hit, bwd: Hit, params: SearchParams) -> jnp.ndarray:
     return ~(cf & cb & depth_agree(fwd.depth, bwd.depth, params.eps2))
 
 
-#: Capacities of the compacted extra-seed set, as fractions of the frame's pixels: a frame runs the
-#: extra seeds on the smallest bucket that holds its pixels (``lax.switch``; every bucket is compiled
-#: once, so a changing count never recompiles), at most 4x the work of an exact fit.
-BUCKETS = (1 / 64, 1 / 16, 1 / 8, 1 / 4, 1.0)
+#: The extra-seed pass runs on the pixels that need it, compacted in pixel order, in trips of a fixed
+#: number of pixels (``extra_chunk``) of a loop whose trip count is the need count rounded up: static
+#: shapes (a changing count never recompiles) and at most one trip's worth of wasted work.
+EXTRA_CHUNK_MIN = 4096
+EXTRA_CHUNKS = 64
 
 
-def bucket_sizes(n_pixels: int) -> tuple[int, ...]:
-    """Static bucket sizes for an N-pixel frame: ceil(f * N) rounded up to 64, at most N, distinct."""
-    sizes = sorted({int(min(n_pixels, 64 * int(np.ceil(np.ceil(f * n_pixels) / 64)))) for f in BUCKETS})
-    return tuple(sizes)
+def extra_chunk(n_pixels: int) -> int:
+    """Pixels per trip of the extra-seed loop for an N-pixel frame: N / 64, at least 4096 (a trip's fixed
+    cost is ~0.1 ms here), rounded up to 64, at most N."""
+    c = max(EXTRA_CHUNK_MIN, int(np.ceil(n_pixels / EXTRA_CHUNKS)))
+    return int(min(n_pixels, 64 * int(np.ceil(c / 64))))
 
 
-def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit, params: SearchParams):
-    """(fwd, bwd, count): the other enabled seeds at the pixels ``needs_extra`` selects, merged in."""
-    kinds = [k for k in SEED_KINDS if getattr(params, k)]
-    if params.extra_seeds != "where_needed" or len(kinds) == 1:
-        return fwd, bwd, jnp.zeros((), jnp.int32)
-    rest = kinds[1:]
+def shade_rows(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) -> Shading:
+    """Visibility rules and colour of rows of hits (any leading shape (M,)): the hits' own colours and one
+    cross-colour lookup per row. Per pixel: a row's result depends on its own two hits only."""
     n = h * w
-    need = needs_extra(fwd, bwd, params)
-    count = jnp.sum(need, dtype=jnp.int32)
-    slot = jnp.cumsum(need, dtype=jnp.int32) - 1  # each needed pixel's place in the compacted list
-
-    def run(size):
-        def go():
-            # the needed pixels in pixel order, then n (unused): a scan and a scatter (cheaper than
-            # jnp.nonzero on XLA's CPU backend)
-            idx = jnp.full(size, n, jnp.int32).at[jnp.where(need, slot, size)].set(jnp.arange(n, dtype=jnp.int32),
-                                                                                  mode="drop")
-            ti = jnp.minimum(idx, n - 1)
-            out = []
-            for h0, own, other, s, disp, scale in ((fwd, buf.pf, buf.pb, a, disp_f, sf), (bwd, buf.pb, buf.pf, 1.0 - a, disp_b, sb)):
-                cands = [Hit(*(x[ti] for x in h0))] + [_search(k, own, other, h, w, buf.p, ti, s, disp, scale, params) for k in rest]
-                best = materialize(_best(cands, params), s)  # else XLA fuses the seed choice into the merge
-                # merged back by a scatter of the compacted rows (the unused slots' index n is dropped):
-                # a gather of every pixel's slot with a select costs twice as much at a few % needed
-                out.append(Hit(*(full.at[idx].set(b, mode="drop") for full, b in zip(h0, best))))
-            return tuple(out)
-        return go
-
-    sizes = bucket_sizes(n)
-    if len(sizes) == 1:
-        f, b = run(sizes[0])()
-    else:
-        branch = jnp.searchsorted(jnp.asarray(sizes, jnp.int32), count, side="left")
-        f, b = jax.lax.switch(branch, [run(k) for k in sizes])
-    return f, b, count
-
-
-def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) -> Shading:
-    """Visibility rules and colour: the hits' own colours and one cross-colour lookup per pixel."""
-    n = h * w
-    vis = classify(fwd, bwd, a, params.eps1, params.eps2, params.fill)
+    # the decisions once, into buffers: fused into the (M, 3) colour selects XLA recomputes them per channel
+    vis = materialize(classify(fwd, bwd, a, params.eps1, params.eps2, params.fill), a)
     sel = pair_forward(vis)
     pos = jnp.where(sel[:, None], fwd.pos + fwd.vq, bwd.pos + bwd.vq)
-    offset = jnp.where(sel, n, 0)  # forward pair: frame t + 1's colour; backward pair: frame t's
-    look = bilinear_flat if params.color_filter == "bilinear" else nearest_flat
-    cross = materialize(look(buf.colors, h, w, pos, offset), a)  # one fused fetch, however many consumers
+    if params.color_filter == "bilinear":  # forward pair: frame t + 1's colour; backward pair: frame t's
+        cross = window_lerp(buf.colors, materialize(window(h, w, pos, jnp.where(sel, buf.rows, 0)), a))
+    else:
+        cross = nearest_flat(buf.colors_flat, h, w, pos, jnp.where(sel, n, 0))
+    cross = materialize(cross, a)  # one fused fetch, however many consumers
     sil = None
     if params.silhouettes != "nearer":  # blend.silhouette_mask: one nearest depth fetch per pixel in the other frame
         sil = silhouette_mask(vis, fwd.depth, bwd.depth, fwd.pos + fwd.vq, bwd.pos + bwd.vq, h, w, params.eps2,
-                              lambda q: nearest_flat(buf.pb[:, PACK_DEPTH], h, w, q),
-                              lambda q: nearest_flat(buf.pf[:, PACK_DEPTH], h, w, q))
-    sh = compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil, params.silhouettes == "mix")
+                              lambda q: nearest_flat(buf.near_b[:, 0], h, w, q),
+                              lambda q: nearest_flat(buf.near_f[:, 0], h, w, q))
+    return compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil, params.silhouettes == "mix")
+
+
+def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) -> Shading:
+    """``shade_rows`` of every pixel, as (H, W) images."""
+    sh = shade_rows(buf, h, w, a, fwd, bwd, params)
     return Shading(sh.rgb.reshape(h, w, 3), sh.fail.reshape(h, w), sh.source.reshape(h, w))
+
+
+class Merged(NamedTuple):
+    """A frame's shading and final search positions, flat (N, ...)."""
+
+    rgb: jnp.ndarray  # (N, 3)
+    fail: jnp.ndarray  # (N,)
+    source: jnp.ndarray  # (N,)
+    pos_f: jnp.ndarray  # (N, 2) q^f
+    pos_b: jnp.ndarray  # (N, 2) q^b
+
+
+def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit, out: Merged,
+               params: SearchParams) -> tuple[Merged, jnp.ndarray]:
+    """(out, count): the other enabled seeds at the pixels ``needs_extra`` selects, each such pixel
+    re-shaded with its best hits (``shade_rows``) and written over ``out`` (the first seed's shading)."""
+    kinds = [k for k in SEED_KINDS if getattr(params, k)]
+    if params.extra_seeds != "where_needed" or len(kinds) == 1:
+        return out, jnp.zeros((), jnp.int32)
+    rest = kinds[1:]
+    n = h * w
+    c = extra_chunk(n)
+    need = needs_extra(fwd, bwd, params)
+    count = jnp.sum(need, dtype=jnp.int32)
+    slot = jnp.cumsum(need, dtype=jnp.int32) - 1  # each needed pixel's place in the compacted list
+    total = c * int(np.ceil(n / c))
+    # the needed pixels in pixel order, then n (unused): a scan and a scatter (cheaper than jnp.nonzero
+    # on XLA's CPU backend)
+    order = jnp.full(total, n, jnp.int32).at[jnp.where(need, slot, total)].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+
+    def trip(k, o: Merged) -> Merged:
+        idx = jax.lax.dynamic_slice(order, (k * c,), (c,))
+        ti = jnp.minimum(idx, n - 1)
+        best = []
+        for h0, fr, s, disp, scale in zip((fwd, bwd), sides(buf), (a, 1.0 - a), (disp_f, disp_b), (sf, sb)):
+            cands = [Hit(*(x[ti] for x in h0))] + [_search(k, fr, buf, h, w, ti, s, disp, scale, params) for k in rest]
+            best.append(materialize(_best(cands, params), s))  # else XLA fuses the seed choice into each consumer
+        sh = shade_rows(buf, h, w, a, best[0], best[1], params)
+        # written back by a scatter of the compacted rows (the unused slots' index n is dropped)
+        put = lambda full, rows: full.at[idx].set(rows, mode="drop")
+        return Merged(put(o.rgb, sh.rgb), put(o.fail, sh.fail), put(o.source, sh.source),
+                      put(o.pos_f, best[0].pos), put(o.pos_b, best[1].pos))
+
+    return jax.lax.fori_loop(0, (count + c - 1) // c, trip, out), count
 
 
 def frame(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, params: SearchParams) -> FrameOut:
     """One B-frame at alpha ``a`` with latest-seed displacements ``disp_*`` (N, 2) scaled by sf, sb."""
     a = jnp.asarray(a, buf.p.dtype)
     fwd, bwd = first_pass(buf, h, w, a, disp_f, disp_b, sf, sb, params)
-    fwd, bwd, count = extra_pass(buf, h, w, a, disp_f, disp_b, sf, sb, fwd, bwd, params)
-    sh = shade_pass(buf, h, w, a, fwd, bwd, params)
-    return FrameOut(sh.rgb, sh.fail, sh.source, jnp.mean(sh.fail.astype(jnp.float32)), count,
-                    buf.p - fwd.pos, buf.p - bwd.pos)
+    sh = shade_rows(buf, h, w, a, fwd, bwd, params)
+    out, count = extra_pass(buf, h, w, a, disp_f, disp_b, sf, sb, fwd, bwd,
+                            Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos), params)
+    return FrameOut(out.rgb.reshape(h, w, 3), out.fail.reshape(h, w), out.source.reshape(h, w),
+                    jnp.mean(out.fail.astype(jnp.float32)), count, buf.p - out.pos_f, buf.p - out.pos_b)
 
 
 class IntervalOut(NamedTuple):

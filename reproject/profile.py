@@ -8,7 +8,7 @@ reprojection benchmark reports these, bench.reproject.run_timing).
   and of numpy's ``copyto`` on a float32 array of ``nbytes``, measured now (the machine's load
   included); floor = bytes / bandwidth.
 - ``stage_times(arrs, alpha, params, repeats)``: the kernel's stages (packing, first-seed searches,
-  extra seeds, shading, transfer to the host) as separately jitted calls on one frame, interleaved
+  shading of every pixel, extra seeds with the re-shading of their pixels, transfer to the host) as separately jitted calls on one frame, interleaved
   rounds; wall and process CPU ms. Separate calls materialise every stage's outputs, so their sum
   exceeds the fused kernel's time a little.
 - ``kernel_rounds(arrs, n, params, repeats)``: per-B-frame ms of the dense one-frame kernel
@@ -75,16 +75,17 @@ def stage_times(arrs, alpha: float, params: SearchParams, repeats: int = 5) -> d
     buf = pack(*dev)
     first = jax.jit(lambda b, a, d: kernel.first_pass(b, h, w, a, d, d, zero, zero, params))
     fwd, bwd = first(buf, a, disp)
-    extra = jax.jit(lambda b, a, d, f, g: kernel.extra_pass(b, h, w, a, d, d, zero, zero, f, g, params))
-    f2, b2, _ = extra(buf, a, disp, fwd, bwd)
-    shade = jax.jit(lambda b, a, f, g: kernel.shade_pass(b, h, w, a, f, g, params))
-    sh = shade(buf, a, f2, b2)
+    shade = jax.jit(lambda b, a, f, g: kernel.shade_rows(b, h, w, a, f, g, params))
+    sh = shade(buf, a, fwd, bwd)
+    merged = kernel.Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos)
+    extra = jax.jit(lambda b, a, d, f, g, m: kernel.extra_pass(b, h, w, a, d, d, zero, zero, f, g, m, params))
+    out, _ = extra(buf, a, disp, fwd, bwd, merged)
     return _rounds({
         "pack": lambda: jax.block_until_ready(pack(*dev)),
         "first_seed_search": lambda: jax.block_until_ready(first(buf, a, disp)),
-        "extra_seeds": lambda: jax.block_until_ready(extra(buf, a, disp, fwd, bwd)),
-        "shading": lambda: jax.block_until_ready(shade(buf, a, f2, b2)),
-        "transfer": lambda: jax.device_get(sh),
+        "shading": lambda: jax.block_until_ready(shade(buf, a, fwd, bwd)),
+        "extra_seeds": lambda: jax.block_until_ready(extra(buf, a, disp, fwd, bwd, merged)),
+        "transfer": lambda: jax.device_get((out.rgb, out.fail, out.source)),
     }, repeats)
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+from jax import lax
 
 
 def pixel_centers(height: int, width: int, dtype=jnp.float32) -> jnp.ndarray:
@@ -112,3 +113,54 @@ def bilinear(buf: jnp.ndarray, pos: jnp.ndarray) -> jnp.ndarray:
     h, w, c = b.shape
     out = bilinear_flat(b.reshape(h * w, c), h, w, pos)
     return out[..., 0] if squeeze else out
+
+
+# --- Window lookups (reproject.kernel): one gather of the 2 x 2 texels around a position. ---
+# XLA's CPU backend runs one (2, 2, C) window gather of an (H, W, C) image at about half the cost of the
+# four row gathers of ``bilinear_flat`` inside the search loop (C = 2, 512x512, measured), and lets one
+# set of corner indices serve several images. The images must be at least 2 x 2 (``window_image``).
+
+class Window(NamedTuple):
+    """Top-left texel (row i0, column j0) of the 2 x 2 window around a position and the bilinear weights
+    fu, fv, as ``corners`` computes them (clamped so the window lies on an image of at least 2 x 2)."""
+
+    i0: jnp.ndarray  # (...) int32 row, offset rows included
+    j0: jnp.ndarray  # (...) int32 column
+    fu: jnp.ndarray
+    fv: jnp.ndarray
+
+
+def window_image(img: jnp.ndarray) -> jnp.ndarray:
+    """(H, W, C) image padded by edge replication to at least 2 x 2 (the window gathers' one requirement;
+    clamped weights never read the copies with non-zero weight)."""
+    h, w = img.shape[:2]
+    if h >= 2 and w >= 2:
+        return img
+    return jnp.pad(img, ((0, max(0, 2 - h)), (0, max(0, 2 - w)), (0, 0)), mode="edge")
+
+
+def window(height: int, width: int, pos: jnp.ndarray, row_offset=0) -> Window:
+    """The window of ``bilinear`` at ``pos`` in an (height, width) image whose row 0 sits at row
+    ``row_offset`` of the gathered buffer (an int or an int array broadcasting with ``pos[..., 0]``)."""
+    h, w = height, width
+    u = jnp.clip(pos[..., 0] - 0.5, 0.0, w - 1.0)
+    v = jnp.clip(pos[..., 1] - 0.5, 0.0, h - 1.0)
+    j0f = jnp.clip(jnp.floor(u), 0.0, max(w - 2, 0))
+    i0f = jnp.clip(jnp.floor(v), 0.0, max(h - 2, 0))
+    return Window(row_offset + i0f.astype(jnp.int32), j0f.astype(jnp.int32), u - j0f, v - i0f)
+
+
+def window_lerp(img: jnp.ndarray, win: Window) -> jnp.ndarray:
+    """``bilinear`` of ``img`` (rows, W, C) (``window_image``) over ``win``: one window gather -> (..., C)."""
+    c = img.shape[-1]
+    idx = jnp.stack([win.i0, win.j0], -1)
+    dn = lax.GatherDimensionNumbers(offset_dims=(idx.ndim - 1, idx.ndim, idx.ndim + 1), collapsed_slice_dims=(),
+                                    start_index_map=(0, 1))
+    t = lax.gather(img, idx, dn, (2, 2, c), mode=lax.GatherScatterMode.PROMISE_IN_BOUNDS)
+    return lerp2(t[..., 0, 0, :], t[..., 0, 1, :], t[..., 1, 0, :], t[..., 1, 1, :], win.fu, win.fv)
+
+
+def window_nearest_index(width: int, win: Window) -> jnp.ndarray:
+    """Flat index (row * width + column) of the texel ``nearest`` reads at the window's position: the
+    corner right where fu >= 0.5, down where fv >= 0.5 (clamping included)."""
+    return (win.i0 + (win.fv >= 0.5)) * width + win.j0 + (win.fu >= 0.5)

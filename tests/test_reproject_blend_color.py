@@ -191,7 +191,8 @@ def test_mixed_silhouettes_blend_the_two_surfaces_in_time(n):
         np.testing.assert_array_equal(mix.source == blend.SILHOUETTE_MIXED, want)
         assert not mix.fail.any()
         np.testing.assert_allclose(mix.rgb[want], (1 - a) * prev.rgb[want] + a * nxt.rgb[want], atol=1e-6)
-        np.testing.assert_array_equal(mix.rgb[~want], off.rgb[~want])
+        # the same rule elsewhere; two compiled programs may round the blend's multiply-add differently (1 ulp)
+        np.testing.assert_allclose(mix.rgb[~want], off.rgb[~want], rtol=0, atol=1e-6)
 
 
 def test_mixed_silhouettes_lower_the_error_at_random_subpixel_edges():

@@ -125,11 +125,12 @@ def test_compacted_extra_seeds_equal_the_dense_rule(flags):
         _assert_same_frames(out.rgb[k], out.fail[k], out.source[k], rgb, fail, src, f"{flags} k={k + 1}")
 
 
-def test_extra_seed_buckets_cover_every_count():
+def test_extra_seed_chunks_cover_every_count():
     n = H * W
-    sizes = kernel.bucket_sizes(n)
-    assert sizes[-1] == n and list(sizes) == sorted(set(sizes))
-    # Zero flow: nothing needs the extra seeds (smallest bucket); flows off screen: every pixel (the whole frame).
+    assert kernel.extra_chunk(n) == n  # a small frame is one trip
+    assert kernel.extra_chunk(512 * 512) == 4096 and kernel.extra_chunk(1024 * 1024) == 16384
+    assert kernel.extra_chunk(700 * 300) % 64 == 0
+    # Zero flow: nothing needs the extra seeds (no trip); flows off screen: every pixel (the whole frame).
     rgb = np.random.default_rng(0).random((H, W, 3)).astype(np.float32)
     z = np.full((H, W), 3.0, np.float32)
     zero = np.zeros((H, W, 3), np.float32)
@@ -141,6 +142,23 @@ def test_extra_seed_buckets_cover_every_count():
         ref = jax.device_get(dense.frames(*arrs, alphas, SearchParams()))
         for k, r in enumerate(ref):
             _assert_same_frames(out.rgb[k], out.fail[k], out.source[k], r.rgb, r.fail, r.source, f"count {expect}")
+
+
+def test_extra_seed_trips_equal_one_trip(monkeypatch):
+    """Several trips of the extra-seed loop (the chunk forced small, a partial last trip) give the frames
+    of one trip over every needed pixel, bit for bit."""
+    prev, nxt = _cases()["layered"]
+    one, _, _ = _kernel(prev, nxt, 4, SearchParams())
+    counts = one.extra_count.tolist()
+    monkeypatch.setattr(kernel, "extra_chunk", lambda n: 64)
+    kernel.interval_fn.clear_cache()
+    try:
+        many, _, _ = _kernel(prev, nxt, 4, SearchParams())
+    finally:
+        kernel.interval_fn.clear_cache()
+    assert all(c > 64 and c % 64 for c in counts), counts
+    for a, b in zip(one, many):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_where_needed_matches_all_seeds_on_the_demo_ground_truth():
@@ -175,7 +193,7 @@ def test_nearest_iterations_bounded_against_the_exact_path(nearest, max_db):
 
 
 def test_no_recompilation_across_frame_pairs_of_one_size():
-    # Different content, motion and fail counts (none, some, all pixels; every extra-seed bucket), one size
+    # Different content, motion and fail counts (none, some, all pixels; no, one and every extra-seed trip), one size
     # and n: the interval kernel is traced once. A new n (the alphas' length) traces again, once.
     rng = np.random.default_rng(1)
     rgb = lambda: rng.random((H, W, 3)).astype(np.float32)
