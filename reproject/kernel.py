@@ -1,21 +1,33 @@
 """The B-frame kernel: all n - 1 B-frames of one I-frame interval in one compiled call.
 
 Computes what ``reproject.dense`` computes (the rules of search.py, init.py and blend.py) with
-fewer texel fetches per pixel:
-- packed buffers: each I-frame is one (H*W, 8) buffer (flow x, y, r, g, b, depth, flow z, 0), so the
-  final lookup of a search reads the interpolated channels (flow xy for the residual, colour) in one
-  bilinear fetch of the first five and depth and flow z in one fetch of the nearest texel, which is
-  one of the four corners (sample.corners); both fetches are materialised once (``materialize``).
+fewer and cheaper texel fetches per pixel:
+- window gathers: a bilinear lookup is one gather of the 2 x 2 texels around the position
+  (``sample.window_lerp``), about half the cost of four row gathers on XLA's CPU backend; the final
+  lookup of a search computes its corner indices once (materialised) for the flow's and the colour's
+  windows and the nearest texel's depth and flow z (one of the four corners, ``sample.window_nearest_index``).
 - the first plain iteration reads the flow at the pixel centre itself (bilinear there is that texel).
 - one cross-colour lookup per pixel (the better pair's other frame, both frames' colour stacked in
-  one buffer) instead of one per direction.
-- extra seeds (``extra_seeds="where_needed"``): the first enabled seed runs everywhere; the others
-  only where its two searches did not both converge on the same surface, on a compacted set of at
-  most the smallest of a few fixed bucket sizes that holds them (``jnp.nonzero`` with a static
-  size, ``lax.switch`` over the buckets, the last one the whole frame). Static shapes throughout: nothing recompiles because the content or the fail count of a frame changed.
+  one image) instead of one per direction.
+- the shading decisions are materialised before the per-channel colour selects (fused, XLA recomputes
+  them per channel).
+- extra seeds (``extra_seeds="where_needed"``): the first enabled seed runs everywhere and every pixel
+  is shaded from it; the others run only where its two searches did not both converge on the same
+  surface, compacted in pixel order and processed in trips of a fixed number of pixels
+  (``extra_chunk``) of a loop whose trip count is the need count rounded up; each trip re-shades its
+  pixels with their best hits and writes them over the frame. Shading is per pixel, so this equals
+  shading the merged hits. Static shapes throughout: nothing recompiles because the content or the
+  need count of a frame changed.
 - optional nearest flow lookups for the first ``nearest_iterations`` iterations (the last one
   stays bilinear).
 - ``lax.scan`` over the alphas of the interval carries the latest-frame displacement on the device.
+
+Measured (512x512, bench_reproject's timing case, same-process A/B): 57.9 -> 41 ms per B-frame
+against the four-row-gather kernel with a bucketed extra-seed pass; frames bit-identical. What is
+left: the first-seed searches (~15 ms, ~6.5 ns per pixel and bilinear lookup), the extra seeds
+(~11 ms for 8.5 % of the pixels: sparse rows gather from scattered cache lines, ~4x the full
+pass's cost per row) and the shading (~5 ms). Batching both directions or all extra seeds into one
+set of rows was measured and bought nothing.
 
 Every traced compile of ``interval_fn`` increments ``TRACES["interval"]`` (tests count them).
 """

@@ -43,8 +43,14 @@ class GBuffer(NamedTuple):
         return self.depth.shape
 
 
-def _np3(v) -> np.ndarray:
-    return np.array(v, dtype=np.float64).reshape(3, -1).T
+def vector_rows(v) -> np.ndarray:
+    """(N, 3) float64 of a Dr.Jit 3-vector (the scene layer's one conversion of them). Evaluated first, then read one component at a time: a
+    component of an evaluated array is a buffer copy, while converting the 3-vector at once runs a
+    kernel with the ray count baked in (a new pixel-subset size recompiled it, ~25 ms per call)."""
+    import drjit as dr
+
+    dr.eval(v)
+    return np.stack([np.array(v[k], dtype=np.float64).ravel() for k in range(3)], axis=1)
 
 
 def ray_arrays(origins: np.ndarray, dirs: np.ndarray):
@@ -126,8 +132,8 @@ def _trace_attributes(scene: LoadedScene, origins, dirs):
     dr.eval(si, valid_d, diffuse_d, reg_d, inst_d)
     valid = np.array(valid_d, bool).ravel()
     oid = _object_index(scene, np.array(reg_d, np.int64).ravel(), valid, np.array(inst_d, np.int64).ravel())
-    diffuse = _zero_conductor_diffuse(scene, _np3(diffuse_d), oid)
-    return (valid, _np3(si.p), _np3(si.sh_frame.n), np.array(si.t, np.float64).ravel(), diffuse, oid), (si, ray)
+    diffuse = _zero_conductor_diffuse(scene, vector_rows(diffuse_d), oid)
+    return (valid, vector_rows(si.p), vector_rows(si.sh_frame.n), np.array(si.t, np.float64).ravel(), diffuse, oid), (si, ray)
 
 
 def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:
@@ -138,7 +144,7 @@ def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:
     bsdf = si.bsdf(ray)
     ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
     f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
-    return _np3(f * em)
+    return vector_rows(f * em)
 
 
 def _surface_attributes(scene: LoadedScene, origins, dirs):

@@ -13,7 +13,7 @@ import numpy as np
 
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, make_camera, primary_rays
-from rrf.scene.gbuffer import ray_arrays
+from rrf.scene.gbuffer import ray_arrays, vector_rows
 from rrf.scene.load import LoadedScene
 
 ROOM_BOX = np.array([[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]])
@@ -51,7 +51,7 @@ def leak_mask(scene, cam: Camera, box=ROOM_BOX, open_face=OPEN_FACE, tol: float 
     if is_vectorized():
         si = _mi_scene(scene).ray_intersect(mi.Ray3f(*ray_arrays(o, d)))
         hit = np.array(si.is_valid(), bool)
-        pos = np.array(si.p, np.float64).reshape(3, -1).T
+        pos = vector_rows(si.p)
     else:  # scalar variants: one ray at a time
         sis = [_mi_scene(scene).ray_intersect(mi.Ray3f(mi.Point3f(*a), mi.Vector3f(*b))) for a, b in zip(o, d)]
         hit = np.array([bool(si.is_valid()) for si in sis])

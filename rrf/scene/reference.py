@@ -14,7 +14,7 @@ import numpy as np
 
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, primary_rays
-from rrf.scene.gbuffer import ray_arrays
+from rrf.scene.gbuffer import ray_arrays, vector_rows
 from rrf.scene.load import LoadedScene
 
 MAX_LANES = 1 << 20  # rays per Mitsuba launch: bounds memory on a 24 GiB, 2-core machine
@@ -87,7 +87,7 @@ def trace_paths(scene: LoadedScene, origins: np.ndarray, dirs: np.ndarray, spp: 
             sampler.seed(int((seed * 7919 + launch * 104729 + r0) & 0x7FFFFFFF), m * s)
             ray = mi.Ray3f(*ray_arrays(o, d))
             L, _, _ = integ.sample(scene.mi_scene, sampler, ray, None, True)
-            vals = np.array(L, np.float64).reshape(3, -1).T.reshape(m, s, 3)
+            vals = vector_rows(L).reshape(m, s, 3)
             acc[r0:r1] += vals.sum(axis=1)
         done += s
         launch += 1
