@@ -22,8 +22,9 @@ fewer and cheaper texel fetches per pixel:
   stays bilinear).
 - ``lax.scan`` over the alphas of the interval carries the latest-frame displacement on the device.
 
-Measured (512x512, bench_reproject's timing case, same-process A/B): 57.9 -> 41 ms per B-frame
-against the four-row-gather kernel with a bucketed extra-seed pass; frames bit-identical. What is
+Measured (512x512, bench_reproject's timing case, same-process A/B): 57.9 -> 32-41 ms per B-frame
+(the machine's speed moved between runs) against the four-row-gather kernel with a bucketed
+extra-seed pass; frames bit-identical. What is
 left: the first-seed searches (~15 ms, ~6.5 ns per pixel and bilinear lookup), the extra seeds
 (~11 ms for 8.5 % of the pixels: sparse rows gather from scattered cache lines, ~4x the full
 pass's cost per row) and the shading (~5 ms). Batching both directions or all extra seeds into one
@@ -96,7 +97,7 @@ class Buffers(NamedTuple):
 def buffers(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
     h, w = z0.shape
     n = h * w
-    img = lambda a: window_image(a)
+    img = window_image
     return Buffers(img(vf[..., :2]), img(vb[..., :2]), vf[..., :2].reshape(n, 2), vb[..., :2].reshape(n, 2),
                    jnp.stack([z0, vf[..., 2]], -1).reshape(n, 2), jnp.stack([z1, vb[..., 2]], -1).reshape(n, 2),
                    jnp.concatenate([img(rgb0), img(rgb1)], 0),
@@ -234,12 +235,6 @@ def shade_rows(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) 
     return compose(vis, a, fwd.color, bwd.color, cross, params.color_tol, sil, params.silhouettes == "mix")
 
 
-def shade_pass(buf: Buffers, h, w, a, fwd: Hit, bwd: Hit, params: SearchParams) -> Shading:
-    """``shade_rows`` of every pixel, as (H, W) images."""
-    sh = shade_rows(buf, h, w, a, fwd, bwd, params)
-    return Shading(sh.rgb.reshape(h, w, 3), sh.fail.reshape(h, w), sh.source.reshape(h, w))
-
-
 class Merged(NamedTuple):
     """A frame's shading and final search positions, flat (N, ...)."""
 
@@ -268,8 +263,8 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     # on XLA's CPU backend)
     order = jnp.full(total, n, jnp.int32).at[jnp.where(need, slot, total)].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
 
-    def trip(k, o: Merged) -> Merged:
-        idx = jax.lax.dynamic_slice(order, (k * c,), (c,))
+    def trip(t, o: Merged) -> Merged:
+        idx = jax.lax.dynamic_slice(order, (t * c,), (c,))
         ti = jnp.minimum(idx, n - 1)
         best = []
         for h0, fr, s, disp, scale in zip((fwd, bwd), sides(buf), (a, 1.0 - a), (disp_f, disp_b), (sf, sb)):
