@@ -151,12 +151,14 @@ def window(height: int, width: int, pos: jnp.ndarray, row_offset=0) -> Window:
 
 
 def window_lerp(img: jnp.ndarray, win: Window) -> jnp.ndarray:
-    """``bilinear`` of ``img`` (rows, W, C) (``window_image``) over ``win``: one window gather -> (..., C)."""
+    """``bilinear`` of ``img`` (rows, W, C) (``window_image``) over ``win``: one window gather -> (..., C).
+    The gather clamps its start indices (XLA's CLIP mode: memory-safe for any index, measured free
+    against promising in-bounds indices)."""
     c = img.shape[-1]
     idx = jnp.stack([win.i0, win.j0], -1)
     dn = lax.GatherDimensionNumbers(offset_dims=(idx.ndim - 1, idx.ndim, idx.ndim + 1), collapsed_slice_dims=(),
                                     start_index_map=(0, 1))
-    t = lax.gather(img, idx, dn, (2, 2, c), mode=lax.GatherScatterMode.PROMISE_IN_BOUNDS)
+    t = lax.gather(img, idx, dn, (2, 2, c), mode=lax.GatherScatterMode.CLIP)
     return lerp2(t[..., 0, 0, :], t[..., 0, 1, :], t[..., 1, 0, :], t[..., 1, 1, :], win.fu, win.fv)
 
 
