@@ -44,9 +44,11 @@ class GBuffer(NamedTuple):
 
 
 def vector_rows(v) -> np.ndarray:
-    """(N, 3) float64 of a Dr.Jit 3-vector (the scene layer's one conversion of them). Evaluated first, then read one component at a time: a
-    component of an evaluated array is a buffer copy, while converting the 3-vector at once runs a
-    kernel with the ray count baked in (a new pixel-subset size recompiled it, ~25 ms per call)."""
+    """(N, 3) float64 of a Dr.Jit 3-vector (the scene layer's one conversion of them).
+
+    Evaluated first, then read one component at a time: a component of an evaluated array is a buffer
+    copy, while converting the 3-vector at once runs a kernel with the ray count baked in (every new
+    pixel-subset size compiled it again, ~25 ms per kernel)."""
     import drjit as dr
 
     dr.eval(v)
