@@ -74,19 +74,13 @@ class Corners(NamedTuple):
 
 
 def corners(height: int, width: int, pos: jnp.ndarray, offset=0) -> Corners:
-    """Texel corners of ``bilinear`` at ``pos`` for an (height, width) image starting at flat row ``offset``."""
-    h, w = height, width
-    # Texel coordinates: texel centre (j, i) sits at u = x - 0.5 = j, v = y - 0.5 = i.
-    u = jnp.clip(pos[..., 0] - 0.5, 0.0, w - 1.0)
-    v = jnp.clip(pos[..., 1] - 0.5, 0.0, h - 1.0)
-    j0f = jnp.clip(jnp.floor(u), 0.0, max(w - 2, 0))
-    i0f = jnp.clip(jnp.floor(v), 0.0, max(h - 2, 0))
-    j0 = j0f.astype(jnp.int32)
-    i0 = i0f.astype(jnp.int32)
-    j1 = jnp.minimum(j0 + 1, w - 1)
-    i1 = jnp.minimum(i0 + 1, h - 1)
-    r0, r1 = offset + i0 * w, offset + i1 * w
-    return Corners(r0 + j0, r0 + j1, r1 + j0, r1 + j1, u - j0f, v - i0f)
+    """Texel corners of ``bilinear`` at ``pos`` for an (height, width) image starting at flat row ``offset``
+    (the clamped window of :func:`window`, as flat indices)."""
+    win = window(height, width, pos)
+    j1 = jnp.minimum(win.j0 + 1, width - 1)
+    i1 = jnp.minimum(win.i0 + 1, height - 1)
+    r0, r1 = offset + win.i0 * width, offset + i1 * width
+    return Corners(r0 + win.j0, r0 + j1, r1 + win.j0, r1 + j1, win.fu, win.fv)
 
 
 def lerp2(t00, t01, t10, t11, fu, fv):
@@ -122,7 +116,7 @@ def bilinear(buf: jnp.ndarray, pos: jnp.ndarray) -> jnp.ndarray:
 
 class Window(NamedTuple):
     """Top-left texel (row i0, column j0) of the 2 x 2 window around a position and the bilinear weights
-    fu, fv, as ``corners`` computes them (clamped so the window lies on an image of at least 2 x 2)."""
+    fu, fv (clamped so the window lies on an image of at least 2 x 2; ``corners`` is its flat form)."""
 
     i0: jnp.ndarray  # (...) int32 row, offset rows included
     j0: jnp.ndarray  # (...) int32 column
@@ -143,6 +137,7 @@ def window(height: int, width: int, pos: jnp.ndarray, row_offset=0) -> Window:
     """The window of ``bilinear`` at ``pos`` in an (height, width) image whose row 0 sits at row
     ``row_offset`` of the gathered buffer (an int or an int array broadcasting with ``pos[..., 0]``)."""
     h, w = height, width
+    # Texel coordinates: texel centre (j, i) sits at u = x - 0.5 = j, v = y - 0.5 = i.
     u = jnp.clip(pos[..., 0] - 0.5, 0.0, w - 1.0)
     v = jnp.clip(pos[..., 1] - 0.5, 0.0, h - 1.0)
     j0f = jnp.clip(jnp.floor(u), 0.0, max(w - 2, 0))
