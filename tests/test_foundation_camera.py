@@ -97,6 +97,26 @@ def test_pixel_centres_convention():
     c = pixel_centres(3, 2)
     assert c.shape == (2, 3, 2)
     np.testing.assert_array_equal(c[1, 2], [2.5, 1.5])  # row 1, column 2 -> (x, y) = (j + .5, i + .5)
+    assert not c.flags.writeable and pixel_centres(3, 2) is c  # one shared array per size: callers cannot edit it
+
+
+def test_screen_directions_equal_the_broadcast_formula_bit_for_bit():
+    """The per-component evaluation gives what the plain (..., 3) broadcast expression gives, exactly."""
+    from rrf.scene.camera import basis, tan_half_fov
+
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        o = rng.uniform(-2, 2, 3)
+        cam = make_camera(o, o + rng.normal(size=3), (0.0, 1.0, 0.0), float(rng.uniform(10, 120)),
+                          int(rng.integers(1, 70)), int(rng.integers(1, 70)))
+        xy = np.concatenate([pixel_centres(cam.width, cam.height).reshape(-1, 2),
+                             rng.uniform(-5, 80, (300, 2))])
+        r, u, f = basis(cam)
+        tx, ty = tan_half_fov(cam)
+        sx = (2.0 * xy[:, 0] / cam.width - 1.0) * tx
+        sy = (1.0 - 2.0 * xy[:, 1] / cam.height) * ty
+        d = sx[:, None] * r + sy[:, None] * u + f
+        np.testing.assert_array_equal(screen_directions(cam, xy), d / np.linalg.norm(d, axis=-1, keepdims=True))
 
 
 def test_view_depth_is_along_forward_axis_not_the_ray(scenes, tiny_camera):

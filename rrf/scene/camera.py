@@ -7,6 +7,7 @@ the distance along the camera's forward axis (not along the ray). The frame matc
 """
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -61,9 +62,17 @@ def tan_half_fov(cam: Camera) -> tuple[float, float]:
 
 
 def pixel_centres(width: int, height: int) -> np.ndarray:
-    """(H, W, 2) screen positions (x, y) of pixel centres."""
+    """(H, W, 2) screen positions (x, y) of pixel centres (float64; one read-only array per size,
+    made once: every full-frame render asks for it)."""
+    return _pixel_centres(int(width), int(height))
+
+
+@functools.lru_cache(maxsize=16)
+def _pixel_centres(width: int, height: int) -> np.ndarray:
     ys, xs = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
-    return np.stack([xs, ys], axis=-1)
+    c = np.stack([xs, ys], axis=-1)
+    c.flags.writeable = False
+    return c
 
 
 def screen_directions(cam: Camera, screen_xy: np.ndarray) -> np.ndarray:
@@ -72,8 +81,11 @@ def screen_directions(cam: Camera, screen_xy: np.ndarray) -> np.ndarray:
     tx, ty = tan_half_fov(cam)
     sx = (2.0 * screen_xy[..., 0] / cam.width - 1.0) * tx
     sy = (1.0 - 2.0 * screen_xy[..., 1] / cam.height) * ty
-    d = sx[..., None] * r + sy[..., None] * u + f
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    # per component on (...,) arrays: the same operations in the same order as on broadcast (..., 3)
+    # arrays (bit for bit), a third of the time
+    c = [sx * r[k] + sy * u[k] + f[k] for k in range(3)]
+    norm = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    return np.stack([x / norm for x in c], axis=-1)
 
 
 def pixel_centres_at(width: int, pixels: np.ndarray) -> np.ndarray:

@@ -43,8 +43,9 @@ class GBuffer(NamedTuple):
         return self.depth.shape
 
 
-def vector_rows(v) -> np.ndarray:
-    """(N, 3) float64 of a Dr.Jit 3-vector (the scene layer's one conversion of them).
+def vector_rows(v, dtype=np.float64) -> np.ndarray:
+    """(N, 3) ``dtype`` of a Dr.Jit 3-vector (the scene layer's one conversion of them; float32 keeps
+    Mitsuba's values as they are, float64 holds them exactly too).
 
     Evaluated first, then read one component at a time: a component of an evaluated array is a buffer
     copy, while converting the 3-vector at once runs a kernel with the ray count baked in (every new
@@ -52,7 +53,10 @@ def vector_rows(v) -> np.ndarray:
     import drjit as dr
 
     dr.eval(v)
-    return np.stack([np.array(v[k], dtype=np.float64).ravel() for k in range(3)], axis=1)
+    out = np.empty((dr.width(v), 3), dtype)
+    for k in range(3):
+        out[:, k] = np.asarray(v[k]).ravel()
+    return out
 
 
 def ray_arrays(origins: np.ndarray, dirs: np.ndarray):
@@ -68,7 +72,10 @@ def ray_arrays(origins: np.ndarray, dirs: np.ndarray):
     import drjit as dr
 
     n = len(origins)
-    buf = mi.Float(np.ascontiguousarray(np.concatenate([origins, dirs], axis=1).T, dtype=np.float32).ravel())
+    cols = np.empty((6, n), np.float32)  # origins' then directions' components, each contiguous
+    cols[:3] = np.asarray(origins).T
+    cols[3:] = np.asarray(dirs).T
+    buf = mi.Float(cols.ravel())
     idx = dr.arange(mi.UInt32, n)
     stride = dr.opaque(mi.UInt32, n)  # not a literal: a new ray count (a pixel subset) must not change the IR
     col = lambda c: dr.gather(mi.Float, buf, idx + c * stride)
@@ -118,8 +125,9 @@ def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.nda
     return diffuse
 
 
-def _trace_attributes(scene: LoadedScene, origins, dirs):
-    """Vectorised: per-ray (valid, position, normal, t, diffuse, object index) and the hit state.
+def _trace_attributes(scene: LoadedScene, origins, dirs, dtype=np.float64):
+    """Vectorised: per-ray (valid, position, normal, t (float64), diffuse, object index) and the hit
+    state; position, normal and diffuse as ``dtype`` (float32: Mitsuba's values, for the G-buffer).
 
     All outputs are evaluated by one kernel launch (``dr.eval``) before they are read."""
     mi = mitsuba_module()
@@ -134,19 +142,20 @@ def _trace_attributes(scene: LoadedScene, origins, dirs):
     dr.eval(si, valid_d, diffuse_d, reg_d, inst_d)
     valid = np.array(valid_d, bool).ravel()
     oid = _object_index(scene, np.array(reg_d, np.int64).ravel(), valid, np.array(inst_d, np.int64).ravel())
-    diffuse = _zero_conductor_diffuse(scene, vector_rows(diffuse_d), oid)
-    return (valid, vector_rows(si.p), vector_rows(si.sh_frame.n), np.array(si.t, np.float64).ravel(), diffuse, oid), (si, ray)
+    diffuse = _zero_conductor_diffuse(scene, vector_rows(diffuse_d, dtype), oid)
+    return ((valid, vector_rows(si.p, dtype), vector_rows(si.sh_frame.n, dtype), np.array(si.t, np.float64).ravel(),
+             diffuse, oid), (si, ray))
 
 
-def _direct_from_state(scene: LoadedScene, state) -> np.ndarray:
-    """Direct light (N, 3) at traced hits: one deterministic shadow ray to the point light times
-    BSDF * cosine (exact for a point light)."""
+def _direct_from_state(scene: LoadedScene, state, dtype=np.float64) -> np.ndarray:
+    """Direct light (N, 3) ``dtype`` at traced hits: one deterministic shadow ray to the point light
+    times BSDF * cosine (exact for a point light)."""
     mi = mitsuba_module()
     si, ray = state
     bsdf = si.bsdf(ray)
     ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
     f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
-    return vector_rows(f * em)
+    return vector_rows(f * em, dtype)
 
 
 def _surface_attributes(scene: LoadedScene, origins, dirs):
@@ -201,17 +210,27 @@ class TracedView(NamedTuple):
 
 
 def _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
-    """Per-ray G-buffer fields (GBuffer's names, float32 / int32 rows) of traced rays."""
+    """Per-ray G-buffer fields (GBuffer's names, float32 / int32 rows) of traced rays (depth in float64
+    from t and the ray, then rounded; every other field selected in float32, which is where it ends)."""
     fwd = np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64)
     fwd /= np.linalg.norm(fwd)
     depth = np.where(valid, t * (d @ fwd), np.inf)
-    spec = np.where(valid[:, None], scene.specular[np.maximum(oid, 0)], 0.0)
-    rough = np.where(valid, scene.roughness[np.maximum(oid, 0)], 0.0)
-    zero = lambda a: np.where(valid[:, None], a, 0.0)  # noqa: E731
-    return dict(position=zero(pos).astype(np.float32), normal=zero(nrm).astype(np.float32),
-                depth=depth.astype(np.float32), view=(-d).astype(np.float32), ray_dir=d.astype(np.float32),
-                diffuse=zero(diffuse).astype(np.float32), specular=spec.astype(np.float32),
-                roughness=rough.astype(np.float32), object_id=oid.astype(np.int32))
+    miss = np.flatnonzero(~valid)
+
+    def zero(a):  # float32 rows, 0 where no hit (a copy and a write of the misses: cheaper than np.where)
+        out = np.array(a, np.float32)
+        out[miss] = 0.0
+        return out
+
+    def per_object(values, cols: int):  # the hit object's row of a (K, cols) table; oid -1 (no hit) takes an appended 0 row
+        table = np.zeros((len(values) + 1, cols), np.float32)
+        table[:-1] = np.asarray(values, np.float32).reshape(-1, cols)
+        return np.take(table, oid, axis=0)
+
+    ray_dir = np.asarray(d, np.float32)
+    return dict(position=zero(pos), normal=zero(nrm), depth=depth.astype(np.float32), view=-ray_dir, ray_dir=ray_dir,
+                diffuse=zero(diffuse), specular=per_object(scene.specular, 3), roughness=per_object(scene.roughness, 1)[:, 0],
+                object_id=oid.astype(np.int32))
 
 
 def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
@@ -243,7 +262,7 @@ def _trace(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None):
         pixels = check_pixels(cam, pixels)
     o, d = primary_rays(cam, pixels)
     if is_vectorized() and len(o):  # Dr.Jit cannot make empty arrays: no rays go the (empty) scalar way
-        attrs, state = _trace_attributes(scene, o, d)
+        attrs, state = _trace_attributes(scene, o, d, np.float32)
     else:
         valid, pos, nrm, t, diffuse, oid, _ = _surface_attributes_scalar(scene, o, d)
         attrs, state = (valid, pos, nrm, t, diffuse, oid), None
@@ -274,24 +293,26 @@ def trace_rows(scene: LoadedScene, cam: Camera, pixels: np.ndarray) -> TracedVie
 
 
 def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """Direct light (n, 3) float64 of the view's traced rays with hit flags (n,) and positions (n, 3)."""
+    """Direct light (n, 3) float32 of the view's traced rays with hit flags (n,) and positions (n, 3)."""
     if view.state is not None:
-        direct = _direct_from_state(scene, view.state)
+        direct = _direct_from_state(scene, view.state, np.float32)
     else:
-        direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1]
-    direct = np.where(hit[:, None], direct, 0.0)
-    if scene.light_position is not None:
+        direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1].astype(np.float32)
+    direct = np.array(direct, np.float32)
+    direct[~hit] = 0.0
+    if scene.light_position is not None and np.isnan(direct).any():
         # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
         # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
-        at_light = np.all(position == np.asarray(scene.light_position, np.float32), axis=1)
-        direct[at_light & np.isnan(direct).any(axis=1)] = 0.0
+        nan = np.flatnonzero(np.isnan(direct).any(axis=1))
+        at_light = np.all(position[nan] == np.asarray(scene.light_position, np.float32), axis=1)
+        direct[nan[at_light]] = 0.0
     return direct
 
 
 def direct_rows(scene: LoadedScene, view: TracedView) -> np.ndarray:
     """Direct light (n, 3) float32 of a :func:`trace_rows` view, for the scene's current light."""
     g = view.gbuffer
-    return _direct_of_rays(scene, view, g.hit.reshape(-1), g.position.reshape(-1, 3)).astype(np.float32)
+    return _direct_of_rays(scene, view, g.hit.reshape(-1), g.position.reshape(-1, 3))
 
 
 def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
@@ -300,7 +321,7 @@ def direct_light(scene: LoadedScene, view: TracedView) -> np.ndarray:
     rows = slice(None) if view.pixels is None else view.pixels  # shadow rays were cast for these pixels
     direct = _direct_of_rays(scene, view, view.gbuffer.hit.reshape(-1)[rows], view.gbuffer.position.reshape(-1, 3)[rows])
     if view.pixels is None:
-        return direct.reshape(H, W, 3).astype(np.float32)
+        return direct.reshape(H, W, 3)
     full = np.zeros((H * W, 3), np.float32)
     full[view.pixels] = direct
     return full.reshape(H, W, 3)
