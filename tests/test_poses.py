@@ -198,3 +198,32 @@ def test_pose_model_follows_a_moved_object_better_than_a_static_one(mi, tmp_path
         err[kind] = relmse(fr.indirect.reshape(-1, 3)[hit], ref)
     print("moved box: relMSE static", err["static"], "pose", err["pose"])
     assert err["pose"] < 0.5 * err["static"], err
+
+
+def test_frame_matrix_of_a_moved_object_equals_a_per_pixel_reference(mi, tiny_camera):
+    """The renderer's X (every pixel, on the device) of a posed G-buffer: the moved box's positions and
+    normals in its rest frame, the pose as a constant column, every other column the G-buffer's, bit for
+    bit against a plain per-pixel loop."""
+    from rrf.realtime import renderer
+    from rrf.scene import poses as posing
+    from rrf.scene.gbuffer import trace_gbuffer
+
+    sc, model, cam = _scene(True), _random_posed_model(), tiny_camera()
+    posing.set_poses(sc, {BOX: ([0.0, 0.0, 0.2], 20.0)})
+    g = trace_gbuffer(sc, cam).gbuffer
+    cols = posing.pose_columns(sc, [n for n, _ in model.attributes])
+    attrs = features.without(model.attributes, "light")
+    X = np.asarray(renderer.frame_matrix(posing.model_inputs(sc, g, cols), attrs))
+    k = sc.object_index(BOX)
+    M = sc.poses[k]
+    H, W = g.shape
+    assert (g.object_id == k).sum() > 5
+    ref = np.zeros((H * W, features.total_width(attrs)), np.float32)
+    for i in range(H * W):
+        p, n = g.position.reshape(-1, 3)[i], g.normal.reshape(-1, 3)[i]
+        if g.object_id.reshape(-1)[i] == k:
+            p = ((p.astype(np.float64) - M[:3, 3]) @ M[:3, :3]).astype(np.float32)
+            n = (n.astype(np.float64) @ M[:3, :3]).astype(np.float32)
+        ref[i] = np.concatenate([p, n, np.asarray(cols["pose_" + BOX], np.float32)])
+    assert [n for n, _ in attrs] == ["position", "normal", "pose_" + BOX]
+    np.testing.assert_array_equal(X, ref)

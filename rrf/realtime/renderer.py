@@ -9,10 +9,12 @@ in host or device memory (LLVM and XLA run asynchronously).
 """
 from __future__ import annotations
 
+import functools
 import time
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from frames.timing import summarize
@@ -52,14 +54,27 @@ def pixel_matrix(g: GBuffer, attributes, light: np.ndarray | None = None) -> np.
     return X
 
 
-def frame_matrix(g: GBuffer, attributes) -> np.ndarray:
-    """X (H * W, D) float32 of every pixel (background and untraced rows hold the G-buffer's zeros):
-    the renderer's static-shape input (no light columns in ``attributes``)."""
+def frame_matrix(g: GBuffer, attributes) -> jax.Array:
+    """X (H * W, D) float32 of every pixel on the device (background and untraced rows hold the
+    G-buffer's zeros): the renderer's static-shape input (no light columns in ``attributes``).
+
+    Each attribute goes to the device as its own contiguous (H * W, w) array (a constant column, such
+    as a pose of :class:`rrf.scene.poses.PosedGBuffer`, as its w values) and one jitted concatenation
+    builds X: numpy's column-slice writes into a row-major X cost ~4 ns per value (13 ms at 512x512)."""
     H, W = g.shape
-    X = np.empty((H * W, features.total_width(attributes)), np.float32)
-    for name, sl in features.slices(attributes).items():
-        X[:, sl] = getattr(g, name).reshape(H * W, sl.stop - sl.start)
-    return X
+    constant = getattr(g, "constant_column", lambda name: None)
+    parts = []
+    for name, w in attributes:
+        c = constant(name)
+        parts.append(np.asarray(c, np.float32).reshape(w) if c is not None
+                     else np.ascontiguousarray(getattr(g, name), np.float32).reshape(H * W, w))
+    return _columns(tuple(parts), rows=H * W)
+
+
+@functools.partial(jax.jit, static_argnames=("rows",))
+def _columns(parts, rows: int):
+    """Concatenate (rows, w) arrays and (w,) constants (broadcast to every row) along columns."""
+    return jnp.concatenate([p if p.ndim == 2 else jnp.broadcast_to(p, (rows, p.shape[0])) for p in parts], axis=1)
 
 
 def predict_from_leaves(model, X, leaf, lights=None, colors=None, light_col: int = -1):
@@ -298,7 +313,7 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
             pairs = ensemble.blend_slots(model, pos, hit, blend)
         else:
             leaf = partition.lookup(model.tree, pos)
-        X = jax.device_put(frame_matrix(gm, attrs))
+        X = frame_matrix(gm, attrs)
         if pairs is not None:
             jax.block_until_ready(pairs.src)
         else:

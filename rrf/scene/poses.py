@@ -224,15 +224,16 @@ def localize(scene: LoadedScene, g):
     if not m:
         return g
     pos, nrm = g.position.copy(), g.normal.copy()
+    P, Nn, oid = pos.reshape(-1, 3), nrm.reshape(-1, 3), np.asarray(g.object_id).reshape(-1)
     for r in m.values():
         ks = scene._handles[scene.handle_of(r.object_id)]
         M = scene.poses[ks[0]]
         if np.allclose(M, np.eye(4)):
             continue
-        sel = np.isin(g.object_id, ks)
+        rows = np.flatnonzero(oid == ks[0]) if len(ks) == 1 else np.flatnonzero(np.isin(oid, ks))  # integer rows: cheaper than a mask
         R = M[:3, :3]
-        pos[sel] = ((pos[sel].astype(np.float64) - M[:3, 3]) @ R).astype(np.float32)
-        nrm[sel] = (nrm[sel].astype(np.float64) @ R).astype(np.float32)
+        P[rows] = ((P[rows].astype(np.float64) - M[:3, 3]) @ R).astype(np.float32)
+        Nn[rows] = (Nn[rows].astype(np.float64) @ R).astype(np.float32)
     return g._replace(position=pos, normal=nrm)
 
 
@@ -242,6 +243,10 @@ class PosedGBuffer:
 
     def __init__(self, g, cols: Mapping):
         self._g, self._cols = g, dict(cols)
+
+    def constant_column(self, name):
+        """The (WIDTH,) value of pose attribute ``name`` (the same in every pixel), None for any other name."""
+        return self._cols.get(name)
 
     def __getattr__(self, name):
         cols = self.__dict__.get("_cols", {})
