@@ -298,8 +298,7 @@ def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, posit
         direct = _direct_from_state(scene, view.state, np.float32)
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1].astype(np.float32)
-    direct = np.array(direct, np.float32)
-    direct[~hit] = 0.0
+    direct[~hit] = 0.0  # a fresh array either way: written in place
     if scene.light_position is not None and np.isnan(direct).any():
         # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
         # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
