@@ -118,7 +118,7 @@ def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:
     X_full = jax.device_put(pixel_matrix(gbuffer, model.attributes, L[0] if uses_light else None))
     leaf = partition.lookup(model.tree, X[:, :3]).block_until_ready()
     col = features.slices(model.attributes)["light"].start if uses_light else -1
-    X_frame = jax.device_put(frame_matrix(gbuffer, attrs))  # what the renderer evaluates: every pixel, static shapes
+    X_frame = frame_matrix(gbuffer, attrs)  # on the device, what the renderer evaluates: every pixel, static shapes
     leaf_frame = np.asarray(partition.lookup(model.tree, X_frame[:, :3]))
     return {"X": X, "X_full": X_full, "leaf": leaf, "lights": L, "colors": np.ones_like(L), "light_col": col,
             "num_hits": int(X.shape[0]), "X_frame": X_frame, "leaf_frame": leaf_frame, "hit": gbuffer.hit.reshape(-1)}
