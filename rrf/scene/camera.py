@@ -13,6 +13,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from .row_products import one_blas_thread
+
 
 class Camera(NamedTuple):
     """A pinhole camera; a pytree of arrays so it can be passed to jitted code."""
@@ -137,8 +139,8 @@ def project(cam: Camera, points, xp=jnp):
     r, u, f = (xp.asarray(v) for v in basis(cam))
     tx, ty = tan_half_fov(cam)
     d = points - xp.asarray(cam.origin)
-    z = d @ f
-    x, y = view_to_screen(d @ r, d @ u, z, tx, ty, cam.width, cam.height, xp)
+    x, y, z = _view_components(d, r, u, f, xp)
+    x, y = view_to_screen(x, y, z, tx, ty, cam.width, cam.height, xp)
     return xp.stack([x, y, z], axis=-1)
 
 
@@ -146,9 +148,18 @@ def project_direction(cam: Camera, dirs, xp=jnp):
     """Directions at infinity (..., 3) to screen (x, y); the third output is the forward cosine."""
     r, u, f = (xp.asarray(v) for v in basis(cam))
     tx, ty = tan_half_fov(cam)
-    z = dirs @ f
-    x, y = view_to_screen(dirs @ r, dirs @ u, z, tx, ty, cam.width, cam.height, xp)
+    x, y, z = _view_components(dirs, r, u, f, xp)
+    x, y = view_to_screen(x, y, z, tx, ty, cam.width, cam.height, xp)
     return xp.stack([x, y, z], axis=-1)
+
+
+def _view_components(d, r, u, f, xp):
+    """(d . r, d . u, d . f) of vectors d (..., 3): numpy with the BLAS on one thread
+    (``row_products``), jnp as it is."""
+    if xp is not np:
+        return d @ r, d @ u, d @ f
+    with one_blas_thread():
+        return d @ r, d @ u, d @ f
 
 
 def mitsuba_sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:

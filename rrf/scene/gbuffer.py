@@ -13,6 +13,7 @@ import numpy as np
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, primary_rays
 from rrf.scene.load import LoadedScene, SceneError
+from rrf.scene.row_products import matmul
 
 
 class GBuffer(NamedTuple):
@@ -214,7 +215,7 @@ def _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
     from t and the ray, then rounded; every other field selected in float32, which is where it ends)."""
     fwd = np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64)
     fwd /= np.linalg.norm(fwd)
-    depth = np.where(valid, t * (d @ fwd), np.inf)
+    depth = np.where(valid, t * matmul(d, fwd), np.inf)
     miss = np.flatnonzero(~valid)
 
     def zero(a):  # float32 rows, 0 where no hit (a copy and a write of the misses: cheaper than np.where)

@@ -16,6 +16,7 @@ import numpy as np
 from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe
 from rrf.scene.library import BUILDERS, SceneDefaults
+from rrf.scene.row_products import matmul
 
 
 class SceneError(ValueError):
@@ -143,11 +144,11 @@ class LoadedScene:
         prefix = rest[-1]  # its key in the scene parameters (unnamed XML shapes: object_<address>)
         if rest[0] == "mesh":
             _, pos, nrm, _ = rest
-            p = pos @ M[:3, :3].T + M[:3, 3]
+            p = matmul(pos, M[:3, :3].T) + M[:3, 3]
             buf = type(self._params[f"{prefix}.vertex_positions"])  # mi.Float, or an ArrayXf in scalar variants
             self._params[f"{prefix}.vertex_positions"] = buf(p.astype(np.float32).ravel())
             if nrm is not None:
-                n = nrm @ np.linalg.inv(M[:3, :3])
+                n = matmul(nrm, np.linalg.inv(M[:3, :3]))
                 n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
                 self._params[f"{prefix}.vertex_normals"] = buf(n.astype(np.float32).ravel())
         else:

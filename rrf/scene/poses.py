@@ -23,6 +23,7 @@ import numpy as np
 
 from rrf.scene.load import LoadedScene
 from rrf.scene.motion import rigid_about
+from rrf.scene.row_products import matmul
 
 PREFIX = "pose_"
 WIDTH = 4
@@ -232,8 +233,8 @@ def localize(scene: LoadedScene, g):
             continue
         rows = np.flatnonzero(oid == ks[0]) if len(ks) == 1 else np.flatnonzero(np.isin(oid, ks))  # integer rows: cheaper than a mask
         R = M[:3, :3]
-        P[rows] = ((P[rows].astype(np.float64) - M[:3, 3]) @ R).astype(np.float32)
-        Nn[rows] = (Nn[rows].astype(np.float64) @ R).astype(np.float32)
+        P[rows] = matmul(P[rows].astype(np.float64) - M[:3, 3], R).astype(np.float32)
+        Nn[rows] = matmul(Nn[rows].astype(np.float64), R).astype(np.float32)
     return g._replace(position=pos, normal=nrm)
 
 
