@@ -8,7 +8,7 @@ unknown key (``train_rrf n=5``) is rejected by OmegaConf; option strings are ``e
 which OmegaConf validates (their members are ``str``, so library code compares and formats them as
 plain strings; ``experiments.common.resolved_config`` records them as plain strings).
 
-Nested lists (boxes, several lights) are typed ``List[List[Any]]``: OmegaConf rejects an integer such
+Nested lists (boxes, several lights, movable ranges) are typed ``List[List[Any]]``: OmegaConf rejects an integer such
 as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail. Their
 consumers convert and validate them (``rrf.scene.validate_box``, ``np.asarray(..., float64)``).
 """
@@ -52,7 +52,8 @@ class BackendConfig:
 @dataclass
 class MovableConfig:
     object: str = "???"
-    translation: List[List[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    # List[List[Any]] like the boxes (module docstring); rrf.scene.poses converts and checks it
+    translation: List[List[Any]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     angle: List[float] = field(default_factory=lambda: [0.0, 0.0])
 
 

@@ -1,0 +1,63 @@
+"""Every command line the README shows composes as Hydra will run it (``experiments.common.compose_jobs``):
+a documented override that the schema rejects fails here, not in a user's shell. The movable-object and
+pose examples are also carried through to the scene layer's own parsing of them."""
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from experiments.common import compose_jobs
+from experiments.config import SCHEMAS
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+FENCED = re.compile(r"```[a-z]*\n(.*?)```", re.S)
+INLINE = re.compile(r"`([^`]*python -m experiments\.[^`]*)`")
+
+
+def readme_commands(text: str) -> list[tuple[str, list[str]]]:
+    """(command, argv) of every ``python -m experiments.X ...`` line: in fenced blocks (with ``\\``
+    continuations, ``#`` comments dropped) and in inline code spans (which may wrap over lines)."""
+    lines = []
+    for block in FENCED.findall(text):
+        lines += [ln for ln in block.replace("\\\n", " ").splitlines() if "python -m experiments." in ln]
+    lines += [" ".join(s.split()) for s in INLINE.findall(FENCED.sub("", text))]
+    out = []
+    for ln in lines:
+        args = shlex.split(ln, comments=True)
+        for i in [k for k, a in enumerate(args) if a == "-m" and k + 1 < len(args) and args[k + 1].startswith("experiments.")]:
+            rest = args[i + 2:]
+            stop = next((k for k, a in enumerate(rest) if a in ("&&", ";", "|")), len(rest))
+            out.append((args[i + 1].split(".", 1)[1], rest[:stop]))
+    return out
+
+
+COMMANDS = [c for c in readme_commands(README.read_text()) if c[0] in SCHEMAS]
+
+
+def test_the_readme_shows_the_commands_a_user_starts_with():
+    names = {c for c, _ in COMMANDS}
+    assert {"animate", "reference", "train_rrf", "render_rrf", "interpolate", "bench_rrf"} <= names, names
+    assert any("scene.movable=" in " ".join(argv) for c, argv in COMMANDS)
+
+
+@pytest.mark.parametrize("command, argv", COMMANDS, ids=[f"{c} {' '.join(a)}"[:80] for c, a in COMMANDS])
+def test_every_readme_command_line_composes(command, argv):
+    jobs = compose_jobs(command, argv)
+    assert jobs, f"{command} {argv}: no job composed"
+
+
+def test_integer_ranges_of_the_movable_example_reach_the_scene_as_floats():
+    """OmegaConf rejects an integer inside a List[List[float]]: the README's own movable example
+    (``translation:[[0,0,0],[0,0,0.32]],angle:[0,40]``) must compose and declare the range it says."""
+    import numpy as np
+
+    from rrf.scene.load import load_scene
+    from rrf.scene.poses import declare_from_config
+
+    (cfg,) = compose_jobs("train_rrf", ["scene=cornell_box",
+                                        "scene.movable=[{object:small-box,translation:[[0,0,0],[0,0,0.32]],angle:[0,40]}]"])
+    scene = declare_from_config(load_scene("cornell_box"), cfg.scene)
+    rng = scene.movable["small-box"]
+    np.testing.assert_array_equal(rng.translation, [[0.0, 0.0, 0.0], [0.0, 0.0, 0.32]])
+    np.testing.assert_array_equal(rng.angle, [0.0, 40.0])
