@@ -171,8 +171,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     if alt is not None:
         summary["fast_mode"] = fast_mode_summary(recs, rates, alt.silhouettes)
     files = {
-        "video": write_video(out, seq["shown"], int(a["fps"])),
-        "contact": contact_sheet(out, seq["shown"], recs),
+        "video": write_video(out, seq["num_frames"], int(a["fps"])),
+        "contact": contact_sheet(out, recs),
         "plots": metric_plots(out, recs),
         "errors": error_maps(out, recs),
     }

@@ -7,39 +7,48 @@ import numpy as np
 
 from bench.figures import pyplot, save_figure
 from bench.tables import markdown_table
-from frames import metrics
 
 
-def write_video(out_dir: Path, shown: dict, fps: int) -> str:
-    """MP4 through imageio-ffmpeg when available, else an animated GIF; returns the file name."""
+def frame_png(out_dir: Path, f: int) -> np.ndarray:
+    """The shown image of frame ``f`` as the sequence wrote it (``frames/frame_NNNN.png``, uint8 sRGB)."""
+    import imageio.v2 as iio2
+
+    return np.asarray(iio2.imread(Path(out_dir) / "frames" / f"frame_{f:04d}.png"))[..., :3]
+
+
+def write_video(out_dir: Path, num_frames: int, fps: int) -> str:
+    """MP4 of the sequence's frame PNGs through imageio-ffmpeg when available (frames streamed: memory
+    holds one), else an animated GIF; returns the file name."""
     import imageio.v2 as iio2
 
     from frames.atomic import write_atomic
 
-    imgs = [metrics.to_png_uint8(shown[f]) for f in sorted(shown)]
-    h, w = imgs[0].shape[:2]
-    # H.264 wants even sizes: pad by edge replication.
-    ph, pw = h + (h % 2), w + (w % 2)
-    imgs = [np.pad(im, ((0, ph - h), (0, pw - w), (0, 0)), mode="edge") for im in imgs]
+    def frames():
+        for f in range(int(num_frames)):
+            im = frame_png(out_dir, f)
+            h, w = im.shape[:2]  # H.264 wants even sizes: pad by edge replication
+            yield np.pad(im, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+
     try:
         import imageio_ffmpeg  # noqa: F401
 
         def _mp4(tmp):
             with iio2.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=8, macro_block_size=1) as wr:
-                for im in imgs:
+                for im in frames():
                     wr.append_data(im)
 
         write_atomic(out_dir / "sequence.mp4", _mp4, suffix=".mp4")
         return "sequence.mp4"
     except Exception:
-        write_atomic(out_dir / "sequence.gif", lambda tmp: iio2.mimsave(tmp, imgs, format="GIF", duration=1.0 / fps), suffix=".gif")
+        write_atomic(out_dir / "sequence.gif", lambda tmp: iio2.mimsave(tmp, list(frames()), format="GIF", duration=1.0 / fps), suffix=".gif")
         return "sequence.gif"
 
 
-def contact_sheet(out_dir: Path, shown: dict, records: list, columns: int = 6) -> str:
+def contact_sheet(out_dir: Path, records: list, columns: int = 6) -> str:
+    """Up to 12 of the sequence's frames (B-frames among them), from their PNGs."""
     plt = pyplot()
 
-    fs = sorted(shown)
+    fs = [r["frame"] for r in records]
     step = max(1, len(fs) // 12)
     n = next((r["frame"] for r in records[1:] if r["kind"] == "I"), 0)
     if n and step % n == 0:
@@ -50,7 +59,7 @@ def contact_sheet(out_dir: Path, shown: dict, records: list, columns: int = 6) -
     for ax in axes.ravel():
         ax.axis("off")
     for ax, f in zip(axes.ravel(), pick):
-        ax.imshow(metrics.to_png_uint8(shown[f]))
+        ax.imshow(frame_png(out_dir, f))
         ax.set_title(f"{f} ({records[f]['kind']})", fontsize=8)
     fig.tight_layout()
     save_figure(fig, out_dir / "contact_sheet.png", dpi=110, tight=False)

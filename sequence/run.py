@@ -121,7 +121,12 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
 
     alt_params (a second SearchParams, optional): every interval's B-frames are made a second time with
     it, right after the shown ones and with the same fallback kind (not shown, not written): each B-frame
-    record gets ``alt_ms`` and, on checked frames, ``alt_relmse`` / ``alt_psnr`` (the main job's fast mode)."""
+    record gets ``alt_ms`` and, on checked frames, ``alt_relmse`` / ``alt_psnr`` (the main job's fast mode).
+
+    Frames are made in display order, one I-frame interval at a time (the next I-frame, the flows, the
+    B-frames between), and written as they are made (``frames/frame_NNNN.exr`` and ``.png``); memory
+    holds two I-frames and the checked frames' images, whatever the sequence's length. The returned
+    ``shown`` holds the checked frames' shown images only (every frame's is its PNG)."""
     from tqdm import tqdm
 
     from reproject.blend import COLOR_REJECTED, SILHOUETTE, SILHOUETTE_MIXED
@@ -134,73 +139,82 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     times = np.linspace(0.0, 1.0, F)
     i_idx = list(range(0, F, n))
     records = [dict(frame=f, u=float(times[f]), kind="I" if f % n == 0 else "B") for f in range(F)]
-    shown: dict[int, np.ndarray] = {}
+    ref_frames = reference_frames(F, n, reference_every)
+    checked = set(ref_frames)
+    shown: dict[int, np.ndarray] = {}  # the checked frames only (their metrics come after the sequence)
     alt_shown: dict[int, np.ndarray] = {}
 
-    # I-frames (warm-up renders first, full and one per subset bucket, so the timings exclude compilation).
-    s0 = state_at(motion, 0.0, pivot)
-    apply_state(scene, s0)
-    warm_up(scene, model, s0.camera, s0.light[None])
-    iframes = {}
-    bar = tqdm(total=F, desc="frames", unit="frame", disable=not progress)
-    for f in i_idx:
+    def show(f: int, rgb: np.ndarray) -> None:
+        _png(out / "frames" / f"frame_{f:04d}.png", rgb)
+        if f in checked:
+            shown[f] = rgb
+
+    def render_i(f: int):
         st = state_at(motion, float(times[f]), pivot)
         poses = apply_state(scene, st)
         fr = render_frame(scene, model, st.camera, st.light[None])
-        iframes[f] = (st, poses, fr)
         records[f].update(ms=fr.times_ms["total"], stages_ms=fr.times_ms)
-        shown[f] = fr.rgb
-        bar.update(1)
-    # Flows between neighbouring I-frames, then B-frames.
-    flows, flow_share = {}, {}  # flow_share: the interval's flow time per B-frame (ms), part of its cost
-    if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
-        s_, p_, f_ = iframes[i_idx[0]]
-        flows_between(f_.gbuffer, s_, p_, f_.gbuffer, s_, p_)
-    for a, b in zip(i_idx[:-1], i_idx[1:]):
-        (sa, pa, fa), (sb, pb, fb) = iframes[a], iframes[b]
+        return st, poses, fr
+
+    def write_i(f: int, fr, fwd, bwd) -> None:
+        write_frame(out / "frames" / f"frame_{f:04d}.exr", split_channels(fr.direct, fr.indirect, fr.gbuffer.depth, fwd, bwd))
+        show(f, fr.rgb)
+
+    # Frames in display order, one I-frame interval at a time, as a viewer runs them: the next I-frame,
+    # the flows between the two, the B-frames between (written as they are made); then the earlier
+    # I-frame is dropped, so memory holds two I-frames whatever the sequence's length. Warm-up renders
+    # first (full and one per subset bucket), so the timings exclude compilation.
+    def interval(a: int, b: int, cur, bwd_in):
+        """I-frame b, the flows a <-> b, I-frame a written, the B-frames between: (I-frame b, its bwd flow)."""
+        nxt = render_i(b)
+        (sa, pa, fa), (sb, pb, fb) = cur, nxt
         t0 = time.perf_counter()
-        flows[a, b] = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
-        flow_share[a, b] = 1e3 * (time.perf_counter() - t0) / max(n - 1, 1)
-    for a, b in zip(i_idx[:-1], i_idx[1:]):
+        fwd, bwd = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
+        flow_share = 1e3 * (time.perf_counter() - t0) / max(n - 1, 1)  # the interval's flow time per B-frame
+        write_i(a, fa, fwd, bwd_in)
+        bar.update(1)
         # the kernel compiles in the first interval's untimed warm-up call; later intervals run once,
         # timed as a viewer would run them (no warm second run)
         first = a == i_idx[0]
-        fwd, bwd = flows[a, b]
-        fa, fb = iframes[a][2], iframes[b][2]
-        prev = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
-        nxt = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
-        fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-        for bf in interpolate(prev, nxt, n, search_params, fallback=fb, warmup=first):
+        prev_buf = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
+        next_buf = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
+        fallback = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
+        for bf in interpolate(prev_buf, next_buf, n, search_params, fallback=fallback, warmup=first):
             f = a + bf.k
-            shown[f] = bf.rgb
-            records[f].update(ms=flow_share[a, b] + bf.ms, flow_ms=flow_share[a, b], reproject_ms=bf.reproject_ms,
+            records[f].update(ms=flow_share + bf.ms, flow_ms=flow_share, reproject_ms=bf.reproject_ms,
                               fallback_ms=bf.fallback_ms,
                               fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
                               color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
                               silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)),
                               silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
-            ch = bf.frame_channels()  # fail: no search converged (DESIGN.md); rejected: a rule's re-render
-            write_frame(out / "frames" / f"frame_{f:04d}.exr", ch)
+            write_frame(out / "frames" / f"frame_{f:04d}.exr", bf.frame_channels())  # fail: no search converged; rejected: a rule's re-render
+            show(f, bf.rgb)
             bar.update(1)
         if alt_params is not None:
-            fb = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-            for bf in interpolate(prev, nxt, n, alt_params, fallback=fb, warmup=first):
+            fallback = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
+            for bf in interpolate(prev_buf, next_buf, n, alt_params, fallback=fallback, warmup=first):
                 f = a + bf.k
-                records[f].update(alt_ms=flow_share[a, b] + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
+                records[f].update(alt_ms=flow_share + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
                                   alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
-                alt_shown[f] = bf.rgb
+                if f in checked:
+                    alt_shown[f] = bf.rgb
+        return nxt, bwd
+
+    s0 = state_at(motion, 0.0, pivot)
+    apply_state(scene, s0)
+    warm_up(scene, model, s0.camera, s0.light[None])
+    bar = tqdm(total=F, desc="frames", unit="frame", disable=not progress)
+    cur, bwd_in = render_i(i_idx[0]), None  # bwd_in: the current I-frame's backward flow (to the one before)
+    if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
+        flows_between(cur[2].gbuffer, cur[0], cur[1], cur[2].gbuffer, cur[0], cur[1])
+    for a, b in zip(i_idx[:-1], i_idx[1:]):
+        cur, bwd_in = interval(a, b, cur, bwd_in)
+    write_i(i_idx[-1], cur[2], None, bwd_in)
+    bar.update(1)
     bar.close()
-    for f in i_idx:
-        st, poses, fr = iframes[f]
-        k = i_idx.index(f)
-        fwd = flows[f, i_idx[k + 1]][0] if k + 1 < len(i_idx) else None
-        bwd = flows[i_idx[k - 1], f][1] if k > 0 else None
-        write_frame(out / "frames" / f"frame_{f:04d}.exr", split_channels(fr.direct, fr.indirect, fr.gbuffer.depth, fwd, bwd))
-    for f in range(F):
-        _png(out / "frames" / f"frame_{f:04d}.png", shown[f])
+    del cur, bwd_in
 
     # References and every-frame RRF renders for a subset of frames.
-    ref_frames = reference_frames(F, n, reference_every)
     refs = {}
     for f in tqdm(ref_frames, desc="references", unit="frame", disable=not progress):
         st = state_at(motion, float(times[f]), pivot)
