@@ -178,12 +178,13 @@ def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, ga
 
 
 def blend_cost(blended: list, unblended: list, width: float, target: float) -> dict:
-    """Leaf blending's cost from the same states rendered with and without it (renderer.RenderedFrame
-    lists, e.g. of render_moving_modes): per frame the traversal + rrf stages (ms; the stages
-    blending changes), their summaries and the ratio of the medians against ``target``."""
+    """Leaf blending's cost from the same states rendered with and without it (lists of per-frame stage
+    times, ``RenderedFrame.times_ms``, e.g. of render_moving_modes): per frame the traversal + rrf
+    stages (ms; the stages blending changes), their summaries and the ratio of the medians against
+    ``target``."""
     if not blended or len(blended) != len(unblended):
         raise ValueError(f"blend_cost: {len(blended)} blended and {len(unblended)} unblended frames")
-    ms = lambda frames: summarize([f.times_ms["traversal"] + f.times_ms["rrf"] for f in frames])  # noqa: E731
+    ms = lambda frames: summarize([t["traversal"] + t["rrf"] for t in frames])  # noqa: E731
     b, u = ms(blended), ms(unblended)
     ratio = b["median"] / max(u["median"], 1e-9)
     return {"width": float(width), "frames": len(blended), "blended_ms": b, "unblended_ms": u, "ratio": ratio,

@@ -356,19 +356,22 @@ MOTION_SWEEPS = (0.35, 0.3, 0.3)  # camera, light, object sweeps (world units): 
 
 
 def render_moving(scene: LoadedScene, model, frames: int, width: int, height: int,
-                  sweeps=MOTION_SWEEPS, blend: float = ensemble.BLEND_WIDTH) -> tuple[list[RenderedFrame], dict]:
+                  sweeps=MOTION_SWEEPS, blend: float = ensemble.BLEND_WIDTH) -> tuple[list[dict], dict]:
     """Time frames in motion: ``motion.default_motion`` (the camera slides, the light and the scene's
     movable object move) rendered at u = 0 (the warm-up, excluded) and then at ``frames`` new
-    states u = k / frames, each with its own hit pixels and leaves. Returns the timed frames and per
-    stage the summary (median, min, max, n) in ms. The scene is put back as it was."""
+    states u = k / frames, each with its own hit pixels and leaves. Returns each timed frame's stage
+    times (``RenderedFrame.times_ms``) and per stage the summary (median, min, max, n) in ms. Each
+    frame is dropped once timed, as a viewer drops a shown frame (keeping them all put every new
+    frame's arrays on fresh pages: +15 ms of G-buffer per 512x512 frame here). The scene is put back
+    as it was."""
     return render_moving_modes(scene, model, frames, width, height, (blend,), sweeps)[0]
 
 
 def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, height: int, blends,
-                        sweeps=MOTION_SWEEPS) -> list[tuple[list[RenderedFrame], dict]]:
+                        sweeps=MOTION_SWEEPS) -> list[tuple[list[dict], dict]]:
     """:func:`render_moving` for several ``blend`` settings on the same states: each state is
     rendered once per setting, the order rotated by one per state (so the machine's load falls on
-    all alike); per setting (in ``blends`` order) its timed frames and stage summaries."""
+    all alike); per setting (in ``blends`` order) its frames' stage times and stage summaries."""
     from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
 
     if int(frames) < 1:
@@ -385,13 +388,13 @@ def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, heig
             apply_state(scene, st)
             r = k % len(blends)
             for i in list(range(r, len(blends))) + list(range(r)):
-                out[i].append(render_frame(scene, model, st.camera, st.light[None], blend=blends[i]))
+                out[i].append(render_frame(scene, model, st.camera, st.light[None], blend=blends[i]).times_ms)
     finally:
         for oid, M in poses.items():
             if not np.allclose(scene.poses[scene.object_index(oid)], M):
                 scene.set_pose(oid, M)
         scene.set_light(light)
-    return [(f[1:], {s: summarize([x.times_ms[s] for x in f[1:]]) for s in STAGES}) for f in out]
+    return [(t[1:], {s: summarize([x[s] for x in t[1:]]) for s in STAGES}) for t in out]
 
 
 def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5,
