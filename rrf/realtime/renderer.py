@@ -399,7 +399,13 @@ def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, heig
 
 def render_timed(scene, model, cam, lights, colors=None, repeats: int = 5,
                  blend: float = ensemble.BLEND_WIDTH) -> tuple[RenderedFrame, dict]:
-    """One warm-up render, then ``repeats`` timed ones; per stage the summary (median, min, max, n) in ms."""
-    render_frame(scene, model, cam, lights, colors, blend=blend)
-    frames = [render_frame(scene, model, cam, lights, colors, blend=blend) for _ in range(max(1, repeats))]
-    return frames[-1], {s: summarize([f.times_ms[s] for f in frames]) for s in STAGES}
+    """One warm-up render, then ``repeats`` timed ones; the last frame and per stage the summary
+    (median, min, max, n) in ms. Each timed frame but the last is dropped before the next (as in
+    :func:`render_moving`)."""
+    frame = render_frame(scene, model, cam, lights, colors, blend=blend)
+    times = []
+    for _ in range(max(1, repeats)):
+        del frame
+        frame = render_frame(scene, model, cam, lights, colors, blend=blend)
+        times.append(frame.times_ms)
+    return frame, {s: summarize([t[s] for t in times]) for s in STAGES}
