@@ -17,8 +17,8 @@ def frame_png(out_dir: Path, f: int) -> np.ndarray:
 
 
 def write_video(out_dir: Path, num_frames: int, fps: int) -> str:
-    """MP4 of the sequence's frame PNGs through imageio-ffmpeg when available (frames streamed: memory
-    holds one), else an animated GIF; returns the file name."""
+    """MP4 of the sequence's frame PNGs through imageio-ffmpeg when available, else an animated GIF
+    (frames streamed: memory holds one); returns the file name."""
     import imageio.v2 as iio2
 
     from frames.atomic import write_atomic
@@ -29,18 +29,19 @@ def write_video(out_dir: Path, num_frames: int, fps: int) -> str:
             h, w = im.shape[:2]  # H.264 wants even sizes: pad by edge replication
             yield np.pad(im, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
+    def write(tmp, **writer):
+        with iio2.get_writer(tmp, mode="I", **writer) as wr:
+            for im in frames():
+                wr.append_data(im)
+
     try:
         import imageio_ffmpeg  # noqa: F401
 
-        def _mp4(tmp):
-            with iio2.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=8, macro_block_size=1) as wr:
-                for im in frames():
-                    wr.append_data(im)
-
-        write_atomic(out_dir / "sequence.mp4", _mp4, suffix=".mp4")
+        write_atomic(out_dir / "sequence.mp4", lambda tmp: write(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
+                                                                 macro_block_size=1), suffix=".mp4")
         return "sequence.mp4"
     except Exception:
-        write_atomic(out_dir / "sequence.gif", lambda tmp: iio2.mimsave(tmp, list(frames()), format="GIF", duration=1.0 / fps), suffix=".gif")
+        write_atomic(out_dir / "sequence.gif", lambda tmp: write(tmp, format="GIF", duration=1.0 / fps), suffix=".gif")
         return "sequence.gif"
 
 
