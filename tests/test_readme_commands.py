@@ -1,6 +1,6 @@
 """Every command line the README shows composes as Hydra will run it (``experiments.common.compose_jobs``):
-a documented override that the schema rejects fails here, not in a user's shell. The movable-object and
-pose examples are also carried through to the scene layer's own parsing of them."""
+a documented override that the schema rejects fails here, not in a user's shell. The movable-object
+example is also carried through to the scene layer's own parsing of it."""
 import re
 import shlex
 from pathlib import Path

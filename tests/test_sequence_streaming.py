@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import sequence.run as seq_run
+from frames import metrics
+from frames.exr import read_frame
 from reproject.params import SearchParams
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
@@ -24,7 +26,6 @@ def scene_model_motion():
 
 
 def test_a_long_sequence_holds_two_iframes_and_writes_every_frame(scene_model_motion, tmp_path, monkeypatch):
-    from frames.exr import read_frame
     from sequence.report import frame_png, write_video
 
     scene, model, motion = scene_model_motion
@@ -33,7 +34,7 @@ def test_a_long_sequence_holds_two_iframes_and_writes_every_frame(scene_model_mo
 
     def counting_render(*args, **kwargs):
         fr = render(*args, **kwargs)
-        if kwargs.get("pixels") is None:  # full frames (the I-frames, warm-up, checked frames' renders)
+        if kwargs.get("pixels") is None:  # full frames: the I-frames and the checked frames' renders (warm_up calls the renderer directly)
             gc.collect()
             alive[:] = [r for r in alive if r() is not None] + [weakref.ref(fr.direct)]
             peak[0] = max(peak[0], len(alive))
@@ -56,8 +57,6 @@ def test_a_long_sequence_holds_two_iframes_and_writes_every_frame(scene_model_mo
         else:
             assert "fail" in ch
     for f in out["reference_frames"]:  # the kept images are those written
-        from frames import metrics
-
         np.testing.assert_array_equal(metrics.to_png_uint8(out["shown"][f]), frame_png(tmp_path, f))
     name = write_video(tmp_path, F, fps=8)
     import imageio.v2 as iio2
