@@ -257,7 +257,10 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     c = extra_chunk(n)
     need = needs_extra(fwd, bwd, params)
     count = jnp.sum(need, dtype=jnp.int32)
-    slot = jnp.cumsum(need, dtype=jnp.int32) - 1  # each needed pixel's place in the compacted list
+    # each needed pixel's place in the compacted list; an associative scan (log-depth passes of fused adds):
+    # XLA's CPU cumsum alone costs 3.4x as much (512x512: 1.86 -> 0.54 ms; in the fused interval kernel
+    # ~0.6 ms per B-frame, paired A/B), exact on int32 either way
+    slot = jax.lax.associative_scan(jnp.add, need.astype(jnp.int32)) - 1
     total = c * int(np.ceil(n / c))
     # the needed pixels in pixel order, then n (unused): a scan and a scatter (cheaper than jnp.nonzero
     # on XLA's CPU backend)
