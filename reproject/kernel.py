@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from frames.compaction import compaction
 from frames.fusion import materialize
 
 from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
@@ -257,14 +258,10 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     c = extra_chunk(n)
     need = needs_extra(fwd, bwd, params)
     count = jnp.sum(need, dtype=jnp.int32)
-    # each needed pixel's place in the compacted list; an associative scan (log-depth passes of fused adds):
-    # XLA's CPU cumsum alone costs 3.4x as much (512x512: 1.86 -> 0.54 ms; in the fused interval kernel
-    # ~0.6 ms per B-frame, paired A/B), exact on int32 either way
-    slot = jax.lax.associative_scan(jnp.add, need.astype(jnp.int32)) - 1
     total = c * int(np.ceil(n / c))
-    # the needed pixels in pixel order, then n (unused): a scan and a scatter (cheaper than jnp.nonzero
-    # on XLA's CPU backend)
-    order = jnp.full(total, n, jnp.int32).at[jnp.where(need, slot, total)].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+    # the needed pixels in pixel order, then n (unused); frames.compaction's scan: ~0.6 ms per 512x512
+    # B-frame less than a cumsum in this kernel (paired A/B)
+    _, order = compaction(need, total)
 
     def trip(t, o: Merged) -> Merged:
         idx = jax.lax.dynamic_slice(order, (t * c,), (c,))

@@ -22,6 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from frames.compaction import compaction
+
 
 @partial(
     jax.tree_util.register_dataclass,
@@ -397,9 +399,7 @@ def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, po
     boundary = active & ~inside
     nb = jnp.sum(boundary, dtype=jnp.int32)
     cap = -(-N // chunk) * chunk
-    # boundary points first, in point order (a scan and a scatter: cheaper than jnp.nonzero on CPU)
-    at = jax.lax.associative_scan(jnp.add, boundary.astype(jnp.int32)) - 1
-    bidx = jnp.full(cap, N, jnp.int32).at[jnp.where(boundary, at, cap)].set(jnp.arange(N, dtype=jnp.int32), mode="drop")
+    at, bidx = compaction(boundary, cap)  # boundary points first, in point order
     p_all = jnp.clip(points, rlo, rhi)
     lane = jnp.arange(chunk, dtype=jnp.int32)
     col = jnp.arange(1, Cz, dtype=jnp.int32)
