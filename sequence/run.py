@@ -178,8 +178,9 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
         first = a == i_idx[0]
         prev_buf = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
         next_buf = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
-        fallback = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-        for bf in interpolate(prev_buf, next_buf, n, search_params, fallback=fallback, warmup=first):
+        fallback = lambda: (rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b]))  # noqa: E731
+                            if rerender else "residual")  # a fresh one per pass: the shown B-frames, then the fast mode's
+        for bf in interpolate(prev_buf, next_buf, n, search_params, fallback=fallback(), warmup=first):
             f = a + bf.k
             records[f].update(ms=flow_share + bf.ms, flow_ms=flow_share, reproject_ms=bf.reproject_ms,
                               fallback_ms=bf.fallback_ms,
@@ -191,8 +192,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
             show(f, bf.rgb)
             bar.update(1)
         if alt_params is not None:
-            fallback = rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b])) if rerender else "residual"
-            for bf in interpolate(prev_buf, next_buf, n, alt_params, fallback=fallback, warmup=first):
+            for bf in interpolate(prev_buf, next_buf, n, alt_params, fallback=fallback(), warmup=first):
                 f = a + bf.k
                 records[f].update(alt_ms=flow_share + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
                                   alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
