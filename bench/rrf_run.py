@@ -22,24 +22,22 @@ def _seed(base: int, *purpose: int) -> int:
 
 
 def xml_entry(path: str) -> dict:
-    """A ``bench.xml_scenes`` entry: the XML path and its boxes from FILE.boxes.json beside it (one-line
-    errors for a missing file, a missing sidecar or a sidecar without the three boxes)."""
+    """A ``bench.xml_scenes`` entry: the XML path and its boxes from FILE.boxes.json beside it
+    (``rrf.scene.load.read_boxes_sidecar``; one-line errors for a missing file, a missing sidecar or a
+    sidecar without the three boxes)."""
+    from rrf.scene.load import SceneError, boxes_sidecar, read_boxes_sidecar
+
     xml = Path(path)
     if not xml.is_file():
         raise ValueError(f"bench.xml_scenes: no such file {path}")
-    side = xml.with_suffix(".boxes.json")
-    if not side.is_file():
-        raise ValueError(f"bench.xml_scenes: {path} needs its boxes in {side} "
-                         '({"light_box": [[..],[..]], "camera_box": .., "target_box": ..})')
     try:
-        boxes = json.loads(side.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"bench.xml_scenes: {side} is not JSON: {exc}") from None
-    missing = [k for k in ("light_box", "camera_box", "target_box") if k not in boxes]
-    if missing:
-        raise ValueError(f"bench.xml_scenes: {side} lacks {', '.join(missing)}")
-    return {"name": "xml", "path": str(xml), **{k: boxes[k] for k in ("light_box", "camera_box", "target_box")},
-            "fov_range": boxes.get("fov_range")}
+        boxes = read_boxes_sidecar(str(xml))
+    except SceneError as exc:
+        raise ValueError(f"bench.xml_scenes: {exc}") from None
+    if boxes is None:
+        raise ValueError(f"bench.xml_scenes: {path} needs its boxes in {boxes_sidecar(str(xml))} "
+                         '({"light_box": [[..],[..]], "camera_box": .., "target_box": ..})')
+    return {"name": "xml", "path": str(xml), **boxes}
 
 
 def scene_entries(b) -> list[dict]:

@@ -17,10 +17,10 @@ def run_animate(cfg) -> dict:
     from experiments.common import init_backend, load_scene_from_config, obtain_model, package_versions, resolved_config
     from sequence.main_job import check_motion_range, check_settings, run_main_job
 
-    config = resolved_config(cfg)
-    check_settings(config["animate"])
+    check_settings(resolved_config(cfg)["animate"])
     info = init_backend(cfg)
-    scene = load_scene_from_config(cfg.scene)
+    scene = load_scene_from_config(cfg.scene)  # completes an XML scene's boxes in cfg first
+    config = resolved_config(cfg)
     check_motion_range(scene, config)  # before any training: the motion must stay in the declared ranges
     model, train_metrics, model_dir = obtain_model(cfg, scene)
     record = {"backend": info.variant, "versions": package_versions(), "config": config}

@@ -102,11 +102,32 @@ def init_backend(cfg):
     return init_mitsuba(str(cfg.backend.variant), cfg.backend.threads)
 
 
+def complete_scene_section(scfg) -> None:
+    """Fill an XML scene's unset boxes and fov range in place from ``FILE.boxes.json`` beside it
+    (``rrf.scene.load.read_boxes_sidecar``; the command line wins), so records and the model cache's
+    key hold the boxes the run used."""
+    from rrf.scene.load import BOX_KEYS, read_boxes_sidecar
+
+    if scfg.name != "xml" or not scfg.path or not os.path.isfile(str(scfg.path)):
+        return  # load_scene names what is wrong
+    if all(scfg[k] is not None for k in BOX_KEYS) and scfg.fov_range is not None:
+        return
+    side = read_boxes_sidecar(str(scfg.path))
+    if side is None:
+        return
+    for k in (*BOX_KEYS, "fov_range"):
+        if scfg[k] is None and side[k] is not None:
+            scfg[k] = side[k]
+
+
 def load_scene_from_config(scfg):
+    """The scene of a ``scene`` config section (an XML scene's boxes completed first:
+    :func:`complete_scene_section`), with its movable objects declared."""
     from rrf.scene.load import load_scene
 
     from rrf.scene.poses import declare_from_config
 
+    complete_scene_section(scfg)
     return declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box), scfg)
 
 

@@ -190,6 +190,42 @@ def test_scene_name_and_argument_errors(mi, data_dir):
     assert issubclass(SceneError, ValueError)
 
 
+def test_xml_boxes_from_the_sidecar(mi, data_dir, tmp_path):
+    """An XML scene takes the boxes not given from FILE.boxes.json beside it (the given ones win);
+    a sidecar that lacks a box or holds a bad one is a one-line error naming it; the config layer
+    writes what it took into the scene section (records and the model cache's key)."""
+    import json
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    from experiments.common import complete_scene_section
+    from experiments.config import SceneConfig
+
+    xml = tmp_path / "room.xml"
+    shutil.copy(data_dir / "two_boxes.xml", xml)
+    with pytest.raises(SceneError, match=r"needs scene.light_box.*room.boxes.json") as e:
+        load_scene("xml", str(xml))
+    _one_line(e)
+    side = tmp_path / "room.boxes.json"
+    side.write_text(json.dumps({**XML_BOXES, "fov_range": [30, 40]}))
+    sc = load_scene("xml", str(xml))
+    np.testing.assert_array_equal(sc.camera_box, XML_BOXES["camera_box"])
+    own = [[-0.1, 0.2, 2.0], [0.1, 0.3, 2.5]]
+    sc = load_scene("xml", str(xml), camera_box=own)
+    np.testing.assert_array_equal(sc.camera_box, own)
+    np.testing.assert_array_equal(sc.light_box, XML_BOXES["light_box"])
+    scfg = OmegaConf.structured(SceneConfig(name="xml", path=str(xml), camera_box=own))
+    complete_scene_section(scfg)
+    assert scfg.camera_box == own and scfg.light_box == XML_BOXES["light_box"] and list(scfg.fov_range) == [30, 40]
+    for text, words in (('{"light_box": [[0,0,0],[1,1,1]]}', "lacks camera_box, target_box"), ("[1,", "is not JSON"),
+                        (json.dumps({**XML_BOXES, "target_box": [[0, 0, 0], [-1, 1, 1]]}), "target_box is inverted")):
+        side.write_text(text)
+        with pytest.raises(SceneError, match=words) as e:
+            load_scene("xml", str(xml))
+        assert "room.boxes.json" in _one_line(e)
+
+
 @pytest.mark.parametrize("name", BUILTIN_SCENES)
 def test_builtin_fingerprints_and_objects_unchanged(scenes, name):
     """Built-in scenes keep their fingerprints (model caches and runs stay valid) and one object per

@@ -7,6 +7,7 @@ moves by setting its position. Neither reloads the scene.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 from dataclasses import dataclass, field
@@ -300,6 +301,37 @@ def _light_param_key(params) -> str:
     raise SceneError("could not find the point light's parameters in the scene")
 
 
+BOX_KEYS = ("light_box", "camera_box", "target_box")
+
+
+def boxes_sidecar(path: str) -> str:
+    """Where an XML scene's boxes live: ``FILE.boxes.json`` beside ``FILE.xml``."""
+    root, _ = os.path.splitext(str(path))
+    return root + ".boxes.json"
+
+
+def read_boxes_sidecar(path: str) -> dict | None:
+    """The boxes of XML scene ``path`` from its sidecar (:func:`boxes_sidecar`): ``{"light_box",
+    "camera_box", "target_box": [[x0,y0,z0],[x1,y1,z1]], "fov_range": [lo, hi] deg or None}``, world
+    units; None when there is no sidecar. SceneError (one line) for a sidecar that is not JSON, lacks
+    a box or holds a malformed one."""
+    side = boxes_sidecar(path)
+    if not os.path.isfile(side):
+        return None
+    try:
+        boxes = json.loads(open(side, encoding="utf-8").read())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError(f"{side} is not JSON: {exc}") from None
+    if not isinstance(boxes, dict):
+        raise SceneError(f"{side} must hold an object with {', '.join(BOX_KEYS)}")
+    missing = [k for k in BOX_KEYS if k not in boxes]
+    if missing:
+        raise SceneError(f"{side} lacks {', '.join(missing)}")
+    out = {k: validate_box(f"{side}: {k}", boxes[k]).tolist() for k in BOX_KEYS}
+    out["fov_range"] = boxes.get("fov_range")
+    return out
+
+
 def _shape_param_prefix(params, shape, oid: str) -> str:
     """The key prefix of ``shape`` in the scene parameters: its id, or for an unnamed shape the
     name Mitsuba made up for it (``object_<address>``)."""
@@ -314,7 +346,8 @@ def _shape_param_prefix(params, shape, oid: str) -> str:
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
-    Boxes given here override a built-in scene's; an XML scene needs all three. Raises SceneError
+    Boxes given here override a built-in scene's; an XML scene takes those not given from its
+    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs all three. Raises SceneError
     with a one-line message for an unknown name, a missing or malformed file, a scene without exactly
     one point emitter, or bad boxes.
     """
@@ -324,9 +357,15 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
             raise SceneError("scene=xml needs scene.path=FILE.xml")
         if not os.path.isfile(path):
             raise SceneError(f"scene.path: no such file {path}")
-        for box_name, box in (("light_box", light_box), ("camera_box", camera_box), ("target_box", target_box)):
-            if box is None:
-                raise SceneError(f"scene=xml needs scene.{box_name}=[[x0,y0,z0],[x1,y1,z1]]")
+        given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
+        if any(b is None for b in given.values()):
+            side = read_boxes_sidecar(path)
+            if side is None:
+                missing = next(k for k, b in given.items() if b is None)
+                raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
+                                 f"(or all three boxes in {boxes_sidecar(path)})")
+            given = {k: side[k] if b is None else b for k, b in given.items()}
+        light_box, camera_box, target_box = (given[k] for k in BOX_KEYS)
         try:
             scene = mi.load_file(str(path), optimize=False)
         except Exception as exc:
