@@ -129,11 +129,22 @@ def training_table(res: dict) -> str:
         for b, t in sc.get("training", {}).items():
             rows.append([name, b, "cached" if t["loaded_from_cache"] else "trained now",
                          "cached" if t["data_was_cached"] else "generated", sig(t["datagen_s"], 3),
-                         sig(t["train_s"], 3), t["num_partitions"], t["num_params"], sig(t["model_bytes"] / 1e6, 3),
+                         sig(t["train_s"], 3), t["num_partitions"], _stops_cell(t.get("leaves_stopped_by")),
+                         t["num_params"], sig(t["model_bytes"] / 1e6, 3),
                          t["views_train"], _coverage_cell(t.get("coverage")), t["spp"], sig(t["val_relmse_indirect"]),
                          sig(t["test_relmse_indirect"])])
-    return markdown_table(["scene", "budget", "model", "data when trained", "datagen s", "train s", "leaves", "params", "MB",
+    return markdown_table(["scene", "budget", "model", "data when trained", "datagen s", "train s", "leaves",
+                   "leaves stopped by (threshold / noise / depth / leaf budget / samples)", "params", "MB",
                    "train views", "coverage (lights / cameras / fov / samples)", "spp", "val relMSE", "test relMSE"], rows)
+
+
+def _stops_cell(by) -> str:
+    """Why the leaves stopped splitting (rrf.model.ensemble.STOP_REASONS), as counts."""
+    if not by:
+        return "-"
+    keys = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples")
+    cell = " / ".join(str(by.get(k, 0)) for k in keys)
+    return cell + (f" (+{by['unsplit']} unsplit)" if by.get("unsplit") else "")
 
 
 def _coverage_cell(c) -> str:

@@ -90,6 +90,7 @@ def _training_record(metrics: dict, loaded: bool) -> dict:
     rec["data_was_cached"] = bool(metrics.get("datagen_wall_s", 0) < 0.5 * metrics.get("datagen_s", 0))
     rec["rounds"] = len((metrics.get("fit_report") or {}).get("rounds") or [])
     rec["coverage"] = (metrics.get("coverage") or {}).get("train")  # absent in models trained before it
+    rec["leaves_stopped_by"] = metrics.get("leaves_stopped_by") or {}  # likewise
     return rec
 
 

@@ -37,6 +37,10 @@ def run_train(cfg, run_dir: str) -> dict:
         f"val relMSE {metrics['val_relmse_indirect']:.4f}, test relMSE {metrics['test_relmse_indirect']:.4f}; "
         f"data {metrics['datagen_s']:.1f} s, training {metrics['train_s']:.1f} s -> {run_dir}"
     )
+    from rrf.realtime.training import stop_summary
+
+    if stop_summary(metrics):
+        print(stop_summary(metrics))
     c = metrics["coverage"]["train"]
     print(f"training coverage ({c['layout']}): {c['samples']} samples from {c['views']} views, {c['distinct_lights']} "
           f"distinct lights, {c['distinct_cameras']} distinct cameras, fov {c['fov_range'][0]:.1f}-{c['fov_range'][1]:.1f} deg")

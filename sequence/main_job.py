@@ -157,7 +157,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     summary = {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
         "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": seed, "model_dir": model_dir,
-        "attributes": tm["attributes"], "movable": describe_movable(scene), "num_partitions": tm["num_partitions"], "num_params": tm["num_params"],
+        "attributes": tm["attributes"], "movable": describe_movable(scene), "num_partitions": tm["num_partitions"],
+        "leaves_stopped_by": tm.get("leaves_stopped_by", {}), "num_params": tm["num_params"],
         "model_bytes": tm["model_bytes"], "datagen_s": tm["datagen_s"], "train_s": tm["train_s"],
         "val_relmse_indirect": tm["val_relmse_indirect"], "reference_spp": int(a["reference_spp"]),
         **rates, "stage_ms": warmed,

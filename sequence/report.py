@@ -7,6 +7,7 @@ import numpy as np
 
 from bench.figures import pyplot, save_figure
 from bench.tables import markdown_table
+from rrf.realtime.training import stop_summary
 
 
 def frame_png(out_dir: Path, f: int) -> np.ndarray:
@@ -182,6 +183,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         "",
         f"- Attributes: {', '.join(s['attributes'])}",
         f"- Partitions: {s['num_partitions']}, parameters: {s['num_params']}, size {s['model_bytes'] / 1e6:.3f} MB",
+        *([f"- {stop_summary(s)}"] if stop_summary(s) else []),
         f"- Training: data {s['datagen_s']:.1f} s, fit {s['train_s']:.1f} s; validation indirect relMSE {s['val_relmse_indirect']:.4f}",
         "",
         "## Error against path-traced references",

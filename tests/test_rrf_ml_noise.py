@@ -77,6 +77,9 @@ def test_noise_only_leaves_stop_before_the_budget():
     on, rep_on = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, max_leaves=8, noise_factor=1.5, val_noise_var=Vv, **KW)
     assert off.num_leaves == 8 and not rep_off["passed"]
     assert on.num_leaves == 1 and rep_on["passed"] and rep_on["leaves_within_noise"] == 1
+    assert rep_on["leaves_stopped_by"]["noise"] == 1 and rep_on["leaf"]["stopped_by"] == ["noise"]
+    by = rep_off["leaves_stopped_by"]  # chasing the noise, every leaf ends at the leaf budget
+    assert by["max_leaves"] == 8 and sum(by.values()) == 8
     floor = rep_on["leaf"]["noise_floor"][0]
     assert floor == pytest.approx(0.1 * np.sqrt(3 / (1 + 0.64 + 0.25)), rel=0.1)  # sigma / rms signal
     assert rep_on["leaf"]["err"][0] == pytest.approx(floor, rel=0.1)  # the constant is learnt: noise is all that is left
@@ -93,6 +96,24 @@ def test_a_signal_above_the_noise_still_splits():
     off, _ = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, max_leaves=16, **KW)
     assert 2 <= many.num_leaves < off.num_leaves == 16
     assert rep["passed"] and rep["val_rel_l2"] < 0.5 * rep1["val_rel_l2"]
+    assert rep["leaves_stopped_by"]["noise"] + rep["leaves_stopped_by"]["error_threshold"] == many.num_leaves
+
+
+def test_the_fit_says_which_tree_limit_stopped_each_leaf():
+    """A wave no small tree can follow: at max_depth 1 both leaves stop at the depth; with min_samples
+    above what half the box holds the root stops there; counts match the per-leaf reasons; and the
+    renderer-side summary names the limit."""
+    from rrf.realtime.training import stop_summary
+
+    X, Y, Xv, Yv, _ = _data(wavy=True, sigma=0.0)
+    kw = {**KW, "error_threshold": 1e-4}
+    m, rep = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, max_leaves=16, max_depth=1, **{k: v for k, v in kw.items()})
+    assert m.num_leaves == 2 and rep["leaf"]["stopped_by"] == ["max_depth", "max_depth"]
+    assert rep["leaves_stopped_by"] == {"error_threshold": 0, "noise": 0, "max_depth": 2, "max_leaves": 0, "min_samples": 0}
+    m, rep = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, max_leaves=16, **{**kw, "min_samples": 1200})
+    assert m.num_leaves == 1 and rep["leaf"]["stopped_by"] == ["min_samples"]
+    line = stop_summary({"leaves_stopped_by": rep["leaves_stopped_by"]})
+    assert "1 stopped by partition.min_samples" in line and "a tree limit" in line
 
 
 def test_noise_rule_refuses_missing_or_bad_variances():

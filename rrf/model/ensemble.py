@@ -665,6 +665,7 @@ class _AdaptiveFit:
             self.params, self.norms = [None], [None]
             self.to_train, self.parent = [0], {0: None}
         self.final = np.zeros(len(self.params), bool)
+        self.limit = [""] * len(self.params)  # the tree limit that made a failing leaf final, per leaf
         self.cached: dict[int, np.ndarray] = {}  # training-sample indices of new children
         self.train_loss = np.full(len(self.params), np.nan)
         self.rounds: list[dict] = []
@@ -810,11 +811,13 @@ class _AdaptiveFit:
                 break
             if depths[l] >= cfg.max_depth or L + len(split_ids) >= cfg.max_leaves:
                 self.final[l] = True
+                self.limit[l] = "max_depth" if depths[l] >= cfg.max_depth else "max_leaves"
                 continue
             (a_lo, a_hi), (b_lo, b_hi) = partition.child_boxes(tree, l)
             ia, ib = self.members(a_lo, a_hi), self.members(b_lo, b_hi)
             if len(ia) < self.min_samples or len(ib) < self.min_samples:
                 self.final[l] = True
+                self.limit[l] = "min_samples"
                 continue
             split_ids.append(l)
             self.cached[l] = ia
@@ -833,24 +836,41 @@ class _AdaptiveFit:
         self.parent = parent if self.cfg.warm_start else {k: None for k in parent}
         n_new = self.tree.num_leaves - L
         self.final = np.concatenate([self.final, np.zeros(n_new, bool)])
+        self.limit = self.limit + [""] * n_new
         self.train_loss = np.concatenate([self.train_loss, np.full(n_new, np.nan)])
         self.to_train = list(split_ids) + list(range(L, self.tree.num_leaves))
         self.round += 1
 
+    def stop_reasons(self, ev: dict) -> list[str]:
+        """Why each leaf of the final tree stopped splitting: ``error_threshold`` (met it), ``noise``
+        (within noise_factor of its noise floor), or the tree limit that stopped a leaf still above
+        both: ``max_depth``, ``max_leaves``, ``min_samples`` (a child's expanded box held fewer
+        training samples); ``unsplit`` for a failing leaf no limit stopped (not expected of a finished
+        fit)."""
+        met, noisy = ev["err"] <= self.cfg.error_threshold, self.within_noise(ev)
+        return ["error_threshold" if met[l] else "noise" if noisy[l] else (self.limit[l] or "unsplit")
+                for l in range(len(self.limit))]
+
     def report(self, model: RRFModel, ev: dict) -> dict:
         err = ev["err"]
+        reasons = self.stop_reasons(ev)
         return {
             "hidden": list(self.hidden), "optimizer": self.cfg.optimizer, "num_leaves": model.num_leaves,
             "num_params": model.num_params, "model_bytes": model.model_bytes, "rounds": self.rounds,
             "passed": bool(np.all(self.meets_target(ev))), "val_rel_l2": ev["val_rel_l2"],
             "val_rel_mse": ev["val_rel_mse"], "train_rel_l2": ev["train_rel_l2"],
             "noise_factor": self.cfg.noise_factor, "leaves_within_noise": int(np.sum(self.within_noise(ev))),
+            "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r != "unsplit"},
             "leaf": {"err": err, "noise_floor": ev["floor"], "within_noise": self.within_noise(ev),
-                     "train_loss": self.train_loss, "depth": self.tree.leaf_depths(),
+                     "train_loss": self.train_loss, "depth": self.tree.leaf_depths(), "stopped_by": reasons,
                      **{f"val_{k}": v for k, v in ev["val"].items()},
                      **{f"train_{k}": v for k, v in ev["train"].items()}},
             **self.timings,
         }
+
+
+# why a leaf of a finished fit stopped splitting (_AdaptiveFit.stop_reasons), in report order
+STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "unsplit")
 
 
 def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, init_model, on_round,

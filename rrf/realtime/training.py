@@ -85,6 +85,26 @@ def _devices(n):
     return jax.device_count() if n == -1 else n
 
 
+STOP_WORDS = {"error_threshold": "met the error threshold", "noise": "within their noise floor",
+              "max_depth": "stopped at partition.max_depth", "max_leaves": "stopped at partition.max_leaves",
+              "min_samples": "stopped by partition.min_samples", "unsplit": "unsplit"}
+
+
+def stop_summary(metrics: dict) -> str:
+    """One line: why the fit's leaves stopped splitting (metrics["leaves_stopped_by"]), naming the
+    tree limits that stopped leaves still above the threshold and their noise floor; "" for a run
+    trained before the count was recorded."""
+    by = metrics.get("leaves_stopped_by") or {}
+    if not by:
+        return ""
+    parts = [f"{n} {STOP_WORDS.get(r, r)}" for r, n in by.items() if n]
+    limited = sum(n for r, n in by.items() if r not in ("error_threshold", "noise"))
+    line = "leaves: " + ", ".join(parts)
+    if limited:
+        line += f" ({limited} still above both: a tree limit, not the error, ended the fit there)"
+    return line
+
+
 def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_config: dict | None = None,
                 extra_meta: dict | None = None) -> dict:
     """Generate (or reuse) the data, fit the RRF, evaluate it and write the run directory.
@@ -155,6 +175,9 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         "val_rel_l2": float(report.get("val_rel_l2", float("nan"))),
         "noise_factor": fit_cfg.noise_factor,
         "leaves_within_noise": int(report.get("leaves_within_noise", 0)),
+        # why each leaf stopped splitting (rrf.model.ensemble.STOP_REASONS): a tree limit that stopped
+        # leaves still above the error threshold and their noise floor is a budget the scene outgrew
+        "leaves_stopped_by": dict(report.get("leaves_stopped_by", {})),
         "samples": {s: int(ds.size) for s, ds in splits.items()},
         "views": {s: int(spec.lights[s] * spec.cameras[s]) for s in splits},
         # distinct lights, cameras and fovs of each split beside its sample count (data.layout)
