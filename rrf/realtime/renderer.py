@@ -20,7 +20,7 @@ import numpy as np
 from frames.timing import summarize
 from rrf.model import ensemble, features, partition
 from rrf.scene.camera import Camera
-from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, frame_of_rows, trace_gbuffer, trace_rows
+from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, faces_away, frame_of_rows, trace_gbuffer, trace_rows
 from rrf.scene.load import LoadedScene
 from rrf.scene import poses as posing
 
@@ -184,14 +184,19 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     t1 = time.perf_counter()
     direct = _direct_over_lights(scene, view, L, C, direct_rows, (g.depth.shape[0], 3))
     t2 = time.perf_counter()
-    hit_rows = np.flatnonzero(g.hit.reshape(-1)).astype(np.int32)
+    # hit pixels facing away from a one-sided BSDF get no rows: their indirect light stays 0 (gbuffer.faces_away)
+    hits = np.flatnonzero(g.hit.reshape(-1))
+    away = faces_away(scene, g).reshape(-1)[hits]
+    keep = None if not away.any() else ~away  # rows of pixel_matrix (the hits, in order) to keep
+    hit_rows = (hits if keep is None else hits[keep]).astype(np.int32)
     gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
+    rows_of = lambda l=None: pixel_matrix(gm, model.attributes, l) if keep is None else pixel_matrix(gm, model.attributes, l)[keep]  # noqa: E731
     if uses_light:  # one row block per light (hit pixels, light columns set): the output is sum_k c_k * Phi(x, l_k)
-        X = np.concatenate([pixel_matrix(gm, model.attributes, l) for l in L])
+        X = np.concatenate([rows_of(l) for l in L])
         row = np.tile(hit_rows, len(L))
         weight = np.repeat(C.astype(np.float32), hit_rows.size, axis=0)
     else:
-        X, row, weight = pixel_matrix(gm, model.attributes), hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
+        X, row, weight = rows_of(), hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
     t3 = time.perf_counter()
     return SubsetTrace((cam.height, cam.width), view.pixels, g, direct, X, row, weight,
                        {"gbuffer": 1e3 * (t1 - t0), "direct": 1e3 * (t2 - t1), "inputs": 1e3 * (t3 - t2)})
@@ -324,6 +329,9 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
             indirect = predict_frame(model, X, leaf, hit, L, C, col, pairs=pairs)
         else:
             indirect = predict_frame(model, X, leaf, hit, pairs=pairs) * C[0].astype(np.float32)
+        away = faces_away(scene, g).reshape(-1)
+        if away.any():  # Mitsuba's one-sided BSDFs reflect nothing toward a view below their hemisphere
+            indirect = np.where(away[:, None], np.float32(0), indirect)
         t4 = time.perf_counter()
     else:
         indirect = np.zeros((hit.size, 3), np.float32)

@@ -44,6 +44,24 @@ class GBuffer(NamedTuple):
         return self.depth.shape
 
 
+def faces_away(scene: LoadedScene, g: GBuffer) -> np.ndarray:
+    """bool, the shape of ``g.object_id``: hits seen from below their shading normal's hemisphere
+    (normal . view <= 0) on an object whose BSDF has no back side (``scene.one_sided``). Mitsuba's
+    one-sided BSDFs return 0 for every direction there (their cos_theta_i <= 0 test), so such a
+    pixel's radiance is exactly 0, direct and indirect: the renderer shades it black and the
+    training data leave it out. It happens where a mesh's interpolated vertex normals lean away
+    from the viewer near a sharp edge (smooth normals on a low-poly shape) and on the back of a
+    one-sided sheet. The normal is the unperturbed shading normal: under a normal or bump map
+    Mitsuba tests the perturbed one, which can differ at grazing views."""
+    oid = np.asarray(g.object_id)
+    one_sided = np.append(np.asarray(scene.one_sided, bool), False)[oid]  # oid -1 (background) picks False
+    if not one_sided.any():
+        return one_sided
+    n, v = np.asarray(g.normal, np.float32), np.asarray(g.view, np.float32)
+    cos = n[..., 0] * v[..., 0] + n[..., 1] * v[..., 1] + n[..., 2] * v[..., 2]  # 4x faster than einsum here
+    return one_sided & (cos <= 0)
+
+
 def vector_rows(v, dtype=np.float64) -> np.ndarray:
     """(N, 3) ``dtype`` of a Dr.Jit 3-vector (the scene layer's one conversion of them; float32 keeps
     Mitsuba's values as they are, float64 holds them exactly too).

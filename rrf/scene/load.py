@@ -45,7 +45,7 @@ class LoadedScene:
     """A Mitsuba scene plus what the RRF needs to know about it.
 
     object_ids[k] is the name of object k; specular[k], roughness[k], glossy[k], has_diffuse[k] its
-    material; the G-buffer's object id channel indexes these lists (-1 for background). An object is
+    material (one_sided[k]: its BSDF has no back side); the G-buffer's object id channel indexes these lists (-1 for background). An object is
     a shape of the scene, or a shape inside the ``shapegroup`` of an ``instance``: the instance's id
     when its group holds one shape, ``INSTANCE/SHAPE`` for each shape of a larger group. A ray hit
     maps to object k by (instance_ids[k], registry_ids[k]) = (the hit's si.instance, si.shape).
@@ -72,6 +72,9 @@ class LoadedScene:
     light_position: np.ndarray = None
     instance_ids: np.ndarray = None  # (K,) registry id of the object's instance (si.instance), 0 if none
     has_diffuse: np.ndarray = None  # (K,) bool: False for conductors (no diffuse albedo)
+    # (K,) bool: the object's BSDF has no back side (Mitsuba's BSDFFlags.BackSide unset): seen from
+    # below its shading hemisphere it reflects nothing, direct or indirect (rrf.scene.gbuffer.faces_away)
+    one_sided: np.ndarray = None
     _objects: list = field(default=None, repr=False)  # SceneObject per object
     _handles: dict = field(default=None, repr=False)  # movable unit (shape or instance id) -> object indices
     movable: dict = None  # declared movable objects: object id -> rrf.scene.poses.MovableRange (None/{}: static)
@@ -432,6 +435,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         light_position=position,
         instance_ids=np.asarray([o.instance_reg for o in objects], np.int64),
         has_diffuse=np.asarray([o.has_diffuse for o in objects], bool),
+        one_sided=np.asarray([not (o.shape.bsdf().flags() & mi.BSDFFlags.BackSide) for o in objects], bool),
         _objects=objects,
         _handles=handles,
     )

@@ -46,11 +46,13 @@ import numpy as np
 from frames.atomic import write_atomic, write_json_atomic
 
 from rrf.scene.camera import Camera, make_camera
-from rrf.scene.gbuffer import trace_gbuffer
+from rrf.scene.gbuffer import faces_away, trace_gbuffer
 from rrf.scene.reference import trace_paths
 from rrf.scene.load import LoadedScene
 
-DATA_VERSION = 2  # 2: per-view light, camera and fov (layout), fov range in the key
+# 2: per-view light, camera and fov (layout), fov range in the key; 3: no samples from pixels facing
+# away from a one-sided BSDF (shaded_pixels)
+DATA_VERSION = 3
 SPLITS = ("train", "val", "test")
 LAYOUTS = ("independent", "grid")
 USER_STREAM = 1_000  # SeedSequence stream of user_views (the splits use 0, 1, 2)
@@ -216,8 +218,15 @@ def dataset_key(scene: LoadedScene, spec: DataSpec) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
+def shaded_pixels(scene: LoadedScene, g) -> np.ndarray:
+    """(H * W,) bool: the pixels a view contributes samples from, the hits but those facing away
+    from a one-sided BSDF (``gbuffer.faces_away``: their radiance is 0 by Mitsuba's definition, and
+    the renderer shades them so without asking the network)."""
+    return (g.hit & ~faces_away(scene, g)).reshape(-1)
+
+
 def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
-    """Attributes and the indirect target of every hit pixel of one view (float32 arrays). In a scene
+    """Attributes and the indirect target of every shaded pixel (:func:`shaded_pixels`) of one view (float32 arrays). In a scene
     with declared movable objects the view's own pose (rrf.scene.poses) is applied for the trace and
     recorded (``pose_<id>`` columns; the objects' positions and normals in their rest frames)."""
     from rrf.scene import poses
@@ -227,7 +236,7 @@ def view_samples(scene: LoadedScene, view: View, spp: int, seed: int) -> dict:
     try:
         tv = trace_gbuffer(scene, view.camera)
         g = poses.localize(scene, tv.gbuffer)
-        hit = g.hit.reshape(-1)
+        hit = shaded_pixels(scene, tv.gbuffer)
         o, d = tv.origins[hit], tv.dirs[hit]
         full = trace_paths(scene, o, d, spp, seed, -1)
         direct = trace_paths(scene, o, d, spp, seed, 2)
@@ -258,7 +267,7 @@ def view_target(scene: LoadedScene, view: View, spp: int, seed: int) -> tuple[np
     poses.apply_view_pose(scene, view)
     try:
         tv = trace_gbuffer(scene, view.camera)
-        hit = tv.gbuffer.hit.reshape(-1)
+        hit = shaded_pixels(scene, tv.gbuffer)
         o, d = tv.origins[hit], tv.dirs[hit]
         full = trace_paths(scene, o, d, spp, seed, -1)
         direct = trace_paths(scene, o, d, spp, seed, 2)
