@@ -209,9 +209,10 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     rrf_img = frame.rgb[::st, ::st]
     rrf_err = float(bench.metrics.relmse(rrf_img, ref))
     # Surface pixels the high-spp reference leaves (nearly) black, below 1e-3 of the median surface
-    # pixel (rays through a wall seam that hit a wall's outside): unlit for the path tracer, while
-    # the RRF interpolates its neighbours. A second error measure leaves them out (for the RRF and
-    # the ladder alike).
+    # pixel (rays through a wall seam that hit a wall's outside, a band of a mesh whose smoothed
+    # normals lean away from the camera): unlit for the path tracer, while the RRF interpolates its
+    # neighbours, except where it knows them black too (rrf.scene.gbuffer.faces_away; counted). A
+    # second error measure leaves them out (for the RRF and the ladder alike).
     hit = frame.gbuffer.hit[::st, ::st]
     lum = ref.sum(-1)
     keep = ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
@@ -233,6 +234,7 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
         "speedup": fit["seconds"] / rrf_s, "speedup_interpolated": interp["seconds"] / rrf_s,
         "rrf_error_share_top_0.1pct_pixels": float(np.sort(pm)[-top:].sum() / max(pm.sum(), 1e-30)),
         "unlit_surface_pixels": int((~keep).sum()), "rrf_relmse_kept": rrf_kept, "fit_kept": fit_kept,
+        "unlit_surface_pixels_black_in_rrf": int((~keep & (rrf_img.max(-1) <= 0)).sum()),
         "speedup_kept": fit_kept["seconds"] / rrf_s,
     }
     return out
@@ -351,7 +353,8 @@ def target_summary(res: dict, b) -> list[str]:
             f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
             f"{q['pt_at_rrf_error_interpolated']['how']}). The top 0.1 % of pixels carry "
             f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} % of the RRF's error; without the "
-            f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (wall seams): RRF relMSE "
+            f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (seams, edges; "
+            f"{q.get('unlit_surface_pixels_black_in_rrf', 0)} of them black in the RRF frame too): RRF relMSE "
             f"{q['rrf_relmse_kept']:.4g}, path tracing {q['fit_kept']['spp']:.0f} spp = {q['fit_kept']['seconds']:.2f} s: "
             f"{q['speedup_kept']:.1f}x.")
         u = sc.get("user_split")
