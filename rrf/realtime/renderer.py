@@ -190,7 +190,11 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     keep = None if not away.any() else ~away  # rows of pixel_matrix (the hits, in order) to keep
     hit_rows = (hits if keep is None else hits[keep]).astype(np.int32)
     gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
-    rows_of = lambda l=None: pixel_matrix(gm, model.attributes, l) if keep is None else pixel_matrix(gm, model.attributes, l)[keep]  # noqa: E731
+
+    def rows_of(light=None):
+        X = pixel_matrix(gm, model.attributes, light)
+        return X if keep is None else X[keep]
+
     if uses_light:  # one row block per light (hit pixels, light columns set): the output is sum_k c_k * Phi(x, l_k)
         X = np.concatenate([rows_of(l) for l in L])
         row = np.tile(hit_rows, len(L))
