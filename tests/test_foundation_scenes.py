@@ -219,7 +219,9 @@ def test_xml_boxes_from_the_sidecar(mi, data_dir, tmp_path):
     complete_scene_section(scfg)
     assert scfg.camera_box == own and scfg.light_box == XML_BOXES["light_box"] and list(scfg.fov_range) == [30, 40]
     for text, words in (('{"light_box": [[0,0,0],[1,1,1]]}', "lacks camera_box, target_box"), ("[1,", "is not JSON"),
-                        (json.dumps({**XML_BOXES, "target_box": [[0, 0, 0], [-1, 1, 1]]}), "target_box is inverted")):
+                        (json.dumps({**XML_BOXES, "target_box": [[0, 0, 0], [-1, 1, 1]]}), "target_box is inverted"),
+                        (json.dumps({**XML_BOXES, "fov_range": "wide"}), "fov_range must be"),
+                        (json.dumps({**XML_BOXES, "fov_range": [50, 40]}), "fov_range must satisfy")):
         side.write_text(text)
         with pytest.raises(SceneError, match=words) as e:
             load_scene("xml", str(xml))

@@ -317,7 +317,7 @@ def read_boxes_sidecar(path: str) -> dict | None:
     """The boxes of XML scene ``path`` from its sidecar (:func:`boxes_sidecar`): ``{"light_box",
     "camera_box", "target_box": [[x0,y0,z0],[x1,y1,z1]], "fov_range": [lo, hi] deg or None}``, world
     units; None when there is no sidecar. SceneError (one line) for a sidecar that is not JSON, lacks
-    a box or holds a malformed one."""
+    a box or holds a malformed box or fov range."""
     side = boxes_sidecar(path)
     if not os.path.isfile(side):
         return None
@@ -332,6 +332,13 @@ def read_boxes_sidecar(path: str) -> dict | None:
         raise SceneError(f"{side} lacks {', '.join(missing)}")
     out = {k: validate_box(f"{side}: {k}", boxes[k]).tolist() for k in BOX_KEYS}
     out["fov_range"] = boxes.get("fov_range")
+    if out["fov_range"] is not None:
+        from rrf.scene.training_data import check_fov_range  # the one fov check (it imports this module)
+
+        try:
+            out["fov_range"] = list(check_fov_range(out["fov_range"], f"{side}: fov_range"))
+        except ValueError as exc:
+            raise SceneError(str(exc)) from None
     return out
 
 
