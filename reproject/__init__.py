@@ -2,7 +2,7 @@
 
 Works on frame buffers only (frames.exr.FrameBuffers); never imports Mitsuba or rrf/.
 Modules: sample (lookups), search (fixed-point gather), init (seeds), blend (visibility and
-shading), kernel (all B-frames of an interval in one compiled call), dense (the plain reference
+shading), kernel (the B-frames of an interval, one compiled program per frame), dense (the plain reference
 kernel), profile (memory floor, stage times), interpolate (API), baselines, evaluate (benchmark
 table), run (frame files in and out), synthetic (procedural test scenes with exact flows and ground
 truth).

@@ -3,9 +3,9 @@
 ``interpolate(prev, next, n)`` returns the n - 1 B-frames at alpha = k / n, k = 1..n-1, between
 I-frame ``prev`` at t (needs rgb, depth, fwd) and ``next`` at t + 1 (needs rgb, depth, bwd).
 Per frame: linear rgb (H, W, 3), the fail mask (no search converged; the fallback was used), the
-fail fraction, and the time in ms (wall clock of the one compiled call that makes all n - 1 frames,
-reproject.kernel.interval_fn, up to its results on the host, divided by n - 1, after a warm-up call
-that compiles it; plus the host callback of that frame, if any). The dense one-frame kernel that it
+fail fraction, and the time in ms (wall clock of reproject.kernel.interval_fn, which makes all n - 1
+frames, one compiled B-frame program call each, up to its results on the host, divided by n - 1, after a
+warm-up call that compiles it; plus the host callback of that frame, if any). The dense one-frame kernel that it
 replaces stays as the reference (``reproject.dense.frame_fn``).
 
 Fallbacks for failed pixels: "residual" (the lower-residual direction's own colour, in the
@@ -122,7 +122,7 @@ def _apply_fallback(fallback: Fallback, rgb: np.ndarray, fail: np.ndarray, alpha
 
 
 def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool):
-    """All frames at ``alphas`` in one compiled call, moved to the host; (host arrays, ms of call + transfer)."""
+    """All frames at ``alphas`` (reproject.kernel.interval_fn), moved to the host; (host arrays, ms of call + transfer)."""
     dev = [jnp.asarray(x) for x in arrs]
     sf, sb = latest_scales(alphas)
     args = (*dev, np.asarray(alphas, np.float32), sf, sb, params)
@@ -201,9 +201,9 @@ def interpolate(prev: FrameBuffers, next: FrameBuffers, n: int, params: SearchPa
                 fallback: Fallback = "residual", batch: bool = False, warmup: bool = True) -> list[BFrame]:
     """The n - 1 B-frames at alpha = k / n between ``prev`` (t) and ``next`` (t + 1).
 
-    All frames come from one compiled call (reproject.kernel.interval_fn: a ``lax.scan`` over the
-    alphas; latest-frame seeds chain through k = 1, 2, ...: frame k reuses frame k - 1's displacement
-    on the device). Each frame's ``reproject_ms`` is the call's time (up to the results on the host)
+    All frames come from reproject.kernel.interval_fn (the buffers packed once, then one call of one
+    compiled B-frame program per alpha; latest-frame seeds chain through k = 1, 2, ...: frame k reuses
+    frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the call's time (up to the results on the host)
     / (n - 1); a callable ``fallback`` is then called per frame with failed pixels and its time is
     added to that frame's ``ms``. ``batch=True`` (kept for callers of the former vmapped path) needs
     params.latest = False and runs the same call. ``warmup`` runs the compiled function once before

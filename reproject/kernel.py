@@ -1,4 +1,4 @@
-"""The B-frame kernel: all n - 1 B-frames of one I-frame interval in one compiled call.
+"""The B-frame kernel: all n - 1 B-frames of one I-frame interval, one compiled program per frame.
 
 Computes what ``reproject.dense`` computes (the rules of search.py, init.py and blend.py) with
 fewer and cheaper texel fetches per pixel:
@@ -20,7 +20,9 @@ fewer and cheaper texel fetches per pixel:
   need count of a frame changed.
 - optional nearest flow lookups for the first ``nearest_iterations`` iterations (the last one
   stays bilinear).
-- ``lax.scan`` over the alphas of the interval carries the latest-frame displacement on the device.
+- the interval's buffers are packed once (``pack_fn``); each B-frame is one call of one compiled program
+  (``frame_fn``), the latest-frame displacement passed on as device arrays (``interval_fn``; why not one
+  ``lax.scan``: ``_IntervalCall``).
 
 Measured (512x512, bench_reproject's timing case, same-process A/B): 57.9 -> 32-41 ms per B-frame
 (the machine's speed moved between runs) against the four-row-gather kernel with a bucketed
@@ -30,7 +32,8 @@ left: the first-seed searches (~15 ms, ~6.5 ns per pixel and bilinear lookup), t
 pass's cost per row) and the shading (~5 ms). Batching both directions or all extra seeds into one
 set of rows was measured and bought nothing.
 
-Every traced compile of ``interval_fn`` increments ``TRACES["interval"]`` (tests count them).
+Every traced compile of the B-frame program increments ``TRACES["interval"]``, of the packing ``TRACES["pack"]``
+(tests count them).
 """
 from __future__ import annotations
 
@@ -298,22 +301,57 @@ class IntervalOut(NamedTuple):
     extra_count: jnp.ndarray  # (K,)
 
 
-def _interval(rgb0, z0, vf, rgb1, z1, vb, alphas, scales_f, scales_b, params: SearchParams) -> IntervalOut:
+def _pack(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
+    TRACES["pack"] += 1
+    return buffers(rgb0, z0, vf, rgb1, z1, vb)
+
+
+def _frame(buf: Buffers, a, disp_f, disp_b, sf, sb, h: int, w: int, params: SearchParams) -> FrameOut:
     TRACES["interval"] += 1
-    h, w = z0.shape
-    buf = buffers(rgb0, z0, vf, rgb1, z1, vb)
-    zeros = jnp.zeros((h * w, 2), rgb0.dtype)
-
-    def body(carry, xs):
-        a, sf, sb = xs
-        o = frame(buf, h, w, a, carry[0], carry[1], sf, sb, params)
-        return (o.disp_f, o.disp_b), IntervalOut(o.rgb, o.fail, o.source, o.fail_fraction, o.extra_count)
-
-    return jax.lax.scan(body, (zeros, zeros), (alphas, scales_f, scales_b))[1]
+    return frame(buf, h, w, a, disp_f, disp_b, sf, sb, params)
 
 
-#: All B-frames of an interval: (rgb0, z0, vf, rgb1, z1, vb, alphas (K,), scales_f (K,), scales_b (K,), params).
-interval_fn = jax.jit(_interval)
+#: An interval's packed buffers: (rgb0, z0, vf, rgb1, z1, vb) -> Buffers, one program per frame size.
+pack_fn = jax.jit(_pack)
+#: One B-frame from packed buffers: (buf, alpha, disp_f, disp_b, scale_f, scale_b, h, w, params) -> FrameOut;
+#: one program per frame size and static params, whatever alpha, n or the content.
+frame_fn = jax.jit(_frame, static_argnames=("h", "w"))
+
+
+class _IntervalCall:
+    """All B-frames of an interval: the buffers packed once (``pack_fn``), then one ``frame_fn`` call per
+    alpha, the latest-seed displacements passed from frame to frame as device arrays (no host round trip
+    between frames); the frames' outputs moved to the host once, at the end, stacked (K, ...).
+
+    Why a sequence of per-frame programs, not one ``lax.scan`` (the form before): XLA's CPU backend ran
+    the same operations slower inside one program (512x512, n = 4, bench_reproject's timing case, frames
+    bit-identical, interleaved rounds: 36.3 ms per B-frame for the scan against 22.2 ms for per-frame
+    calls; 35.1 ms unrolled in one program; 30.1 ms for the scan with its buffers materialised first):
+    in one program it fused the buffers' concatenations into the gathers that read them and made other
+    fusion choices that cost process CPU (65 against 41 ms per B-frame)."""
+
+    def __call__(self, rgb0, z0, vf, rgb1, z1, vb, alphas, scales_f, scales_b, params: SearchParams) -> IntervalOut:
+        h, w = np.shape(z0)
+        buf = pack_fn(rgb0, z0, vf, rgb1, z1, vb)
+        disp_f = disp_b = jnp.zeros((h * w, 2), jnp.result_type(rgb0))
+        outs = []
+        for a, sf, sb in zip(np.asarray(alphas, np.float32), np.asarray(scales_f, np.float32),
+                             np.asarray(scales_b, np.float32)):
+            o = frame_fn(buf, a, disp_f, disp_b, sf, sb, h=int(h), w=int(w), params=params)
+            disp_f, disp_b = o.disp_f, o.disp_b
+            outs.append((o.rgb, o.fail, o.source, o.fail_fraction, o.extra_count))
+        host = jax.device_get(outs)
+        return IntervalOut(*(np.stack(x) for x in zip(*host)))
+
+    @staticmethod
+    def clear_cache() -> None:
+        pack_fn.clear_cache()
+        frame_fn.clear_cache()
+
+
+#: All B-frames of an interval: (rgb0, z0, vf, rgb1, z1, vb, alphas (K,), scales_f (K,), scales_b (K,), params)
+#: -> IntervalOut of host arrays.
+interval_fn = _IntervalCall()
 
 
 def latest_scales(alphas) -> tuple[np.ndarray, np.ndarray]:

@@ -193,8 +193,9 @@ def test_nearest_iterations_bounded_against_the_exact_path(nearest, max_db):
 
 
 def test_no_recompilation_across_frame_pairs_of_one_size():
-    # Different content, motion and fail counts (none, some, all pixels; no, one and every extra-seed trip), one size
-    # and n: the interval kernel is traced once. A new n (the alphas' length) traces again, once.
+    # Different content, motion and fail counts (none, some, all pixels; no, one and every extra-seed trip), one size:
+    # the B-frame program and the packing program are traced once each. A new n (more frames per interval, other
+    # alphas and latest-seed scales) traces neither again: they are arguments of the one per-frame program.
     rng = np.random.default_rng(1)
     rgb = lambda: rng.random((H, W, 3)).astype(np.float32)
     z = np.full((H, W), 3.0, np.float32)
@@ -205,12 +206,13 @@ def test_no_recompilation_across_frame_pairs_of_one_size():
              (FrameBuffers(rgb(), z, zero, None), FrameBuffers(rgb(), z, None, zero)),
              (FrameBuffers(rgb(), z, off, None), FrameBuffers(rgb(), z, None, -off))]
     params = SearchParams(fill="farther", nearest_iterations=1)  # static fields no other test compiles at this size
-    before = kernel.TRACES["interval"]
+    before = dict(kernel.TRACES)
+    traced = lambda: {k: kernel.TRACES[k] - before.get(k, 0) for k in ("interval", "pack")}
     fails = set()
     for prev, nxt in pairs * 2:
         fails |= {round(f.fail_fraction, 4) for f in interpolate(prev, nxt, 3, params, warmup=False)}
-    assert kernel.TRACES["interval"] - before == 1
+    assert traced()["interval"] == 1 and traced()["pack"] <= 1
     assert len(fails) >= 3  # the pairs did differ in their fail counts
     interpolate(*pairs[0], 5, params, warmup=False)
-    interpolate(*pairs[1], 5, params, warmup=False)
-    assert kernel.TRACES["interval"] - before == 2
+    interpolate(*pairs[1], 2, params, warmup=False)
+    assert traced()["interval"] == 1 and traced()["pack"] <= 1
