@@ -243,6 +243,10 @@ def check_overrides(command: str, argv: list[str]) -> None:
 
 
 def entry(main_fn, command: str) -> None:
-    """Run a Hydra main after checking its command line (``if __name__ == '__main__': entry(main, "NAME")``)."""
+    """Run a Hydra main after checking its command line (``if __name__ == '__main__': entry(main, "NAME")``).
+    First the process starts itself again with glibc's malloc tunables for XLA (frames.allocator), once."""
+    from frames.allocator import restart_with_tunables
+
+    restart_with_tunables()
     check_overrides(command, sys.argv[1:])
     main_fn()
