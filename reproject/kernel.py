@@ -325,10 +325,12 @@ class _IntervalCall:
 
     Why a sequence of per-frame programs, not one ``lax.scan`` (the form before): XLA's CPU backend ran
     the same operations slower inside one program (512x512, n = 4, bench_reproject's timing case, frames
-    bit-identical, interleaved rounds: 36.3 ms per B-frame for the scan against 22.2 ms for per-frame
-    calls; 35.1 ms unrolled in one program; 30.1 ms for the scan with its buffers materialised first):
-    in one program it fused the buffers' concatenations into the gathers that read them and made other
-    fusion choices that cost process CPU (65 against 41 ms per B-frame)."""
+    bit-identical, one process, interleaved rounds: 35-40 ms per B-frame for the scan against 21-24 ms
+    for per-frame calls; 35 ms unrolled in one program; 30 ms for the scan with its buffers materialised
+    first): in one program it fused the buffers' concatenations into the gathers that read them and
+    made other fusion choices that cost process CPU (65 against 41 ms per B-frame). The per-frame calls
+    reach those times only where glibc keeps their memory blocks on the heap (``frames.allocator``,
+    which every command applies): with glibc's defaults a process that runs only them measured 32-43 ms."""
 
     def __call__(self, rgb0, z0, vf, rgb1, z1, vb, alphas, scales_f, scales_b, params: SearchParams) -> IntervalOut:
         h, w = np.shape(z0)
