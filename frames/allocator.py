@@ -10,8 +10,8 @@ for glibc's mmaps alone; neither tunable helps alone, nor ``mallopt`` at run tim
 32 MB). The cost: freed memory stays with the process (its resident size stays near its peak).
 
 glibc reads tunables once, at process start, so a command applies them by starting itself again
-(``restart_with_tunables``, called by ``experiments.common.entry`` before anything is imported that
-allocates). A notebook or script gets them from its environment:
+(``restart_with_tunables``: ``python -m experiments.<command>`` restarts while its package is imported,
+before anything heavy is; ``experiments.common.entry`` once more for a command started another way). A notebook or script gets them from its environment:
 ``GLIBC_TUNABLES=glibc.malloc.mmap_threshold=1073741824:glibc.malloc.top_pad=268435456 jupyter lab``.
 ``RRF_MALLOC_TUNABLES=0`` in the environment keeps glibc's defaults (for A/B timing).
 """
@@ -39,6 +39,11 @@ def active(environ=None) -> bool:
     env = os.environ if environ is None else environ
     have = {t.split("=", 1)[0] for t in env.get("GLIBC_TUNABLES", "").split(":") if t}
     return set(TUNABLES) <= have
+
+
+def started_as_command(orig_argv, package: str = "experiments") -> bool:
+    """Whether the interpreter's command line (``sys.orig_argv``) runs a module of ``package`` (``-m package.x``)."""
+    return list(orig_argv[1:2]) == ["-m"] and len(orig_argv) > 2 and str(orig_argv[2]).startswith(package + ".")
 
 
 def restart_with_tunables() -> None:

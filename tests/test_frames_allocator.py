@@ -32,3 +32,10 @@ def test_no_restart_where_set_already_or_switched_off():
     assert _run({"GLIBC_TUNABLES": "glibc.malloc.mmap_threshold=1:glibc.malloc.top_pad=2"}).startswith(
         "glibc.malloc.mmap_threshold=1:glibc.malloc.top_pad=2 -")
     assert _run({allocator.OPT_OUT: "0"}).startswith("- -")
+
+
+def test_only_a_command_of_the_experiments_package_restarts_on_import():
+    assert allocator.started_as_command(["python", "-m", "experiments.animate", "camera.width=64"])
+    assert not allocator.started_as_command(["python", "-m", "pytest", "-q"])
+    assert not allocator.started_as_command(["python", "-m", "experimentsfoo.x"])
+    assert not allocator.started_as_command(["python", "script.py"]) and not allocator.started_as_command(["python"])
