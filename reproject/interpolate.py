@@ -4,9 +4,9 @@
 I-frame ``prev`` at t (needs rgb, depth, fwd) and ``next`` at t + 1 (needs rgb, depth, bwd).
 Per frame: linear rgb (H, W, 3), the fail mask (no search converged; the fallback was used), the
 fail fraction, and the time in ms (wall clock of reproject.kernel.interval_fn, which makes all n - 1
-frames, one compiled B-frame program call each, up to its results on the host, divided by n - 1, after a
-warm-up call that compiles it; plus the host callback of that frame, if any). The dense one-frame kernel that it
-replaces stays as the reference (``reproject.dense.frame_fn``).
+frames, one compiled B-frame program call each, up to its results on the host, divided by n - 1, after
+a warm-up call that compiles it; plus the host callback of that frame, if any). The dense one-frame
+kernel that it replaces stays as the reference (``reproject.dense.frame_fn``).
 
 Fallbacks for failed pixels: "residual" (the lower-residual direction's own colour, in the
 compiled function) or a callable ``fallback(mask, alpha) -> (H, W, 3)`` that re-renders; it is
@@ -203,8 +203,8 @@ def interpolate(prev: FrameBuffers, next: FrameBuffers, n: int, params: SearchPa
 
     All frames come from reproject.kernel.interval_fn (the buffers packed once, then one call of one
     compiled B-frame program per alpha; latest-frame seeds chain through k = 1, 2, ...: frame k reuses
-    frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the call's time (up to the results on the host)
-    / (n - 1); a callable ``fallback`` is then called per frame with failed pixels and its time is
+    frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the call's time (up to
+    the results on the host) / (n - 1); a callable ``fallback`` is then called per frame with failed pixels and its time is
     added to that frame's ``ms``. ``batch=True`` (kept for callers of the former vmapped path) needs
     params.latest = False and runs the same call. ``warmup`` runs the compiled function once before
     timing, so ms excludes compilation. Raises ValueError on bad input (one line).
