@@ -52,7 +52,7 @@ def restart_with_tunables() -> None:
     environment otherwise); returns without doing anything where they are already active, after one
     restart, off Linux, or with ``RRF_MALLOC_TUNABLES=0``."""
     if (os.environ.get(OPT_OUT) == "0" or os.environ.get(MARK) == "1" or active()
-            or not sys.platform.startswith("linux") or not getattr(sys, "orig_argv", None)):
+            or not sys.platform.startswith("linux") or not getattr(sys, "orig_argv", None) or not sys.executable):
         return
     env = dict(os.environ)
     env["GLIBC_TUNABLES"] = merged_tunables(env.get("GLIBC_TUNABLES"))
