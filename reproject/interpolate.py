@@ -22,7 +22,6 @@ import time
 from typing import Callable, NamedTuple, Protocol, Union
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from frames.exr import FrameBuffers
@@ -123,7 +122,7 @@ def _apply_fallback(fallback: Fallback, rgb: np.ndarray, fail: np.ndarray, alpha
 
 def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool):
     """All frames at ``alphas`` (reproject.kernel.interval_fn), moved to the host; (host arrays, ms of call + transfer)."""
-    dev = [jnp.asarray(x) for x in arrs]
+    dev = jax.device_put(list(arrs), may_alias=False)  # one call, copied (0.3-0.5 ms against 1.2-1.4 for six asarray at 192x192)
     sf, sb = latest_scales(alphas)
     args = (*dev, np.asarray(alphas, np.float32), sf, sb, params)
     if warmup:
@@ -137,9 +136,12 @@ def _check_image(img, rgb: np.ndarray, fail: np.ndarray) -> np.ndarray:
     img = np.asarray(img, np.float32)
     if img.shape != rgb.shape:
         raise ValueError(f"fallback callback returned shape {img.shape}, expected {rgb.shape}")
-    if not np.isfinite(img[fail]).all():
+    shaded = img[fail]
+    if not np.isfinite(shaded).all():
         raise ValueError("fallback callback returned NaN or infinite values on failed pixels")
-    return np.where(fail[..., None], img, rgb)
+    out = rgb.copy()  # the failed pixels' colours over the reprojected frame (half the time of np.where)
+    out[fail] = shaded
+    return out
 
 
 def _apply_many(fallback, rgbs: list, fails: list, alphas) -> tuple[list, list]:
@@ -148,16 +150,17 @@ def _apply_many(fallback, rgbs: list, fails: list, alphas) -> tuple[list, list]:
     ms = [0.0] * len(rgbs)
     if not todo:
         return rgbs, ms
-    t0 = time.perf_counter()
+    t0 = time.perf_counter()  # the call and the composite of its images over the B-frames (as _apply_fallback times them)
     imgs, costs = fallback.many([fails[i].copy() for i in todo], [float(alphas[i]) for i in todo])
-    wall = (time.perf_counter() - t0) * 1e3
     if len(imgs) != len(todo) or len(costs) != len(todo):
         raise ValueError(f"fallback.many returned {len(imgs)} images and {len(costs)} costs for {len(todo)} frames")
-    c = np.maximum(np.asarray(costs, np.float64), 0.0)
-    share = c / c.sum() if c.sum() > 0 else np.full(len(todo), 1.0 / len(todo))
     out = list(rgbs)
     for j, i in enumerate(todo):
         out[i] = _check_image(imgs[j], rgbs[i], fails[i])
+    wall = (time.perf_counter() - t0) * 1e3
+    c = np.maximum(np.asarray(costs, np.float64), 0.0)
+    share = c / c.sum() if c.sum() > 0 else np.full(len(todo), 1.0 / len(todo))
+    for j, i in enumerate(todo):
         ms[i] = wall * float(share[j])
     return out, ms
 

@@ -38,6 +38,7 @@ Every traced compile of the B-frame program increments ``TRACES["interval"]``, o
 from __future__ import annotations
 
 import collections
+import functools
 from typing import NamedTuple
 
 import jax
@@ -318,6 +319,13 @@ pack_fn = jax.jit(_pack)
 frame_fn = jax.jit(_frame, static_argnames=("h", "w"))
 
 
+@functools.lru_cache(maxsize=4)
+def _no_displacement(n: int, dtype: str) -> jax.Array:
+    """The first frame's latest-seed displacements (n, 2) of zeros (no previous B-frame): one immutable
+    device array per frame size, not a new one per interval (a jnp.zeros dispatch costs ~0.1-0.3 ms)."""
+    return jnp.zeros((n, 2), dtype)
+
+
 class _IntervalCall:
     """All B-frames of an interval: the buffers packed once (``pack_fn``), then one ``frame_fn`` call per
     alpha, the latest-seed displacements passed from frame to frame as device arrays (no host round trip
@@ -335,7 +343,7 @@ class _IntervalCall:
     def __call__(self, rgb0, z0, vf, rgb1, z1, vb, alphas, scales_f, scales_b, params: SearchParams) -> IntervalOut:
         h, w = np.shape(z0)
         buf = pack_fn(rgb0, z0, vf, rgb1, z1, vb)
-        disp_f = disp_b = jnp.zeros((h * w, 2), jnp.result_type(rgb0))
+        disp_f = disp_b = _no_displacement(int(h * w), jnp.result_type(rgb0).name)
         outs = []
         for a, sf, sb in zip(np.asarray(alphas, np.float32), np.asarray(scales_f, np.float32),
                              np.asarray(scales_b, np.float32)):

@@ -75,11 +75,14 @@ def state_at(motion: Motion, u: float, pivot=None) -> State:
 def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
     """Move the scene's objects and light to ``state``; returns all object poses (K, 4, 4).
 
-    ``state.poses`` may name an object or its movable unit (an instance moves all its shapes)."""
+    ``state.poses`` may name an object or its movable unit (an instance moves all its shapes). A unit
+    already at exactly its wanted pose is left alone (an exact comparison: ``np.allclose`` per unit cost
+    ~0.2 ms per state, paid by every I-frame and every re-rendered B-frame)."""
     wanted = {scene.handle_of(oid): np.asarray(M, np.float64) for oid, M in state.poses.items()}
+    rest = np.eye(4)
     for handle, ks in scene._handles.items():
-        M = wanted.get(handle, np.eye(4))
-        if not np.allclose(scene.poses[ks[0]], M):
+        M = wanted.get(handle, rest)
+        if not np.array_equal(scene.poses[ks[0]], M):
             scene.set_pose(handle, M)
     scene.set_light(state.light)
     return scene.poses.copy()
