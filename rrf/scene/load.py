@@ -296,6 +296,22 @@ def _find_point_light(scene, source: str):
     return points[0]
 
 
+def _keep_written(params, light_key: str, rest: dict) -> None:
+    """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
+    position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
+    ``SceneParameters.update`` schedules every parameter it holds on each call, ~0.4 ms per update on
+    a built-in room's 46, paid by every I-frame and every re-rendered B-frame."""
+    keys = [f"{light_key}.position", f"{light_key}.intensity.value"]
+    for entry in rest.values():
+        prefix = entry[-1]
+        if entry[0] == "mesh":
+            keys += [f"{prefix}.vertex_positions"] + ([f"{prefix}.vertex_normals"] if entry[2] is not None else [])
+        else:
+            keys.append(f"{prefix}.to_world")
+    params.update()  # settles the reads made while loading (each read registers its key for the next update)
+    params.keep([re.escape(k) + "$" for k in keys])
+
+
 def _light_param_key(params) -> str:
     keys = [k[: -len(".position")] for k in params.keys() if k.endswith(".position") and not k.startswith("sensor")]
     for k in keys:
@@ -422,6 +438,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
             rest[o.handle] = ("to_world", np.array(params[f"{key}.to_world"].matrix, np.float64).reshape(4, 4), key)
     intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
     position = np.array(params[light_key + ".position"], np.float64).ravel()
+    _keep_written(params, light_key, rest)
     ls = LoadedScene(
         name=name if name != "xml" else os.path.splitext(os.path.basename(path))[0],
         mi_scene=scene,

@@ -218,6 +218,9 @@ def rest(scene: LoadedScene) -> None:
         scene.set_pose(r.object_id, np.eye(4))
 
 
+_REST = np.eye(4)
+
+
 def localize(scene: LoadedScene, g):
     """The G-buffer with the position and normal of every declared object's pixels in its rest frame
     (other pixels unchanged); the same G-buffer for a static scene."""
@@ -229,7 +232,7 @@ def localize(scene: LoadedScene, g):
     for r in m.values():
         ks = scene._handles[scene.handle_of(r.object_id)]
         M = scene.poses[ks[0]]
-        if np.allclose(M, np.eye(4)):
+        if np.array_equal(M, _REST):  # exactly at rest (as apply_state leaves it): nothing to undo
             continue
         rows = np.flatnonzero(oid == ks[0]) if len(ks) == 1 else np.flatnonzero(np.isin(oid, ks))  # integer rows: cheaper than a mask
         R = M[:3, :3]
