@@ -49,7 +49,7 @@ class BFrame(NamedTuple):
     fail: np.ndarray  # (H, W) bool
     fail_fraction: float
     ms: float  # reproject_ms + fallback_ms
-    reproject_ms: float  # this frame's share of the compiled interval call (call time / (n - 1)), transfer included
+    reproject_ms: float  # this frame's share of the interval's reprojection (checks, transfers, compiled call) / (n - 1)
     fallback_ms: float
     source: np.ndarray  # (H, W) int32, blend.BLEND_FORWARD ... blend.FAILED
     extra_fraction: float = 0.0  # pixels that ran the extra seeds (reproject.kernel.extra_pass)
@@ -120,16 +120,22 @@ def _apply_fallback(fallback: Fallback, rgb: np.ndarray, fail: np.ndarray, alpha
     return out, (time.perf_counter() - t0) * 1e3
 
 
-def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool):
-    """All frames at ``alphas`` (reproject.kernel.interval_fn), moved to the host; (host arrays, ms of call + transfer)."""
-    dev = jax.device_put(list(arrs), may_alias=False)  # one call, copied (0.3-0.5 ms against 1.2-1.4 for six asarray at 192x192)
+def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool, host_ms: float = 0.0):
+    """All frames at ``alphas`` (reproject.kernel.interval_fn), moved to the host; (host arrays, ms):
+    the buffers' transfer to the device, the call and the results' transfer, plus ``host_ms`` (the
+    caller's checks of its inputs), so the B-frames' reported time is all of their reprojection's host
+    and device work (``warmup``: one untimed call first, so compilation is excluded)."""
     sf, sb = latest_scales(alphas)
-    args = (*dev, np.asarray(alphas, np.float32), sf, sb, params)
+
+    def call():
+        dev = jax.device_put(list(arrs), may_alias=False)  # one call, copied (0.3-0.5 ms against 1.2-1.4 for six asarray at 192x192)
+        return interval_fn(*dev, np.asarray(alphas, np.float32), sf, sb, params)
+
     if warmup:
-        jax.block_until_ready(interval_fn(*args))
+        jax.block_until_ready(call())
     t0 = time.perf_counter()
-    out = jax.device_get(interval_fn(*args))
-    return out, (time.perf_counter() - t0) * 1e3
+    out = jax.device_get(call())
+    return out, (time.perf_counter() - t0) * 1e3 + host_ms
 
 
 def _check_image(img, rgb: np.ndarray, fail: np.ndarray) -> np.ndarray:
@@ -189,9 +195,10 @@ def reproject_alpha(prev: FrameBuffers, next: FrameBuffers, alpha: float, params
     a = float(alpha)
     if not (0.0 <= a <= 1.0):
         raise ValueError(f"alpha must lie in [0, 1], got {alpha!r}")
+    t0 = time.perf_counter()
     arrs = check_pair(prev, next)
     _check_fallback(fallback)
-    out, ms = _run(arrs, [a], params, warmup=False)
+    out, ms = _run(arrs, [a], params, warmup=False, host_ms=(time.perf_counter() - t0) * 1e3)
     return _frames(out, [a], ms, fallback, arrs[1].size)[0]._replace(k=None)
 
 
@@ -206,19 +213,22 @@ def interpolate(prev: FrameBuffers, next: FrameBuffers, n: int, params: SearchPa
 
     All frames come from reproject.kernel.interval_fn (the buffers packed once, then one call of one
     compiled B-frame program per alpha; latest-frame seeds chain through k = 1, 2, ...: frame k reuses
-    frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the call's time (up to
-    the results on the host) / (n - 1); a callable ``fallback`` is then called per frame with failed pixels and its time is
+    frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the time of the inputs'
+    checks, the buffers' transfer, the call and the results' transfer, / (n - 1); a callable ``fallback``
+    is then called per frame with failed pixels and its time, the composite of its pixels included, is
     added to that frame's ``ms``. ``batch=True`` (kept for callers of the former vmapped path) needs
     params.latest = False and runs the same call. ``warmup`` runs the compiled function once before
     timing, so ms excludes compilation. Raises ValueError on bad input (one line).
     """
+    t0 = time.perf_counter()
     n = check_n(n)
     arrs = check_pair(prev, next)
     _check_fallback(fallback)
+    checks_ms = (time.perf_counter() - t0) * 1e3
     if n == 1:
         return []
     if batch and params.latest:
         raise ValueError("batch=True cannot chain latest-frame seeds; use SearchParams(latest=False)")
     alphas = [k / n for k in range(1, n)]
-    out, ms = _run(arrs, alphas, params, warmup)
+    out, ms = _run(arrs, alphas, params, warmup, host_ms=checks_ms)
     return _frames(out, alphas, ms / len(alphas), fallback, arrs[1].size)
