@@ -29,6 +29,11 @@ scene:
 # 2.02x -> 1.33x that of RRF every frame (a re-render call in nearly every B-frame). The report shows both modes from
 # one run (animate.compare_fast; its silhouettes rule animate.fast_silhouettes, default mix);
 # reproject.silhouettes=mix reproject.color_tol=0 shows the fast one.
+# Colours are read at the nearest texel, not bilinearly (the library's default): with the rules handing the
+# edges to the renderer, bilinear lookups only blur the I-frames' texels (2026-12-22, README "Nearest colour
+# lookups in the main job"; B relMSE / RRF renders', bilinear -> nearest: cornell_box 1.23x -> 1.14x,
+# textured_room 2.13x -> 1.47x, the held-out glossy_room 1.05x -> 1.00x).
 reproject:
   silhouettes: reject
   color_tol: 0.3
+  color_filter: nearest
