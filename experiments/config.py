@@ -151,6 +151,9 @@ class TrainConfig:
     iterations: int = 1500  # Adam steps per partition round, or LM iterations
     learning_rate: float = 1e-2
     max_samples_per_leaf: int = 4096
+    # Relative loss: a warm-started leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s its
+    # start network's luminance there (rrf.model.ensemble.FitConfig); 0: plain MSE. README, "A relative loss".
+    relative_floor: float = 0.3
 
 
 def _reproject_config():

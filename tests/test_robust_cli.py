@@ -132,6 +132,8 @@ def _cases(t: Path, f: Path) -> dict:
         "train_bad_attribute": ("train_rrf", [*train, "model.attributes=[position,colour]"], "unknown attribute"),
         "train_bad_fov_range": ("train_rrf", [*train, "scene.fov_range=[50,10]"], "scene.fov_range must satisfy 0 < lo <= hi < 180"),
         "train_zero_width": ("train_rrf", [*train, "model.hidden=[0]"], "model sizes must be lists of positive widths"),
+        "train_negative_relative_floor": ("train_rrf", [*train, "train.relative_floor=-0.5"],
+                                          "train.relative_floor must be >= 0 (0: plain MSE), got -0.5"),
         "train_bad_optimizer": ("train_rrf", [*train, "train.optimizer=sgd"], "bad value for train.optimizer: Invalid value 'sgd', expected one of [adam, lm]"),
         # --- render_rrf
         "render_unknown_key": ("render_rrf", [*render, f"run_dir={t / 'run'}", "render.bogus=1"], "unknown config key 'render.bogus'"),

@@ -236,3 +236,57 @@ def test_adam_fit_deterministic_and_size_growth(step_fit):
     m, rep = ensemble.fit_rrf(X, Y, Xv, Yv, att, hidden=[(6,), (1,)], max_leaves=1, optimizer="lm",
                               lm_iterations=40, error_threshold=0.08, progress=False, return_report=True)
     assert rep["candidates"] == [[1], [6]] and m.hidden == (6,) and rep["passed"]
+
+
+def _wide_range_data(n, seed, noise=0.0):
+    """Radiance over two decades inside one box (0.02 .. ~4), optionally with relative noise."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+    nrm = np.tile(np.array([[0, 1, 0]], np.float32), (n, 1))
+    y = 0.02 + 0.5 * (1 + pos[:, :1]) ** 3 * (1 + 0.2 * np.sin(2 * pos[:, 1:2]))
+    y = y * (1 + noise * rng.normal(size=y.shape))
+    return np.concatenate([pos, nrm], 1), np.concatenate([y, 0.8 * y, 0.5 * y], 1).astype(np.float32)
+
+
+REL_KW = dict(hidden=(6,), optimizer="adam", adam_steps=400, error_threshold=1e-4, max_leaves=2, min_samples=40,
+              bounds=([-1, -1, -1], [1, 1, 1]), progress=False, return_report=True)
+
+
+def test_relative_floor_weights_come_from_the_start_network(monkeypatch):
+    """The children's sample weights equal 1 / (s^2 + (floor * mean s)^2), normalised to mean 1, with s the
+    luminance the parent model (after round 0) predicts at each child's samples; the root trains unweighted."""
+    from rrf.model import train
+
+    X, Y = _wide_range_data(1200, 0)
+    Xv, Yv = _wide_range_data(400, 1)
+    att = (("position", 3), ("normal", 3))
+    seen, rounds = [], {}
+    real = train.pad_leaves
+    monkeypatch.setattr(train, "pad_leaves", lambda Xs, Ys, **kw: seen.append(kw["Ws"]) or real(Xs, Ys, **kw))
+    ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, on_round=lambda m, i: rounds.setdefault(i["round"], m),
+                     **REL_KW)
+    assert len(seen) == 2 and np.all(seen[0][0] == 1.0)
+    root, two = rounds[0], rounds[1]
+    llo, lhi = two.tree.leaf_boxes()
+    for l, w in enumerate(seen[1][:2]):
+        elo, ehi = partition.expand_boxes(llo[l], lhi[l], 0.1, 2e-6)
+        inside = X[partition.in_box(X[:, :3], elo, ehi)]
+        s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0).mean(-1)
+        ref = 1 / (s ** 2 + (0.3 * s.mean()) ** 2)
+        np.testing.assert_allclose(w, ref / ref.mean(), rtol=2e-3)
+
+
+def test_relative_floor_lowers_the_relative_error_of_dim_samples():
+    """Two decades of radiance with 5 % relative noise: weighting by the start's luminance lowers the
+    held-out relative error where the radiance is dim, against the plain MSE fit of the same budget."""
+    X, Y = _wide_range_data(3000, 2, noise=0.05)
+    Xv, Yv = _wide_range_data(800, 3, noise=0.05)
+    Xt, Yt = _wide_range_data(2000, 4)
+    att = (("position", 3), ("normal", 3))
+    dim = Yt[:, 0] < 0.2
+    err = {}
+    for f in (0.0, 0.3):
+        m, _ = ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=f, **REL_KW)
+        p = np.asarray(ensemble.predict_gather(m, Xt))
+        err[f] = float(np.mean(np.abs(p[dim] - Yt[dim]) / Yt[dim]))
+    assert dim.mean() > 0.2 and err[0.3] < 0.7 * err[0.0], err

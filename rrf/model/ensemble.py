@@ -547,6 +547,9 @@ class FitConfig:
       lm_iterations: LM iterations per round; lm_kwargs: further ``train.lm_train`` keywords.
       adam_steps, adam_lr, adam_batch: Adam steps per round, learning rate (normalised output
         units), minibatch size (None: full batch).
+      relative_floor: 0: every sample weighs alike (MSE in the leaf's output units); > 0: a warm-started
+        leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s the start network's
+        predicted luminance there (a relative error, its denominator free of the sample's own noise).
     Partitioning:
       error_threshold: a leaf whose rel_l2 exceeds it is split (0.05 = 5 %).
       noise_factor: a leaf whose validation rel_l2 is at most this factor times its noise floor
@@ -588,6 +591,7 @@ class FitConfig:
     adam_steps: int = 2000
     adam_lr: float = 1e-2
     adam_batch: int | None = None
+    relative_floor: float = 0.0
     warm_start: bool = True
     keep_better: bool = True
     bounds: tuple | None = None
@@ -605,6 +609,8 @@ class FitConfig:
             raise ValueError(f"hidden must be a list of widths or of width lists, got {self.hidden!r}")
         if not (np.isfinite(self.noise_factor) and self.noise_factor >= 0):
             raise ValueError(f"noise_factor must be >= 0 (0: off), got {self.noise_factor}")
+        if not (np.isfinite(self.relative_floor) and self.relative_floor >= 0):
+            raise ValueError(f"relative_floor must be >= 0 (0: plain MSE), got {self.relative_floor}")
         object.__setattr__(self, "lm_kwargs", dict(self.lm_kwargs or {}))
 
     def candidates(self) -> list[tuple[int, ...]]:
@@ -615,8 +621,10 @@ class FitConfig:
         return [tuple(int(u) for u in c) for c in h]
 
     def fit_key(self) -> dict:
-        """The fields that decide the fitted model (all but ``devices``), for cache and resume keys."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "devices"}
+        """The fields that decide the fitted model (all but ``devices``), for cache and resume keys;
+        ``relative_floor`` only when set (keys of fits made before it existed stay valid)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name != "devices" and not (f.name == "relative_floor" and self.relative_floor == 0.0)}
 
 
 def _take(params, i):
@@ -716,7 +724,12 @@ class _AdaptiveFit:
             init = mlp.reparametrize(pl[0], ps / s, (c - pc) * ps, pos_ / os, (pm - om) / os)
         else:
             init = mlp.init(jax.random.fold_in(self.k_init, node), self.D, self.hidden)
-        return x, y, (c, s, om, os), init
+        w = None
+        if cfg.relative_floor > 0 and cfg.warm_start and pl is not None:
+            lum = np.maximum(np.asarray(mlp.apply(init, x), np.float64) * os + om, 0.0).mean(-1)
+            w = 1.0 / (lum ** 2 + (cfg.relative_floor * max(lum.mean(), 1e-12)) ** 2)
+            w = (w / w.mean()).astype(np.float32)
+        return x, y, (c, s, om, os), init, w
 
     def train_new_leaves(self) -> tuple[float, int, list]:
         """Train the leaves of ``to_train`` together (vmapped or sharded); returns (train seconds,
@@ -726,15 +739,16 @@ class _AdaptiveFit:
             return 0.0, 0, []
         t0 = time.perf_counter()
         llo, lhi = self.tree.leaf_boxes()
-        Xs, Ys, new_norms, inits = [], [], [], []
+        Xs, Ys, Ws, new_norms, inits = [], [], [], [], []
         for l in to_train:
-            x, y, norm, init = self._leaf_problem(l, llo, lhi)
+            x, y, norm, init, w = self._leaf_problem(l, llo, lhi)
             Xs.append(x)
             Ys.append(y)
+            Ws.append(np.ones(len(x), np.float32) if w is None else w)
             new_norms.append(norm)
             inits.append(init)
         Lt = train.round_up(len(to_train), minimum=1)
-        data = train.pad_leaves(Xs, Ys, num_leaves=Lt)
+        data = train.pad_leaves(Xs, Ys, num_leaves=Lt, Ws=Ws)
         p0 = jax.tree_util.tree_map(jnp.asarray, _stack(inits + [inits[0]] * (Lt - len(to_train))))
         t1 = time.perf_counter()
         self.timings["data_s"] += t1 - t0

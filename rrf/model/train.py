@@ -69,9 +69,10 @@ def round_up(n: int, minimum: int = 8, bits: int = 3) -> int:
 
 
 def pad_leaves(Xs: Sequence[np.ndarray], Ys: Sequence[np.ndarray], capacity: int | None = None,
-               num_leaves: int | None = None) -> LeafData:
+               num_leaves: int | None = None, Ws: Sequence[np.ndarray] | None = None) -> LeafData:
     """Pad per-leaf arrays (n_l, D), (n_l, 3) to (L, C, .). C defaults to round_up(max n_l);
-    ``num_leaves`` > len(Xs) appends empty (all-weight-0) leaves."""
+    ``num_leaves`` > len(Xs) appends empty (all-weight-0) leaves; ``Ws`` (n_l,) sample weights
+    (default 1)."""
     L = len(Xs) if num_leaves is None else int(num_leaves)
     counts = np.array([len(x) for x in Xs] + [0] * (L - len(Xs)), np.int32)
     D = Xs[0].shape[1]
@@ -83,7 +84,7 @@ def pad_leaves(Xs: Sequence[np.ndarray], Ys: Sequence[np.ndarray], capacity: int
     W = np.zeros((L, C), np.float32)
     for i, (x, y) in enumerate(zip(Xs, Ys)):
         n = len(x)
-        X[i, :n], Y[i, :n], W[i, :n] = x, y, 1.0
+        X[i, :n], Y[i, :n], W[i, :n] = x, y, 1.0 if Ws is None else Ws[i]
     return LeafData(X, Y, W, counts)
 
 
