@@ -53,7 +53,8 @@ def fit_options(cfg) -> ensemble.FitConfig:
             raise ValueError(f"model sizes must be lists of positive widths, got {h}")
     if not 0.0 < float(cfg.partition.error_threshold):
         raise ValueError(f"partition.error_threshold must be > 0, got {cfg.partition.error_threshold}")
-    if not 0.0 <= float(cfg.train.get("relative_floor", 0.0)) < float("inf"):
+    relative_floor = float(cfg.train.relative_floor)
+    if not 0.0 <= relative_floor < float("inf"):
         raise ValueError(f"train.relative_floor must be >= 0 (0: plain MSE), got {cfg.train.relative_floor}")
     if not 0.0 <= float(cfg.partition.noise_factor):
         raise ValueError(f"partition.noise_factor must be >= 0 (0: off), got {cfg.partition.noise_factor}")
@@ -70,7 +71,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         lm_iterations=int(cfg.train.iterations),
         adam_steps=int(cfg.train.iterations),
         adam_lr=float(cfg.train.learning_rate),
-        relative_floor=float(cfg.train.get("relative_floor", 0.0)),
+        relative_floor=relative_floor,
         seed=int(cfg.seed),
         devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
     )
