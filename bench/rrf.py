@@ -117,7 +117,7 @@ def frame_inputs(model: ensemble.RRFModel, gbuffer, lights) -> dict:
     X = jax.device_put(pixel_matrix(gbuffer, attrs))
     X_full = jax.device_put(pixel_matrix(gbuffer, model.attributes, L[0] if uses_light else None))
     leaf = partition.lookup(model.tree, X[:, :3]).block_until_ready()
-    col = features.slices(model.attributes)["light"].start if uses_light else -1
+    col = features.light_block(model.attributes)[0]
     X_frame = frame_matrix(gbuffer, attrs)  # on the device, what the renderer evaluates: every pixel, static shapes
     leaf_frame = np.asarray(partition.lookup(model.tree, X_frame[:, :3]))
     return {"X": X, "X_full": X_full, "leaf": leaf, "lights": L, "colors": np.ones_like(L), "light_col": col,

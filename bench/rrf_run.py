@@ -275,7 +275,7 @@ def optimizer_race(cfg, main_cfgs: dict, log) -> dict:
     spec = spec_from_config(c.data, int(c.seed), c.scene.get("fov_range"))
     tr = generate_split(scene, spec, "train", c.data.cache_dir, progress=False)
     va = generate_split(scene, spec, "val", c.data.cache_dir, progress=False)
-    att = choose_attributes(scene, tr, c.model.attributes)
+    att = choose_attributes(scene, tr, c.model.attributes, bool(c.model.to_light))
     X, Xv = design_matrix(tr, att), design_matrix(va, att)
     prob = bench.leaf_problem(X, tr.target, att, int(o.depth), int(o.max_samples_per_leaf), list(o.hidden),
                               seed=int(cfg.seed))

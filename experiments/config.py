@@ -127,6 +127,9 @@ class ModelConfig:
     # Sizes tried smallest first until the error target is met (empty: only ``hidden``).
     grow: List[List[int]] = field(default_factory=list)
     attributes: Optional[List[str]] = None  # None: chosen from the scene's data
+    # With attributes chosen from the data: wherever the light is an input, add the derived to_light
+    # (direction and log distance from the point to the light; rrf.model.features). README "Light-relative inputs".
+    to_light: bool = True
 
 
 @dataclass

@@ -36,7 +36,7 @@ def test_pose_attribute_widths_and_order():
     arrays = {"position": np.zeros((5, 3)), "normal": np.zeros((5, 3)), "light": np.random.rand(5, 3),
               "diffuse": np.random.rand(5, 3), "pose_b": np.random.rand(5, 4), "pose_a": np.random.rand(5, 4)}
     names = [n for n, _ in features.select_attributes(arrays, all_diffuse=True)]
-    assert names == ["position", "light", "normal", "diffuse", "pose_a", "pose_b"]
+    assert names == ["position", "light", "to_light", "normal", "diffuse", "pose_a", "pose_b"]
     arrays["pose_a"] = np.zeros((5, 4))  # a pose that never changes is dropped like a constant attribute
     assert "pose_a" not in [n for n, _ in features.select_attributes(arrays, all_diffuse=True)]
     with pytest.raises(ValueError, match="unknown attribute"):

@@ -58,8 +58,9 @@ def test_light_at_corners_faces_and_outside_the_light_box(rrf_setup):
     """Expectation: finite predictions everywhere; the error at the box's corners and faces is of
     the order of the error at its centre; outside the box it grows with the distance (reported,
     not bounded: the RRF only knows the lights it was trained with), and far away the prediction
-    stops changing: every input is clipped to 2 half-extents of its leaf box, so a light 1e3 and
-    1e30 units away give the same bits and a bounded output."""
+    stops changing: the light's position and log distance are clipped to 2 half-extents of the leaf
+    box and its direction (to_light) tends to a limit, so a light 1e6 and 1e30 units away give the
+    same output to float32 rounding and one 1e3 units away nearly so, all bounded."""
     scene, model, att = rrf_setup
     lo, hi = scene.light_box
     c, h = (lo + hi) / 2, (hi - lo) / 2
@@ -94,8 +95,8 @@ def test_light_at_corners_faces_and_outside_the_light_box(rrf_setup):
           f"out1.75 {noise['out1.75']:.4f}")
     assert all(np.isfinite(v) for v in err.values())
     assert max(inside) < 10 * err["centre"] + 0.5, err  # corners/faces: same order as the centre (measured <= 7x)
-    for dist in (1e6, 1e30):
-        np.testing.assert_array_equal(far[dist], far[1e3])  # saturated: clipped inputs
+    np.testing.assert_allclose(far[1e30], far[1e6], rtol=0, atol=1e-6)  # saturated: clipped inputs, limit direction
+    np.testing.assert_allclose(far[1e3], far[1e6], rtol=0, atol=5e-3)  # directions within ~1e-3 of the limit
     assert np.isfinite(far[1e30]).all()
 
 
@@ -108,14 +109,16 @@ def test_float32_accumulation_over_many_lights(rrf_setup):
     s = _view_data(scene, scene.light_box.mean(0), spp=1)
     Xwo = features.assemble(s, features.without(att, "light"))[::2]
     N = len(Xwo)
-    col = features.slices(att)["light"].start
+    col, derived = features.light_block(att)
     lo, hi = scene.light_box
     print(f"\nfloat32 sum over K lights vs float64 sum of the same terms, {N} pixels:")
     for K in (16, 256, 2048):
         L = (lo + rng.random((K, 3)) * (hi - lo)).astype(np.float32)
         C = rng.random((K, 3)).astype(np.float32)
         got = np.asarray(ensemble.predict_lights(model, Xwo, L, C), np.float64)
-        Xall = np.concatenate([np.repeat(Xwo[:, :col], K, 0), np.tile(L, (N, 1)), np.repeat(Xwo[:, col:], K, 0)], 1)
+        rows, lights = np.repeat(Xwo, K, 0), np.tile(L, (N, 1))
+        block = [lights, features.to_light(rows[:, :3], lights)] if derived else [lights]
+        Xall = np.concatenate([rows[:, :col], *block, rows[:, col:]], 1)
         phi = np.asarray(ensemble.predict_grouped(model, Xall), np.float64).reshape(N, K, 3)
         terms = phi * C[None].astype(np.float64)
         ref = terms.sum(1)

@@ -204,7 +204,7 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 
 # ----------------------------------------------------------------------------------- golden
 # Debug-preset metrics (``python -m experiments.train_rrf preset=debug scene=NAME``) computed once
-# (last with the relative loss, train.relative_floor 0.3) with the code of this commit on llvm_ad_rgb + JAX CPU (Adam, 20 steps per round). Structure and
+# (last with the derived to_light inputs, model.to_light) with the code of this commit on llvm_ad_rgb + JAX CPU (Adam, 20 steps per round). Structure and
 # sample counts must match exactly. relMSE values get rtol 2 %: the same machine reproduces them
 # bit for bit (test above); the tolerance only absorbs float reassociation between CPUs and
 # library builds (vector widths in Dr.Jit/XLA), which moves them by ~1e-5, while a real change
@@ -212,17 +212,19 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 # change of the debug preset, the data or the training defaults must update these numbers:
 # rerun the command and copy the keys below from its metrics.json.
 GOLDEN = {
-    "cornell_box": dict(attributes=["position", "light", "normal", "diffuse"], num_partitions=4, num_params=620,
-                        model_bytes=3280, samples={"train": 6414, "val": 1097, "test": 1102},
-                        val_relmse_indirect=0.17450607091265483, test_relmse_indirect=0.12231316775512709),
-    "cornell_glossy": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
-                           num_partitions=4, num_params=844, model_bytes=4400,
+    "cornell_box": dict(attributes=["position", "light", "to_light", "normal", "diffuse"], num_partitions=4,
+                        num_params=748, model_bytes=3920, samples={"train": 6414, "val": 1097, "test": 1102},
+                        val_relmse_indirect=0.13945540455187178, test_relmse_indirect=0.10069574895052572),
+    "cornell_glossy": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
+                                       "roughness"],
+                           num_partitions=4, num_params=972, model_bytes=5040,
                            samples={"train": 6414, "val": 1097, "test": 1102},
-                           val_relmse_indirect=0.1967512567467833, test_relmse_indirect=0.15761846886984382),
-    "textured_room": dict(attributes=["position", "view", "light", "normal", "diffuse", "specular", "roughness"],
-                          num_partitions=4, num_params=844, model_bytes=4400,
+                           val_relmse_indirect=0.1873017534450147, test_relmse_indirect=0.15048359137261869),
+    "textured_room": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
+                                      "roughness"],
+                          num_partitions=4, num_params=972, model_bytes=5040,
                           samples={"train": 6142, "val": 1066, "test": 1038},
-                          val_relmse_indirect=0.10035843809411057, test_relmse_indirect=0.10090922432731174),
+                          val_relmse_indirect=0.10034852371867492, test_relmse_indirect=0.08516175978578253),
 }
 RTOL = 0.02
 

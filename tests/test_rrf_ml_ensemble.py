@@ -12,15 +12,15 @@ from rrf.model import checkpoint, ensemble, features, mlp, partition
 ATT = (("position", 3), ("light", 3), ("normal", 3))
 
 
-def _random_model(seed=0, depth=3, hidden=(6,)):
+def _random_model(seed=0, depth=3, hidden=(6,), att=ATT):
     rng = np.random.default_rng(seed)
     tree = partition.uniform_tree([-1, -1, -1], [1, 1, 1], depth)
-    L, D = tree.num_leaves, features.total_width(ATT)
+    L, D = tree.num_leaves, features.total_width(att)
     params = mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, hidden)
     params = jax.tree_util.tree_map(lambda a: np.asarray(a) + 0.1 * rng.normal(size=a.shape).astype(np.float32), params)
     f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
     return ensemble.RRFModel(tree, params, f(-0.5, 0.5, (L, D)), f(0.5, 2.0, (L, D)), f(0, 1, (L, 3)),
-                             f(0.5, 1.5, (L,)), ATT, hidden, 2.0)
+                             f(0.5, 1.5, (L,)), tuple(att), hidden, 2.0)
 
 
 def _points(n, seed=1):
@@ -59,6 +59,44 @@ def test_several_lights_equal_sum_of_single_lights():
     direct = sum(C[k] * np.asarray(ensemble.predict_gather(m, np.concatenate(
         [Xwo[:, :3], np.tile(P[k], (300, 1)), Xwo[:, 3:]], 1))) for k in range(3))
     np.testing.assert_allclose(got, direct, rtol=1e-5, atol=1e-5)
+
+
+ATT_TO_LIGHT = (("position", 3), ("light", 3), ("to_light", 4), ("normal", 3))
+
+
+def test_to_light_columns_derived_per_light_in_the_kernel():
+    """A model with the derived to_light inputs: the renderer's path (X without the light block, the
+    kernel inserting light k and deriving to_light from the positions) against complete rows built on
+    the host (features.assemble) through the plain gather, for each of three lights; and the host
+    columns against their definition (unit direction toward the light, log distance) in float64."""
+    m = _random_model(4, att=ATT_TO_LIGHT)
+    X = _points(300, 5)
+    pos, nrm = X[:, :3], X[:, 6:9]
+    P = np.array([[0.2, 0.9, -0.3], [-0.5, 0.1, 0.4], [0.0, -0.7, 0.8]], np.float32)
+    C = np.array([[1.0, 0.5, 0.2], [0.3, 0.3, 1.0], [2.0, 2.0, 2.0]], np.float32)
+    Xwo = features.assemble({"position": pos, "normal": nrm}, features.without(ATT_TO_LIGHT, "light"))
+    assert Xwo.shape == (300, 6)
+    got = np.asarray(ensemble.predict_lights(m, Xwo, P, C))
+    want = np.zeros((300, 3))
+    for k in range(3):
+        full = features.assemble({"position": pos, "light": np.tile(P[k], (300, 1)), "normal": nrm}, ATT_TO_LIGHT)
+        d = P[k].astype(np.float64) - pos.astype(np.float64)
+        r = np.linalg.norm(d, axis=1, keepdims=True)
+        np.testing.assert_allclose(full[:, 6:10], np.concatenate([d / r, np.log(r)], 1), rtol=1e-5, atol=1e-6)
+        want += C[k] * np.asarray(ensemble.predict_gather(m, full))
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="to_light.*derived"):
+        features.as_attributes([("position", 3), ("to_light", 4), ("normal", 3)])
+
+
+def test_to_light_follows_the_light_in_the_chosen_attributes():
+    rng = np.random.default_rng(0)
+    arrays = {"position": rng.normal(size=(50, 3)), "light": rng.normal(size=(50, 3)),
+              "normal": rng.normal(size=(50, 3)), "diffuse": rng.uniform(size=(50, 3))}
+    assert [n for n, _ in features.select_attributes(arrays)] == ["position", "light", "to_light", "normal", "diffuse"]
+    assert "to_light" not in dict(features.select_attributes(arrays, to_light=False))
+    fixed = dict(arrays, light=np.tile([[0.0, 1.0, 0.0]], (50, 1)))  # a fixed light: neither is an input
+    assert [n for n, _ in features.select_attributes(fixed)] == ["position", "normal", "diffuse"]
 
 
 def _step_data(n, seed):

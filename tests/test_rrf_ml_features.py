@@ -22,8 +22,9 @@ def _arrays(n=50, seed=0, diffuse_only=False, fixed_light=False):
 
 def test_registry_order_and_widths():
     assert features.NAMES[0] == "position"
-    assert features.total_width(features.ATTRIBUTES) == 19
-    assert features.slices(features.ATTRIBUTES)["roughness"] == slice(18, 19)
+    assert features.total_width(features.ATTRIBUTES) == 23
+    assert features.slices(features.ATTRIBUTES)["roughness"] == slice(22, 23)
+    assert features.light_block(features.ATTRIBUTES) == (6, True)
 
 
 def test_select_drops_view_for_diffuse_constant_params_and_fixed_light():
@@ -31,7 +32,7 @@ def test_select_drops_view_for_diffuse_constant_params_and_fixed_light():
     assert [n for n, _ in sel] == ["position", "normal", "diffuse"]
     sel = features.select_attributes(_arrays())
     # roughness constant -> dropped; normal constant but always kept
-    assert [n for n, _ in sel] == ["position", "view", "light", "normal", "diffuse", "specular"]
+    assert [n for n, _ in sel] == ["position", "view", "light", "to_light", "normal", "diffuse", "specular"]
     sel = features.select_attributes(_arrays(), all_diffuse=True)
     assert "view" not in dict(sel) and "specular" not in dict(sel)
 
@@ -52,8 +53,9 @@ def test_assemble_split_roundtrip_and_errors():
     X = features.assemble(arr, att)
     assert X.dtype == np.float32 and X.shape == (50, features.total_width(att))
     back = features.split(X, att)
+    full = features.with_derived(arr)  # to_light is derived, not in the arrays
     for n, _ in att:
-        np.testing.assert_array_equal(back[n], arr[n])
+        np.testing.assert_array_equal(back[n], full[n])
     with pytest.raises(ValueError, match="bogus"):
         features.as_attributes(["position", "bogus"])
     with pytest.raises(ValueError, match="first"):

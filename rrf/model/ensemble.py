@@ -258,7 +258,9 @@ def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors
     """Gather X into (n_tiles, D, tile) buckets (src), batched per-tile MLP; the slot outputs
     (n_tiles * tile, 3) (empty and skipped slots 0).
     light_col < 0: X is complete. Otherwise X lacks the light columns, which are inserted at
-    column ``light_col`` for each light k and the outputs summed with weights colors[k].
+    column ``light_col`` for each light k and the outputs summed with weights colors[k]; when the
+    networks take 7 columns more than X (``to_light`` follows the light), the 4 derived columns are
+    computed there from the positions and light k (:func:`features.to_light`).
 
     The tiles go through the network ``chunk`` tiles at a time (lax.map, ~CHUNK_SAMPLES
     samples), so each layer's activations stay in cache instead of streaming the whole frame's
@@ -270,6 +272,9 @@ def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors
     N, D = X.shape
     n_tiles = tile_leaf.shape[0]
     tile = src.shape[0] // n_tiles
+    if light_col >= 0 and c.shape[1] - D not in (3, 3 + features.WIDTHS["to_light"]):
+        raise ValueError(f"X has {D} columns without the light, the networks take {c.shape[1]}")
+    derived = light_col >= 0 and c.shape[1] - D == 3 + features.WIDTHS["to_light"]
 
     def net(xb, tl):
         cc, ss = c[tl][:, :, None], s[tl][:, :, None]
@@ -283,8 +288,10 @@ def _tile_outputs(params, c, s, m, os, src, tile_leaf, n_used, X, lights, colors
 
         def body(acc, lc):
             lp, col = lc
-            lb = jnp.broadcast_to(lp[None, :, None], (chunk, 3, tile))
-            x = jnp.concatenate([xb[:, :light_col], lb, xb[:, light_col:]], axis=1)
+            block = [jnp.broadcast_to(lp[None, :, None], (chunk, 3, tile))]
+            if derived:  # to_light after the light: from the positions (always columns 0:3) and lp
+                block.append(features.to_light(xb[:, 0:3], lp[None, :, None], xp=jnp, axis=1))
+            x = jnp.concatenate([xb[:, :light_col], *block, xb[:, light_col:]], axis=1)
             return acc + run(x) * col[None, :, None], None
 
         acc, _ = jax.lax.scan(body, jnp.zeros((chunk, 3, tile), X.dtype), (lights, colors))
@@ -511,17 +518,19 @@ def predict_lights(model: RRFModel, X_without_light, light_positions, light_colo
                    tile: int | None = None) -> jax.Array:
     """Indirect radiance (N, 3) for K point lights: sum_k colors[k] * Phi(x with light k).
 
-    X_without_light has the columns of ``features.without(model.attributes, "light")``;
+    X_without_light has the columns of ``features.without(model.attributes, "light")`` (no
+    ``to_light`` either: the kernel derives it per light);
     light_positions (K, 3) world units; light_colors (K, 3) RGB intensity relative to the unit
     white light the model was trained with.
     """
     names = [n for n, _ in model.attributes]
     if "light" not in names:
         raise ValueError("model has no 'light' attribute (trained for a fixed light); use predict_grouped")
-    col = features.slices(model.attributes)["light"].start
+    col, _ = features.light_block(model.attributes)
     X = jnp.asarray(X_without_light, jnp.float32)
-    if X.shape[1] != model.in_dim - 3:
-        raise ValueError(f"X_without_light has {X.shape[1]} columns, expected {model.in_dim - 3}")
+    want = features.total_width(features.without(model.attributes, "light"))
+    if X.shape[1] != want:
+        raise ValueError(f"X_without_light has {X.shape[1]} columns, expected {want}")
     lights = jnp.asarray(light_positions, jnp.float32).reshape(-1, 3)
     colors = jnp.asarray(light_colors, jnp.float32).reshape(-1, 3)
     if lights.shape != colors.shape:

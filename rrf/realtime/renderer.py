@@ -42,13 +42,16 @@ class RenderedFrame(NamedTuple):
 
 def pixel_matrix(g: GBuffer, attributes, light: np.ndarray | None = None) -> np.ndarray:
     """X (N_hit, D) float32 of the hit pixels in the column layout of ``attributes`` (light columns,
-    if any, set to ``light``): one integer gather per attribute straight into X (~4x faster for a 512x512
-    frame than building per-attribute arrays and ``features.assemble``)."""
+    if any, set to ``light``, and ``to_light`` derived from it): one integer gather per attribute
+    straight into X (~4x faster for a 512x512 frame than building per-attribute arrays and
+    ``features.assemble``)."""
     idx = np.flatnonzero(g.hit.reshape(-1))
     X = np.empty((idx.size, features.total_width(attributes)), np.float32)
     for name, sl in features.slices(attributes).items():
         if name == "light":
             X[:, sl] = np.asarray(light, np.float32).reshape(1, 3)
+        elif name == "to_light":  # derived: after position (always first) is in place
+            X[:, sl] = features.to_light(X[:, :3], np.asarray(light, np.float32).reshape(1, 3))
         else:
             X[:, sl] = np.take(getattr(g, name).reshape(-1, sl.stop - sl.start), idx, axis=0)
     return X
@@ -329,7 +332,7 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
             leaf = np.asarray(leaf)
         t3 = time.perf_counter()
         if uses_light:
-            col = features.slices(model.attributes)["light"].start
+            col, _ = features.light_block(model.attributes)
             indirect = predict_frame(model, X, leaf, hit, L, C, col, pairs=pairs)
         else:
             indirect = predict_frame(model, X, leaf, hit, pairs=pairs) * C[0].astype(np.float32)

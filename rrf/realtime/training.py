@@ -35,9 +35,10 @@ def design_matrix(ds: Dataset, attributes) -> np.ndarray:
     return features.assemble(ds.arrays, attributes).astype(np.float32)
 
 
-def choose_attributes(scene: LoadedScene, train: Dataset, override=None):
-    """The scene's input attributes: from the data and materials, or the validated override."""
-    return features.select_attributes(train.arrays, override, all_diffuse=scene.all_diffuse)
+def choose_attributes(scene: LoadedScene, train: Dataset, override=None, to_light: bool = True):
+    """The scene's input attributes: from the data and materials (with the derived ``to_light``
+    wherever the light is an input, unless ``to_light`` is False), or the validated override."""
+    return features.select_attributes(train.arrays, override, all_diffuse=scene.all_diffuse, to_light=to_light)
 
 
 def _config_hash(obj) -> str:
@@ -135,7 +136,7 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     for s, ds in splits.items():
         if ds.size == 0:
             raise ValueError(f"the {s} views see no surface: check scene.camera_box and scene.target_box")
-    attributes = choose_attributes(scene, splits["train"], cfg.model.attributes)
+    attributes = choose_attributes(scene, splits["train"], cfg.model.attributes, bool(cfg.model.to_light))
     X = {s: design_matrix(ds, attributes) for s, ds in splits.items()}
 
     state_key = _config_hash({"scene": scene.fingerprint, "data": spec.__dict__, "fit": fit_cfg.fit_key(),
