@@ -66,7 +66,7 @@ def to_light(position, light, xp=np, axis: int = -1):
 
 
 def with_derived(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``arrays`` plus every derived attribute (DERIVED) whose sources it holds and it lacks."""
+    """``arrays`` plus ``to_light`` (the one entry of DERIVED) when it holds position and light and lacks it."""
     out = dict(arrays)
     if "to_light" not in out and "position" in out and "light" in out:
         out["to_light"] = to_light(np.asarray(out["position"], np.float32).reshape(-1, 3),
