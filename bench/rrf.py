@@ -271,12 +271,14 @@ def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: t
     }
 
 
-def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tuple[int, int]) -> list:
+def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tuple[int, int],
+                      cache_dir: str | None = None) -> list:
     """Per user-like configuration (light, camera, fov): a ``pt_spp`` path-traced frame and a
     ``reference_spp`` pixel-centre reference (``render_reference``, independent seeds ``seeds[0] + k``,
     ``seeds[1] + k``), as [(pt, reference), ...]; they do not depend on the model, so several models
-    can be scored on the same frames."""
-    from rrf.scene.reference import render_reference
+    can be scored on the same frames, and with ``cache_dir`` they are read from an earlier run's
+    files (``rrf.scene.reference_cache``)."""
+    from rrf.scene.reference_cache import cached_reference
 
     if reference_spp <= pt_spp:
         raise ValueError(f"bench.user_split.reference_spp ({reference_spp}) must exceed pt_spp ({pt_spp})")
@@ -285,8 +287,8 @@ def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tupl
     try:
         for k, v in enumerate(views):
             scene.set_light(v.light)
-            out.append((render_reference(scene, v.camera, int(pt_spp), seed=int(seeds[0]) + k),
-                        render_reference(scene, v.camera, int(reference_spp), seed=int(seeds[1]) + k)))
+            out.append((cached_reference(scene, v.camera, int(pt_spp), int(seeds[0]) + k, cache_dir)[0],
+                        cached_reference(scene, v.camera, int(reference_spp), int(seeds[1]) + k, cache_dir)[0]))
     finally:
         scene.set_light(before)
     return out
@@ -313,10 +315,18 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> t
             "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
             "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
             "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
+            "reference_noise_est": reference_noise_estimate(metrics.relmse(pt.indirect, ref.indirect), pt.spp, ref.spp),
             "rrf_ms": float(fr.times_ms["total"]), "pt_seconds": float(pt.seconds), "reference_seconds": float(ref.seconds),
         })
         images.append((fr.indirect, pt.indirect, ref.indirect))
     return user_split_summary(rows, int(frames[0][0].spp), int(frames[0][1].spp)), images
+
+
+def reference_noise_estimate(pt_relmse: float, pt_spp: int, reference_spp: int) -> float:
+    """The reference's own share of the relMSE measured against it: both are unbiased path tracers of
+    one scene, so pt_relmse ~ k / pt_spp + k / reference_spp and the reference's share is
+    pt_relmse * pt_spp / (pt_spp + reference_spp). An RRF's measured relMSE holds the same share."""
+    return float(pt_relmse) * pt_spp / float(pt_spp + reference_spp)
 
 
 def user_split_summary(rows: list[dict], pt_spp: int, reference_spp: int) -> dict:
@@ -324,7 +334,9 @@ def user_split_summary(rows: list[dict], pt_spp: int, reference_spp: int) -> dic
     worst RRF relMSE <= worst PT relMSE (and per configuration), mean RRF FLIP <= 0.7 x PT's."""
     col = lambda k: np.array([r[k] for r in rows], np.float64)  # noqa: E731
     out = {"configs": len(rows), "pt_spp": pt_spp, "reference_spp": reference_spp, "per_config": rows}
-    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip", "rrf_flip_full", "pt_flip_full"):
+    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip", "rrf_flip_full", "pt_flip_full", "reference_noise_est"):
+        if k not in rows[0]:
+            continue  # rows recorded before the field existed
         out[k] = {"mean": float(col(k).mean()), "worst": float(col(k).max()), "worst_config": int(col(k).argmax())}
     out["configs_rrf_relmse_le_pt"] = int((col("rrf_relmse") <= col("pt_relmse")).sum())
     out["configs_rrf_flip_le_0.7pt"] = int((col("rrf_flip") <= 0.7 * col("pt_flip")).sum())

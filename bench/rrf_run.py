@@ -155,7 +155,7 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
         from rrf.scene.training_data import user_views
         sv = user_views(scene, 1, int(u.width), int(u.height), int(main_cfg.seed), main_cfg.scene.get("fov_range"))
         out["seams"] = seams.bench_seams(scene, model, sv, int(u.reference_spp), _seed(cfg.seed, 7, len(name)), log,
-                                         name, out_dir)
+                                         name, out_dir, cache_dir=u.cache_dir or None)
 
     # 5. per-stage timing at the benchmark size (default camera and light)
     cam = env.camera(cfg.camera, scene)
@@ -251,9 +251,10 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     views = user_views(scene, int(u.configs), int(u.width), int(u.height), int(main_cfg.seed),
                        main_cfg.scene.get("fov_range"))
     log(f"[{name}] user-like split: {len(views)} configurations at {u.width}x{u.height}, path tracing at "
-        f"{u.pt_spp} spp, reference at {u.reference_spp} spp")
+        f"{u.pt_spp} spp, reference at {u.reference_spp} spp" + (f" (kept in {u.cache_dir})" if u.cache_dir else ""))
     t0 = time.perf_counter()
-    frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919))
+    frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919),
+                                     cache_dir=u.cache_dir or None)
     rec, images = bench.user_split_errors(scene, model, views, frames)
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
@@ -388,7 +389,9 @@ def user_split_line(name: str, u: dict) -> str:
             f"{u['configs']} configurations); indirect FLIP RRF mean {rf['mean']:.4g} / worst {rf['worst']:.4g}, PT mean "
             f"{pf['mean']:.4g} / worst {pf['worst']:.4g}: RRF / PT = {u['flip_ratio']:.2f} vs 0.7 "
             f"{'met' if u['flip_target_met'] else 'NOT met'} ({u['configs_rrf_flip_le_0.7pt']} of {u['configs']} "
-            f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}.")
+            f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}"
+            + (f"; the reference's own noise ~{u['reference_noise_est']['mean']:.2g} of the relMSE figures"
+               if "reference_noise_est" in u else "") + ".")
 
 
 def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:

@@ -81,21 +81,21 @@ def error_maps(path: str | Path, unblended: np.ndarray, blended: np.ndarray, ref
 
 
 def scene_seams(scene, model, view, spp: int, seeds: tuple[int, int], figure_path: str | Path | None = None,
-                width: float = 1.0) -> dict:
+                width: float = 1.0, cache_dir: str | None = None) -> dict:
     """The seam figure of one (light, camera) view of ``scene`` with and without blending, two
     independent ``spp`` references, and the error-map PNG at ``figure_path``. Also the fraction of
     hit pixels that blend and the (point, leaf) pairs evaluated per hit pixel."""
     from rrf.model import ensemble, partition
     from rrf.realtime.renderer import render_frame
-    from rrf.scene.reference import render_reference
+    from rrf.scene.reference_cache import cached_reference
 
     frames = {"unblended": render_frame(scene, model, view.camera, view.light[None], blend=0.0),
               "blended": render_frame(scene, model, view.camera, view.light[None], blend=width)}
     before = np.array(scene.light_position, np.float64)
     scene.set_light(view.light)
     try:
-        ra = render_reference(scene, view.camera, spp, seed=seeds[0])
-        rb = render_reference(scene, view.camera, spp, seed=seeds[1])
+        ra = cached_reference(scene, view.camera, spp, seeds[0], cache_dir)[0]
+        rb = cached_reference(scene, view.camera, spp, seeds[1], cache_dir)[0]
     finally:
         scene.set_light(before)
     g = frames["unblended"].gbuffer
@@ -128,13 +128,14 @@ def seams_table(rows: dict) -> str:
     return "\n".join(lines)
 
 
-def bench_seams(scene, model, views, spp: int, seed: int, log, name: str, out_dir: Path | None) -> dict:
+def bench_seams(scene, model, views, spp: int, seed: int, log, name: str, out_dir: Path | None,
+                cache_dir: str | None = None) -> dict:
     """experiments.bench_rrf's seam figure on one scene: :func:`scene_seams` at the first of
-    ``views`` (the user-like split's first configuration), two references at ``spp``, the error
-    maps as ``seams_<name>.png`` in ``out_dir``."""
+    ``views`` (the user-like split's first configuration), two references at ``spp`` (kept in
+    ``cache_dir`` when given), the error maps as ``seams_<name>.png`` in ``out_dir``."""
     log(f"[{name}] seam figure: {views[0].camera.width}x{views[0].camera.height}, two references at {spp} spp")
     fig = None if out_dir is None else Path(out_dir) / f"seams_{name}.png"
-    return scene_seams(scene, model, views[0], int(spp), (int(seed), int(seed) + 7919), fig)
+    return scene_seams(scene, model, views[0], int(spp), (int(seed), int(seed) + 7919), fig, cache_dir=cache_dir)
 
 
 def seams_line(name: str, s: dict, target: float = 1.5) -> str:

@@ -81,7 +81,8 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
         cfg = compose(config_name="bench_rrf", overrides=[
             "preset=debug", "bench.scenes=[cornell_box]", "bench.budgets=[default]", "camera.width=16",
             "camera.height=16", "spp=8", "data.test_lights=1", "data.width=8", "data.height=8", "data.spp=4",
-            f"data.cache_dir={tmp_path / 'cache'}", "bench.test_image_size=8", "bench.matmul_size=128",
+            f"data.cache_dir={tmp_path / 'cache'}", f"bench.user_split.cache_dir={tmp_path / 'refs'}",
+            "bench.test_image_size=8", "bench.matmul_size=128",
             "bench.rate_repeats=2", "bench.gather_repeats=1", "bench.spp_ladder=[1,2]", "bench.pt_repeats=1",
             "bench.optim.enabled=false", "render.repeats=2"])
     assert resolved_config(cfg)["bench"]["scenes"] == ["cornell_box"]
@@ -124,6 +125,10 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip"):
         assert np.isfinite(u[k]["mean"]) and 0 <= u[k]["mean"] <= u[k]["worst"]
     assert u["relmse_target_met"] == (u["rrf_relmse"]["worst"] <= u["pt_relmse"]["worst"])
+    noise = [c["reference_noise_est"] for c in u["per_config"]]
+    assert all(0 <= n <= c["pt_relmse"] for n, c in zip(noise, u["per_config"]))
+    # the configurations' path-traced frames and references (2 each) and the seam figure's two are kept
+    assert len(list((tmp_path / "refs").glob("*.npz"))) == 4 * 2 + 2
     import imageio.v3 as iio
 
     sheet = iio.imread(run / "user_split_cornell_box.png")
