@@ -157,6 +157,9 @@ class TrainConfig:
     # Relative loss: a warm-started leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s its
     # start network's luminance there (rrf.model.ensemble.FitConfig); 0: plain MSE. README, "A relative loss".
     relative_floor: float = 0.3
+    # ... each output channel by its own start prediction instead of the luminance (FitConfig.relative_channels):
+    # the dim channels of a saturated colour set its hue, which FLIP sees. README, "Per-channel relative loss".
+    relative_channels: bool = True
 
 
 def _reproject_config():

@@ -204,7 +204,7 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 
 # ----------------------------------------------------------------------------------- golden
 # Debug-preset metrics (``python -m experiments.train_rrf preset=debug scene=NAME``) computed once
-# (last with the derived to_light inputs, model.to_light) with the code of this commit on llvm_ad_rgb + JAX CPU (Adam, 20 steps per round). Structure and
+# (last with the per-channel relative loss, train.relative_channels) with the code of this commit on llvm_ad_rgb + JAX CPU (Adam, 20 steps per round). Structure and
 # sample counts must match exactly. relMSE values get rtol 2 %: the same machine reproduces them
 # bit for bit (test above); the tolerance only absorbs float reassociation between CPUs and
 # library builds (vector widths in Dr.Jit/XLA), which moves them by ~1e-5, while a real change
@@ -214,17 +214,17 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 GOLDEN = {
     "cornell_box": dict(attributes=["position", "light", "to_light", "normal", "diffuse"], num_partitions=4,
                         num_params=748, model_bytes=3920, samples={"train": 6414, "val": 1097, "test": 1102},
-                        val_relmse_indirect=0.13945540455187178, test_relmse_indirect=0.10069574895052572),
+                        val_relmse_indirect=0.13844180108416715, test_relmse_indirect=0.09228438610166798),
     "cornell_glossy": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
                                        "roughness"],
                            num_partitions=4, num_params=972, model_bytes=5040,
                            samples={"train": 6414, "val": 1097, "test": 1102},
-                           val_relmse_indirect=0.1873017534450147, test_relmse_indirect=0.15048359137261869),
+                           val_relmse_indirect=0.23200903504808107, test_relmse_indirect=0.17018813644326405),
     "textured_room": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
                                       "roughness"],
                           num_partitions=4, num_params=972, model_bytes=5040,
                           samples={"train": 6142, "val": 1066, "test": 1038},
-                          val_relmse_indirect=0.10034852371867492, test_relmse_indirect=0.08516175978578253),
+                          val_relmse_indirect=0.09962454569803594, test_relmse_indirect=0.07911365487283782),
 }
 RTOL = 0.02
 

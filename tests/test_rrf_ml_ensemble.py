@@ -328,3 +328,58 @@ def test_relative_floor_lowers_the_relative_error_of_dim_samples():
         p = np.asarray(ensemble.predict_gather(m, Xt))
         err[f] = float(np.mean(np.abs(p[dim] - Yt[dim]) / Yt[dim]))
     assert dim.mean() > 0.2 and err[0.3] < 0.7 * err[0.0], err
+
+
+def test_relative_channels_weigh_each_channel_by_its_own_start_prediction(monkeypatch):
+    """With relative_channels the children's weights are (n, 3): 1 / (s_c^2 + (floor * mean s_c)^2) per
+    channel, s_c the parent's channel-c prediction, normalised to mean 1 over samples and channels."""
+    from rrf.model import train
+
+    X, Y = _wide_range_data(1200, 0)
+    Xv, Yv = _wide_range_data(400, 1)
+    att = (("position", 3), ("normal", 3))
+    seen, rounds = [], {}
+    real = train.pad_leaves
+    monkeypatch.setattr(train, "pad_leaves", lambda Xs, Ys, **kw: seen.append(kw["Ws"]) or real(Xs, Ys, **kw))
+    ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=True,
+                     on_round=lambda m, i: rounds.setdefault(i["round"], m), **REL_KW)
+    assert len(seen) == 2 and np.all(seen[0][0] == 1.0)
+    root, two = rounds[0], rounds[1]
+    llo, lhi = two.tree.leaf_boxes()
+    for l, w in enumerate(seen[1][:2]):
+        elo, ehi = partition.expand_boxes(llo[l], lhi[l], 0.1, 2e-6)
+        inside = X[partition.in_box(X[:, :3], elo, ehi)]
+        s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0)
+        ref = 1 / (s ** 2 + (0.3 * s.mean(0)) ** 2)
+        assert w.shape == s.shape
+        np.testing.assert_allclose(w, ref / ref.mean(), rtol=2e-3)
+
+
+def _saturated_data(n, seed, noise=0.0):
+    """A saturated red surface: red ~1, green and blue 2-4 % of it, each with its own variation."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+    nrm = np.tile(np.array([[0, 1, 0]], np.float32), (n, 1))
+    r = 1.0 + 0.5 * np.sin(1.5 * pos[:, 0])
+    g = 0.03 * (1 + 0.6 * np.cos(2.5 * pos[:, 1]))
+    b = 0.02 * (1 + 0.6 * np.sin(2.0 * pos[:, 2] + 1))
+    y = np.stack([r, g, b], 1)
+    y = y * (1 + noise * rng.normal(size=y.shape))
+    return np.concatenate([pos, nrm], 1), y.astype(np.float32)
+
+
+def test_relative_channels_lower_the_dim_channels_relative_error():
+    """On a saturated colour the luminance weight leaves the dim channels' relative error (the hue) to
+    chance; weighing each channel by its own prediction lowers the worst channel's, at the same budget."""
+    X, Y = _saturated_data(3000, 2, noise=0.02)
+    Xv, Yv = _saturated_data(800, 3, noise=0.02)
+    Xt, Yt = _saturated_data(2000, 4)
+    att = (("position", 3), ("normal", 3))
+    err = {}
+    for chan in (False, True):
+        m, _ = ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=chan, **REL_KW)
+        p = np.asarray(ensemble.predict_gather(m, Xt))
+        err[chan] = np.mean(np.abs(p - Yt) / Yt, axis=0)  # per channel
+    # measured: worst channel (green) 0.197 -> 0.086; red 0.003 -> 0.015
+    assert err[True].max() < 0.6 * err[False].max(), err
+    assert err[True][0] < 0.05, err  # the bright channel stays accurate

@@ -183,3 +183,33 @@ def test_init_draws_the_pre_flax_keys():
         std = np.sqrt(2.0 / (a + c)).astype(np.float32)
         np.testing.assert_array_equal(np.asarray(W), np.asarray(std * jax.random.normal(k, (a, c), jnp.float32)))
         np.testing.assert_array_equal(np.asarray(b), np.zeros(c, np.float32))
+
+
+def test_per_channel_weights_equal_to_per_sample_ones_give_the_same_loss_and_normal_equations():
+    """W (C, 3) holding each sample's weight on every channel is the per-sample loss; a channel of weight
+    0 drops out of the loss."""
+    import jax
+
+    from rrf.model import mlp, train
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(40, 5)).astype(np.float32)
+    Y = rng.normal(size=(40, 3)).astype(np.float32)
+    w = rng.uniform(0.1, 2.0, 40).astype(np.float32)
+    p = mlp.init(jax.random.PRNGKey(0), 5, (6,))
+    one = float(train.wmse(p, X, Y, w))
+    per = float(train.wmse(p, X, Y, np.repeat(w[:, None], 3, 1)))
+    assert per == pytest.approx(one, rel=1e-6)
+    flat, unravel = mlp.flatten(p)
+    a = train._normal_equations(flat, unravel, X, Y, w, 16)
+    b = train._normal_equations(flat, unravel, X, Y, np.repeat(w[:, None], 3, 1), 16)
+    for u, v in zip(a, b):
+        np.testing.assert_allclose(np.asarray(u), np.asarray(v), rtol=1e-5, atol=1e-7)
+    only_red = np.zeros((40, 3), np.float32)
+    only_red[:, 0] = w
+    r = np.asarray(mlp.apply(p, X)) - Y
+    assert float(train.wmse(p, X, Y, only_red)) == pytest.approx(float(np.sum(w * r[:, 0] ** 2) / w.sum()), rel=1e-5)
+    data = train.pad_leaves([X[:10], X[:7]], [Y[:10], Y[:7]], Ws=[w[:10], np.repeat(w[:7, None], 3, 1)])
+    assert data.W.shape == (2, data.X.shape[1], 3)
+    np.testing.assert_array_equal(data.W[0, :10], np.repeat(w[:10, None], 3, 1))
+    assert np.all(data.W[0, 10:] == 0)

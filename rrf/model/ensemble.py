@@ -559,6 +559,10 @@ class FitConfig:
       relative_floor: 0: every sample weighs alike (MSE in the leaf's output units); > 0: a warm-started
         leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s the start network's
         predicted luminance there (a relative error, its denominator free of the sample's own noise).
+      relative_channels: with relative_floor > 0, weigh each output channel by its own relative error
+        instead, 1 / (s_c^2 + (relative_floor * mean s_c)^2) (s_c the start network's channel c): a
+        dim channel of a saturated colour (green and blue on a red wall) is fitted to the same relative
+        accuracy as the bright one, where a luminance weight lets its error set the colour's hue.
     Partitioning:
       error_threshold: a leaf whose rel_l2 exceeds it is split (0.05 = 5 %).
       noise_factor: a leaf whose validation rel_l2 is at most this factor times its noise floor
@@ -601,6 +605,7 @@ class FitConfig:
     adam_lr: float = 1e-2
     adam_batch: int | None = None
     relative_floor: float = 0.0
+    relative_channels: bool = False
     warm_start: bool = True
     keep_better: bool = True
     bounds: tuple | None = None
@@ -631,9 +636,11 @@ class FitConfig:
 
     def fit_key(self) -> dict:
         """The fields that decide the fitted model (all but ``devices``), for cache and resume keys;
-        ``relative_floor`` only when set (keys of fits made before it existed stay valid)."""
+        ``relative_floor`` and ``relative_channels`` only when set (keys of fits made before they
+        existed stay valid)."""
+        unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "devices" and not (f.name == "relative_floor" and self.relative_floor == 0.0)}
+                if f.name != "devices" and not unset.get(f.name, False)}
 
 
 def _take(params, i):
@@ -735,8 +742,9 @@ class _AdaptiveFit:
             init = mlp.init(jax.random.fold_in(self.k_init, node), self.D, self.hidden)
         w = None
         if cfg.relative_floor > 0 and cfg.warm_start and pl is not None:
-            lum = np.maximum(np.asarray(mlp.apply(init, x), np.float64) * os + om, 0.0).mean(-1)
-            w = 1.0 / (lum ** 2 + (cfg.relative_floor * max(lum.mean(), 1e-12)) ** 2)
+            start = np.maximum(np.asarray(mlp.apply(init, x), np.float64) * os + om, 0.0)  # (n, 3)
+            s_ = start if cfg.relative_channels else start.mean(-1)
+            w = 1.0 / (s_ ** 2 + (cfg.relative_floor * np.maximum(s_.mean(0), 1e-12)) ** 2)
             w = (w / w.mean()).astype(np.float32)
         return x, y, (c, s, om, os), init, w
 

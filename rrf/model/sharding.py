@@ -159,7 +159,7 @@ def lm_train(state: train.LMState, data: train.LeafData, *, iterations: int, lam
     ``--xla_force_host_platform_device_count=2``), every pool thread waits inside such a call and
     the program deadlocks. Unbatched Cholesky calls do not use the pool.
     """
-    L, C = np.shape(data.W)
+    L, C = np.shape(data.W)[:2]
     if chunk is None:
         Pn = int(sum(np.prod(a.shape[1:]) for a in jax.tree_util.tree_leaves(state.params)))
         chunk = train.lm_chunk(L, C, Pn)

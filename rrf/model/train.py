@@ -1,9 +1,10 @@
 """Training many small networks at once: one-network steps, jax.vmap over a leading leaf axis.
 
 Data of L leaves is padded to a common capacity C with a per-sample weight (1 real, 0 padding;
-real samples first). The loss of one network is the weighted mean squared error over samples and
-the 3 output channels, in normalised output units:
-``loss = sum_i w_i ||f(x_i) - y_i||^2 / (3 sum_i w_i)``.
+real samples first), or a weight per sample and output channel. The loss of one network is the
+weighted mean squared error over samples and the 3 output channels, in normalised output units:
+``loss = sum_i w_i ||f(x_i) - y_i||^2 / (3 sum_i w_i)``, with per-channel weights
+``sum_ic w_ic (f_c(x_i) - y_ic)^2 / sum_ic w_ic`` (the same when w_ic = w_i).
 
 Optimisers (each leaf keeps its own state; no Python loop over leaves or steps in the hot path):
 - Adam (optax), full batch or minibatches drawn with ``fold_in(leaf_key, step)``; many steps per
@@ -38,7 +39,8 @@ _HI = jax.lax.Precision.HIGHEST
 
 
 class LeafData(NamedTuple):
-    """Padded per-leaf training data: X (L, C, D), Y (L, C, 3) normalised; W (L, C); count (L,)."""
+    """Padded per-leaf training data: X (L, C, D), Y (L, C, 3) normalised; W (L, C) per sample or
+    (L, C, 3) per sample and channel; count (L,)."""
 
     X: np.ndarray
     Y: np.ndarray
@@ -72,26 +74,40 @@ def pad_leaves(Xs: Sequence[np.ndarray], Ys: Sequence[np.ndarray], capacity: int
                num_leaves: int | None = None, Ws: Sequence[np.ndarray] | None = None) -> LeafData:
     """Pad per-leaf arrays (n_l, D), (n_l, 3) to (L, C, .). C defaults to round_up(max n_l);
     ``num_leaves`` > len(Xs) appends empty (all-weight-0) leaves; ``Ws`` (n_l,) sample weights
-    (default 1)."""
+    (default 1), or (n_l, 3) weights per sample and channel (then W is (L, C, 3), the others'
+    rows repeated over the channels)."""
     L = len(Xs) if num_leaves is None else int(num_leaves)
     counts = np.array([len(x) for x in Xs] + [0] * (L - len(Xs)), np.int32)
     D = Xs[0].shape[1]
     C = round_up(counts.max()) if capacity is None else int(capacity)
     if counts.max() > C:
         raise ValueError(f"capacity {C} < largest leaf {counts.max()}")
+    per_channel = Ws is not None and any(np.ndim(w) == 2 for w in Ws)
     X = np.zeros((L, C, D), np.float32)
     Y = np.zeros((L, C, 3), np.float32)
-    W = np.zeros((L, C), np.float32)
+    W = np.zeros((L, C, 3) if per_channel else (L, C), np.float32)
     for i, (x, y) in enumerate(zip(Xs, Ys)):
         n = len(x)
-        X[i, :n], Y[i, :n], W[i, :n] = x, y, 1.0 if Ws is None else Ws[i]
+        X[i, :n], Y[i, :n] = x, y
+        w = np.float32(1.0) if Ws is None else np.asarray(Ws[i], np.float32)
+        W[i, :n] = w[:, None] if per_channel and np.ndim(w) == 1 else w
     return LeafData(X, Y, W, counts)
 
 
+def residual_scales(W, Y):
+    """Each squared residual's factor in one network's loss, (C, 1) for per-sample weights W (C,)
+    (w_i / (3 sum w)) or (C, 3) for per-channel ones (w_ic / sum w)."""
+    if W.ndim == Y.ndim - 1:
+        return (W / (Y.shape[-1] * jnp.maximum(jnp.sum(W), 1e-30)))[:, None]
+    return W / jnp.maximum(jnp.sum(W), 1e-30)
+
+
 def wmse(params, X, Y, W):
-    """Weighted MSE of one network over (C, D) inputs, (C, 3) targets, (C,) weights."""
+    """Weighted MSE of one network over (C, D) inputs, (C, 3) targets, (C,) or (C, 3) weights."""
     r = mlp.apply(params, X) - Y
-    return jnp.sum(W[:, None] * r * r) / (Y.shape[-1] * jnp.maximum(jnp.sum(W), 1e-30))
+    if W.ndim == Y.ndim - 1:  # per sample (the form every fit before per-channel weights used)
+        return jnp.sum(W[:, None] * r * r) / (Y.shape[-1] * jnp.maximum(jnp.sum(W), 1e-30))
+    return jnp.sum(W * r * r) / jnp.maximum(jnp.sum(W), 1e-30)
 
 
 @jax.jit
@@ -157,11 +173,11 @@ def _normal_equations(flat, unravel, X, Y, W, chunk: int):
     P = flat.shape[0]
     n = -(-C // chunk)
     pad = n * chunk - C
-    s = W / (Y.shape[-1] * jnp.maximum(jnp.sum(W), 1e-30))
+    s = residual_scales(W, Y)  # (C, 1) or (C, 3)
     if pad:
         X = jnp.pad(X, ((0, pad), (0, 0)))
         Y = jnp.pad(Y, ((0, pad), (0, 0)))
-        s = jnp.pad(s, (0, pad))
+        s = jnp.pad(s, ((0, pad), (0, 0)))
 
     def f(p, x):
         out = mlp.apply(unravel(p), x)
@@ -174,14 +190,14 @@ def _normal_equations(flat, unravel, X, Y, W, chunk: int):
         x, y, sc = inp
         J, out = jac(flat, x)  # (K, 3, P), (K, 3)
         r = out - y
-        Js = J * sc[:, None, None]
+        Js = J * sc[:, :, None]
         JtJ = JtJ + jnp.einsum("kop,koq->pq", Js, J, precision=_HI)
         Jtr = Jtr + jnp.einsum("kop,ko->p", Js, r, precision=_HI)
-        loss = loss + jnp.sum(sc[:, None] * r * r)
+        loss = loss + jnp.sum(sc * r * r)
         return (JtJ, Jtr, loss), None
 
     init = (jnp.zeros((P, P), jnp.float32), jnp.zeros(P, jnp.float32), jnp.float32(0))
-    xs = (X.reshape(n, chunk, D), Y.reshape(n, chunk, -1), s.reshape(n, chunk))
+    xs = (X.reshape(n, chunk, D), Y.reshape(n, chunk, -1), s.reshape(n, chunk, -1))
     (JtJ, Jtr, loss), _ = jax.lax.scan(step, init, xs)
     return JtJ, Jtr, loss
 
@@ -248,7 +264,7 @@ def lm_train(state: LMState, data: LeafData, *, iterations: int, lam_dec: float 
     where a leaf had stopped) with return_history.
     """
     params = state.params
-    L, C = data.W.shape
+    L, C = data.W.shape[:2]
     if chunk is None:
         P = int(sum(np.prod(a.shape[1:]) for a in jax.tree_util.tree_leaves(params)))
         chunk = lm_chunk(L, C, P)

@@ -73,6 +73,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         adam_steps=int(cfg.train.iterations),
         adam_lr=float(cfg.train.learning_rate),
         relative_floor=relative_floor,
+        relative_channels=bool(cfg.train.get("relative_channels", False)),
         seed=int(cfg.seed),
         devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
     )
