@@ -332,7 +332,8 @@ def test_relative_floor_lowers_the_relative_error_of_dim_samples():
 
 def test_relative_channels_weigh_each_channel_by_its_own_start_prediction(monkeypatch):
     """With relative_channels the children's weights are (n, 3): 1 / (s_c^2 + (floor * mean s_c)^2) per
-    channel, s_c the parent's channel-c prediction, normalised to mean 1 over samples and channels."""
+    channel, s_c the parent's channel-c prediction (at least RELATIVE_CHANNEL_MIN of its luminance),
+    normalised to mean 1 over samples and channels."""
     from rrf.model import train
 
     X, Y = _wide_range_data(1200, 0)
@@ -350,6 +351,7 @@ def test_relative_channels_weigh_each_channel_by_its_own_start_prediction(monkey
         elo, ehi = partition.expand_boxes(llo[l], lhi[l], 0.1, 2e-6)
         inside = X[partition.in_box(X[:, :3], elo, ehi)]
         s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0)
+        s = np.maximum(s, ensemble.RELATIVE_CHANNEL_MIN * s.mean(-1, keepdims=True))
         ref = 1 / (s ** 2 + (0.3 * s.mean(0)) ** 2)
         assert w.shape == s.shape
         np.testing.assert_allclose(w, ref / ref.mean(), rtol=2e-3)
@@ -380,6 +382,24 @@ def test_relative_channels_lower_the_dim_channels_relative_error():
         m, _ = ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=chan, **REL_KW)
         p = np.asarray(ensemble.predict_gather(m, Xt))
         err[chan] = np.mean(np.abs(p - Yt) / Yt, axis=0)  # per channel
-    # measured: worst channel (green) 0.197 -> 0.086; red 0.003 -> 0.015
     assert err[True].max() < 0.6 * err[False].max(), err
     assert err[True][0] < 0.05, err  # the bright channel stays accurate
+
+
+def test_relative_channels_with_a_black_channel_keep_the_others_accurate():
+    """An albedo of 0 in one channel: its exact zeros do not take over the weights (each channel counts as
+    at least RELATIVE_CHANNEL_MIN of the luminance); the lit channels stay accurate and it stays ~0."""
+    X, Y = _saturated_data(3000, 2, noise=0.02)
+    Xv, Yv = _saturated_data(800, 3, noise=0.02)
+    Xt, Yt = _saturated_data(2000, 4)
+    for a in (Y, Yv, Yt):
+        a[:, 2] = 0
+    att = (("position", 3), ("normal", 3))
+    err = {}
+    for chan in (False, True):
+        m, _ = ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=chan, **REL_KW)
+        p = np.asarray(ensemble.predict_gather(m, Xt))
+        err[chan] = np.mean(np.abs(p[:, :2] - Yt[:, :2]) / Yt[:, :2], axis=0)
+        assert np.abs(p[:, 2]).mean() < 1e-3 * Yt[:, 0].mean(), chan
+    # without the floor the zeros took over: red 0.003 -> 0.016, green 0.19 -> 0.34; with it 0.011, 0.017
+    assert err[True][0] < 0.03 and err[True][1] < 0.5 * err[False][1], err

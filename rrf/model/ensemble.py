@@ -347,6 +347,10 @@ def predict_rows(model: RRFModel, X, leaf_rows: np.ndarray, rows: np.ndarray, pl
                            light_col=light_col, chunk=plan.chunk)
 
 
+#: Smallest share of a sample's luminance a channel's relative weight divides by (FitConfig.relative_channels):
+#: a channel below it changes the colour's chromaticity by less than its own relative error times 0.1.
+RELATIVE_CHANNEL_MIN = 0.1
+
 BLEND_WIDTH = 1.0  # render-time blend ramps, as a fraction of the training overlap (renderer default)
 BLEND_ROOM = 2  # pair capacity of the blended plan, in rows: enough unless most points blend 2+ leaves
 RANK_BLOCK = 32  # elements per block of the device counting sort (_stable_ranks)
@@ -560,9 +564,11 @@ class FitConfig:
         leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s the start network's
         predicted luminance there (a relative error, its denominator free of the sample's own noise).
       relative_channels: with relative_floor > 0, weigh each output channel by its own relative error
-        instead, 1 / (s_c^2 + (relative_floor * mean s_c)^2) (s_c the start network's channel c): a
-        dim channel of a saturated colour (green and blue on a red wall) is fitted to the same relative
-        accuracy as the bright one, where a luminance weight lets its error set the colour's hue.
+        instead, 1 / (s_c^2 + (relative_floor * mean s_c)^2), s_c = max(the start network's channel c,
+        RELATIVE_CHANNEL_MIN x its luminance): a dim channel of a saturated colour (green and blue on a
+        red wall) is fitted to about the same relative accuracy as the bright one, where a luminance
+        weight lets its error set the colour's hue; a channel far below the luminance (an albedo of 0
+        in it) weighs as one at that fraction, not as an exact zero that would take over the fit.
     Partitioning:
       error_threshold: a leaf whose rel_l2 exceeds it is split (0.05 = 5 %).
       noise_factor: a leaf whose validation rel_l2 is at most this factor times its noise floor
@@ -743,7 +749,10 @@ class _AdaptiveFit:
         w = None
         if cfg.relative_floor > 0 and cfg.warm_start and pl is not None:
             start = np.maximum(np.asarray(mlp.apply(init, x), np.float64) * os + om, 0.0)  # (n, 3)
-            s_ = start if cfg.relative_channels else start.mean(-1)
+            lum = start.mean(-1)
+            s_ = lum
+            if cfg.relative_channels:  # a channel counts as at least RELATIVE_CHANNEL_MIN of the luminance
+                s_ = np.maximum(start, RELATIVE_CHANNEL_MIN * lum[:, None])
             w = 1.0 / (s_ ** 2 + (cfg.relative_floor * np.maximum(s_.mean(0), 1e-12)) ** 2)
             w = (w / w.mean()).astype(np.float32)
         return x, y, (c, s, om, os), init, w
