@@ -214,17 +214,17 @@ def test_killed_runs_resume_from_shards_and_checkpoint_and_end_identical(runs):
 GOLDEN = {
     "cornell_box": dict(attributes=["position", "light", "to_light", "normal", "diffuse"], num_partitions=4,
                         num_params=748, model_bytes=3920, samples={"train": 6414, "val": 1097, "test": 1102},
-                        val_relmse_indirect=0.13844180108416715, test_relmse_indirect=0.09228438610166798),
+                        val_relmse_indirect=0.13877374934873532, test_relmse_indirect=0.09297174075959061),
     "cornell_glossy": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
                                        "roughness"],
                            num_partitions=4, num_params=972, model_bytes=5040,
                            samples={"train": 6414, "val": 1097, "test": 1102},
-                           val_relmse_indirect=0.23200903504808107, test_relmse_indirect=0.17018813644326405),
+                           val_relmse_indirect=0.2306975816741959, test_relmse_indirect=0.16870350086093755),
     "textured_room": dict(attributes=["position", "view", "light", "to_light", "normal", "diffuse", "specular",
                                       "roughness"],
                           num_partitions=4, num_params=972, model_bytes=5040,
                           samples={"train": 6142, "val": 1066, "test": 1038},
-                          val_relmse_indirect=0.09962454569803594, test_relmse_indirect=0.07911365487283782),
+                          val_relmse_indirect=0.09962592128203841, test_relmse_indirect=0.07911685339359394),
 }
 RTOL = 0.02
 
