@@ -290,9 +290,12 @@ REL_KW = dict(hidden=(6,), optimizer="adam", adam_steps=400, error_threshold=1e-
               bounds=([-1, -1, -1], [1, 1, 1]), progress=False, return_report=True)
 
 
-def test_relative_floor_weights_come_from_the_start_network(monkeypatch):
+@pytest.mark.parametrize("channels", [False, True])
+def test_relative_floor_weights_come_from_the_start_network(monkeypatch, channels):
     """The children's sample weights equal 1 / (s^2 + (floor * mean s)^2), normalised to mean 1, with s the
-    luminance the parent model (after round 0) predicts at each child's samples; the root trains unweighted."""
+    luminance the parent model (after round 0) predicts at each child's samples; with relative_channels
+    they are (n, 3), s per channel (at least RELATIVE_CHANNEL_MIN of the luminance) and the mean over
+    samples; the root trains unweighted."""
     from rrf.model import train
 
     X, Y = _wide_range_data(1200, 0)
@@ -301,16 +304,21 @@ def test_relative_floor_weights_come_from_the_start_network(monkeypatch):
     seen, rounds = [], {}
     real = train.pad_leaves
     monkeypatch.setattr(train, "pad_leaves", lambda Xs, Ys, **kw: seen.append(kw["Ws"]) or real(Xs, Ys, **kw))
-    ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, on_round=lambda m, i: rounds.setdefault(i["round"], m),
-                     **REL_KW)
+    ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=channels,
+                     on_round=lambda m, i: rounds.setdefault(i["round"], m), **REL_KW)
     assert len(seen) == 2 and np.all(seen[0][0] == 1.0)
     root, two = rounds[0], rounds[1]
     llo, lhi = two.tree.leaf_boxes()
     for l, w in enumerate(seen[1][:2]):
         elo, ehi = partition.expand_boxes(llo[l], lhi[l], 0.1, 2e-6)
         inside = X[partition.in_box(X[:, :3], elo, ehi)]
-        s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0).mean(-1)
-        ref = 1 / (s ** 2 + (0.3 * s.mean()) ** 2)
+        s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0)
+        if channels:
+            s = np.maximum(s, ensemble.RELATIVE_CHANNEL_MIN * s.mean(-1, keepdims=True))
+        else:
+            s = s.mean(-1)
+        ref = 1 / (s ** 2 + (0.3 * s.mean(0)) ** 2)
+        assert w.shape == s.shape
         np.testing.assert_allclose(w, ref / ref.mean(), rtol=2e-3)
 
 
@@ -328,33 +336,6 @@ def test_relative_floor_lowers_the_relative_error_of_dim_samples():
         p = np.asarray(ensemble.predict_gather(m, Xt))
         err[f] = float(np.mean(np.abs(p[dim] - Yt[dim]) / Yt[dim]))
     assert dim.mean() > 0.2 and err[0.3] < 0.7 * err[0.0], err
-
-
-def test_relative_channels_weigh_each_channel_by_its_own_start_prediction(monkeypatch):
-    """With relative_channels the children's weights are (n, 3): 1 / (s_c^2 + (floor * mean s_c)^2) per
-    channel, s_c the parent's channel-c prediction (at least RELATIVE_CHANNEL_MIN of its luminance),
-    normalised to mean 1 over samples and channels."""
-    from rrf.model import train
-
-    X, Y = _wide_range_data(1200, 0)
-    Xv, Yv = _wide_range_data(400, 1)
-    att = (("position", 3), ("normal", 3))
-    seen, rounds = [], {}
-    real = train.pad_leaves
-    monkeypatch.setattr(train, "pad_leaves", lambda Xs, Ys, **kw: seen.append(kw["Ws"]) or real(Xs, Ys, **kw))
-    ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=True,
-                     on_round=lambda m, i: rounds.setdefault(i["round"], m), **REL_KW)
-    assert len(seen) == 2 and np.all(seen[0][0] == 1.0)
-    root, two = rounds[0], rounds[1]
-    llo, lhi = two.tree.leaf_boxes()
-    for l, w in enumerate(seen[1][:2]):
-        elo, ehi = partition.expand_boxes(llo[l], lhi[l], 0.1, 2e-6)
-        inside = X[partition.in_box(X[:, :3], elo, ehi)]
-        s = np.maximum(np.asarray(ensemble.predict_gather(root, inside), np.float64), 0)
-        s = np.maximum(s, ensemble.RELATIVE_CHANNEL_MIN * s.mean(-1, keepdims=True))
-        ref = 1 / (s ** 2 + (0.3 * s.mean(0)) ** 2)
-        assert w.shape == s.shape
-        np.testing.assert_allclose(w, ref / ref.mean(), rtol=2e-3)
 
 
 def _saturated_data(n, seed, noise=0.0):
