@@ -332,7 +332,7 @@ class UserSplitConfig:
     height: int = 128
     pt_spp: int = 64
     # 4096: at 1024 the reference's own noise (relMSE ~pt_relmse / 16) was most of the RRF's measured
-    # error and raised its FLIP by 6-8 % (cornell_box, 3 configurations against 4096 spp; README).
+    # error and raised its FLIP by 5-7 % (cornell_box, 3 configurations against 4096 spp; README).
     reference_spp: int = 4096
     # Where the configurations' path-traced frames and references are kept between runs (keyed by
     # scene, state, camera, spp, seed and Mitsuba: rrf.scene.reference_cache); "" traces every run.
