@@ -2,7 +2,7 @@
 
 Kept as the readable reference of the rules (search.py, init.py, blend.py composed directly) and as
 the "before" of the benchmark; ``reproject.kernel`` computes the same B-frames with fewer lookups,
-all frames of an interval in one call (tests/test_reproject_kernel.py compares the two).
+all frames of an interval in one call (tests/reproject/test_interval_kernel.py compares the two).
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-DATA_DIR = Path(__file__).resolve().parent / "data"
+from tests.paths import DATA_DIR  # noqa: E402,F401  (the fixture folder)
 
 
 @pytest.fixture(scope="session")

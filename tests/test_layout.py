@@ -4,8 +4,9 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 
 
 def test_import_contracts_hold():

@@ -12,7 +12,7 @@ On several CPU devices each device runs its Levenberg-Marquardt leaves one after
 (``lax.map``) instead of batched: see :func:`lm_train` for the thread-pool deadlock this avoids.
 
 Per leaf the arithmetic is the single-device arithmetic, so results agree with
-``rrf.model.train.adam_train`` / ``lm_train`` to float32 rounding (tests/test_sharding.py checks this on
+``rrf.model.train.adam_train`` / ``lm_train`` to float32 rounding (tests/rrf/model/test_sharding.py checks this on
 2 simulated CPU devices, ``XLA_FLAGS=--xla_force_host_platform_device_count=2``).
 
 Several CPU "devices" on one host only help when the host has cores to spare; the point is one

@@ -14,7 +14,7 @@ from frames.exr import read_frame
 from reproject.params import SearchParams
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
-from tests.test_realtime_static_shapes import _model
+from tests.rrf.realtime.test_static_shapes import _model
 
 
 @pytest.fixture(scope="module")

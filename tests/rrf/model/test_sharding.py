@@ -8,15 +8,15 @@ import os
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
 from rrf.model import mlp, sharding, train
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 
 TWO_DEVICES = textwrap.dedent(
     """

@@ -3,14 +3,14 @@ a documented override that the schema rejects fails here, not in a user's shell.
 example is also carried through to the scene layer's own parsing of it."""
 import re
 import shlex
-from pathlib import Path
 
 import pytest
 
 from experiments.common import compose_jobs
 from experiments.config import SCHEMAS
+from tests.paths import REPO
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = REPO / "README.md"
 FENCED = re.compile(r"```[a-z]*\n(.*?)```", re.S)
 INLINE = re.compile(r"`([^`]*python -m experiments\.[^`]*)`")
 

@@ -17,6 +17,7 @@ from rrf.realtime import renderer
 from rrf.scene import gbuffer as gb
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
+from tests.paths import DATA_DIR
 
 ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3))
 
@@ -247,12 +248,11 @@ def test_batched_rerender_on_an_xml_scene_with_moved_instances(mi):
     """Held-out check on a user-style XML scene (instanced crates, a two-shape group instance, a
     conductor): two states with one crate moved, each traced at its own state, shaded in one run;
     every subset pixel equals the full render at its state (instanced pixels among them), finite."""
-    from pathlib import Path
 
     from rrf.scene.camera import make_camera
-    from tests.test_scene_features import BOXES
+    from tests.rrf.scene.test_xml_features import BOXES
 
-    sc = load_scene("xml", str(Path(__file__).parent / "data" / "scenes" / "instances.xml"), **BOXES)
+    sc = load_scene("xml", str(DATA_DIR / "scenes" / "instances.xml"), **BOXES)
     model = _model(seed=3)
     cam = make_camera((0.0, 1.0, 1.6), (0.0, 0.2, 0.0), (0.0, 1.0, 0.0), 50.0, 24, 20)
     crates = [sc.object_index("crate-a"), sc.object_index("crate-b")]

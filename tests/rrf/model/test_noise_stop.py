@@ -3,7 +3,7 @@ independent traces, the per-leaf noise floor, and leaves that stop splitting at 
 import numpy as np
 import pytest
 
-from rrf.model import ensemble, partition, train
+from rrf.model import ensemble, train
 from rrf.scene.training_data import noise_variance
 
 ATT = (("position", 3), ("normal", 3))

@@ -1,15 +1,14 @@
 """The analysis notebook (experiments/analysis.ipynb, jupytext twin experiments/analysis.py) runs headless
 on a tiny results table and draws its figures."""
 import os
-from pathlib import Path
 
-import pytest
 
 from experiments import gather as G
 
-from .test_sweeps_data import write_records
+from .sweep_records import write_records
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 NB = ROOT / "experiments" / "analysis.ipynb"
 PY = ROOT / "experiments" / "analysis.py"
 

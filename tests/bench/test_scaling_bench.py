@@ -1,6 +1,5 @@
 """experiments.bench_scaling (bench.scaling): synthetic models, exponent fits, override checks, and a tiny run."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,8 +7,9 @@ import pytest
 from bench import results as R
 from bench import scaling as S
 from experiments import bench_scaling as B
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 
 
 def test_synthetic_model_has_the_size_of_a_trained_one():

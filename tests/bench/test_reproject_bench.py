@@ -4,11 +4,11 @@ farther fill of reproject (SearchParams(fill="farther")) that the benchmark repo
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
+from tests.paths import CONFIG_DIR as CONFIG_DIR_PATH
 
-CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
+CONFIG_DIR = str(CONFIG_DIR_PATH)
 
 TINY = [
     "camera.width=48", "camera.height=48",

@@ -1,9 +1,7 @@
 """``python -m experiments.interpolate``: round trip through frame files, and bad input leaving nothing behind."""
 import json
-import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import OpenEXR
@@ -11,8 +9,9 @@ import pytest
 
 from frames.exr import buffers_to_channels, read_frame, write_frame
 from reproject.synthetic import demo_scene
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 H, W = 16, 24
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from frames.exr import DIRECT, INDIRECT, RGB, read_frame
+from tests.paths import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
 CHANNELS = list(RGB) + list(DIRECT) + list(INDIRECT) + ["Z"]
 XML_ARGS = [

@@ -202,7 +202,7 @@ def test_instances_in_training_samples(mi, scene_dir):
 def test_instances_in_renderer(mi, scene_dir):
     """~12 s, mostly the JAX compile of the renderer."""
     from rrf.realtime.renderer import render_frame
-    from tests.test_rrf_ml_ensemble import _random_model
+    from tests.rrf.model.test_ensemble import _random_model
 
     sc = load_scene("xml", str(scene_dir / "instances.xml"), **BOXES)
     cam = _camera()
@@ -286,7 +286,7 @@ def test_fingerprint_covers_referenced_files(mi, scene_dir, data_dir, tmp_path):
 def test_old_run_refused_after_an_asset_changes(mi, scene_dir, tmp_path):
     from rrf.model import checkpoint
     from rrf.realtime.runs import load_run, model_dir_for
-    from tests.test_rrf_ml_ensemble import _random_model
+    from tests.rrf.model.test_ensemble import _random_model
 
     work = tmp_path / "scenes"
     shutil.copytree(scene_dir, work)

@@ -14,7 +14,7 @@ search = jax.jit(rsearch.search, static_argnums=(4,))
 best_of_seeds = jax.jit(rsearch.best_of_seeds)
 search_eps = jax.jit(rsearch.search, static_argnums=(4,))
 build_seeds = jax.jit(rinit.build_seeds, static_argnums=(5, 6, 7))
-from tests.test_reproject_reference import bilinear_ref, search_ref
+from tests.reproject.test_numpy_reference import bilinear_ref, search_ref
 
 
 def _smooth_flow(h, w, seed=0, amp=2.0):

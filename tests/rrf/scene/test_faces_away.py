@@ -49,7 +49,7 @@ def test_renderer_shades_them_black_and_only_them(wedges):
     """Full frame and subset render: indirect 0 at the masked pixels, the model's prediction
     elsewhere (a random model, nonzero at the hit pixels)."""
     from rrf.realtime.renderer import render_frame
-    from tests.test_rrf_ml_ensemble import _random_model
+    from tests.rrf.model.test_ensemble import _random_model
 
     sc, cam, tv = wedges
     away = faces_away(sc, tv.gbuffer)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from rrf.model import checkpoint, ensemble, features, mlp, partition
+from tests.paths import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 BOX = "small-box"
 DECL = [{"object": BOX, "translation": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.32]], "angle": [0.0, 40.0]}]
 

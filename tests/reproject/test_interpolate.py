@@ -1,5 +1,4 @@
 """B-frames: exactness on motions bilinear sampling reproduces, visibility rules, robustness, fallbacks, API."""
-import dataclasses
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ from reproject import blend
 from reproject.interpolate import interpolate, reproject_alpha
 from reproject.params import SearchParams
 from reproject.synthetic import LayeredScene, demo_scene
-from tests.test_reproject_reference import reproject_ref, search_ref
+from tests.reproject.test_numpy_reference import reproject_ref, search_ref
 
 H, W = 32, 48
 

@@ -69,7 +69,7 @@ def test_a_512x512_frame_in_motion_and_its_flows_leave_the_process_idle():
     from rrf.realtime import renderer
     from rrf.scene.load import load_scene
     from rrf.scene.motion import apply_state, default_motion, flows_between, object_pivot, state_at
-    from tests.test_realtime_static_shapes import _model
+    from tests.rrf.realtime.test_static_shapes import _model
 
     if _busy_ms_after(lambda: _points() @ np.ones(3)) < IDLE_MS:
         pytest.skip("this machine's BLAS does not busy-wait after a threaded product")

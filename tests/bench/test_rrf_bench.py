@@ -11,6 +11,7 @@ import pytest
 
 from bench import rrf as bench
 from rrf.model import ensemble, mlp, partition
+from tests.paths import DATA_DIR
 
 ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3))
 
@@ -154,7 +155,7 @@ def test_xml_scene_entries_and_their_one_line_errors(tmp_path):
 
     from bench.rrf_run import budget_config, scene_entries, xml_entry
 
-    room = __import__("pathlib").Path(__file__).parent / "data" / "scenes" / "rooms" / "glossy_room.xml"
+    room = DATA_DIR / "scenes" / "rooms" / "glossy_room.xml"
     e = xml_entry(str(room))
     assert e["name"] == "xml" and e["path"] == str(room) and len(e["light_box"]) == 2 and e["fov_range"] is None
     b = SimpleNamespace(scenes=["cornell_box"], get=lambda k, d=None: [str(room)] if k == "xml_scenes" else d)

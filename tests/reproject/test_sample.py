@@ -9,7 +9,7 @@ from reproject.sample import pixel_centers
 bilinear = jax.jit(sample.bilinear)
 nearest = jax.jit(sample.nearest)
 inside_screen = jax.jit(sample.inside_screen, static_argnums=(1, 2))
-from tests.test_reproject_reference import bilinear_ref, nearest_ref
+from tests.reproject.test_numpy_reference import bilinear_ref, nearest_ref
 
 
 def test_pixel_centers_convention():

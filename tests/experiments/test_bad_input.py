@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.paths import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
 XML_BOXES = [
     "scene.light_box=[[-1,1.5,0],[1,2.5,2]]",

@@ -14,8 +14,8 @@ import pytest
 
 from rrf.scene import backend
 from rrf.scene.backend import choose_variant, find_libllvm
+from tests.paths import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def test_auto_without_libllvm_falls_back_to_scalar_with_one_warning(monkeypatch):

@@ -2,12 +2,10 @@
 import csv
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
@@ -16,9 +14,10 @@ from bench import summary as S
 from bench import sweeps as W
 from experiments import gather as G
 
-from .test_sweeps_data import TRAIN, write_records
+from .sweep_records import TRAIN, write_records
+from tests.paths import REPO
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO
 SWEEPS = sorted(p.stem for p in (ROOT / "configs" / "sweep").glob("*.yaml"))
 
 
