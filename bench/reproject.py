@@ -40,8 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.env import CommandEnv, plain
-from bench.tables import write_csv
+from bench.env import CommandEnv
+from report.provenance import plain
+from report.tables import write_csv
 from frames.atomic import write_atomic, write_json_atomic
 from frames.timing import flat_summary
 from reproject.evaluate import METHODS as EVALUATE_METHODS, VARIANTS, method_outputs

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.figures import pyplot, save_figure, save_png
-from bench.summary import mean_defined
-from bench.tables import opt
+from report.figures import pyplot, save_figure, save_png
+from report.summary import mean_defined
+from report.tables import opt
 
 
 def case_summary(rows: list[dict]) -> list[dict]:

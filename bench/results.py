@@ -16,8 +16,8 @@ import statistics
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from bench.summary import num, triple
-from bench.tables import markdown_table, write_csv
+from report.summary import num, triple
+from report.tables import markdown_table, write_csv
 from frames.atomic import write_json_atomic
 
 STAGES = ("gbuffer", "direct", "traversal", "rrf", "total")

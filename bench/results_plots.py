@@ -8,9 +8,9 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-from bench.figures import draw_front, log_axes, pyplot, save_figure
+from report.figures import draw_front, log_axes, pyplot, save_figure
 from bench.results import bframe_points
-from bench.summary import num, pareto_front
+from report.summary import num, pareto_front
 
 
 def _scenes(rows, *kinds) -> list:

@@ -20,7 +20,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from bench.tables import markdown_table
+from report.tables import markdown_table
 
 
 def _black_pixels(scene, cams, spp: int = 256) -> int:

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.figures import pyplot, save_figure
-from bench.tables import markdown_table, median_range, sig
+from report.figures import pyplot, save_figure
+from report.tables import markdown_table, median_range, sig
 
 
 
@@ -61,7 +61,7 @@ def user_split_sheet(rec: dict, images: list, path: Path, worst: int) -> str:
     frames.metrics.relmse_map, sqrt-scaled, the sheet's 99.5th percentile at the top of magma). Returns the path."""
     from matplotlib import colormaps
 
-    from bench.figures import save_png
+    from report.figures import save_png
     from frames.metrics import relmse_map, to_png_uint8
 
     order = np.argsort([-r["rrf_relmse"] for r in rec["per_config"]])[:worst]

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.env import CommandEnv, machine, plain
+from bench.env import CommandEnv
+from report.provenance import machine, plain
 from frames.atomic import write_atomic, write_json_atomic
 
 def _seed(base: int, *purpose: int) -> int:
@@ -109,6 +110,8 @@ def obtain(cfg_b, scene, env: CommandEnv):
 def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | None = None) -> dict:
 
     from bench import rrf as bench
+    from report.ladder import equal_error_fit, time_at_error
+    from rrf.scene import path_tracing
     from rrf.scene.training_data import generate_split, spec_from_config, spec_views
     from rrf.realtime.training import design_matrix
     from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
@@ -205,7 +208,7 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
     st = int(b.eq_stride)
-    ref, ref_s = bench.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
+    ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
     rrf_img = frame.rgb[::st, ::st]
     rrf_err = float(bench.metrics.relmse(rrf_img, ref))
     # Surface pixels the high-spp reference leaves (nearly) black, below 1e-3 of the median surface
@@ -218,11 +221,11 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     keep = ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
     rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
-    ladder = bench.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
+    ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
                                        stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
-    fit = bench.equal_error_fit(ladder, rrf_err, ref_spp)
-    fit_kept = bench.equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept")
-    interp = bench.time_at_error(ladder, rrf_err)
+    fit = equal_error_fit(ladder, rrf_err, ref_spp)
+    fit_kept = equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept")
+    interp = time_at_error(ladder, rrf_err)
     pm = bench.metrics.relmse_map(rrf_img, ref).ravel()
     top = max(1, int(0.001 * pm.size))
     rrf_s = stats["total"]["median"] / 1e3

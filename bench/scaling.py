@@ -35,12 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.env import CommandEnv, machine
+from bench.env import CommandEnv
+from report.provenance import machine
 from bench.reproject import search_params
 from bench.rrf import default_camera
-from bench.summary import loglog_fit, summarize
-from bench.tables import markdown_table
-from bench.timing import interleaved
+from report.summary import loglog_fit, summarize
+from report.tables import markdown_table
+from report.timing import interleaved
 from frames.atomic import write_atomic, write_json_atomic
 
 COSTS = ("resolution", "partitions", "lights", "bframes_n")
@@ -118,7 +119,7 @@ def _frame_sweep(scene, points: dict, extras: dict, series, repeats: int, log, l
 
 
 def fits(rows: list[dict]) -> dict:
-    """Per series, the log-log fit ms ~ c x^p of the median ms (``bench.summary.loglog_fit``)."""
+    """Per series, the log-log fit ms ~ c x^p of the median ms (``report.summary.loglog_fit``)."""
     out = {}
     for s in dict.fromkeys(r["series"] for r in rows):
         sel = [r for r in rows if r["series"] == s]

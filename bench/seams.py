@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.figures import save_png
+from report.figures import save_png
 from frames.metrics import to_png_uint8
 
 

@@ -10,8 +10,8 @@ from typing import Sequence
 
 import numpy as np
 
-from bench.summary import summarize
-from bench.timing import interleaved
+from report.summary import summarize
+from report.timing import interleaved
 from frames import metrics
 from frames.atomic import write_atomic, write_json_atomic
 
@@ -57,7 +57,8 @@ def evaluate_runs(run_dirs: Sequence[Path], eval_dir: Path, opts: dict, log=prin
     """Write ``eval_frame.json`` into every trained run dir lacking one, and (re)measure each scene's
     path tracer ladder into ``eval_dir`` in the same interleaved rounds (see the module doc).
     Returns the number of runs evaluated."""
-    from bench.rrf import default_camera, high_spp_reference, path_tracer
+    from bench.rrf import default_camera
+    from rrf.scene.path_tracing import high_spp_reference, path_tracer
     from rrf.realtime.renderer import STAGES as RSTAGES, render_frame
     from rrf.realtime.runs import load_run
     from rrf.scene.backend import init_mitsuba

@@ -54,7 +54,7 @@ import matplotlib.pyplot as plt
 
 from bench import results as R
 from bench import results_plots as P
-from bench.summary import num, pareto_front
+from report.summary import num, pareto_front
 
 RESULTS = os.environ.get("RRF_RESULTS", RESULTS)
 FIGURES = os.environ.get("RRF_FIGURES", FIGURES)

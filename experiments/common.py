@@ -3,39 +3,18 @@ from __future__ import annotations
 
 import functools
 import logging
-import json
 import os
-import platform
 import sys
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
 from frames.atomic import write_json_atomic  # noqa: F401  (re-exported for entry points)
+from report.provenance import package_versions, resolved_config  # noqa: F401  (re-exported for entry points)
 
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.ERROR)  # no "no TPU" warning on CPU machines
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-
-PACKAGES = ("jax", "jaxlib", "optax", "flax", "mitsuba", "drjit", "numpy", "hydra-core", "OpenEXR", "flip-evaluator")
-
-
-def package_versions() -> dict:
-    out = {"python": platform.python_version()}
-    for p in PACKAGES:
-        try:
-            out[p] = metadata.version(p)
-        except metadata.PackageNotFoundError:
-            out[p] = None
-    return out
-
-
-def resolved_config(cfg) -> dict:
-    """The config as plain values (enum options as their strings), for records and cache keys."""
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False, enum_to_str=True)
 
 
 def _hydra_record():

@@ -359,7 +359,7 @@ class RrfBenchSection:
     rate_repeats: int = 15
     gather_repeats: int = 3
     # Path-tracing ladder (each rung pt_repeats times); stops early once below the RRF's error (and
-    # >= pt_min_spp); beyond its top, relMSE ~ 1/spp is extrapolated (see bench.ladder.equal_error_fit).
+    # >= pt_min_spp); beyond its top, relMSE ~ 1/spp is extrapolated (see report.ladder.equal_error_fit).
     spp_ladder: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16, 32, 64])
     pt_repeats: int = 3
     pt_min_spp: int = 4

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.figures import pyplot, save_figure
-from bench.tables import markdown_table
+from report.figures import pyplot, save_figure
+from report.tables import markdown_table
 from rrf.realtime.training import stop_summary
 
 

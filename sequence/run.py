@@ -18,9 +18,9 @@ import numpy as np
 from frames import metrics
 from frames.exr import FrameBuffers, write_frame
 
-from bench.figures import save_png
-from bench.ladder import time_at_error
-from bench.rrf import path_tracing_ladder, reference_noise  # noqa: F401  (reference_noise: the sequence's report uses it)
+from report.figures import save_png
+from report.ladder import time_at_error
+from rrf.scene.path_tracing import path_tracing_ladder, reference_noise  # noqa: F401  (reference_noise: the sequence's report uses it)
 from rrf.scene.motion import Motion, apply_state, flows_between, object_pivot, state_at
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import render_reference
@@ -241,8 +241,8 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
 def equal_error_path_tracing(scene, cam, target_relmse: float, reference: np.ndarray, seed: int = 1,
                              spps=(1, 2, 4, 8, 16, 32, 64, 128), repeats: int = 3) -> dict:
     """Time Mitsuba needs to reach ``target_relmse`` against ``reference`` (an independent high-spp
-    render): the path-tracing ladder (``bench.rrf.path_tracing_ladder``, stopped below the target),
-    then log-log interpolation at the target (``bench.ladder.time_at_error``; beyond the ladder's
+    render): the path-tracing ladder (``rrf.scene.path_tracing.path_tracing_ladder``, stopped below the target),
+    then log-log interpolation at the target (``report.ladder.time_at_error``; beyond the ladder's
     top extrapolated with relMSE ~ 1/spp, ``reached`` false)."""
     rows = path_tracing_ladder(scene, cam, reference, spps, repeats, seed, stop_below=target_relmse)
     at = time_at_error(rows, target_relmse, extrapolate_below=False)

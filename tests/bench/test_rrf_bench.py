@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from bench import rrf as bench
+from report.ladder import equal_error_fit, time_at_error
 from rrf.model import ensemble, mlp, partition
 from tests.paths import DATA_DIR
 
@@ -39,14 +40,14 @@ def _fake_metrics(model):
 
 def test_time_at_error_interpolates_and_extrapolates():
     rows = [{"spp": s, "relmse": 1.0 / s, "seconds": {"median": 0.1 * s}} for s in (1, 2, 4, 8)]
-    mid = bench.time_at_error(rows, 1.0 / 3.0)
+    mid = time_at_error(rows, 1.0 / 3.0)
     assert mid["how"] == "interpolated" and mid["spp"] == pytest.approx(3.0, rel=1e-6)
     assert mid["seconds"] == pytest.approx(0.3, rel=1e-6)
-    assert bench.time_at_error(rows, 1.0 / 32)["spp"] == pytest.approx(32.0)
-    assert bench.time_at_error(rows, 2.0)["how"] == "extrapolated below the ladder"
+    assert time_at_error(rows, 1.0 / 32)["spp"] == pytest.approx(32.0)
+    assert time_at_error(rows, 2.0)["how"] == "extrapolated below the ladder"
     R, a = 256, 0.8
     ladder = [{"spp": s, "relmse": a * (1 / s + 1 / R), "seconds": {"median": 0.01 + 0.1 * s}} for s in (1, 2, 4, 8)]
-    fit = bench.equal_error_fit(ladder, 0.002 + a / R, R)
+    fit = equal_error_fit(ladder, 0.002 + a / R, R)
     assert fit["a"] == pytest.approx(a) and fit["reference_noise"] == pytest.approx(a / R)
     assert fit["spp"] == pytest.approx(a / 0.002) and fit["extrapolated"]
     assert fit["seconds"] == pytest.approx(fit["spp"] * np.median([(0.01 + 0.4) / 4, (0.01 + 0.8) / 8]))

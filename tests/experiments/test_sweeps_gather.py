@@ -10,7 +10,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from bench import results as R
-from bench import summary as S
+from report import summary as S
 from bench import sweeps as W
 from experiments import gather as G
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from bench.summary import pareto_front
+from report.summary import pareto_front
 
 
 def pyplot():
