@@ -12,7 +12,8 @@ import numpy as np
 
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, primary_rays
-from rrf.scene.load import LoadedScene, SceneError
+from rrf.scene.load import LoadedScene
+from rrf.scene.validation import SceneError
 from rrf.scene.row_products import matmul
 
 

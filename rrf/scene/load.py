@@ -11,6 +11,7 @@ import json
 import os
 import re
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,26 +19,7 @@ from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.row_products import matmul
-
-
-class SceneError(ValueError):
-    """A scene file or scene description is unusable; the message is one line."""
-
-
-def validate_box(name: str, box) -> np.ndarray:
-    """A (2, 3) float64 box [lo, hi]; lo == hi along an axis is allowed (a fixed coordinate)."""
-    try:
-        b = np.asarray(box, np.float64)
-    except (TypeError, ValueError):
-        raise SceneError(f"{name} must be [[x0,y0,z0],[x1,y1,z1]], got {box!r}") from None
-    if b.shape != (2, 3):
-        raise SceneError(f"{name} must be [[x0,y0,z0],[x1,y1,z1]], got shape {b.shape if b.ndim else 'scalar'}")
-    if not np.isfinite(b).all():
-        raise SceneError(f"{name} has non-finite corners")
-    if (b[1] < b[0]).any():
-        axes = ",".join("xyz"[i] for i in np.nonzero(b[1] < b[0])[0])
-        raise SceneError(f"{name} is inverted along {axes} (hi < lo)")
-    return b
+from rrf.scene.validation import SceneError, check_fov_range, validate_box  # noqa: F401  (SceneError, validate_box re-exported)
 
 
 @dataclass
@@ -283,7 +265,7 @@ def xml_fingerprint(path: str) -> str:
 
 
 def _find_point_light(scene, source: str):
-    mi = mitsuba_module()
+    """The scene's one point emitter; SceneError when it has none, several, or other emitters."""
     emitters = list(scene.emitters())
     points = [e for e in emitters if e.class_name() == "PointLight"]
     if not points:
@@ -349,8 +331,6 @@ def read_boxes_sidecar(path: str) -> dict | None:
     out = {k: validate_box(f"{side}: {k}", boxes[k]).tolist() for k in BOX_KEYS}
     out["fov_range"] = boxes.get("fov_range")
     if out["fov_range"] is not None:
-        from rrf.scene.training_data import check_fov_range  # the one fov check (it imports this module)
-
         try:
             out["fov_range"] = list(check_fov_range(out["fov_range"], f"{side}: fov_range"))
         except ValueError as exc:
@@ -369,60 +349,72 @@ def _shape_param_prefix(params, shape, oid: str) -> str:
     return oid
 
 
-def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None) -> LoadedScene:
-    """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
+class _Source(NamedTuple):
+    """A scene as loaded, before its objects are read: the Mitsuba scene, its validated boxes (2, 3)
+    each, its defaults, its fingerprint and the name its error messages use."""
 
-    Boxes given here override a built-in scene's; an XML scene takes those not given from its
-    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs all three. Raises SceneError
-    with a one-line message for an unknown name, a missing or malformed file, a scene without exactly
-    one point emitter, or bad boxes.
-    """
-    mi = mitsuba_module()
-    if name == "xml":
-        if not path:
-            raise SceneError("scene=xml needs scene.path=FILE.xml")
-        if not os.path.isfile(path):
-            raise SceneError(f"scene.path: no such file {path}")
-        given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
-        if any(b is None for b in given.values()):
-            side = read_boxes_sidecar(path)
-            if side is None:
-                missing = next(k for k, b in given.items() if b is None)
-                raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
-                                 f"(or all three boxes in {boxes_sidecar(path)})")
-            given = {k: side[k] if b is None else b for k, b in given.items()}
-        light_box, camera_box, target_box = (given[k] for k in BOX_KEYS)
-        try:
-            scene = mi.load_file(str(path), optimize=False)
-        except Exception as exc:
-            msg = " ".join(str(exc).split())[:300]
-            raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg}") from None
-        lb, cb, tb = (validate_box(n, b) for n, b in (("scene.light_box", light_box), ("scene.camera_box", camera_box), ("scene.target_box", target_box)))
-        light = _find_point_light(scene, path)
-        defaults = SceneDefaults(
-            light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
-            light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
-            camera_origin=cb.mean(0).tolist(), camera_target=tb.mean(0).tolist(),
-        )
-        fingerprint = xml_fingerprint(path)
-    else:
-        if name not in BUILDERS:
-            raise SceneError(f"unknown scene {name!r}; choose one of {', '.join(BUILDERS)} or xml")
-        d, defaults = BUILDERS[name](mi)
-        scene = mi.load_dict(d, optimize=False)
-        light = _find_point_light(scene, name)
-        lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
-        cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
-        tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
-        fingerprint = f"builtin:{name}:v3"  # v3: walls closed from inside (library._closed_room)
+    scene: object
+    light_box: np.ndarray
+    camera_box: np.ndarray
+    target_box: np.ndarray
+    defaults: SceneDefaults
+    fingerprint: str
+    source: str
 
-    params = mi.traverse(scene)
-    light_key = _light_param_key(params)
-    objects = _scene_objects(scene, params, name if name != "xml" else path)
-    object_ids = [o.object_id for o in objects]
-    if len(set(object_ids)) != len(object_ids):
-        dup = sorted({i for i in object_ids if object_ids.count(i) > 1})
-        raise SceneError(f"{name if name != 'xml' else path}: object ids {dup} occur more than once")
+
+def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
+    """The three boxes of an XML scene: those given, the others from its sidecar (all three needed)."""
+    given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
+    if any(b is None for b in given.values()):
+        side = read_boxes_sidecar(path)
+        if side is None:
+            missing = next(k for k, b in given.items() if b is None)
+            raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
+                             f"(or all three boxes in {boxes_sidecar(path)})")
+        given = {k: side[k] if b is None else b for k, b in given.items()}
+    return tuple(given[k] for k in BOX_KEYS)
+
+
+def _load_xml(mi, path: str | None, light_box, camera_box, target_box) -> _Source:
+    """A Mitsuba 3 XML file with its boxes; its defaults put the light and camera at their boxes'
+    centres looking at the target box's centre."""
+    if not path:
+        raise SceneError("scene=xml needs scene.path=FILE.xml")
+    if not os.path.isfile(path):
+        raise SceneError(f"scene.path: no such file {path}")
+    light_box, camera_box, target_box = _xml_boxes(path, light_box, camera_box, target_box)
+    try:
+        scene = mi.load_file(str(path), optimize=False)
+    except Exception as exc:
+        msg = " ".join(str(exc).split())[:300]
+        raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg}") from None
+    lb, cb, tb = (validate_box(n, b) for n, b in (("scene.light_box", light_box), ("scene.camera_box", camera_box), ("scene.target_box", target_box)))
+    _find_point_light(scene, path)
+    defaults = SceneDefaults(
+        light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
+        light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
+        camera_origin=cb.mean(0).tolist(), camera_target=tb.mean(0).tolist(),
+    )
+    return _Source(scene, lb, cb, tb, defaults, xml_fingerprint(path), path)
+
+
+def _load_builtin(mi, name: str, light_box, camera_box, target_box) -> _Source:
+    """A built-in scene (rrf.scene.library); boxes not given are its own."""
+    if name not in BUILDERS:
+        raise SceneError(f"unknown scene {name!r}; choose one of {', '.join(BUILDERS)} or xml")
+    d, defaults = BUILDERS[name](mi)
+    scene = mi.load_dict(d, optimize=False)
+    _find_point_light(scene, name)
+    lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
+    cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
+    tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
+    fingerprint = f"builtin:{name}:v3"  # v3: walls closed from inside (library._closed_room)
+    return _Source(scene, lb, cb, tb, defaults, fingerprint, name)
+
+
+def _rest_poses(params, objects: list) -> tuple[dict, dict]:
+    """(rest, handles): each movable unit's rest state, ("mesh", positions, normals or None, key) or
+    ("to_world", 4x4, key) with ``key`` its scene-parameter prefix, and its object indices."""
     rest, handles = {}, {}
     for k, o in enumerate(objects):
         handles.setdefault(o.handle, []).append(k)
@@ -436,6 +428,31 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
             rest[o.handle] = ("mesh", pos, nrm, key)
         elif f"{key}.to_world" in params.keys():
             rest[o.handle] = ("to_world", np.array(params[f"{key}.to_world"].matrix, np.float64).reshape(4, 4), key)
+    return rest, handles
+
+
+def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None) -> LoadedScene:
+    """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
+
+    Boxes given here override a built-in scene's; an XML scene takes those not given from its
+    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs all three. Raises SceneError
+    with a one-line message for an unknown name, a missing or malformed file, a scene without exactly
+    one point emitter, or bad boxes.
+    """
+    mi = mitsuba_module()
+    if name == "xml":
+        src = _load_xml(mi, path, light_box, camera_box, target_box)
+    else:
+        src = _load_builtin(mi, name, light_box, camera_box, target_box)
+    scene = src.scene
+    params = mi.traverse(scene)
+    light_key = _light_param_key(params)
+    objects = _scene_objects(scene, params, src.source)
+    object_ids = [o.object_id for o in objects]
+    if len(set(object_ids)) != len(object_ids):
+        dup = sorted({i for i in object_ids if object_ids.count(i) > 1})
+        raise SceneError(f"{src.source}: object ids {dup} occur more than once")
+    rest, handles = _rest_poses(params, objects)
     intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
     position = np.array(params[light_key + ".position"], np.float64).ravel()
     _keep_written(params, light_key, rest)
@@ -448,11 +465,11 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         roughness=np.asarray([o.roughness for o in objects], np.float64),
         glossy=np.asarray([o.glossy for o in objects], bool),
         light_intensity=np.resize(intensity, 3),
-        light_box=lb,
-        camera_box=cb,
-        target_box=tb,
-        defaults=defaults,
-        fingerprint=fingerprint,
+        light_box=src.light_box,
+        camera_box=src.camera_box,
+        target_box=src.target_box,
+        defaults=src.defaults,
+        fingerprint=src.fingerprint,
         _params=params,
         _rest=rest,
         poses=np.tile(np.eye(4), (len(objects), 1, 1)),

@@ -49,6 +49,7 @@ from rrf.scene.camera import Camera, make_camera
 from rrf.scene.gbuffer import faces_away, trace_gbuffer
 from rrf.scene.reference import trace_paths
 from rrf.scene.load import LoadedScene
+from rrf.scene.validation import check_fov_range
 
 # 2: per-view light, camera and fov (layout), fov range in the key; 3: no samples from pixels facing
 # away from a one-sided BSDF (shaded_pixels)
@@ -102,17 +103,6 @@ def _uniform(rng: np.random.Generator, box: np.ndarray, n: int) -> np.ndarray:
 
 
 FOV_SPREAD = 0.2  # default fov range: the scene's camera fov -+ 20 %
-
-
-def check_fov_range(fov_range, name: str = "scene.fov_range") -> tuple[float, float]:
-    """(lo, hi) horizontal degrees with 0 < lo <= hi < 180, or a one-line ValueError."""
-    try:
-        lo, hi = (float(v) for v in fov_range)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be [lo, hi] in degrees, got {fov_range!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi < 180.0):
-        raise ValueError(f"{name} must satisfy 0 < lo <= hi < 180 degrees, got [{lo:g}, {hi:g}]")
-    return lo, hi
 
 
 def fov_range_of(scene: LoadedScene, fov_range=None) -> tuple[float, float]:
