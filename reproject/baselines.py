@@ -105,8 +105,8 @@ def ffmpeg_minterpolate(rgb0: np.ndarray, rgb1: np.ndarray, n: int, timeout_s: f
     """The n - 1 frames at alpha = k / n from ``ffmpeg -vf minterpolate=fps=n:mi_mode=mci``, linear float32.
 
     The I-frames are written as sRGB PNGs and read at 1 fps; a copy of the last frame is
-    appended because minterpolate emits nothing for the final input interval otherwise (measured
-    with the bundled ffmpeg 7). Scene-change detection is off (scd=none): on small frames it
+    appended because minterpolate emits nothing for the final input interval otherwise (the bundled
+    ffmpeg 7). Scene-change detection is off (scd=none): on small frames it
     mistakes motion for a cut and repeats frames. Output is read as raw rgb24 from a pipe.
     """
     import imageio.v3 as iio
@@ -116,7 +116,7 @@ def ffmpeg_minterpolate(rgb0: np.ndarray, rgb1: np.ndarray, n: int, timeout_s: f
     if n < 2:
         return []
     h0, w0 = np.asarray(rgb0).shape[:2]
-    # minterpolate emits nothing for frames under 32 px on a side (measured): pad by edge replication, crop after.
+    # minterpolate emits nothing for frames under 32 px on a side: pad by edge replication, crop after.
     h, w = max(h0, 32), max(w0, 32)
     pad = lambda img: np.pad(np.asarray(img), ((0, h - h0), (0, w - w0), (0, 0)), mode="edge")
     with tempfile.TemporaryDirectory(prefix="minterp_") as tmp:

@@ -33,7 +33,7 @@ Per pixel p at t + alpha, with forward result (q^f, e^f, z^f) in frame t and bac
   probability 1 - alpha (it is lost by t + 1), so this is the expected colour, the least-squares
   estimate (code SILHOUETTE_MIXED, not failed; at alpha = 1/2 a quarter of the squared error of the
   wrong guess, where nearer-wins makes it on half of such pixels). Its weakness: where the test fires
-  although the shown surface is there (measured on the main job's moving box, README), the mix blends
+  although the shown surface is there (it does on the main job's moving box), the mix blends
   a wrong colour in that "reject" only costs a re-render for.
 - one converged: that one alone; none: failed, filled by the fallback. Built in here are the
   "residual" fallback, the lower-residual direction's own colour, and "farther", the own colour of
@@ -174,38 +174,36 @@ def compose(vis: Visibility, alpha, c0_f, c1_b, cross, color_tol=0.0, silhouette
     return Shading(rgb=rgb, fail=vis.fail | rejected | (sil & (not mix_silhouettes)), source=source)
 
 
-def shade(
-    rgb0: jnp.ndarray,
-    rgb1: jnp.ndarray,
-    vf: jnp.ndarray,
-    vb: jnp.ndarray,
-    fwd: SearchResult,
-    bwd: SearchResult,
-    alpha,
-    eps1,
-    eps2,
-    color_filter: str = "bilinear",
-    fill: str = "residual",
-    color_tol=0.0,
-    z0: jnp.ndarray | None = None,
-    z1: jnp.ndarray | None = None,
-    silhouettes: str = "nearer",
-) -> Shading:
-    """Combine the two searches into the B-frame colour (see module docstring)."""
-    look = bilinear if color_filter == "bilinear" else nearest
-    vis = classify(fwd, bwd, alpha, eps1, eps2, fill)
+class IFrameSide(NamedTuple):
+    """One I-frame as the shading reads it, with the search that ended in it: frame t with the
+    forward search, or frame t + 1 with the backward one."""
+
+    rgb: jnp.ndarray  # (H, W, 3) linear radiance
+    depth: jnp.ndarray | None  # (H, W) view depth; needed only for silhouettes != "nearer"
+    flow: jnp.ndarray  # (H, W, C) motion flow to the other I-frame (V^f_t, resp. V^b_{t+1}); .xy in pixels
+    search: SearchResult  # the search of this direction (q^f in frame t, resp. q^b in frame t + 1)
+
+
+def shade(t: IFrameSide, t1: IFrameSide, alpha, params) -> Shading:
+    """Combine the two searches into the B-frame colour (see module docstring). ``params``: the search
+    settings (reproject.params.SearchParams; reads eps1, eps2, color_filter, fill, color_tol, silhouettes)."""
+    rgb0, z0, vf, fwd = t
+    rgb1, z1, vb, bwd = t1
+    eps2 = params.eps2
+    look = bilinear if params.color_filter == "bilinear" else nearest
+    vis = classify(fwd, bwd, alpha, params.eps1, eps2, params.fill)
     c0_f = look(rgb0, fwd.pos)  # I_t[q^f]
     c1_b = look(rgb1, bwd.pos)  # I_{t+1}[q^b]
     c1_f = look(rgb1, fwd.pos + bilinear(vf[..., :2], fwd.pos))  # I_{t+1}[q^f + V^f_t[q^f]]
     c0_b = look(rgb0, bwd.pos + bilinear(vb[..., :2], bwd.pos))  # I_t[q^b + V^b_{t+1}[q^b]]
     sil = None
-    if silhouettes != "nearer":
+    if params.silhouettes != "nearer":
         if z0 is None or z1 is None:
-            raise ValueError(f"silhouettes={silhouettes!r} needs both I-frames' depths z0, z1")
+            raise ValueError(f"silhouettes={params.silhouettes!r} needs both I-frames' depths z0, z1")
         h, w = z0.shape
         land_f = fwd.pos + bilinear(vf[..., :2], fwd.pos)
         land_b = bwd.pos + bilinear(vb[..., :2], bwd.pos)
         sil = silhouette_mask(vis, fwd.depth, bwd.depth, land_f, land_b, h, w, eps2,
                               lambda q: nearest(z1, q), lambda q: nearest(z0, q))
-    return compose(vis, alpha, c0_f, c1_b, jnp.where(pair_forward(vis)[..., None], c1_f, c0_b), color_tol, sil,
-                   silhouettes == "mix")
+    return compose(vis, alpha, c0_f, c1_b, jnp.where(pair_forward(vis)[..., None], c1_f, c0_b), params.color_tol, sil,
+                   params.silhouettes == "mix")

@@ -58,7 +58,7 @@ class SearchFields:
     """Search and visibility settings (reproject.params.SearchParams adds the JAX pytree registration).
 
     eps1: screen residual tolerance in pixels; a search converged where e < eps1 and its final
-        position is on the screen. Default 0.5 px (measurements: reproject/README.md).
+        position is on the screen. Default 0.5 px.
     eps2: relative depth tolerance; two converged searches see the same surface where
         |z^f - z^b| < eps2 * max(|z^f|, |z^b|) (or z^f == z^b, which covers both at +inf).
     iterations: fixed-point iterations m per seed (default 3).
@@ -71,8 +71,8 @@ class SearchFields:
         the lower-residual direction's own lookup; "farther" the direction whose search ended on the
         farther surface (larger extrapolated depth; ties by residual). A failed pixel is mostly a
         disocclusion whose surface is hidden in one I-frame and hidden or off screen in the other, i.e.
-        a background surface; "residual" often paints it with the occluder's colour (+1.1-2.4 dB for
-        "farther" on moderate/fast camera motion in bench_reproject).
+        a background surface; "residual" often paints it with the occluder's colour, "farther" with the
+        background's (bench_reproject compares the two).
 
     extra_seeds: "where_needed" (default): the first enabled seed (plain, else dual, else latest) runs at
         every pixel; the other enabled seeds run only at pixels where the first seed's two searches did not
@@ -86,7 +86,7 @@ class SearchFields:
         (relative, with the relMSE metric's + 0.01 regulariser) is marked failed, so a re-render
         callback shades it; without one it keeps the blend. 0 (default) switches the test off: with
         only the built-in fill there is nothing better to show. The main job sets it
-        (configs/animate.yaml; its trade curve: README, "The main job on this machine").
+        (configs/animate.yaml).
     silhouettes: pixels shown from one direction alone whose surface the other I-frame lacks where its
         motion puts it (an edge crossed the pixel centre between the I-frames; reproject.blend; one
         nearest depth lookup per pixel when not "nearer"). "nearer" (default): the nearer surface, the
@@ -112,10 +112,30 @@ class SearchFields:
     silhouettes: Silhouettes = Silhouettes.nearer
 
     def __post_init__(self):
-        # Static fields are always plain Python values; eps may be tracers inside jit (then unchecked).
-        check_search_params(self.eps1, self.eps2, self.iterations, self.plain, self.dual, self.latest, self.color_filter,
-                            self.fill, self.extra_seeds, self.nearest_iterations, self.color_tol,
-                            self.silhouettes)
+        """ValueError (one line) for a value the search does not accept. Static fields are plain Python
+        values; eps1, eps2 and color_tol may be tracers inside jit, and are then not checked."""
+        it, near = self.iterations, self.nearest_iterations
+        if not isinstance(it, int) or isinstance(it, bool) or it < 0:
+            raise ValueError(f"iterations must be an integer >= 0, got {it!r}")
+        for name in ("plain", "dual", "latest"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"init flag {name} must be true or false, got {getattr(self, name)!r}")
+        if not (self.plain or self.dual or self.latest):
+            raise ValueError("at least one search initialisation (plain, dual, latest) must be enabled")
+        for name, choices in (("color_filter", COLOR_FILTERS), ("fill", FILLS), ("extra_seeds", EXTRA_SEEDS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
+        if not isinstance(near, int) or isinstance(near, bool) or near < 0:
+            raise ValueError(f"nearest_iterations must be an integer >= 0, got {near!r}")
+        eps1, eps2, color_tol = self.eps1, self.eps2, self.color_tol
+        if isinstance(eps1, (int, float)) and not (math.isfinite(eps1) and eps1 > 0):
+            raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")
+        if isinstance(eps2, (int, float)) and not (math.isfinite(eps2) and eps2 >= 0):
+            raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {eps2!r}")
+        if self.silhouettes not in SILHOUETTES:
+            raise ValueError(f"silhouettes must be one of {SILHOUETTES}, got {self.silhouettes!r}")
+        if isinstance(color_tol, (int, float)) and (isinstance(color_tol, bool) or not (math.isfinite(color_tol) and color_tol >= 0)):
+            raise ValueError(f"color_tol must be a finite number >= 0 (0: no colour test), got {color_tol!r}")
         for name in ("color_filter", "fill", "extra_seeds", "silhouettes"):  # plain strings in the pytree metadata and records
             object.__setattr__(self, name, str(getattr(self, name)))
 
@@ -123,32 +143,3 @@ class SearchFields:
 def config_key(f: dataclasses.Field) -> str:
     """The ``reproject`` config key of a SearchFields field."""
     return f.metadata.get("config_key", f.name)
-
-
-def check_search_params(eps1=0.5, eps2=0.05, iterations=3, plain=True, dual=True, latest=True, color_filter="bilinear",
-                        fill="residual", extra_seeds="where_needed", nearest_iterations=0, color_tol=0.0,
-                        silhouettes="nearer") -> None:
-    """ValueError (one line) for values SearchParams does not accept; traced eps values are not checked."""
-    if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 0:
-        raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
-    for name, v in (("plain", plain), ("dual", dual), ("latest", latest)):
-        if not isinstance(v, bool):
-            raise ValueError(f"init flag {name} must be true or false, got {v!r}")
-    if not (plain or dual or latest):
-        raise ValueError("at least one search initialisation (plain, dual, latest) must be enabled")
-    if color_filter not in COLOR_FILTERS:
-        raise ValueError(f"color_filter must be one of {COLOR_FILTERS}, got {color_filter!r}")
-    if fill not in FILLS:
-        raise ValueError(f"fill must be one of {FILLS}, got {fill!r}")
-    if extra_seeds not in EXTRA_SEEDS:
-        raise ValueError(f"extra_seeds must be one of {EXTRA_SEEDS}, got {extra_seeds!r}")
-    if not isinstance(nearest_iterations, int) or isinstance(nearest_iterations, bool) or nearest_iterations < 0:
-        raise ValueError(f"nearest_iterations must be an integer >= 0, got {nearest_iterations!r}")
-    if isinstance(eps1, (int, float)) and not (math.isfinite(eps1) and eps1 > 0):
-        raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")
-    if isinstance(eps2, (int, float)) and not (math.isfinite(eps2) and eps2 >= 0):
-        raise ValueError(f"eps2 must be a finite number >= 0 (relative depth), got {eps2!r}")
-    if silhouettes not in SILHOUETTES:
-        raise ValueError(f"silhouettes must be one of {SILHOUETTES}, got {silhouettes!r}")
-    if isinstance(color_tol, (int, float)) and (isinstance(color_tol, bool) or not (math.isfinite(color_tol) and color_tol >= 0)):
-        raise ValueError(f"color_tol must be a finite number >= 0 (0: no colour test), got {color_tol!r}")

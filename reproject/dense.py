@@ -11,7 +11,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blend import shade
+from .blend import IFrameSide, shade
 from .init import build_seeds
 from .params import SearchParams
 from .sample import pixel_centers
@@ -41,8 +41,7 @@ def _frame(rgb0, z0, vf, rgb1, z1, vb, alpha, disp_f, disp_b, scale_f, scale_b, 
     seeds_b = build_seeds(p, vf, 1.0 - a, disp_b, scale_b, *flags)
     fwd = search(vf, z0, a, seeds_f, params.iterations, params.eps1, params.eps2)
     bwd = search(vb, z1, 1.0 - a, seeds_b, params.iterations, params.eps1, params.eps2)
-    sh = shade(rgb0, rgb1, vf, vb, fwd, bwd, a, params.eps1, params.eps2, params.color_filter, params.fill, params.color_tol,
-               z0, z1, params.silhouettes)
+    sh = shade(IFrameSide(rgb0, z0, vf, fwd), IFrameSide(rgb1, z1, vb, bwd), a, params)
     return FrameOut(
         rgb=sh.rgb, fail=sh.fail, fail_fraction=jnp.mean(sh.fail.astype(jnp.float32)), source=sh.source,
         disp_f=p - fwd.pos, disp_b=p - bwd.pos, res_f=fwd.residual, res_b=bwd.residual, z_f=fwd.depth, z_b=bwd.depth,

@@ -128,7 +128,7 @@ def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool, host_ms:
     sf, sb = latest_scales(alphas)
 
     def call():
-        dev = jax.device_put(list(arrs), may_alias=False)  # one call, copied (0.3-0.5 ms against 1.2-1.4 for six asarray at 192x192)
+        dev = jax.device_put(list(arrs), may_alias=False)  # one transfer call for all six, copied
         return interval_fn(*dev, np.asarray(alphas, np.float32), sf, sb, params)
 
     if warmup:

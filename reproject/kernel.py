@@ -24,13 +24,7 @@ fewer and cheaper texel fetches per pixel:
   (``frame_fn``), the latest-frame displacement passed on as device arrays (``interval_fn``; why not one
   ``lax.scan``: ``_IntervalCall``).
 
-Measured (512x512, bench_reproject's timing case, same-process A/B): 57.9 -> 32-41 ms per B-frame
-(the machine's speed moved between runs) against the four-row-gather kernel with a bucketed
-extra-seed pass; frames bit-identical. What is
-left: the first-seed searches (~15 ms, ~6.5 ns per pixel and bilinear lookup), the extra seeds
-(~11 ms for 8.5 % of the pixels: sparse rows gather from scattered cache lines, ~4x the full
-pass's cost per row) and the shading (~5 ms). Batching both directions or all extra seeds into one
-set of rows was measured and bought nothing.
+The measured timings of this kernel and of the choices above: docs/results.
 
 Every traced compile of the B-frame program increments ``TRACES["interval"]``, of the packing ``TRACES["pack"]``
 (tests count them).
@@ -213,8 +207,8 @@ EXTRA_CHUNKS = 64
 
 
 def extra_chunk(n_pixels: int) -> int:
-    """Pixels per trip of the extra-seed loop for an N-pixel frame: N / 64, at least 4096 (a trip's fixed
-    cost is ~0.1 ms here), rounded up to 64, at most N."""
+    """Pixels per trip of the extra-seed loop for an N-pixel frame: N / 64, at least 4096 (so a trip's
+    fixed cost stays small against its work), rounded up to 64, at most N."""
     c = max(EXTRA_CHUNK_MIN, int(np.ceil(n_pixels / EXTRA_CHUNKS)))
     return int(min(n_pixels, 64 * int(np.ceil(c / 64))))
 
@@ -263,8 +257,7 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     need = needs_extra(fwd, bwd, params)
     count = jnp.sum(need, dtype=jnp.int32)
     total = c * int(np.ceil(n / c))
-    # the needed pixels in pixel order, then n (unused); frames.compaction's scan: ~0.6 ms per 512x512
-    # B-frame less than a cumsum in this kernel (paired A/B)
+    # the needed pixels in pixel order, then n (unused); frames.compaction's scan, cheaper here than a cumsum
     _, order = compaction(need, total)
 
     def trip(t, o: Merged) -> Merged:
@@ -322,7 +315,7 @@ frame_fn = jax.jit(_frame, static_argnames=("h", "w"))
 @functools.lru_cache(maxsize=4)
 def _no_displacement(n: int, dtype: str) -> jax.Array:
     """The first frame's latest-seed displacements (n, 2) of zeros (no previous B-frame): one immutable
-    device array per frame size, not a new one per interval (a jnp.zeros dispatch costs ~0.1-0.3 ms)."""
+    device array per frame size, not a new one per interval (each jnp.zeros is a dispatch)."""
     return jnp.zeros((n, 2), dtype)
 
 
@@ -331,14 +324,10 @@ class _IntervalCall:
     alpha, the latest-seed displacements passed from frame to frame as device arrays (no host round trip
     between frames); the frames' outputs moved to the host once, at the end, stacked (K, ...).
 
-    Why a sequence of per-frame programs, not one ``lax.scan`` (the form before): XLA's CPU backend ran
-    the same operations slower inside one program (512x512, n = 4, bench_reproject's timing case, frames
-    bit-identical, one process, interleaved rounds: 35-40 ms per B-frame for the scan against 21-24 ms
-    for per-frame calls; 35 ms unrolled in one program; 30 ms for the scan with its buffers materialised
-    first): in one program it fused the buffers' concatenations into the gathers that read them and
-    made other fusion choices that cost process CPU (65 against 41 ms per B-frame). The per-frame calls
-    reach those times only where glibc keeps their memory blocks on the heap (``frames.allocator``,
-    which every command applies): with glibc's defaults a process that runs only them measured 32-43 ms."""
+    Why a sequence of per-frame programs, not one ``lax.scan``: inside one program XLA's CPU backend
+    fuses the buffers' concatenations into the gathers that read them and runs the same operations
+    slower. The per-frame calls are fast only where glibc keeps their memory blocks on the heap
+    (``frames.allocator``, which every command applies)."""
 
     def __call__(self, rgb0, z0, vf, rgb1, z1, vb, alphas, scales_f, scales_b, params: SearchParams) -> IntervalOut:
         h, w = np.shape(z0)

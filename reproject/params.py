@@ -12,7 +12,7 @@ from functools import partial
 
 import jax
 
-from .checks import COLOR_FILTERS, EXTRA_SEEDS, FILLS, SILHOUETTES, SearchFields, check_search_params  # noqa: F401  (re-exported)
+from .checks import COLOR_FILTERS, EXTRA_SEEDS, FILLS, SILHOUETTES, SearchFields  # noqa: F401  (re-exported)
 
 
 @partial(

@@ -65,7 +65,7 @@ def copy_bandwidth(nbytes: int = 64 << 20, repeats: int = 7) -> dict:
 
 def stage_times(arrs, alpha: float, params: SearchParams, repeats: int = 5) -> dict:
     """Per-stage wall / CPU ms lists of one B-frame at ``alpha`` (latest seed scaled by 0: first frame)."""
-    rgb0, z0 = arrs[0], arrs[1]
+    z0 = arrs[1]
     h, w = z0.shape
     dev = [jnp.asarray(x) for x in arrs]
     a = jnp.float32(alpha)

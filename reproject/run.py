@@ -19,7 +19,7 @@ import numpy as np
 from frames.atomic import write_json_atomic
 from frames.exr import FrameFileError, read_buffers, write_frame
 
-from .checks import Fallback, SearchFields, check_search_params, config_key
+from .checks import Fallback, SearchFields, config_key
 
 
 def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
@@ -34,7 +34,7 @@ def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
     if fallback not in tuple(Fallback):
         raise ValueError(f"reproject.fallback={fallback} needs a renderer callback; the interpolate command supports only 'residual'")
     kwargs = {fields[k]: (str(v) if isinstance(v, str) else v) for k, v in section.items()}
-    check_search_params(**kwargs)
+    SearchFields(**kwargs)  # validates (one-line ValueError)
     return kwargs, fallback
 
 

@@ -110,9 +110,8 @@ def bilinear(buf: jnp.ndarray, pos: jnp.ndarray) -> jnp.ndarray:
 
 
 # --- Window lookups (reproject.kernel): one gather of the 2 x 2 texels around a position. ---
-# XLA's CPU backend runs one (2, 2, C) window gather of an (H, W, C) image at about half the cost of the
-# four row gathers of ``bilinear_flat`` inside the search loop (C = 2, 512x512, measured), and lets one
-# set of corner indices serve several images. The images must be at least 2 x 2 (``window_image``).
+# On XLA's CPU backend one (2, 2, C) window gather of an (H, W, C) image costs about half of the four
+# row gathers of ``bilinear_flat`` inside the search loop, and one set of corner indices serves several images. The images must be at least 2 x 2 (``window_image``).
 
 class Window(NamedTuple):
     """Top-left texel (row i0, column j0) of the 2 x 2 window around a position and the bilinear weights
@@ -147,8 +146,8 @@ def window(height: int, width: int, pos: jnp.ndarray, row_offset=0) -> Window:
 
 def window_lerp(img: jnp.ndarray, win: Window) -> jnp.ndarray:
     """``bilinear`` of ``img`` (rows, W, C) (``window_image``) over ``win``: one window gather -> (..., C).
-    The gather clamps its start indices (XLA's CLIP mode: memory-safe for any index, measured free
-    against promising in-bounds indices)."""
+    The gather clamps its start indices (XLA's CLIP mode: memory-safe for any index, and no slower than
+    promising in-bounds indices)."""
     c = img.shape[-1]
     idx = jnp.stack([win.i0, win.j0], -1)
     dn = lax.GatherDimensionNumbers(offset_dims=(idx.ndim - 1, idx.ndim, idx.ndim + 1), collapsed_slice_dims=(),

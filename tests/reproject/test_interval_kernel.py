@@ -109,7 +109,7 @@ def _where_needed_reference(arrs, alphas, params):
                  & blend.depth_agree(f1.depth, b1.depth, params.eps2))
         pick = lambda x, y: type(x)(*(jnp.where(need.reshape(need.shape + (1,) * (u.ndim - 2)), v, u) for u, v in zip(x, y)))
         fwd, bwd = pick(f1, fa), pick(b1, ba)
-        sh = blend.shade(rgb0, rgb1, vf, vb, fwd, bwd, a, params.eps1, params.eps2, params.color_filter, params.fill)
+        sh = blend.shade(blend.IFrameSide(rgb0, None, vf, fwd), blend.IFrameSide(rgb1, None, vb, bwd), a, params)
         out.append((np.asarray(sh.rgb), np.asarray(sh.fail), np.asarray(sh.source), int(need.sum())))
         disp_f, disp_b = p - fwd.pos, p - bwd.pos
     return out

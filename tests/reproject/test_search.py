@@ -117,7 +117,7 @@ def test_default_eps1_separates_correct_from_wrong_matches():
     # The measurement behind eps1 = 0.5 px: on the demo scene (zoom + rotation + pan background, moving box),
     # forward searches whose true source is visible at t end with residual ~1e-4 px, while those whose
     # surface is hidden at t (disoccluded) end about alpha * (relative motion) ~ 1-5 px away. 0.5 px leaves
-    # room for flow noise (the sweep in reproject/README.md: sigma = 0.3 px noise fails more pixels at 0.1).
+    # room for flow noise (``python -m reproject.evaluate``'s noisy-flow sweep).
     from reproject.params import SearchParams
     from reproject.synthetic import demo_scene
 
