@@ -113,9 +113,8 @@ class DataConfig:
     test_cameras: int = 2
     width: int = 48
     height: int = 48
-    # 512, not 256: the targets' Monte Carlo noise dominates the measured test error. cornell_box
-    # (bench_rrf, scene v2): 256 spp -> test relMSE 0.0109 of which 0.0087 is the test reference's own
-    # noise (16 leaves); 512 spp -> 0.0053 (noise 0.0044, 59 leaves), for 2x the data time.
+    # Path-tracer samples per target: the targets' Monte Carlo noise is most of the measured test error
+    # at lower counts (docs/results).
     spp: int = 512
     views_per_shard: int = 8
     cache_dir: str = ".cache/datasets"
@@ -128,7 +127,7 @@ class ModelConfig:
     grow: List[List[int]] = field(default_factory=list)
     attributes: Optional[List[str]] = None  # None: chosen from the scene's data
     # With attributes chosen from the data: wherever the light is an input, add the derived to_light
-    # (direction and log distance from the point to the light; rrf.model.features). README "Light-relative inputs".
+    # (direction and log distance from the point to the light; rrf.model.features).
     to_light: bool = True
 
 
@@ -137,8 +136,8 @@ class PartitionConfig:
     error_threshold: float = 0.05  # leaf validation relative error to stop splitting
     # Also stop splitting a leaf whose validation relative error is at most this factor times its
     # Monte Carlo noise floor (estimated from a second independent trace of the validation targets;
-    # rrf.model.ensemble docstring); 0 switches the rule off. 1.1: the smallest factor measured; on
-    # cornell_box (64-leaf budget) 1.1 -> 42 leaves, test relMSE +6 %; 1.25 -> 16 leaves, +25 % (README).
+    # rrf.model.ensemble docstring); 0 switches the rule off. Larger factors stop earlier, with fewer
+    # leaves and a larger test error (docs/results).
     noise_factor: float = 1.1
     min_samples: int = 256
     max_depth: int = 6
@@ -148,17 +147,17 @@ class PartitionConfig:
 
 @dataclass
 class TrainConfig:
-    # Adam by default: on 2 CPU cores Levenberg-Marquardt costs ~4.5 s per iteration for 8 leaves x
-    # 4096 samples (J^T J of ~500 parameters), Adam ~10 ms per full-batch step. lm is the paper's.
+    # Adam by default: a Levenberg-Marquardt iteration forms and solves J^T J of every leaf's network,
+    # far dearer than a full-batch Adam step on a CPU (bench_rrf's optimizer race). lm is the paper's.
     optimizer: Optimizer = Optimizer.adam
     iterations: int = 1500  # Adam steps per partition round, or LM iterations
     learning_rate: float = 1e-2
     max_samples_per_leaf: int = 4096
     # Relative loss: a warm-started leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s its
-    # start network's luminance there (rrf.model.ensemble.FitConfig); 0: plain MSE. README, "A relative loss".
+    # start network's luminance there (rrf.model.ensemble.FitConfig); 0: plain MSE.
     relative_floor: float = 0.3
     # ... each output channel by its own start prediction instead of the luminance (FitConfig.relative_channels):
-    # the dim channels of a saturated colour set its hue, which FLIP sees. README, "Per-channel relative loss".
+    # the dim channels of a saturated colour set its hue, which FLIP sees.
     relative_channels: bool = True
 
 
@@ -331,8 +330,7 @@ class UserSplitConfig:
     width: int = 128
     height: int = 128
     pt_spp: int = 64
-    # 4096: at 1024 the reference's own noise (relMSE ~pt_relmse / 16) was most of the RRF's measured
-    # error and raised its FLIP by 5-7 % (cornell_box, 3 configurations against 4096 spp; README).
+    # High enough that the reference's own noise is a small part of the RRF's measured error.
     reference_spp: int = 4096
     # Where the configurations' path-traced frames and references are kept between runs (keyed by
     # scene, state, camera, spp, seed and Mitsuba: rrf.scene.reference_cache); "" traces every run.
@@ -387,9 +385,8 @@ class BenchRrfConfig(Sections):
 
 
 # Off the exactly symmetric default Cornell camera (world units): there the rays along the image
-# diagonals hit the seams where two wall rectangles meet and miss both (37 "crack" pixels at 256x256
-# come back as background inside the box), which no reprojection can predict (-6 dB). 1e-4 units off
-# the symmetric pose already has none.
+# diagonals hit the seams where two wall rectangles meet and miss both ("crack" pixels that come back as
+# background inside the box), which no reprojection can predict. Slightly off that pose there are none.
 CAMERA_OFFSET = (0.013, 0.007, 0.0)
 
 

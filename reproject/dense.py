@@ -1,7 +1,7 @@
 """The plain dense B-frame kernel: every enabled seed searched at every pixel, one frame per call.
 
-Kept as the readable reference of the rules (search.py, init.py, blend.py composed directly) and as
-the "before" of the benchmark; ``reproject.kernel`` computes the same B-frames with fewer lookups,
+The readable reference of the rules (search.py, init.py, blend.py composed directly) and the
+benchmark's one-frame baseline; ``reproject.kernel`` computes the same B-frames with fewer lookups,
 all frames of an interval in one call (tests/reproject/test_interval_kernel.py compares the two).
 """
 from __future__ import annotations

@@ -216,7 +216,7 @@ def interpolate(prev: FrameBuffers, next: FrameBuffers, n: int, params: SearchPa
     frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the time of the inputs'
     checks, the buffers' transfer, the call and the results' transfer, / (n - 1); a callable ``fallback``
     is then called per frame with failed pixels and its time, the composite of its pixels included, is
-    added to that frame's ``ms``. ``batch=True`` (kept for callers of the former vmapped path) needs
+    added to that frame's ``ms``. ``batch=True`` (accepted for callers of a vmapped path) needs
     params.latest = False and runs the same call. ``warmup`` runs the compiled function once before
     timing, so ms excludes compilation. Raises ValueError on bad input (one line).
     """

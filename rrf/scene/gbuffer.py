@@ -59,7 +59,7 @@ def faces_away(scene: LoadedScene, g: GBuffer) -> np.ndarray:
     if not one_sided.any():
         return one_sided
     n, v = np.asarray(g.normal, np.float32), np.asarray(g.view, np.float32)
-    cos = n[..., 0] * v[..., 0] + n[..., 1] * v[..., 1] + n[..., 2] * v[..., 2]  # 4x faster than einsum here
+    cos = n[..., 0] * v[..., 0] + n[..., 1] * v[..., 1] + n[..., 2] * v[..., 2]  # cheaper than einsum for 3 components
     return one_sided & (cos <= 0)
 
 
@@ -69,7 +69,7 @@ def vector_rows(v, dtype=np.float64) -> np.ndarray:
 
     Evaluated first, then read one component at a time: a component of an evaluated array is a buffer
     copy, while converting the 3-vector at once runs a kernel with the ray count baked in (every new
-    pixel-subset size compiled it again, ~25 ms per kernel)."""
+    pixel-subset size would compile it again)."""
     import drjit as dr
 
     dr.eval(v)
@@ -83,10 +83,9 @@ def ray_arrays(origins: np.ndarray, dirs: np.ndarray):
     """Dr.Jit (Point3f, Vector3f) of rays (N, 3), gathered from one flat buffer.
 
     Gathering from a single buffer keeps the kernels' IR identical between calls (building the
-    six arrays straight from numpy made Mitsuba recompile its surface-interaction kernel on most
-    calls, ~50 ms each); the column stride is an opaque variable, so calls with different ray
-    counts share the kernels too (as a literal it recompiled them per count: ~800 ms per
-    re-rendered pixel subset at 128x128).
+    six arrays straight from numpy makes Mitsuba recompile its surface-interaction kernel on most
+    calls); the column stride is an opaque variable, so calls with different ray counts share the
+    kernels too (as a literal it would recompile them for every re-rendered pixel subset).
     """
     mi = mitsuba_module()
     import drjit as dr

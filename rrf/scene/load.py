@@ -281,8 +281,8 @@ def _find_point_light(scene, source: str):
 def _keep_written(params, light_key: str, rest: dict) -> None:
     """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
     position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
-    ``SceneParameters.update`` schedules every parameter it holds on each call, ~0.4 ms per update on
-    a built-in room's 46, paid by every I-frame and every re-rendered B-frame."""
+    ``SceneParameters.update`` schedules every parameter it holds on each call, and every I-frame and
+    every re-rendered B-frame calls it."""
     keys = [f"{light_key}.position", f"{light_key}.intensity.value"]
     for entry in rest.values():
         prefix = entry[-1]

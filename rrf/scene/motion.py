@@ -76,8 +76,8 @@ def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
     """Move the scene's objects and light to ``state``; returns all object poses (K, 4, 4).
 
     ``state.poses`` may name an object or its movable unit (an instance moves all its shapes). A unit
-    already at exactly its wanted pose is left alone (an exact comparison: ``np.allclose`` per unit cost
-    ~0.2 ms per state, paid by every I-frame and every re-rendered B-frame)."""
+    already at exactly its wanted pose is left alone (an exact comparison, cheaper than ``np.allclose``
+    per unit; every I-frame and every re-rendered B-frame pays it)."""
     wanted = {scene.handle_of(oid): np.asarray(M, np.float64) for oid, M in state.poses.items()}
     rest = np.eye(4)
     for handle, ks in scene._handles.items():

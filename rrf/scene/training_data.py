@@ -9,8 +9,8 @@ view is one sample with attributes (x_p, v, l, n, a) and an indirect target ``s+
 Coverage (``DataSpec.layout``): ``independent`` (the default) gives each of a split's
 ``lights x cameras`` views its own light, its own camera and its own fov, so at the same sample
 budget the training set sees lights x cameras distinct lights and cameras instead of lights + cameras
-(a 24 x 6 grid: 24 lights, 6 cameras, 6 view directions per surface point); ``grid`` is the former
-layout, every light with every camera at the scene's default fov. :func:`coverage` reports it.
+(a 24 x 6 grid: 24 lights, 6 cameras, 6 view directions per surface point); ``grid`` pairs every
+light with every camera at the scene's default fov. :func:`coverage` reports it.
 ``user_views`` draws the benchmark's user-like configurations from a stream of their own.
 
 Targets: Mitsuba's path tracer at ``spp`` samples per pixel, indirect = path(-1) - path(2) with the
@@ -142,7 +142,7 @@ def sample_views(scene: LoadedScene, split: str, n_lights: int, n_cameras: int, 
     """The ``n_lights * n_cameras`` views of one split, drawn from a split-specific stream.
 
     ``independent``: every view its own light, camera and fov (in ``fov_range_of(scene, fov_range)``);
-    ``grid``: every light with every camera, at the scene's default fov (the former layout)."""
+    ``grid``: every light with every camera, at the scene's default fov."""
     if n_lights < 1 or n_cameras < 1:
         raise ValueError(f"data: {split} needs at least one light and one camera, got {n_lights} and {n_cameras}")
     if layout not in LAYOUTS:
