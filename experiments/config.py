@@ -10,7 +10,7 @@ plain strings; ``experiments.common.resolved_config`` records them as plain stri
 
 Nested lists (boxes, several lights, movable ranges) are typed ``List[List[Any]]``: OmegaConf rejects an integer such
 as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail. Their
-consumers convert and validate them (``rrf.scene.validate_box``, ``np.asarray(..., float64)``).
+consumers convert and validate them (``rrf.scene.validation.validate_box``, ``np.asarray(..., float64)``).
 """
 from __future__ import annotations
 
