@@ -128,7 +128,7 @@ def _run(arrs, alphas: list[float], params: SearchParams, warmup: bool, host_ms:
     sf, sb = latest_scales(alphas)
 
     def call():
-        dev = jax.device_put(list(arrs), may_alias=False)  # one call, copied (0.3-0.5 ms against 1.2-1.4 for six asarray at 192x192)
+        dev = jax.device_put(list(arrs), may_alias=False)  # one transfer call for all six, copied
         return interval_fn(*dev, np.asarray(alphas, np.float32), sf, sb, params)
 
     if warmup:
@@ -216,7 +216,7 @@ def interpolate(prev: FrameBuffers, next: FrameBuffers, n: int, params: SearchPa
     frame k - 1's displacement on the device). Each frame's ``reproject_ms`` is the time of the inputs'
     checks, the buffers' transfer, the call and the results' transfer, / (n - 1); a callable ``fallback``
     is then called per frame with failed pixels and its time, the composite of its pixels included, is
-    added to that frame's ``ms``. ``batch=True`` (kept for callers of the former vmapped path) needs
+    added to that frame's ``ms``. ``batch=True`` (accepted for callers of a vmapped path) needs
     params.latest = False and runs the same call. ``warmup`` runs the compiled function once before
     timing, so ms excludes compilation. Raises ValueError on bad input (one line).
     """

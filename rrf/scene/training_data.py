@@ -9,8 +9,8 @@ view is one sample with attributes (x_p, v, l, n, a) and an indirect target ``s+
 Coverage (``DataSpec.layout``): ``independent`` (the default) gives each of a split's
 ``lights x cameras`` views its own light, its own camera and its own fov, so at the same sample
 budget the training set sees lights x cameras distinct lights and cameras instead of lights + cameras
-(a 24 x 6 grid: 24 lights, 6 cameras, 6 view directions per surface point); ``grid`` is the former
-layout, every light with every camera at the scene's default fov. :func:`coverage` reports it.
+(a 24 x 6 grid: 24 lights, 6 cameras, 6 view directions per surface point); ``grid`` pairs every
+light with every camera at the scene's default fov. :func:`coverage` reports it.
 ``user_views`` draws the benchmark's user-like configurations from a stream of their own.
 
 Targets: Mitsuba's path tracer at ``spp`` samples per pixel, indirect = path(-1) - path(2) with the
@@ -49,6 +49,7 @@ from rrf.scene.camera import Camera, make_camera
 from rrf.scene.gbuffer import faces_away, trace_gbuffer
 from rrf.scene.reference import trace_paths
 from rrf.scene.load import LoadedScene
+from rrf.scene.validation import check_fov_range
 
 # 2: per-view light, camera and fov (layout), fov range in the key; 3: no samples from pixels facing
 # away from a one-sided BSDF (shaded_pixels)
@@ -104,17 +105,6 @@ def _uniform(rng: np.random.Generator, box: np.ndarray, n: int) -> np.ndarray:
 FOV_SPREAD = 0.2  # default fov range: the scene's camera fov -+ 20 %
 
 
-def check_fov_range(fov_range, name: str = "scene.fov_range") -> tuple[float, float]:
-    """(lo, hi) horizontal degrees with 0 < lo <= hi < 180, or a one-line ValueError."""
-    try:
-        lo, hi = (float(v) for v in fov_range)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be [lo, hi] in degrees, got {fov_range!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi < 180.0):
-        raise ValueError(f"{name} must satisfy 0 < lo <= hi < 180 degrees, got [{lo:g}, {hi:g}]")
-    return lo, hi
-
-
 def fov_range_of(scene: LoadedScene, fov_range=None) -> tuple[float, float]:
     """The fov range views are drawn from: ``fov_range`` when given, else the scene's default
     camera fov -+ FOV_SPREAD."""
@@ -152,7 +142,7 @@ def sample_views(scene: LoadedScene, split: str, n_lights: int, n_cameras: int, 
     """The ``n_lights * n_cameras`` views of one split, drawn from a split-specific stream.
 
     ``independent``: every view its own light, camera and fov (in ``fov_range_of(scene, fov_range)``);
-    ``grid``: every light with every camera, at the scene's default fov (the former layout)."""
+    ``grid``: every light with every camera, at the scene's default fov."""
     if n_lights < 1 or n_cameras < 1:
         raise ValueError(f"data: {split} needs at least one light and one camera, got {n_lights} and {n_cameras}")
     if layout not in LAYOUTS:
