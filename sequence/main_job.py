@@ -8,7 +8,7 @@ the model and passes the run record's extras (backend, versions, config).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
@@ -104,84 +104,134 @@ def fast_mode_summary(recs: list, rates: Mapping, silhouettes: str = "nearer") -
     return out
 
 
-def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: Mapping, record: Mapping) -> dict:
-    """Render the sequence into ``config["animate"]["out_dir"]``; write its frames, video, plots,
-    ``metrics.json`` (the summary, with ``record`` merged in) and ``report.md``; return the summary."""
-    import jax
-
+def fast_mode_params(search: Mapping, animate: Mapping, n: int):
+    """The fast mode's settings (reproject.params.SearchParams: ``animate.fast_silhouettes``, colour test
+    off) when the main job compares it (``animate.compare_fast``) and the shown B-frames' rejection
+    rules are on; None otherwise."""
     from reproject.params import SearchParams
-    from reproject.run import params_from_config
-    from frames.atomic import write_json_atomic
+
+    rules_on = search.get("silhouettes", "nearer") == "reject" or float(search.get("color_tol", 0.0)) > 0
+    if bool(animate.get("compare_fast", True)) and rules_on and n > 1:
+        return SearchParams(**{**search, "silhouettes": str(animate.get("fast_silhouettes", "mix")), "color_tol": 0.0})
+    return None
+
+
+class Peers(NamedTuple):
+    """What the main job measures beside the sequence: re-renders of one warmed view (the contract's
+    ``stage_ms``), Mitsuba's path tracer at the sequence's mean error on the middle checked frame
+    (:func:`sequence.run.equal_error_path_tracing`) and the references' own noise (relMSE)."""
+
+    warmed: dict
+    equal_error: dict
+    reference_noise: float
+
+
+def measure_peers(scene, model, motion, seq: Mapping, config: Mapping) -> Peers:
+    """:class:`Peers` after :func:`sequence.run.render_sequence` (``seq``); leaves the scene at the motion's start."""
     from rrf.realtime.renderer import render_timed
     from rrf.scene.motion import apply_state, object_pivot, state_at
-    from rrf.scene.poses import describe as describe_movable
-    from sequence.report import contact_sheet, error_maps, metric_plots, timing_table, write_report, write_video
-    from sequence.run import equal_error_path_tracing, reference_noise, render_sequence
+    from rrf.scene.path_tracing import reference_noise
+    from sequence.run import equal_error_path_tracing
 
-    a, cam, seed = config["animate"], config["camera"], int(config["seed"])
-    check_settings(a)
-    n = int(a["n"])
-    out = Path(a["out_dir"])
-    out.mkdir(parents=True, exist_ok=True)
-    motion = check_motion_range(scene, config)
-    kwargs, _fallback = params_from_config(config["reproject"])
-    rules_on = kwargs.get("silhouettes", "nearer") == "reject" or float(kwargs.get("color_tol", 0.0)) > 0
-    alt = (SearchParams(**{**kwargs, "silhouettes": str(a.get("fast_silhouettes", "mix")), "color_tol": 0.0})
-           if bool(a.get("compare_fast", True)) and rules_on and n > 1 else None)
-    seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, SearchParams(**kwargs), int(a["reference_every"]),
-                          int(a["reference_spp"]), seed=seed, alt_params=alt)
-    recs = seq["frames"]
+    seed, recs = int(config["seed"]), seq["frames"]
     pivot = object_pivot(scene, motion.object_id)
     s0 = state_at(motion, 0.0, pivot)
     apply_state(scene, s0)
     _, warmed = render_timed(scene, model, s0.camera, s0.light[None], repeats=int(config["render"]["repeats"]))
-    rates = sequence_rates(recs, n)
-    stats, bstats = rates["stage_ms_motion"], rates["bframe_ms"]
-    checked = [r for r in recs if "relmse" in r]
-    target = float(np.mean([r["relmse"] for r in checked]))
+    target = float(np.mean([r["relmse"] for r in recs if "relmse" in r]))
     mid = seq["reference_frames"][len(seq["reference_frames"]) // 2]
     st = state_at(motion, float(recs[mid]["u"]), pivot)
     apply_state(scene, st)
     ee = equal_error_path_tracing(scene, st.camera, target, seq["references"][mid].full, seed=seed + 99)
-    noise = reference_noise(scene, st.camera, int(a["reference_spp"]), seed=seed + 31337)
+    noise = reference_noise(scene, st.camera, int(config["animate"]["reference_spp"]), seed=seed + 31337)
     apply_state(scene, s0)
+    return Peers(warmed, ee, noise)
+
+
+def error_by_kind(recs: list) -> dict:
+    """Mean relMSE, PSNR and FLIP of the checked I- and B-frames, and of the RRF renders of the same
+    frames (for the B-frames: what reprojection costs in error)."""
+    checked = [r for r in recs if "relmse" in r]
     by_kind = {}
     for kind in ("I", "B"):
         rs = [r for r in checked if r["kind"] == kind]
         if rs:
             by_kind[kind] = {m: float(np.mean([r[m] for r in rs])) for m in ("relmse", "psnr", "flip")}
-            # The same frames rendered by the RRF (for the B-frames: what reprojection costs in error).
             by_kind[kind].update(rrf_relmse=float(np.mean([r["rrf_relmse"] for r in rs])),
                                  rrf_psnr=float(np.mean([r["rrf_psnr"] for r in rs])))
-    tm = train_metrics
-    summary = {
+    return by_kind
+
+
+def main_summary(scene, seq: Mapping, config: Mapping, train_metrics: Mapping, model_dir: str, peers: Peers,
+                 search: Mapping, record: Mapping) -> dict:
+    """metrics.json's body (DESIGN.md, Contracts): the run's settings, the model's training figures,
+    the sequence's rates (:func:`sequence_rates`) and errors, the peers, every frame's record and ``record``."""
+    import jax
+
+    from rrf.scene.poses import describe as describe_movable
+
+    a, cam, tm, recs, n = config["animate"], config["camera"], train_metrics, seq["frames"], int(config["animate"]["n"])
+    ee = peers.equal_error
+    return {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
-        "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": seed, "model_dir": model_dir,
+        "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": int(config["seed"]), "model_dir": model_dir,
         "attributes": tm["attributes"], "movable": describe_movable(scene), "num_partitions": tm["num_partitions"],
         "leaves_stopped_by": tm.get("leaves_stopped_by", {}), "num_params": tm["num_params"],
         "model_bytes": tm["model_bytes"], "datagen_s": tm["datagen_s"], "train_s": tm["train_s"],
         "val_relmse_indirect": tm["val_relmse_indirect"], "reference_spp": int(a["reference_spp"]),
-        **rates, "stage_ms": warmed,
+        **sequence_rates(recs, n), "stage_ms": peers.warmed,
         "path_tracing_equal_error_fps": 1.0 / max(ee["seconds_at_target"], 1e-9),
-        "equal_error": ee, "error_by_kind": by_kind, "reference_noise_relmse": noise,
+        "equal_error": ee, "error_by_kind": error_by_kind(recs), "reference_noise_relmse": peers.reference_noise,
         **{f"mean_{k}": b_mean(recs, k) for k in ("fail_fraction", "rerendered_fraction", "color_rejected_fraction",
                                                    "silhouette_fraction")},
-        "color_tol": float(kwargs.get("color_tol", 0.0)), "silhouettes": str(kwargs.get("silhouettes", "nearer")),
+        "color_tol": float(search.get("color_tol", 0.0)), "silhouettes": str(search.get("silhouettes", "nearer")),
         "frames": recs, **dict(record),
     }
-    if alt is not None:
-        summary["fast_mode"] = fast_mode_summary(recs, rates, alt.silhouettes)
+
+
+def write_outputs(out: Path, summary: dict, model_bytes: int, fps: int) -> Path:
+    """The video, contact sheet, plots, ``metrics.json`` (with its ``timing_table``) and ``report.md``;
+    prints the table and the three rates; returns the report's path."""
+    from frames.atomic import write_json_atomic
+    from sequence.report import contact_sheet, error_maps, metric_plots, timing_table, write_report, write_video
+
+    recs = summary["frames"]
     files = {
-        "video": write_video(out, seq["num_frames"], int(a["fps"])),
+        "video": write_video(out, summary["num_frames"], fps),
         "contact": contact_sheet(out, recs),
         "plots": metric_plots(out, recs),
         "errors": error_maps(out, recs),
     }
-    table = timing_table(scene.name, tm["model_bytes"], stats, bstats, warmed)
+    table = timing_table(summary["scene"], model_bytes, summary["stage_ms_motion"], summary["bframe_ms"], summary["stage_ms"])
     summary["timing_table"] = table
     write_json_atomic(out / "metrics.json", summary)
     report = write_report(out, summary, table, files)
     print(table)
     print(f"effective {summary['effective_fps']:.1f} fps vs RRF every frame {summary['rrf_every_frame_fps']:.1f} fps "
           f"vs path tracing at equal error {summary['path_tracing_equal_error_fps']:.3f} fps; report: {report}")
+    return report
+
+
+def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: Mapping, record: Mapping) -> dict:
+    """Render the sequence into ``config["animate"]["out_dir"]``; write its frames, video, plots,
+    ``metrics.json`` (the summary, with ``record`` merged in) and ``report.md``; return the summary."""
+    from reproject.params import SearchParams
+    from reproject.run import params_from_config
+    from sequence.run import BFrameSettings, ReferenceChecks, render_sequence
+
+    a, seed = config["animate"], int(config["seed"])
+    check_settings(a)
+    n = int(a["n"])
+    out = Path(a["out_dir"])
+    out.mkdir(parents=True, exist_ok=True)
+    motion = check_motion_range(scene, config)
+    search, _fallback = params_from_config(config["reproject"])
+    alt = fast_mode_params(search, a, n)
+    seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, BFrameSettings(SearchParams(**search), alt=alt),
+                          ReferenceChecks(int(a["reference_every"]), int(a["reference_spp"]), seed))
+    peers = measure_peers(scene, model, motion, seq, config)
+    summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record)
+    if alt is not None:
+        summary["fast_mode"] = fast_mode_summary(summary["frames"], summary, alt.silhouettes)
+    write_outputs(out, summary, train_metrics["model_bytes"], int(a["fps"]))
     return summary

@@ -146,11 +146,9 @@ def fast_mode_lines(s: dict) -> list[str]:
             row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse")), ""]
 
 
-def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
-    from frames.atomic import write_atomic
-
-    s = summary
-    lines = [
+def timing_lines(s: dict, table: str, files: dict) -> list[str]:
+    """The report's title, video, contact sheet and timings (the table, the rates, the two B-frame modes)."""
+    return [
         f"# Animated sequence: {s['scene']}",
         "",
         f"{s['num_frames']} frames at {s['width']}x{s['height']}, an RRF I-frame every {s['n']} frames, "
@@ -179,6 +177,12 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"{s['path_tracing_equal_error_fps']:.3f} fps ({s['equal_error']['seconds_at_target']:.2f} s per frame"
         f"{'' if s['equal_error']['reached'] else ', extrapolated'})",
         "",
+    ]
+
+
+def model_lines(s: dict) -> list[str]:
+    """The report's model section: attributes, size, why the leaves stopped, training."""
+    return [
         "## Model",
         "",
         f"- Attributes: {', '.join(s['attributes'])}",
@@ -186,6 +190,13 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         *([f"- {stop_summary(s)}"] if stop_summary(s) else []),
         f"- Training: data {s['datagen_s']:.1f} s, fit {s['train_s']:.1f} s; validation indirect relMSE {s['val_relmse_indirect']:.4f}",
         "",
+    ]
+
+
+def error_lines(s: dict, files: dict) -> list[str]:
+    """The report's error section: the table by frame kind, the plots, the fallback's share of pixels
+    and what the errors come from."""
+    lines = [
         "## Error against path-traced references",
         "",
         f"References: {s['reference_spp']} spp at pixel centres; their own noise is relMSE "
@@ -200,7 +211,7 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
             e = s["error_by_kind"][kind]
             rrf = (f"{e['rrf_relmse']:.4f} | {e['rrf_psnr']:.2f}" if "rrf_relmse" in e else "- | -")
             lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} | {rrf} |")
-    lines += [
+    return lines + [
         "",
         f"![metrics]({files['plots']})",
         "",
@@ -224,6 +235,14 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
            else "."),
         "",
     ]
+
+
+def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
+    """``report.md`` of the main job's ``summary`` (metrics.json's body), its timing ``table`` and the
+    names of its video and figures (``files``: video, contact, plots, errors); returns its path."""
+    from frames.atomic import write_atomic
+
+    lines = timing_lines(summary, table, files) + model_lines(summary) + error_lines(summary, files)
     path = out_dir / "report.md"
     write_atomic(path, lambda tmp: Path(tmp).write_text("\n".join(lines)))
     return path

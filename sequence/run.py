@@ -4,27 +4,30 @@ path-traced references (the main job, ``python -m experiments.animate``).
 Frame f of F = m * n + 1 frames shows time u = f / (F - 1) of a ``Motion``. Frames f = 0, n, 2n, ...
 are I-frames rendered by the RRF renderer (direct light + RRF indirect) with forward/backward flows
 to their neighbouring I-frames; the n - 1 frames between are B-frames from rrf-independent
-``reproject.interpolate``. Every ``reference_every``-th frame also gets a path-traced reference and
-an RRF render of its own (what rendering every frame with the RRF would show).
+``reproject.interpolate``. Checked frames (:func:`reference_frames`) also get a path-traced reference
+and an RRF render of their own (what rendering every frame with the RRF would show).
 """
 from __future__ import annotations
 
 import time
-
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from frames import metrics
 from frames.exr import FrameBuffers, write_frame
-
 from report.figures import save_png
 from report.ladder import time_at_error
-from rrf.scene.path_tracing import path_tracing_ladder, reference_noise  # noqa: F401  (reference_noise: the sequence's report uses it)
-from rrf.scene.motion import Motion, apply_state, flows_between, object_pivot, state_at
+from reproject.blend import COLOR_REJECTED, SILHOUETTE, SILHOUETTE_MIXED
+from reproject.interpolate import BFrame, interpolate
+from reproject.params import SearchParams
+from rrf.scene.path_tracing import path_tracing_ladder
+from rrf.scene.motion import Motion, State, apply_state, flows_between, object_pivot, state_at
 from rrf.scene.frame_channels import split_channels
-from rrf.scene.reference import render_reference
-from rrf.realtime.renderer import render_frame, shade_subsets, subset_image, trace_subset, warm_up
+from rrf.scene.reference import Reference, render_reference
+from rrf.realtime.renderer import RenderedFrame, render_frame, shade_subsets, subset_image, trace_subset, warm_up
 
 
 def frame_count(frames: int, n: int) -> int:
@@ -45,10 +48,6 @@ def reference_frames(F: int, n: int, every: int) -> list[int]:
     if n > 1:
         picks |= {f - f % n + n // 2 for f in range(0, F - 1, every)}
     return sorted(p for p in picks if 0 <= p < F)
-
-
-def _png(path: Path, rgb: np.ndarray) -> None:
-    save_png(path, metrics.to_png_uint8(rgb))
 
 
 class RerenderFallback:
@@ -103,139 +102,251 @@ def rerender_fallback(scene, model, motion: Motion, pivot, u_prev: float, u_next
     return RerenderFallback(scene, model, motion, pivot, u_prev, u_next, calls)
 
 
-def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, search_params, reference_every: int,
-                    reference_spp: int, seed: int = 0, progress: bool = True, rerender: bool = True,
-                    alt_params=None) -> dict:
-    """Render, interpolate, write frames (EXR + PNG) and evaluate; returns the per-frame records.
+class BFrameSettings(NamedTuple):
+    """How the B-frames are made. ``search``: the shown B-frames' settings. ``rerender``: their failed
+    pixels are re-rendered by the RRF renderer at the B-frame's own state (:func:`rerender_fallback`;
+    its time is part of the B-frame's ``ms``), else reprojection's built-in fill. ``alt`` (optional):
+    every interval's B-frames are made a second time with these settings, right after the shown ones
+    and with the same fallback kind, timed and scored but not shown or written (the main job's fast mode)."""
 
-    rerender: the B-frames' failed pixels are re-rendered by the RRF renderer at the B-frame's own
-    state (:func:`rerender_fallback`; its time is part of the B-frame's ``ms`` and also reported as
-    ``fallback_ms``; so is the B-frame's share of its interval's flow computation, ``flow_ms``); False keeps reprojection's built-in fill. ``fail_fraction`` counts the pixels where
-    no search converged (the frames' ``fail`` channel, DESIGN.md); ``rerendered_fraction`` every pixel
-    the fallback shaded: those, and the pixels a rule rejected (the ``rejected`` channel): the blend's two
-    colours disagreed (``search_params.color_tol`` > 0; ``color_rejected_fraction``) or an edge crossed the
-    pixel between the I-frames (``silhouettes="reject"``; ``silhouette_fraction``; with "mix" such pixels
-    are blended in time instead, ``silhouette_mixed_fraction``, not re-rendered). A checked frame's every-frame RRF
-    render is timed too (``rrf_ms``, ``rrf_stages_ms``): with the I-frames, these are the RRF renders
-    of frames in motion the report's rates come from.
+    search: SearchParams
+    rerender: bool = True
+    alt: SearchParams | None = None
 
-    alt_params (a second SearchParams, optional): every interval's B-frames are made a second time with
-    it, right after the shown ones and with the same fallback kind (not shown, not written): each B-frame
-    record gets ``alt_ms`` and, on checked frames, ``alt_relmse`` / ``alt_psnr`` (the main job's fast mode).
 
-    Frames are made in display order, one I-frame interval at a time (the next I-frame, the flows, the
-    B-frames between), and written as they are made (``frames/frame_NNNN.exr`` and ``.png``); memory
-    holds two I-frames and the checked frames' images, whatever the sequence's length. The returned
-    ``shown`` holds the checked frames' shown images only (every frame's is its PNG)."""
+class ReferenceChecks(NamedTuple):
+    """Which frames are checked against path-traced references (every ``every``-th and the B-frames
+    :func:`reference_frames` adds) and how: ``spp`` paths per pixel, frame f's seeded ``seed + 7919 * f``."""
+
+    every: int
+    spp: int
+    seed: int = 0
+
+
+class SequencePlan(NamedTuple):
+    """The frames of a sequence: every frame's time u (``times``, (F,)), the I-frames (every n-th)
+    and the checked frames."""
+
+    n: int
+    times: np.ndarray
+    i_frames: list[int]
+    reference_frames: list[int]
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.times)
+
+
+def plan_sequence(frames: int, n: int, reference_every: int) -> SequencePlan:
+    """The plan of a sequence of at least ``frames`` frames ending on an I-frame (:func:`frame_count`)."""
+    F = frame_count(frames, n)
+    return SequencePlan(n, np.linspace(0.0, 1.0, F), list(range(0, F, n)), reference_frames(F, n, reference_every))
+
+
+@dataclass(frozen=True)
+class SequenceSetup:
+    """What every step of a sequence reads: the scene (moved to each frame's state in turn), the model,
+    the motion and its object's pivot, the plan, the B-frame settings and the folder of frame files."""
+
+    scene: object
+    model: object
+    motion: Motion
+    pivot: np.ndarray
+    plan: SequencePlan
+    bframes: BFrameSettings
+    frames_dir: Path
+
+    def state(self, f: int) -> State:
+        """The scene state at frame ``f``."""
+        return state_at(self.motion, float(self.plan.times[f]), self.pivot)
+
+
+@dataclass
+class Collected:
+    """What a sequence keeps while it streams: one record per frame (metrics.json's ``frames``), and the
+    checked frames' images, shown (``shown``) and from the fast mode's pass (``alt_shown``); every
+    other frame's image is only its PNG."""
+
+    records: list[dict]
+    checked: frozenset
+    shown: dict[int, np.ndarray] = field(default_factory=dict)
+    alt_shown: dict[int, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def start(cls, plan: SequencePlan) -> Collected:
+        recs = [dict(frame=f, u=float(plan.times[f]), kind="I" if f % plan.n == 0 else "B") for f in range(plan.num_frames)]
+        return cls(recs, frozenset(plan.reference_frames))
+
+    def record(self, f: int, fields: dict) -> None:
+        """Add ``fields`` to frame ``f``'s record."""
+        self.records[f].update(fields)
+
+    def show(self, frames_dir: Path, f: int, rgb: np.ndarray) -> None:
+        """Write frame ``f``'s shown image as its PNG; keep it if the frame is checked."""
+        _png(frames_dir / f"frame_{f:04d}.png", rgb)
+        if f in self.checked:
+            self.shown[f] = rgb
+
+    def keep_fast(self, f: int, rgb: np.ndarray) -> None:
+        """Keep the fast mode's image of frame ``f`` if the frame is checked."""
+        if f in self.checked:
+            self.alt_shown[f] = rgb
+
+
+class IFrame(NamedTuple):
+    """An I-frame as an interval needs it: its scene state, every object's pose (K, 4, 4) and its render."""
+
+    state: State
+    poses: np.ndarray
+    render: RenderedFrame
+
+
+def _png(path: Path, rgb: np.ndarray) -> None:
+    save_png(path, metrics.to_png_uint8(rgb))
+
+
+def render_iframe(setup: SequenceSetup, f: int, kept: Collected) -> IFrame:
+    """Move the scene to frame ``f`` and render it; records its ``ms`` and ``stages_ms``."""
+    st = setup.state(f)
+    poses = apply_state(setup.scene, st)
+    fr = render_frame(setup.scene, setup.model, st.camera, st.light[None])
+    kept.record(f, dict(ms=fr.times_ms["total"], stages_ms=fr.times_ms))
+    return IFrame(st, poses, fr)
+
+
+def write_iframe(setup: SequenceSetup, f: int, iframe: IFrame, fwd, bwd, kept: Collected) -> None:
+    """Frame ``f``'s EXR (radiance, depth and the flows to its neighbouring I-frames, None at the ends) and PNG."""
+    fr = iframe.render
+    write_frame(setup.frames_dir / f"frame_{f:04d}.exr", split_channels(fr.direct, fr.indirect, fr.gbuffer.depth, fwd, bwd))
+    kept.show(setup.frames_dir, f, fr.rgb)
+
+
+def interval_flows(prev: IFrame, nxt: IFrame, n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(forward flow of ``prev``, backward flow of ``nxt``, the flows' time per B-frame in ms)."""
+    t0 = time.perf_counter()
+    fwd, bwd = flows_between(prev.render.gbuffer, prev.state, prev.poses, nxt.render.gbuffer, nxt.state, nxt.poses)
+    return fwd, bwd, 1e3 * (time.perf_counter() - t0) / max(n - 1, 1)
+
+
+def bframe_fields(bf: BFrame, flow_ms: float) -> dict:
+    """A shown B-frame's record fields. ``ms`` includes its share of the interval's flows (``flow_ms``)
+    and its re-render of failed pixels (``fallback_ms``). ``fail_fraction``: no search converged (the
+    ``fail`` channel); ``rerendered_fraction``: every pixel the fallback shaded, those and the pixels a
+    rule rejected (the ``rejected`` channel): the blend's two colours disagreed (``color_tol`` > 0;
+    ``color_rejected_fraction``) or an edge crossed the pixel between the I-frames (``silhouettes="reject"``;
+    ``silhouette_fraction``; with "mix" such pixels are blended in time instead, ``silhouette_mixed_fraction``)."""
+    return dict(ms=flow_ms + bf.ms, flow_ms=flow_ms, reproject_ms=bf.reproject_ms, fallback_ms=bf.fallback_ms,
+                fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
+                color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
+                silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)),
+                silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
+
+
+def fast_bframe_fields(bf: BFrame, flow_ms: float) -> dict:
+    """A B-frame's record fields from the fast mode's pass (``alt_*``)."""
+    return dict(alt_ms=flow_ms + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
+                alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
+
+
+def interval_fallback(setup: SequenceSetup, a: int, b: int):
+    """A fresh fallback for one pass over the B-frames between I-frames a and b."""
+    if not setup.bframes.rerender:
+        return "residual"
+    times = setup.plan.times
+    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]))
+
+
+def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, kept: Collected, bar) -> tuple[IFrame, np.ndarray]:
+    """I-frame b, the flows a <-> b, I-frame a written (``bwd_in``: its backward flow), the B-frames
+    between made and written (then the fast mode's); returns (I-frame b, its backward flow)."""
+    nxt = render_iframe(setup, b, kept)
+    fwd, bwd, flow_ms = interval_flows(cur, nxt, setup.plan.n)
+    write_iframe(setup, a, cur, fwd, bwd_in, kept)
+    bar.update(1)
+    # the kernel compiles in the first interval's untimed warm-up call; later intervals run once,
+    # timed as a viewer would run them (no warm second run)
+    first = a == setup.plan.i_frames[0]
+    prev_buf = FrameBuffers(cur.render.rgb, cur.render.gbuffer.depth, fwd, None)
+    next_buf = FrameBuffers(nxt.render.rgb, nxt.render.gbuffer.depth, None, bwd)
+    n = setup.plan.n
+    for bf in interpolate(prev_buf, next_buf, n, setup.bframes.search, fallback=interval_fallback(setup, a, b), warmup=first):
+        f = a + bf.k
+        kept.record(f, bframe_fields(bf, flow_ms))
+        write_frame(setup.frames_dir / f"frame_{f:04d}.exr", bf.frame_channels())
+        kept.show(setup.frames_dir, f, bf.rgb)
+        bar.update(1)
+    if setup.bframes.alt is not None:
+        for bf in interpolate(prev_buf, next_buf, n, setup.bframes.alt, fallback=interval_fallback(setup, a, b), warmup=first):
+            kept.record(a + bf.k, fast_bframe_fields(bf, flow_ms))
+            kept.keep_fast(a + bf.k, bf.rgb)
+    return nxt, bwd
+
+
+def stream_frames(setup: SequenceSetup, kept: Collected, progress: bool) -> None:
+    """Every frame in display order, one I-frame interval at a time, as a viewer runs them (the next
+    I-frame, the flows between the two, the B-frames between), written as they are made; the earlier
+    I-frame is then dropped, so memory holds two I-frames whatever the sequence's length. Warm-up
+    renders (full and one per subset bucket) and flows come first, so the timings exclude compilation."""
     from tqdm import tqdm
 
-    from reproject.blend import COLOR_REJECTED, SILHOUETTE, SILHOUETTE_MIXED
-    from reproject.interpolate import interpolate
+    s0 = state_at(setup.motion, 0.0, setup.pivot)
+    apply_state(setup.scene, s0)
+    warm_up(setup.scene, setup.model, s0.camera, s0.light[None])
+    bar = tqdm(total=setup.plan.num_frames, desc="frames", unit="frame", disable=not progress)
+    i_idx = setup.plan.i_frames
+    cur, bwd_in = render_iframe(setup, i_idx[0], kept), None  # bwd_in: the current I-frame's backward flow
+    if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
+        flows_between(cur.render.gbuffer, cur.state, cur.poses, cur.render.gbuffer, cur.state, cur.poses)
+    for a, b in zip(i_idx[:-1], i_idx[1:]):
+        cur, bwd_in = render_interval(setup, a, b, cur, bwd_in, kept, bar)
+    write_iframe(setup, i_idx[-1], cur, None, bwd_in, kept)
+    bar.update(1)
+    bar.close()
+
+
+def check_frame(setup: SequenceSetup, f: int, checks: ReferenceChecks, kept: Collected) -> Reference:
+    """Frame ``f``'s path-traced reference and every-frame RRF render (timed: ``rrf_ms``, ``rrf_stages_ms``),
+    the errors of its shown image (and fast-mode image) and of that render against the reference; writes
+    the reference's PNG and the shown image's relMSE map (``.npy``); returns the reference."""
+    st = setup.state(f)
+    apply_state(setup.scene, st)
+    ref = render_reference(setup.scene, st.camera, checks.spp, seed=checks.seed + 7919 * f)
+    rrf_fr = render_frame(setup.scene, setup.model, st.camera, st.light[None])
+    rrf_every, shown = rrf_fr.rgb, kept.shown[f]
+    kept.record(f, dict(rrf_ms=rrf_fr.times_ms["total"], rrf_stages_ms=rrf_fr.times_ms,
+                        relmse=metrics.relmse(shown, ref.full), psnr=metrics.psnr(shown, ref.full), flip=metrics.flip(shown, ref.full),
+                        rrf_relmse=metrics.relmse(rrf_every, ref.full), rrf_psnr=metrics.psnr(rrf_every, ref.full),
+                        reference_s=ref.seconds))
+    if f in kept.alt_shown:
+        alt = kept.alt_shown[f]
+        kept.record(f, dict(alt_relmse=metrics.relmse(alt, ref.full), alt_psnr=metrics.psnr(alt, ref.full)))
+    _png(setup.frames_dir / f"reference_{f:04d}.png", ref.full)
+    np.save(setup.frames_dir / f"relmse_map_{f:04d}.npy", metrics.relmse_map(shown, ref.full).astype(np.float32))
+    return ref
+
+
+def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, bframes: BFrameSettings,
+                    checks: ReferenceChecks, progress: bool = True) -> dict:
+    """Render, interpolate, write frames (``frames/frame_NNNN.exr`` and ``.png``) and check them against
+    references; returns {frames: the per-frame records, num_frames, n, i_frames, reference_frames,
+    shown: the checked frames' shown images, references: their references}.
+
+    Memory holds two I-frames and the checked frames' images, whatever the sequence's length. A checked
+    frame's every-frame RRF render is timed too: with the I-frames, these are the RRF renders of frames
+    in motion the report's rates come from."""
+    from tqdm import tqdm
 
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
-    F = frame_count(frames, n)
-    pivot = object_pivot(scene, motion.object_id)
-    times = np.linspace(0.0, 1.0, F)
-    i_idx = list(range(0, F, n))
-    records = [dict(frame=f, u=float(times[f]), kind="I" if f % n == 0 else "B") for f in range(F)]
-    ref_frames = reference_frames(F, n, reference_every)
-    checked = set(ref_frames)
-    shown: dict[int, np.ndarray] = {}  # the checked frames only (their metrics come after the sequence)
-    alt_shown: dict[int, np.ndarray] = {}
-
-    def show(f: int, rgb: np.ndarray) -> None:
-        _png(out / "frames" / f"frame_{f:04d}.png", rgb)
-        if f in checked:
-            shown[f] = rgb
-
-    def render_i(f: int):
-        st = state_at(motion, float(times[f]), pivot)
-        poses = apply_state(scene, st)
-        fr = render_frame(scene, model, st.camera, st.light[None])
-        records[f].update(ms=fr.times_ms["total"], stages_ms=fr.times_ms)
-        return st, poses, fr
-
-    def write_i(f: int, fr, fwd, bwd) -> None:
-        write_frame(out / "frames" / f"frame_{f:04d}.exr", split_channels(fr.direct, fr.indirect, fr.gbuffer.depth, fwd, bwd))
-        show(f, fr.rgb)
-
-    # Frames in display order, one I-frame interval at a time, as a viewer runs them: the next I-frame,
-    # the flows between the two, the B-frames between (written as they are made); then the earlier
-    # I-frame is dropped, so memory holds two I-frames whatever the sequence's length. Warm-up renders
-    # first (full and one per subset bucket), so the timings exclude compilation.
-    def interval(a: int, b: int, cur, bwd_in):
-        """I-frame b, the flows a <-> b, I-frame a written, the B-frames between: (I-frame b, its bwd flow)."""
-        nxt = render_i(b)
-        (sa, pa, fa), (sb, pb, fb) = cur, nxt
-        t0 = time.perf_counter()
-        fwd, bwd = flows_between(fa.gbuffer, sa, pa, fb.gbuffer, sb, pb)
-        flow_share = 1e3 * (time.perf_counter() - t0) / max(n - 1, 1)  # the interval's flow time per B-frame
-        write_i(a, fa, fwd, bwd_in)
-        bar.update(1)
-        # the kernel compiles in the first interval's untimed warm-up call; later intervals run once,
-        # timed as a viewer would run them (no warm second run)
-        first = a == i_idx[0]
-        prev_buf = FrameBuffers(fa.rgb, fa.gbuffer.depth, fwd, None)
-        next_buf = FrameBuffers(fb.rgb, fb.gbuffer.depth, None, bwd)
-        fallback = lambda: (rerender_fallback(scene, model, motion, pivot, float(times[a]), float(times[b]))  # noqa: E731
-                            if rerender else "residual")  # a fresh one per pass: the shown B-frames, then the fast mode's
-        for bf in interpolate(prev_buf, next_buf, n, search_params, fallback=fallback(), warmup=first):
-            f = a + bf.k
-            records[f].update(ms=flow_share + bf.ms, flow_ms=flow_share, reproject_ms=bf.reproject_ms,
-                              fallback_ms=bf.fallback_ms,
-                              fail_fraction=float(np.mean(bf.unconverged)), rerendered_fraction=bf.fail_fraction, alpha=bf.alpha,
-                              color_rejected_fraction=float(np.mean(bf.source == COLOR_REJECTED)),
-                              silhouette_fraction=float(np.mean(bf.source == SILHOUETTE)),
-                              silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
-            write_frame(out / "frames" / f"frame_{f:04d}.exr", bf.frame_channels())  # fail: no search converged; rejected: a rule's re-render
-            show(f, bf.rgb)
-            bar.update(1)
-        if alt_params is not None:
-            for bf in interpolate(prev_buf, next_buf, n, alt_params, fallback=fallback(), warmup=first):
-                f = a + bf.k
-                records[f].update(alt_ms=flow_share + bf.ms, alt_fallback_ms=bf.fallback_ms, alt_rerendered_fraction=bf.fail_fraction,
-                                  alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
-                if f in checked:
-                    alt_shown[f] = bf.rgb
-        return nxt, bwd
-
-    s0 = state_at(motion, 0.0, pivot)
-    apply_state(scene, s0)
-    warm_up(scene, model, s0.camera, s0.light[None])
-    bar = tqdm(total=F, desc="frames", unit="frame", disable=not progress)
-    cur, bwd_in = render_i(i_idx[0]), None  # bwd_in: the current I-frame's backward flow (to the one before)
-    if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
-        flows_between(cur[2].gbuffer, cur[0], cur[1], cur[2].gbuffer, cur[0], cur[1])
-    for a, b in zip(i_idx[:-1], i_idx[1:]):
-        cur, bwd_in = interval(a, b, cur, bwd_in)
-    write_i(i_idx[-1], cur[2], None, bwd_in)
-    bar.update(1)
-    bar.close()
-    del cur, bwd_in
-
-    # References and every-frame RRF renders for a subset of frames.
-    refs = {}
-    for f in tqdm(ref_frames, desc="references", unit="frame", disable=not progress):
-        st = state_at(motion, float(times[f]), pivot)
-        apply_state(scene, st)
-        ref = render_reference(scene, st.camera, reference_spp, seed=seed + 7919 * f)
-        rrf_fr = render_frame(scene, model, st.camera, st.light[None])
-        rrf_every = rrf_fr.rgb
-        refs[f] = ref
-        r = records[f]
-        r.update(rrf_ms=rrf_fr.times_ms["total"], rrf_stages_ms=rrf_fr.times_ms,
-            relmse=metrics.relmse(shown[f], ref.full), psnr=metrics.psnr(shown[f], ref.full), flip=metrics.flip(shown[f], ref.full),
-            rrf_relmse=metrics.relmse(rrf_every, ref.full), rrf_psnr=metrics.psnr(rrf_every, ref.full),
-            reference_s=ref.seconds,
-        )
-        if f in alt_shown:
-            r.update(alt_relmse=metrics.relmse(alt_shown[f], ref.full), alt_psnr=metrics.psnr(alt_shown[f], ref.full))
-        _png(out / "frames" / f"reference_{f:04d}.png", ref.full)
-        np.save(out / "frames" / f"relmse_map_{f:04d}.npy", metrics.relmse_map(shown[f], ref.full).astype(np.float32))
-    apply_state(scene, state_at(motion, 0.0, pivot))
-    return {"frames": records, "num_frames": F, "n": n, "i_frames": i_idx, "reference_frames": ref_frames,
-            "shown": shown, "references": refs}
+    plan = plan_sequence(frames, n, checks.every)
+    setup = SequenceSetup(scene, model, motion, object_pivot(scene, motion.object_id), plan, bframes, out / "frames")
+    kept = Collected.start(plan)
+    stream_frames(setup, kept, progress)
+    refs = {f: check_frame(setup, f, checks, kept)
+            for f in tqdm(plan.reference_frames, desc="references", unit="frame", disable=not progress)}
+    apply_state(scene, state_at(motion, 0.0, setup.pivot))
+    return {"frames": kept.records, "num_frames": plan.num_frames, "n": n, "i_frames": plan.i_frames,
+            "reference_frames": plan.reference_frames, "shown": kept.shown, "references": refs}
 
 
 def equal_error_path_tracing(scene, cam, target_relmse: float, reference: np.ndarray, seed: int = 1,
