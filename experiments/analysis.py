@@ -59,6 +59,8 @@ from report.summary import num, pareto_front
 RESULTS = os.environ.get("RRF_RESULTS", RESULTS)
 FIGURES = os.environ.get("RRF_FIGURES", FIGURES)
 path = Path(RESULTS) if Path(RESULTS).is_absolute() else ROOT / RESULTS
+if not path.is_file():
+    raise SystemExit(f"no results table at {path}: write one with python -m experiments.gather, or set RRF_RESULTS")
 rows = R.read_table(path)
 kinds = {k: sum(r.get("kind") == k for r in rows) for k in dict.fromkeys(r.get("kind") for r in rows)}
 print(f"{len(rows)} rows from {path}: {kinds}")

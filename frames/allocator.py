@@ -3,11 +3,9 @@
 XLA's CPU runtime allocates a program call's temporaries as large blocks (tens of MB for a 512x512
 B-frame). glibc serves blocks above its mmap threshold (dynamic, at most 32 MB; ``mallopt`` cannot set
 it higher) with a fresh ``mmap`` and unmaps them on free, so every call faults every 4 KiB page in
-again: measured on the reprojection benchmark's 512x512 timing case (2-core machine, 11 rounds per
-setting, one process each): 32-43 ms per B-frame with glibc's defaults, 22-23 ms with the heap serving
-those blocks (``TUNABLES``: mmap threshold 1 GiB, top pad 256 MiB), 26.5 ms with transparent huge pages
-for glibc's mmaps alone; neither tunable helps alone, nor ``mallopt`` at run time (its threshold stops at
-32 MB). The cost: freed memory stays with the process (its resident size stays near its peak).
+again. ``TUNABLES`` (mmap threshold 1 GiB, top pad 256 MiB) let the heap serve those blocks; both are
+needed, and they can only be set at process start. The cost: freed memory stays with the process (its
+resident size stays near its peak).
 
 glibc reads tunables once, at process start, so a command applies them by starting itself again
 (``restart_with_tunables``): ``python -m experiments.<command>`` restarts while its package is

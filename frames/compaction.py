@@ -14,9 +14,8 @@ def compaction(mask, size: int):
     ``order`` (size,) int32 the indices of the true elements in ascending order, then N (unused; true
     elements beyond ``size`` are dropped).
 
-    The count is an associative scan (log-depth passes of fused adds: XLA's CPU cumsum costs 3.4x as
-    much, 512x512: 1.86 against 0.54 ms) and the order a scatter (cheaper than ``jnp.nonzero`` there);
-    both exact on int32."""
+    The count is an associative scan (log-depth passes of fused adds, cheaper than XLA's CPU cumsum)
+    and the order a scatter (cheaper than ``jnp.nonzero`` there); both exact on int32."""
     n = mask.shape[0]
     slot = jax.lax.associative_scan(jnp.add, mask.astype(jnp.int32)) - 1
     order = jnp.full(size, n, jnp.int32).at[jnp.where(mask, slot, size)].set(jnp.arange(n, dtype=jnp.int32), mode="drop")

@@ -14,8 +14,6 @@ import jax.numpy as jnp
 def materialize(tree, token):
     """``tree`` computed once, into buffers: the true branch of a ``lax.cond`` whose predicate depends
     on the traced scalar ``token`` (always true, for any token, NaN included; XLA cannot fold it, so
-    the branch stays a computation of its own). Measured: a gather of packed rows with several
-    consumers costs 2-3x a single fused one; the counting sort's in-block ranks cost ~2x when fused
-    into their consumer. A conditional costs ~3 us; the one-trip ``fori_loop`` used before ~25 us."""
+    the branch stays a computation of its own, at the cost of one conditional per boundary)."""
     one = jnp.maximum(jnp.int32(1), (jnp.asarray(token) > 0).astype(jnp.int32))  # always 1
     return jax.lax.cond(one == 1, lambda: tree, lambda: jax.tree.map(jnp.zeros_like, tree))

@@ -49,7 +49,7 @@ def sequence_rates(recs: list, n: int) -> dict:
     share of their interval's motion flows and re-render of failed pixels included); ``rrf_every_frame_fps`` = 1000 / median ms of the RRF
     renders of frames in motion (the I-frames and the checked frames' every-frame RRF renders);
     ``stage_ms_motion`` = per-stage median/min/max over those same renders. (The contract's
-    ``stage_ms``, re-renders of one warmed view, is added by :func:`run_main_job`.)"""
+    ``stage_ms``, re-renders of one warmed view, is added by :func:`main_summary`.)"""
     from frames.timing import summarize
 
     renders = [r["stages_ms"] for r in recs if r["kind"] == "I"] + [r["rrf_stages_ms"] for r in recs if "rrf_stages_ms" in r]

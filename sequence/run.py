@@ -55,13 +55,11 @@ class RerenderFallback:
 
     ``fallback(mask (H, W) bool, alpha) -> (H, W, 3)`` moves the scene to the B-frame's own state
     (time u_prev + alpha * (u_next - u_prev) of ``motion``: camera, light and object) and renders
-    exactly the masked pixels with the RRF renderer (primary and shadow rays for those pixels only),
-    so a failed pixel is shaded as an I-frame would shade it. ``many(masks, alphas)`` does the same
-    for several B-frames of the interval: each frame's rays are traced at its own state, then all
-    frames' rows go through the rrf stage in one jitted run (``renderer.shade_subsets``), which
-    saves that stage's fixed cost per frame; the costs it reports split the call's time over the
-    frames (each frame's own tracing, plus the shared stage in proportion to its rows). ``calls``
-    (optional) collects one record per frame: alpha, pixels, and its stage times (ms)."""
+    exactly the masked pixels with the RRF renderer, so a failed pixel is shaded as an I-frame would
+    shade it. ``many(masks, alphas)`` does so for several B-frames of an interval: each traced at its
+    own state, all their rows through the rrf stage in one jitted run (``renderer.shade_subsets``, one
+    fixed cost for all); a frame's cost is its own tracing plus the shared stage in proportion to its
+    rows. ``calls`` (optional) collects one record per frame: alpha, pixels, stage times (ms)."""
 
     def __init__(self, scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None):
         self.scene, self.model, self.motion, self.pivot = scene, model, motion, pivot
