@@ -134,16 +134,16 @@ def fast_mode_lines(s: dict) -> list[str]:
     rrf_fps = fm["rrf_every_frame_fps"]
 
     def row(name, fps, bms, rel):
-        err = (f"{rel:.4f} | {rel / fm['b_rrf_relmse']:.2f}x" if rel is not None and "b_rrf_relmse" in fm else "- | -")
-        return f"| {name} | {fps:.1f} | {fps / rrf_fps:.2f}x | {bms:.1f} | {err} |"
+        err = ([f"{rel:.4f}", f"{rel / fm['b_rrf_relmse']:.2f}x"] if rel is not None and "b_rrf_relmse" in fm else ["-", "-"])
+        return [name, f"{fps:.1f}", f"{fps / rrf_fps:.2f}x", f"{bms:.1f}", *err]
 
+    head = ["B-frames", "effective fps", "/ RRF every frame", "B-frame ms (median)", "B relMSE", "/ RRF renders"]
+    table = markdown_table(head, [
+        row("shown: rejection rules on, their pixels re-rendered", fm["shown_effective_fps"], s["bframe_ms"]["median"],
+            fm.get("shown_b_relmse")),
+        row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse"))])
     return ["", "Both B-frame modes on the same I-frames (one run; B-frame relMSE on the checked B-frames, "
-            f"against {fm.get('b_rrf_relmse', float('nan')):.4f} for RRF renders of the same frames):", "",
-            "| B-frames | effective fps | / RRF every frame | B-frame ms (median) | B relMSE | / RRF renders |",
-            "|---|---|---|---|---|---|",
-            row("shown: rejection rules on, their pixels re-rendered", fm["shown_effective_fps"], s["bframe_ms"]["median"],
-                fm.get("shown_b_relmse")),
-            row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse")), ""]
+            f"against {fm.get('b_rrf_relmse', float('nan')):.4f} for RRF renders of the same frames):", "", table, ""]
 
 
 def timing_lines(s: dict, table: str, files: dict) -> list[str]:
@@ -203,15 +203,16 @@ def error_lines(s: dict, files: dict) -> list[str]:
         f"{s['reference_noise_relmse']:.4f} (half the relMSE between two independent references), which is "
         "included in every error below. Mean over the checked frames:",
         "",
-        "| frames | relMSE | PSNR dB | FLIP | RRF render of the same frames: relMSE | PSNR dB |",
-        "|---|---|---|---|---|---|",
     ]
+    head = ["frames", "relMSE", "PSNR dB", "FLIP", "RRF render of the same frames: relMSE", "PSNR dB"]
+    rows = []
     for kind in ("I", "B"):
         if kind in s["error_by_kind"]:
             e = s["error_by_kind"][kind]
-            rrf = (f"{e['rrf_relmse']:.4f} | {e['rrf_psnr']:.2f}" if "rrf_relmse" in e else "- | -")
-            lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} | {rrf} |")
+            rrf = ([f"{e['rrf_relmse']:.4f}", f"{e['rrf_psnr']:.2f}"] if "rrf_relmse" in e else ["-", "-"])
+            rows.append([kind, f"{e['relmse']:.4f}", f"{e['psnr']:.2f}", f"{e['flip']:.4f}", *rrf])
     return lines + [
+        markdown_table(head, rows),
         "",
         f"![metrics]({files['plots']})",
         "",
