@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -28,6 +28,10 @@ from rrf.scene.motion import Motion, State, apply_state, flows_between, object_p
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import Reference, render_reference
 from rrf.realtime.renderer import RenderedFrame, render_frame, shade_subsets, subset_image, trace_subset, warm_up
+
+if TYPE_CHECKING:
+    from rrf.model.ensemble import RRFModel
+    from rrf.scene.load import LoadedScene
 
 
 def frame_count(frames: int, n: int) -> int:
@@ -146,8 +150,8 @@ class SequenceSetup:
     """What every step of a sequence reads: the scene (moved to each frame's state in turn), the model,
     the motion and its object's pivot, the plan, the B-frame settings and the folder of frame files."""
 
-    scene: object
-    model: object
+    scene: LoadedScene
+    model: RRFModel
     motion: Motion
     pivot: np.ndarray
     plan: SequencePlan
