@@ -134,23 +134,21 @@ def fast_mode_lines(s: dict) -> list[str]:
     rrf_fps = fm["rrf_every_frame_fps"]
 
     def row(name, fps, bms, rel):
-        err = (f"{rel:.4f} | {rel / fm['b_rrf_relmse']:.2f}x" if rel is not None and "b_rrf_relmse" in fm else "- | -")
-        return f"| {name} | {fps:.1f} | {fps / rrf_fps:.2f}x | {bms:.1f} | {err} |"
+        err = ([f"{rel:.4f}", f"{rel / fm['b_rrf_relmse']:.2f}x"] if rel is not None and "b_rrf_relmse" in fm else ["-", "-"])
+        return [name, f"{fps:.1f}", f"{fps / rrf_fps:.2f}x", f"{bms:.1f}", *err]
 
+    head = ["B-frames", "effective fps", "/ RRF every frame", "B-frame ms (median)", "B relMSE", "/ RRF renders"]
+    table = markdown_table(head, [
+        row("shown: rejection rules on, their pixels re-rendered", fm["shown_effective_fps"], s["bframe_ms"]["median"],
+            fm.get("shown_b_relmse")),
+        row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse"))])
     return ["", "Both B-frame modes on the same I-frames (one run; B-frame relMSE on the checked B-frames, "
-            f"against {fm.get('b_rrf_relmse', float('nan')):.4f} for RRF renders of the same frames):", "",
-            "| B-frames | effective fps | / RRF every frame | B-frame ms (median) | B relMSE | / RRF renders |",
-            "|---|---|---|---|---|---|",
-            row("shown: rejection rules on, their pixels re-rendered", fm["shown_effective_fps"], s["bframe_ms"]["median"],
-                fm.get("shown_b_relmse")),
-            row(f"fast: {fm['rules']}", fm["effective_fps"], fm["bframe_ms"]["median"], fm.get("b_relmse")), ""]
+            f"against {fm.get('b_rrf_relmse', float('nan')):.4f} for RRF renders of the same frames):", "", table, ""]
 
 
-def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
-    from frames.atomic import write_atomic
-
-    s = summary
-    lines = [
+def timing_lines(s: dict, table: str, files: dict) -> list[str]:
+    """The report's title, video, contact sheet and timings (the table, the rates, the two B-frame modes)."""
+    return [
         f"# Animated sequence: {s['scene']}",
         "",
         f"{s['num_frames']} frames at {s['width']}x{s['height']}, an RRF I-frame every {s['n']} frames, "
@@ -179,6 +177,12 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         f"{s['path_tracing_equal_error_fps']:.3f} fps ({s['equal_error']['seconds_at_target']:.2f} s per frame"
         f"{'' if s['equal_error']['reached'] else ', extrapolated'})",
         "",
+    ]
+
+
+def model_lines(s: dict) -> list[str]:
+    """The report's model section: attributes, size, why the leaves stopped, training."""
+    return [
         "## Model",
         "",
         f"- Attributes: {', '.join(s['attributes'])}",
@@ -186,21 +190,29 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
         *([f"- {stop_summary(s)}"] if stop_summary(s) else []),
         f"- Training: data {s['datagen_s']:.1f} s, fit {s['train_s']:.1f} s; validation indirect relMSE {s['val_relmse_indirect']:.4f}",
         "",
+    ]
+
+
+def error_lines(s: dict, files: dict) -> list[str]:
+    """The report's error section: the table by frame kind, the plots, the fallback's share of pixels
+    and what the errors come from."""
+    lines = [
         "## Error against path-traced references",
         "",
         f"References: {s['reference_spp']} spp at pixel centres; their own noise is relMSE "
         f"{s['reference_noise_relmse']:.4f} (half the relMSE between two independent references), which is "
         "included in every error below. Mean over the checked frames:",
         "",
-        "| frames | relMSE | PSNR dB | FLIP | RRF render of the same frames: relMSE | PSNR dB |",
-        "|---|---|---|---|---|---|",
     ]
+    head = ["frames", "relMSE", "PSNR dB", "FLIP", "RRF render of the same frames: relMSE", "PSNR dB"]
+    rows = []
     for kind in ("I", "B"):
         if kind in s["error_by_kind"]:
             e = s["error_by_kind"][kind]
-            rrf = (f"{e['rrf_relmse']:.4f} | {e['rrf_psnr']:.2f}" if "rrf_relmse" in e else "- | -")
-            lines.append(f"| {kind} | {e['relmse']:.4f} | {e['psnr']:.2f} | {e['flip']:.4f} | {rrf} |")
-    lines += [
+            rrf = ([f"{e['rrf_relmse']:.4f}", f"{e['rrf_psnr']:.2f}"] if "rrf_relmse" in e else ["-", "-"])
+            rows.append([kind, f"{e['relmse']:.4f}", f"{e['psnr']:.2f}", f"{e['flip']:.4f}", *rrf])
+    return lines + [
+        markdown_table(head, rows),
         "",
         f"![metrics]({files['plots']})",
         "",
@@ -224,6 +236,14 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
            else "."),
         "",
     ]
+
+
+def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
+    """``report.md`` of the main job's ``summary`` (metrics.json's body), its timing ``table`` and the
+    names of its video and figures (``files``: video, contact, plots, errors); returns its path."""
+    from frames.atomic import write_atomic
+
+    lines = timing_lines(summary, table, files) + model_lines(summary) + error_lines(summary, files)
     path = out_dir / "report.md"
     write_atomic(path, lambda tmp: Path(tmp).write_text("\n".join(lines)))
     return path
