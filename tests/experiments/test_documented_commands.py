@@ -1,6 +1,7 @@
-"""Every command line the README shows composes as Hydra will run it (``experiments.common.compose_jobs``):
-a documented override that the schema rejects fails here, not in a user's shell. The movable-object
-example is also carried through to the scene layer's own parsing of it."""
+"""Every command line the README and the pages under ``docs/`` show composes as Hydra will run it
+(``experiments.common.compose_jobs``): a documented override that the schema rejects fails here, not in a
+user's shell. The movable-object example is also carried through to the scene layer's own parsing of it,
+and every relative link of those pages points at a file of the repository."""
 import re
 import shlex
 
@@ -11,11 +12,14 @@ from experiments.config import SCHEMAS
 from tests.paths import REPO
 
 README = REPO / "README.md"
+DOCS = sorted((REPO / "docs").rglob("*.md"))
+PAGES = [README, *DOCS]
 FENCED = re.compile(r"```[a-z]*\n(.*?)```", re.S)
 INLINE = re.compile(r"`([^`]*python -m experiments\.[^`]*)`")
+LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
-def readme_commands(text: str) -> list[tuple[str, list[str]]]:
+def documented_commands(text: str) -> list[tuple[str, list[str]]]:
     """(command, argv) of every ``python -m experiments.X ...`` line: in fenced blocks (with ``\\``
     continuations, ``#`` comments dropped) and in inline code spans (which may wrap over lines)."""
     lines = []
@@ -32,19 +36,45 @@ def readme_commands(text: str) -> list[tuple[str, list[str]]]:
     return out
 
 
-COMMANDS = [c for c in readme_commands(README.read_text()) if c[0] in SCHEMAS]
+def page_commands(page) -> list[tuple[str, list[str]]]:
+    return [c for c in documented_commands(page.read_text()) if c[0] in SCHEMAS]
+
+
+README_COMMANDS = page_commands(README)
+COMMANDS = [(page.relative_to(REPO).as_posix(), c, argv) for page in PAGES for c, argv in page_commands(page)]
 
 
 def test_the_readme_shows_the_commands_a_user_starts_with():
-    names = {c for c, _ in COMMANDS}
-    assert {"animate", "reference", "train_rrf", "render_rrf", "interpolate", "bench_rrf"} <= names, names
-    assert any("scene.movable=" in " ".join(argv) for c, argv in COMMANDS)
+    names = {c for c, _ in README_COMMANDS}
+    assert {"animate", "reference", "train_rrf", "render_rrf", "interpolate", "bench_rrf", "bench_reproject",
+            "bench_scaling"} <= names, names
+    assert any("scene.movable=" in " ".join(argv) for c, argv in README_COMMANDS)
 
 
-@pytest.mark.parametrize("command, argv", COMMANDS, ids=[f"{c} {' '.join(a)}"[:80] for c, a in COMMANDS])
-def test_every_readme_command_line_composes(command, argv):
+def test_the_docs_pages_exist_and_quote_commands():
+    names = {p.relative_to(REPO).as_posix() for p in DOCS}
+    assert {"docs/design.md", "docs/scenes.md"} <= names, names
+    assert any(page != "README.md" for page, _, _ in COMMANDS)
+
+
+@pytest.mark.parametrize("page, command, argv", COMMANDS,
+                         ids=[f"{p}: {c} {' '.join(a)}"[:100] for p, c, a in COMMANDS])
+def test_every_documented_command_line_composes(page, command, argv):
     jobs = compose_jobs(command, argv)
-    assert jobs, f"{command} {argv}: no job composed"
+    assert jobs, f"{page}: {command} {argv}: no job composed"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(REPO).as_posix() for p in PAGES])
+def test_relative_links_point_inside_the_repository(page):
+    """A link that is not a URL or an anchor names a file of the repository (no path outside it)."""
+    bad = []
+    for target in LINK.findall(FENCED.sub("", page.read_text())):
+        if re.match(r"[a-z]+://|#|mailto:", target):
+            continue
+        path = (page.parent / target.split("#", 1)[0]).resolve()
+        if not path.is_relative_to(REPO.resolve()) or not path.exists():
+            bad.append(target)
+    assert not bad, f"{page.name}: links that leave the repository or name no file: {bad}"
 
 
 def test_integer_ranges_of_the_movable_example_reach_the_scene_as_floats():
