@@ -64,17 +64,27 @@ def test_every_documented_command_line_composes(page, command, argv):
     assert jobs, f"{page}: {command} {argv}: no job composed"
 
 
+def heading_anchors(text: str) -> set[str]:
+    """GitHub's anchors of a page's headings: lower case, punctuation dropped, spaces as hyphens."""
+    heads = re.findall(r"^#+ (.+)$", FENCED.sub("", text), re.M)
+    return {re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-") for h in heads}
+
+
 @pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(REPO).as_posix() for p in PAGES])
 def test_relative_links_point_inside_the_repository(page):
-    """A link that is not a URL or an anchor names a file of the repository (no path outside it)."""
+    """A link that is not a URL names a file of the repository (no path outside it), and its
+    ``#anchor``, if any, a heading of that file."""
     bad = []
     for target in LINK.findall(FENCED.sub("", page.read_text())):
-        if re.match(r"[a-z]+://|#|mailto:", target):
+        if re.match(r"[a-z]+://|mailto:", target):
             continue
-        path = (page.parent / target.split("#", 1)[0]).resolve()
+        file, _, anchor = target.partition("#")
+        path = (page.parent / file).resolve() if file else page.resolve()
         if not path.is_relative_to(REPO.resolve()) or not path.exists():
             bad.append(target)
-    assert not bad, f"{page.name}: links that leave the repository or name no file: {bad}"
+        elif anchor and path.suffix == ".md" and anchor not in heading_anchors(path.read_text()):
+            bad.append(target)
+    assert not bad, f"{page.name}: links that leave the repository or name no file or heading: {bad}"
 
 
 def test_integer_ranges_of_the_movable_example_reach_the_scene_as_floats():
