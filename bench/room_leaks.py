@@ -18,8 +18,6 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
-import numpy as np
-
 from report.tables import markdown_table
 
 

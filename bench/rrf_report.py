@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.seams import seams_line
 from report.figures import pyplot, save_figure
 from report.tables import markdown_table, median_range, sig
 
@@ -337,3 +338,71 @@ def plots(res: dict, out_dir: Path) -> dict:
                        out_dir / "optimizer_race.png")
         files["LM vs Adam"] = "optimizer_race.png"
     return files
+
+
+def target_summary(res: dict, b) -> list[str]:
+    """One sentence per scene and target (``bench.target_*``): measured against the target, met or not."""
+    lines = []
+    for name, sc in res["scenes"].items():
+        e = sc["errors"]
+        s, im = e["samples"], e["images"]["hit_pixels"]
+        lines.append(
+            f"{name}: test indirect relMSE {s['measured']:.4f} on samples ({im['measured']:.4f} on full images, hit "
+            f"pixels) vs target {e['target']:g}: {met_word(s['measured'], e['target'], 'met', 'NOT met')} as measured; "
+            f"the reference's own noise is {s['ref_noise_one']:.4f} ({100 * s['ref_noise_one'] / max(s['measured'], 1e-30):.0f} % "
+            f"of the measured error), est. true error {s['est_true']:.4f}.")
+        r = sc["rates"]
+        lines.append(
+            f"{name}: grouped RRF evaluation {r['stage']['grouped']['gflops']['median']:.2f} GFLOP/s = "
+            f"{100 * r['grouped_over_matmul']:.1f} % of jnp.dot ({r['matmul']['gflops']['median']:.1f} GFLOP/s; target "
+            f"{100 * b.target_rate_fraction:.0f} %), {100 * r['grouped_over_dense_mlp']:.0f} % of the dense MLP of the same shapes "
+            f"({r['dense_mlp']['gflops']['median']:.2f} GFLOP/s); per-pixel gather {100 * r['gather_over_matmul']:.2f} %. "
+            f"Per CPU-second: grouped / jnp.dot {100 * r['cpu_time_ratios']['grouped_over_matmul']:.1f} %, grouped / dense MLP "
+            f"{100 * r['cpu_time_ratios']['grouped_over_dense_mlp']:.0f} %, dense MLP / jnp.dot "
+            f"{100 * r['cpu_time_ratios']['dense_mlp_over_matmul']:.1f} %.")
+        q = sc["equal_quality"]
+        f = q["fit"]
+        lines.append(
+            f"{name}: RRF frame {q['rrf_total_ms']['median']:.0f} ms at relMSE {q['rrf_relmse']:.4g} (full image; "
+            f"{f['rrf_true_relmse']:.4g} after removing the reference's noise {f['reference_noise']:.2g}); path tracing needs "
+            f"{f['spp']:.0f} spp = {f['seconds']:.2f} s at {1e3 * f['seconds_per_spp']:.1f} ms/spp: {q['speedup']:.1f}x "
+            f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
+            f"{q['pt_at_rrf_error_interpolated']['how']}). The top 0.1 % of pixels carry "
+            f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} % of the RRF's error; without the "
+            f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (seams, edges; "
+            f"{q.get('unlit_surface_pixels_black_in_rrf', 0)} of them black in the RRF frame too): RRF relMSE "
+            f"{q['rrf_relmse_kept']:.4g}, path tracing {q['fit_kept']['spp']:.0f} spp = {q['fit_kept']['seconds']:.2f} s: "
+            f"{q['speedup_kept']:.1f}x.")
+        u = sc.get("user_split")
+        if u:
+            lines.append(user_split_line(name, u))
+        if sc.get("seams"):
+            lines.append(seams_line(name, sc["seams"]))
+        if sc.get("blend_cost"):
+            lines.append(blend_cost_line(name, sc["blend_cost"]))
+    return lines
+
+
+def blend_cost_line(name: str, c: dict) -> str:
+    """The leaf-blending cost target's sentence of one scene."""
+    b, u = c["blended_ms"], c["unblended_ms"]
+    return (f"{name}: leaf blending (width {c['width']:g}) costs the renderer's traversal + rrf {b['median']:.1f} ms "
+            f"[{b['min']:.1f}-{b['max']:.1f}] against {u['median']:.1f} ms [{u['min']:.1f}-{u['max']:.1f}] without it "
+            f"({c['frames']} frames in motion each, interleaved): {c['ratio']:.2f}x vs {c['target']:g}x "
+            f"{'met' if c['target_met'] else 'NOT met'}.")
+
+
+def user_split_line(name: str, u: dict) -> str:
+    """The user-like split's target sentence of one scene."""
+    r, p = u["rrf_relmse"], u["pt_relmse"]
+    rf, pf = u["rrf_flip"], u["pt_flip"]
+    return (f"{name}: user-like split ({u['configs']} random light/camera/fov configurations, {u['width']}x{u['height']}, "
+            f"reference {u['reference_spp']} spp): indirect relMSE RRF mean {r['mean']:.4g} / worst {r['worst']:.4g}, "
+            f"{u['pt_spp']}-spp path tracing mean {p['mean']:.4g} / worst {p['worst']:.4g}: worst RRF <= worst PT "
+            f"{'met' if u['relmse_target_met'] else 'NOT met'} (RRF <= PT in {u['configs_rrf_relmse_le_pt']} of "
+            f"{u['configs']} configurations); indirect FLIP RRF mean {rf['mean']:.4g} / worst {rf['worst']:.4g}, PT mean "
+            f"{pf['mean']:.4g} / worst {pf['worst']:.4g}: RRF / PT = {u['flip_ratio']:.2f} vs 0.7 "
+            f"{'met' if u['flip_target_met'] else 'NOT met'} ({u['configs_rrf_flip_le_0.7pt']} of {u['configs']} "
+            f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}"
+            + (f"; the reference's own noise ~{u['reference_noise_est']['mean']:.2g} of the relMSE figures"
+               if "reference_noise_est" in u else "") + ".")

@@ -9,16 +9,18 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from bench.env import CommandEnv
-from report.provenance import machine, plain
 from frames.atomic import write_atomic, write_json_atomic
+from report.provenance import machine, package_versions, plain, resolved_config
+
 
 def _seed(base: int, *purpose: int) -> int:
-
+    """A seed of its own for each purpose (a SeedSequence of the run's seed and the purpose's numbers)."""
     return int(np.random.SeedSequence([int(base), *purpose]).generate_state(1)[0] & 0x3FFFFFFF)
 
 
@@ -95,48 +97,62 @@ def _training_record(metrics: dict, loaded: bool) -> dict:
     return rec
 
 
-def obtain(cfg_b, scene, env: CommandEnv):
-    """(model, metrics, run_dir, loaded) through the command's model cache (``env.obtain_model``,
-    keyed by the training config sections and the scene fingerprint); ``loaded``: it was in the cache."""
+def obtain(cfg_b, scene):
+    """(model, metrics, run_dir, loaded) through the command's model cache
+    (``rrf.realtime.from_config.obtain_model``, keyed by the training config sections and the scene
+    fingerprint); ``loaded``: it was in the cache."""
+    from rrf.realtime.from_config import obtain_model
     from rrf.realtime.runs import model_dir_for
     from rrf.realtime.training import MODEL_FILE
 
     d = Path(model_dir_for(plain(cfg_b), scene.fingerprint))
     loaded = (d / MODEL_FILE).exists() and (d / "metrics.json").exists()
-    model, metrics, run_dir = env.obtain_model(cfg_b, scene)
+    model, metrics, run_dir = obtain_model(cfg_b, scene)
     return model, metrics, run_dir, loaded
 
 
-def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | None = None) -> dict:
-
-    from bench import rrf as bench
-    from report.ladder import equal_error_fit, time_at_error
-    from rrf.scene import path_tracing
-    from rrf.scene.training_data import generate_split, spec_from_config, spec_views
-    from rrf.realtime.training import design_matrix
-    from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
+def entry_scene(entry: dict):
+    """The scene of a ``scene_entries`` entry, loaded as it is (no movable objects declared)."""
     from rrf.scene.load import load_scene
 
-    b = cfg.bench
-    entry = {"name": entry} if isinstance(entry, str) else entry
     if entry["name"] == "xml":
-        scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
-    else:
-        scene = load_scene(entry["name"])
-    name = scene.name
-    out = {"training": {}, "model_dirs": {}, "scene_config": {k: v for k, v in entry.items() if v is not None}}
-    model = main_cfg = None
-    for budget in b.budgets:
-        cfg_b = budget_config(cfg, entry["name"], budget, entry)
-        log(f"[{name}] model for budget {budget}")
-        model, metrics, run_dir, loaded = obtain(cfg_b, scene, env)
-        out["training"][budget] = _training_record(metrics, loaded)
-        out["model_dirs"][budget] = run_dir
-        main_cfg, out["main_budget"] = cfg_b, budget
-    out["num_partitions"], out["model_bytes"] = int(model.num_leaves), int(model.model_bytes)
-    out["name"] = name
+        return load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+    return load_scene(entry["name"])
 
-    # 1. test-split errors (samples, and full images at the test poses) beside the reference noise
+
+@dataclass(frozen=True)
+class SceneModels:
+    """The models of one scene: per training budget its training record (``_training_record``) and
+    run directory; the last budget's model and config are the ones measured."""
+    training: dict
+    model_dirs: dict
+    main_budget: str
+    main_cfg: Any
+    model: Any
+
+
+def scene_models(cfg, entry: dict, scene, log) -> SceneModels:
+    """The model of every ``bench.budgets`` budget (``obtain``: the model cache, or trained now)."""
+    training, model_dirs = {}, {}
+    model = main_cfg = main_budget = None
+    for budget in cfg.bench.budgets:
+        cfg_b = budget_config(cfg, entry["name"], budget, entry)
+        log(f"[{scene.name}] model for budget {budget}")
+        model, metrics, run_dir, loaded = obtain(cfg_b, scene)
+        training[budget] = _training_record(metrics, loaded)
+        model_dirs[budget] = run_dir
+        main_cfg, main_budget = cfg_b, budget
+    return SceneModels(training, model_dirs, main_budget, main_cfg, model)
+
+
+def test_split_errors(cfg, main_cfg, scene, model, log) -> dict:
+    """The ``errors`` record: test-split indirect relMSE on samples and on full images at the test
+    poses (``bench.test_image_size``), each beside the reference's own noise."""
+    from bench import rrf as bench
+    from rrf.realtime.training import design_matrix
+    from rrf.scene.training_data import generate_split, spec_from_config, spec_views
+
+    b, name = cfg.bench, scene.name
     spec = spec_from_config(main_cfg.data, int(main_cfg.seed), main_cfg.scene.get("fov_range"))
     test = generate_split(scene, spec, "test", main_cfg.data.cache_dir, progress=False)
     views = spec_views(scene, spec, "test")
@@ -146,56 +162,82 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
     size = int(min(b.test_image_size, cfg.camera.width, cfg.camera.height))
     images = bench.test_image_errors(scene, model, bench.resized_views(views, size, size), spec.spp,
                                      (_seed(cfg.seed, 2, len(name)), _seed(cfg.seed, 3, len(name))))
-    out["errors"] = {"target": float(b.targets.get(name, float("nan"))), "samples": samples, "images": images}
-    out["coverage"] = out["training"][out["main_budget"]].get("coverage")
+    return {"target": float(b.targets.get(name, float("nan"))), "samples": samples, "images": images}
 
-    # 1b. the user-like split: random (light, camera, fov) configurations from their own stream
-    u = b.user_split
-    if u.enabled:
-        out["user_split"] = user_split(scene, model, main_cfg, u, _seed(cfg.seed, 6, len(name)), log, name, out_dir)
-        # 1c. the seam figure (bench.seams) at the user-like split's first configuration
-        from bench import seams
-        from rrf.scene.training_data import user_views
-        sv = user_views(scene, 1, int(u.width), int(u.height), int(main_cfg.seed), main_cfg.scene.get("fov_range"))
-        out["seams"] = seams.bench_seams(scene, model, sv, int(u.reference_spp), _seed(cfg.seed, 7, len(name)), log,
-                                         name, out_dir, cache_dir=u.cache_dir or None)
 
-    # 5. per-stage timing at the benchmark size (default camera and light)
-    cam = env.camera(cfg.camera, scene)
+def user_split_and_seams(cfg, main_cfg, scene, model, log, out_dir: Path | None) -> tuple[dict, dict]:
+    """(``user_split``, ``seams``): the user-like split (random light, camera and fov configurations
+    from their own stream) and the seam figure (``bench.seams``) at its first configuration."""
+    from bench import seams
+    from rrf.scene.training_data import user_views
+
+    u, name = cfg.bench.user_split, scene.name
+    rec = user_split(scene, model, main_cfg, u, _seed(cfg.seed, 6, len(name)), log, name, out_dir)
+    sv = user_views(scene, 1, int(u.width), int(u.height), int(main_cfg.seed), main_cfg.scene.get("fov_range"))
+    return rec, seams.bench_seams(scene, model, sv, int(u.reference_spp), _seed(cfg.seed, 7, len(name)), log,
+                                  name, out_dir, cache_dir=u.cache_dir or None)
+
+
+@dataclass(frozen=True)
+class StageTiming:
+    """Per-stage timing at the benchmark size (default camera and light): the camera, light position
+    and warmed frame that the rates and the equal-quality comparison reuse, the stage times (ms
+    summaries) in motion and of the warmed view, leaf blending's cost (None when the renderer does
+    not blend) and the ``stages`` record."""
+    camera: Any
+    light: np.ndarray
+    frame: Any
+    moving: dict
+    warmed: dict
+    blend_cost: dict | None
+    record: dict
+
+
+def stage_timing(cfg, scene, model, log) -> StageTiming:
+    """Frames in motion (camera, light and object move: new hit pixels every frame; warm-up
+    excluded) and, beside them, labelled as such, repeats of one warmed view. With leaf blending on,
+    the same motion without it too (its cost)."""
+    from bench import rrf as bench
+    from rrf.realtime.from_config import camera_from_config
+    from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
+
+    cam = camera_from_config(cfg.camera, scene)
     light = np.asarray(scene.defaults.light, np.float64)
-    # in motion (camera, light and object move: new hit pixels every frame; warm-up excluded), and
-    # beside it, labelled as such, repeats of one warmed view
     mf = int(cfg.render.motion_frames)
-    log(f"[{name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
+    log(f"[{scene.name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
         f"{int(cfg.render.repeats)} repeats of one warmed view")
     blend = blend_of(cfg.render)  # render.blend_leaves=false times the renderer without leaf blending
-    blends = (blend, 0.0) if blend > 0 and model.overlap > 0 else (blend,)  # leaf blending's cost: without it too
+    blends = (blend, 0.0) if blend > 0 and model.overlap > 0 else (blend,)
     modes = render_moving_modes(scene, model, mf, cam.width, cam.height, blends)
     moving = modes[0][1]
     frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats), blend=blend)
-    stats = moving
-    if len(modes) > 1:
-        out["blend_cost"] = bench.blend_cost(modes[0][0], modes[1][0], blend, float(b.target_blend_cost))
-    out["stages"] = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
-                     "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
-                     "motion_frames": mf, "repeats": int(cfg.render.repeats),
-                     "how": "ms: frames of a moving camera, light and object (renderer.render_moving), warm-up "
-                            "excluded; ms_warmed_view: repeats of one view after a warm-up render of it"}
+    cost = bench.blend_cost(modes[0][0], modes[1][0], blend, float(cfg.bench.target_blend_cost)) if len(modes) > 1 else None
+    record = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
+              "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
+              "motion_frames": mf, "repeats": int(cfg.render.repeats),
+              "how": "ms: frames of a moving camera, light and object (renderer.render_moving), warm-up "
+                     "excluded; ms_warmed_view: repeats of one view after a warm-up render of it"}
+    return StageTiming(cam, light, frame, moving, stats_view, cost, record)
 
-    # 2. evaluation rates, measured next to each other
+
+def evaluation_rates(b, model, timing: StageTiming, log, name: str) -> dict:
+    """The ``rates`` record: GFLOP/s of the RRF stage (grouped, gather), a dense MLP of the same
+    shapes and jnp.dot, measured next to each other, and their ratios (also per CPU second, less
+    sensitive to other jobs on the machine)."""
+    from bench import rrf as bench
+
     log(f"[{name}] FLOP rates")
-    inputs = bench.frame_inputs(model, frame.gbuffer, light[None])
+    inputs = bench.frame_inputs(model, timing.frame.gbuffer, timing.light[None])
     stage = bench.rrf_stage_rates(model, inputs, int(b.rate_repeats), int(b.gather_repeats))
     dense = bench.dense_mlp_rate(model, inputs["num_hits"], int(b.rate_repeats), len(inputs["lights"]))
     mm = bench.matmul_rate(int(b.matmul_size), int(b.rate_repeats))
     g, peak = stage["grouped"]["gflops"]["median"], mm["gflops"]["median"]
-    out["rates"] = {
+    return {
         "stage": stage, "dense_mlp": dense, "matmul": mm,
-        "render_stage_gflops": stage["flops"] / (stats_view["rrf"]["median"] / 1e3) / 1e9,  # the flops of that view
+        "render_stage_gflops": stage["flops"] / (timing.warmed["rrf"]["median"] / 1e3) / 1e9,  # the flops of that view
         "grouped_over_matmul": g / peak, "grouped_over_dense_mlp": g / dense["gflops"]["median"],
         "dense_mlp_over_matmul": dense["gflops"]["median"] / peak,
         "gather_over_matmul": stage["gather"]["gflops"]["median"] / peak,
-        # the same ratios per second of process CPU time (less sensitive to other jobs on the machine)
         "cpu_time_ratios": {
             "grouped_over_matmul": stage["grouped"]["gflops"]["per_cpu_s"] / mm["gflops"]["per_cpu_s"],
             "grouped_over_dense_mlp": stage["grouped"]["gflops"]["per_cpu_s"] / dense["gflops"]["per_cpu_s"],
@@ -204,32 +246,44 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
         },
     }
 
-    # 3. equal quality against path tracing (same scene, size, view; high-spp reference, own seed)
+
+def lit_surface_mask(hit: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """False at the surface pixels the high-spp reference leaves (nearly) black, below 1e-3 of the
+    median surface pixel (rays through a wall seam that hit a wall's outside, a band of a mesh whose
+    smoothed normals lean away from the camera): unlit for the path tracer, while the RRF
+    interpolates its neighbours. A second error measure leaves them out, for the RRF and the ladder."""
+    lum = ref.sum(-1)
+    return ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
+
+
+def equal_quality(cfg, scene, timing: StageTiming, log) -> dict:
+    """The ``equal_quality`` record: the RRF frame against Mitsuba's path tracer at the same scene,
+    size and view (high-spp reference with its own seed; every ``bench.eq_stride``-th pixel): the
+    spp and seconds at which path tracing reaches the RRF's error, and the speed-ups."""
+    from bench import rrf as bench
+    from report.ladder import equal_error_fit, time_at_error
+    from rrf.scene import path_tracing
+
+    b, name = cfg.bench, scene.name
+    cam, light, frame, stats = timing.camera, timing.light, timing.frame, timing.moving
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
     st = int(b.eq_stride)
     ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
     rrf_img = frame.rgb[::st, ::st]
     rrf_err = float(bench.metrics.relmse(rrf_img, ref))
-    # Surface pixels the high-spp reference leaves (nearly) black, below 1e-3 of the median surface
-    # pixel (rays through a wall seam that hit a wall's outside, a band of a mesh whose smoothed
-    # normals lean away from the camera): unlit for the path tracer, while the RRF interpolates its
-    # neighbours, except where it knows them black too (rrf.scene.gbuffer.faces_away; counted). A
-    # second error measure leaves them out (for the RRF and the ladder alike).
-    hit = frame.gbuffer.hit[::st, ::st]
-    lum = ref.sum(-1)
-    keep = ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
+    keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
     rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
     ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
     ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
-                                       stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
+                                              stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
     fit = equal_error_fit(ladder, rrf_err, ref_spp)
     fit_kept = equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept")
     interp = time_at_error(ladder, rrf_err)
     pm = bench.metrics.relmse_map(rrf_img, ref).ravel()
     top = max(1, int(0.001 * pm.size))
     rrf_s = stats["total"]["median"] / 1e3
-    out["equal_quality"] = {
+    return {
         "width": cam.width, "height": cam.height, "reference_spp": ref_spp, "reference_seconds": ref_s,
         "error_pixels": f"[::{st}, ::{st}] of the frame ({ref.shape[1]}x{ref.shape[0]})",
         "rrf_relmse": rrf_err, "rrf_psnr": float(bench.metrics.psnr(rrf_img, ref)),
@@ -240,6 +294,28 @@ def bench_scene(cfg, entry: dict | str, env: CommandEnv, log, out_dir: Path | No
         "unlit_surface_pixels_black_in_rrf": int((~keep & (rrf_img.max(-1) <= 0)).sum()),
         "speedup_kept": fit_kept["seconds"] / rrf_s,
     }
+
+
+def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dict:
+    """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
+    models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
+    entry = {"name": entry} if isinstance(entry, str) else entry
+    scene = entry_scene(entry)
+    models = scene_models(cfg, entry, scene, log)
+    model, main_cfg = models.model, models.main_cfg
+    out = {"training": models.training, "model_dirs": models.model_dirs,
+           "scene_config": {k: v for k, v in entry.items() if v is not None}, "main_budget": models.main_budget,
+           "num_partitions": int(model.num_leaves), "model_bytes": int(model.model_bytes), "name": scene.name}
+    out["errors"] = test_split_errors(cfg, main_cfg, scene, model, log)
+    out["coverage"] = out["training"][out["main_budget"]].get("coverage")
+    if cfg.bench.user_split.enabled:
+        out["user_split"], out["seams"] = user_split_and_seams(cfg, main_cfg, scene, model, log, out_dir)
+    timing = stage_timing(cfg, scene, model, log)
+    if timing.blend_cost is not None:
+        out["blend_cost"] = timing.blend_cost
+    out["stages"] = timing.record
+    out["rates"] = evaluation_rates(cfg.bench, model, timing, log, scene.name)
+    out["equal_quality"] = equal_quality(cfg, scene, timing, log)
     return out
 
 
@@ -327,82 +403,15 @@ def extra_models(paths) -> list:
     return out
 
 
-def target_summary(res: dict, b) -> list[str]:
-    from bench.rrf_report import met_word
-
-    lines = []
-    for name, sc in res["scenes"].items():
-        e = sc["errors"]
-        s, im = e["samples"], e["images"]["hit_pixels"]
-        lines.append(
-            f"{name}: test indirect relMSE {s['measured']:.4f} on samples ({im['measured']:.4f} on full images, hit "
-            f"pixels) vs target {e['target']:g}: {met_word(s['measured'], e['target'], 'met', 'NOT met')} as measured; "
-            f"the reference's own noise is {s['ref_noise_one']:.4f} ({100 * s['ref_noise_one'] / max(s['measured'], 1e-30):.0f} % "
-            f"of the measured error), est. true error {s['est_true']:.4f}.")
-        r = sc["rates"]
-        lines.append(
-            f"{name}: grouped RRF evaluation {r['stage']['grouped']['gflops']['median']:.2f} GFLOP/s = "
-            f"{100 * r['grouped_over_matmul']:.1f} % of jnp.dot ({r['matmul']['gflops']['median']:.1f} GFLOP/s; target "
-            f"{100 * b.target_rate_fraction:.0f} %), {100 * r['grouped_over_dense_mlp']:.0f} % of the dense MLP of the same shapes "
-            f"({r['dense_mlp']['gflops']['median']:.2f} GFLOP/s); per-pixel gather {100 * r['gather_over_matmul']:.2f} %. "
-            f"Per CPU-second: grouped / jnp.dot {100 * r['cpu_time_ratios']['grouped_over_matmul']:.1f} %, grouped / dense MLP "
-            f"{100 * r['cpu_time_ratios']['grouped_over_dense_mlp']:.0f} %, dense MLP / jnp.dot "
-            f"{100 * r['cpu_time_ratios']['dense_mlp_over_matmul']:.1f} %.")
-        q = sc["equal_quality"]
-        f = q["fit"]
-        lines.append(
-            f"{name}: RRF frame {q['rrf_total_ms']['median']:.0f} ms at relMSE {q['rrf_relmse']:.4g} (full image; "
-            f"{f['rrf_true_relmse']:.4g} after removing the reference's noise {f['reference_noise']:.2g}); path tracing needs "
-            f"{f['spp']:.0f} spp = {f['seconds']:.2f} s at {1e3 * f['seconds_per_spp']:.1f} ms/spp: {q['speedup']:.1f}x "
-            f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
-            f"{q['pt_at_rrf_error_interpolated']['how']}). The top 0.1 % of pixels carry "
-            f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} % of the RRF's error; without the "
-            f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (seams, edges; "
-            f"{q.get('unlit_surface_pixels_black_in_rrf', 0)} of them black in the RRF frame too): RRF relMSE "
-            f"{q['rrf_relmse_kept']:.4g}, path tracing {q['fit_kept']['spp']:.0f} spp = {q['fit_kept']['seconds']:.2f} s: "
-            f"{q['speedup_kept']:.1f}x.")
-        u = sc.get("user_split")
-        if u:
-            lines.append(user_split_line(name, u))
-        if sc.get("seams"):
-            from bench.seams import seams_line
-            lines.append(seams_line(name, sc["seams"]))
-        if sc.get("blend_cost"):
-            lines.append(blend_cost_line(name, sc["blend_cost"]))
-    return lines
-
-
-def blend_cost_line(name: str, c: dict) -> str:
-    """The leaf-blending cost target's sentence of one scene."""
-    b, u = c["blended_ms"], c["unblended_ms"]
-    return (f"{name}: leaf blending (width {c['width']:g}) costs the renderer's traversal + rrf {b['median']:.1f} ms "
-            f"[{b['min']:.1f}-{b['max']:.1f}] against {u['median']:.1f} ms [{u['min']:.1f}-{u['max']:.1f}] without it "
-            f"({c['frames']} frames in motion each, interleaved): {c['ratio']:.2f}x vs {c['target']:g}x "
-            f"{'met' if c['target_met'] else 'NOT met'}.")
-
-
-def user_split_line(name: str, u: dict) -> str:
-    """The user-like split's target sentence of one scene."""
-    r, p = u["rrf_relmse"], u["pt_relmse"]
-    rf, pf = u["rrf_flip"], u["pt_flip"]
-    return (f"{name}: user-like split ({u['configs']} random light/camera/fov configurations, {u['width']}x{u['height']}, "
-            f"reference {u['reference_spp']} spp): indirect relMSE RRF mean {r['mean']:.4g} / worst {r['worst']:.4g}, "
-            f"{u['pt_spp']}-spp path tracing mean {p['mean']:.4g} / worst {p['worst']:.4g}: worst RRF <= worst PT "
-            f"{'met' if u['relmse_target_met'] else 'NOT met'} (RRF <= PT in {u['configs_rrf_relmse_le_pt']} of "
-            f"{u['configs']} configurations); indirect FLIP RRF mean {rf['mean']:.4g} / worst {rf['worst']:.4g}, PT mean "
-            f"{pf['mean']:.4g} / worst {pf['worst']:.4g}: RRF / PT = {u['flip_ratio']:.2f} vs 0.7 "
-            f"{'met' if u['flip_target_met'] else 'NOT met'} ({u['configs_rrf_flip_le_0.7pt']} of {u['configs']} "
-            f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}"
-            + (f"; the reference's own noise ~{u['reference_noise_est']['mean']:.2g} of the relMSE figures"
-               if "reference_noise_est" in u else "") + ".")
-
-
-def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
+def run_bench(cfg, run_dir: str) -> dict:
     """Every measurement ``cfg.bench`` asks for; writes results.json, report.md and plots into ``run_dir``."""
     from omegaconf import OmegaConf
 
     from bench import rrf_report as bench_report
+    from rrf.realtime.from_config import init_backend
 
+    backend = init_backend(cfg).variant
+    record = {"config": resolved_config(cfg), "versions": package_versions()}
     t_start = time.perf_counter()
     b = cfg.bench
     if not list(b.scenes) and not list(b.get("xml_scenes") or []):
@@ -417,12 +426,12 @@ def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
     def log(msg):
         print(f"[bench {time.perf_counter() - t_start:7.1f} s] {msg}", flush=True)
 
-    res = {"backend": env.backend, "versions": env.record["versions"], "config": env.record["config"],
+    res = {"backend": backend, "versions": record["versions"], "config": record["config"],
            "machine": machine(), "scenes": {}}
     main_cfgs = {}
     for entry in entries:
         t0 = time.perf_counter()
-        rec = bench_scene(cfg, entry, env, log, out)
+        rec = bench_scene(cfg, entry, log, out)
         name = rec["name"]
         if name in res["scenes"]:
             raise ValueError(f"bench: two scenes are named {name!r}")
@@ -435,7 +444,7 @@ def run_bench(cfg, run_dir: str, env: CommandEnv) -> dict:
         res["optimizer_race"] = optimizer_race(cfg, main_cfgs, log)
         res["optimizer_race"]["wall_seconds"] = time.perf_counter() - t0
     res["extra_models"] = extra_models(b.extra_models)
-    res["target_summary"] = target_summary(res, b)
+    res["target_summary"] = bench_report.target_summary(res, b)
     res["runtime_s"] = time.perf_counter() - t_start
     files = bench_report.plots(res, out)
     res["files"] = files

@@ -35,14 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.env import CommandEnv
-from report.provenance import machine
-from bench.reproject import search_params
+from bench.reproject.evaluation import search_params
 from bench.rrf import default_camera
+from frames.atomic import write_atomic, write_json_atomic
+from report.provenance import machine, package_versions, resolved_config
 from report.summary import loglog_fit, summarize
 from report.tables import markdown_table
 from report.timing import interleaved
-from frames.atomic import write_atomic, write_json_atomic
 
 COSTS = ("resolution", "partitions", "lights", "bframes_n")
 
@@ -216,14 +215,17 @@ def check_section(sc, repeats: int) -> None:
         raise ValueError(f"render.repeats must be >= 1, got {repeats}")
 
 
-def run_scaling(cfg, run_dir: str, env: CommandEnv) -> dict:
+def run_scaling(cfg, run_dir: str) -> dict:
     """Every sweep of ``cfg.scaling.costs``; writes results.json and scaling.png into ``run_dir`` and
     prints the exponent table (see the module doc)."""
     from omegaconf import OmegaConf
 
     from bench.results import rows_bench_scaling
     from bench.results_plots import draw_figures
+    from rrf.realtime.from_config import init_backend, load_scene_from_config
 
+    backend = init_backend(cfg).variant
+    record = {"config": resolved_config(cfg), "versions": package_versions()}
     sc = cfg.scaling
     repeats = int(cfg.render.repeats)
     check_section(sc, repeats)
@@ -232,13 +234,13 @@ def run_scaling(cfg, run_dir: str, env: CommandEnv) -> dict:
     def log(msg):
         print(f"[scaling {time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
 
-    scene = env.load_scene(cfg.scene)
+    scene = load_scene_from_config(cfg.scene)
     out = Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
-    res = {"kind": "bench_scaling", "info": {"scene": scene.name, "backend": env.backend, "repeats": repeats,
+    res = {"kind": "bench_scaling", "info": {"scene": scene.name, "backend": backend, "repeats": repeats,
                                              "hidden": list(sc.hidden), "attributes": list(sc.attributes)},
-           "machine": machine(), "costs": {}, **env.record}
+           "machine": machine(), "costs": {}, **record}
     for cost in sc.costs:
         t0 = time.perf_counter()
         if cost == "resolution":

@@ -14,7 +14,8 @@ from experiments.common import entry, one_line_errors
 
 
 def run_animate(cfg) -> dict:
-    from experiments.common import init_backend, load_scene_from_config, obtain_model, package_versions, resolved_config
+    from report.provenance import package_versions, resolved_config
+    from rrf.realtime.from_config import init_backend, load_scene_from_config, obtain_model
     from sequence.main_job import check_motion_range, check_settings, run_main_job
 
     check_settings(resolved_config(cfg)["animate"])

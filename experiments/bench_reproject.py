@@ -18,9 +18,8 @@ from experiments.config import BenchReprojectConfig as BenchConfig, ReprojectBen
 
 def run_bench(cfg, out_dir=None, log=print) -> dict:
     from bench.reproject import run_bench as run
-    from experiments.bench_common import command_env
 
-    return run(cfg, out_dir, command_env(cfg), log)
+    return run(cfg, out_dir, log)
 
 
 @hydra.main(config_path="../configs", config_name="bench_reproject", version_base=None)

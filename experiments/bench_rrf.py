@@ -19,9 +19,8 @@ from experiments.config import OptimizerRaceConfig, RrfBenchSection as BenchConf
 
 def run_bench(cfg, run_dir: str) -> dict:
     from bench.rrf_run import run_bench as run
-    from experiments.bench_common import command_env
 
-    return run(cfg, run_dir, command_env(cfg))
+    return run(cfg, run_dir)
 
 
 @hydra.main(config_path="../configs", config_name="bench_rrf", version_base=None)

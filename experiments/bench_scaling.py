@@ -15,9 +15,8 @@ from experiments.config import ScalingCost, ScalingSection  # noqa: F401  (schem
 
 def run_scaling(cfg, run_dir: str) -> dict:
     from bench.scaling import run_scaling as run
-    from experiments.bench_common import command_env
 
-    return run(cfg, run_dir, command_env(cfg))
+    return run(cfg, run_dir)
 
 
 @hydra.main(config_path="../configs", config_name="bench_scaling", version_base=None)

@@ -1,4 +1,6 @@
-"""Shared glue for the command-line entry points: config to library objects, run records, errors."""
+"""Command-line glue shared by the entry points: override checks before a job runs, one-line errors,
+the output-path check and the process start (``entry``). Config sections become library objects in
+``rrf.realtime.from_config``."""
 from __future__ import annotations
 
 import functools
@@ -7,9 +9,6 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from frames.atomic import write_json_atomic  # noqa: F401  (re-exported for entry points)
 from report.provenance import package_versions, resolved_config  # noqa: F401  (re-exported for entry points)
 
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.ERROR)  # no "no TPU" warning on CPU machines
@@ -73,72 +72,6 @@ def one_line_errors(fn):
             sys.exit(2)
 
     return wrapper
-
-
-def init_backend(cfg):
-    from rrf.scene.backend import init_mitsuba
-
-    return init_mitsuba(str(cfg.backend.variant), cfg.backend.threads)
-
-
-def complete_scene_section(scfg) -> None:
-    """Fill an XML scene's unset boxes and fov range in place from ``FILE.boxes.json`` beside it
-    (``rrf.scene.load.read_boxes_sidecar``; the command line wins), so records and the model cache's
-    key hold the boxes the run used."""
-    from rrf.scene.load import BOX_KEYS, read_boxes_sidecar
-
-    if scfg.name != "xml" or not scfg.path or not os.path.isfile(str(scfg.path)):
-        return  # load_scene names what is wrong
-    if all(scfg[k] is not None for k in BOX_KEYS) and scfg.fov_range is not None:
-        return
-    side = read_boxes_sidecar(str(scfg.path))
-    if side is None:
-        return
-    for k in (*BOX_KEYS, "fov_range"):
-        if scfg[k] is None and side[k] is not None:
-            scfg[k] = side[k]
-
-
-def load_scene_from_config(scfg):
-    """The scene of a ``scene`` config section (an XML scene's boxes completed first:
-    :func:`complete_scene_section`), with its movable objects declared."""
-    from rrf.scene.load import load_scene
-
-    from rrf.scene.poses import declare_from_config
-
-    complete_scene_section(scfg)
-    return declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box), scfg)
-
-
-def camera_from_config(ccfg, scene):
-    """A Camera from config keys, the scene's default camera filling what is unset."""
-    from rrf.scene.camera import make_camera
-
-    d = scene.defaults
-    return make_camera(
-        ccfg.origin if ccfg.origin is not None else d.camera_origin,
-        ccfg.target if ccfg.target is not None else d.camera_target,
-        ccfg.up if ccfg.up is not None else d.camera_up,
-        ccfg.fov if ccfg.fov is not None else d.camera_fov,
-        ccfg.width,
-        ccfg.height,
-    )
-
-
-def light_from_config(light, scene) -> np.ndarray:
-    pos = np.asarray(light if light is not None else scene.defaults.light, np.float64)
-    if pos.shape != (3,) or not np.isfinite(pos).all():
-        raise ValueError(f"light must be [x,y,z] with finite values, got {light}")
-    return pos
-
-
-def obtain_model(cfg, scene):
-    """(model, metrics, run_dir) of the command's config: ``run_dir=`` when given, else the model
-    cache (rrf.realtime.runs), else trained now."""
-    from rrf.realtime.runs import obtain_model as obtain
-
-    return obtain(cfg, resolved_config(cfg), scene, cfg.get("run_dir"),
-                  extra_meta={"seed": int(cfg.seed), "versions": package_versions()})
 
 
 def require_output_path(out, suffix: str = ".exr") -> Path:

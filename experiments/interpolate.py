@@ -15,7 +15,7 @@ from experiments.common import entry, one_line_errors
 @hydra.main(config_path="../configs", config_name="interpolate", version_base=None)
 @one_line_errors
 def main(cfg) -> None:
-    from experiments.common import package_versions, resolved_config
+    from report.provenance import package_versions, resolved_config
     from reproject.run import run_from_config
 
     record = run_from_config(cfg, extra={"seed": int(cfg.seed), "versions": package_versions(),

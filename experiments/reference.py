@@ -16,12 +16,14 @@ def run_reference(cfg) -> dict:
     """Render the reference described by ``cfg`` into ``cfg.out``; returns the run record."""
     from tqdm import tqdm
 
-    from experiments.common import (camera_from_config, init_backend, light_from_config, load_scene_from_config,
-                                    package_versions, require_output_path, resolved_config, write_json_atomic)
-    from rrf.scene.frame_channels import reference_channels
-    from rrf.scene.reference import render_reference
+    from experiments.common import require_output_path
+    from frames.atomic import write_json_atomic
     from frames.exr import write_frame
+    from report.provenance import package_versions, resolved_config
+    from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config, load_scene_from_config
+    from rrf.scene.frame_channels import reference_channels
     from rrf.scene.gbuffer import render_gbuffer
+    from rrf.scene.reference import render_reference
 
     out = require_output_path(cfg.out)
     if cfg.spp < 1:

@@ -18,9 +18,11 @@ def run_render(cfg) -> dict:
     import jax
     import numpy as np
 
-    from experiments.common import (camera_from_config, init_backend, light_from_config, package_versions,
-                                    require_output_path, resolved_config, write_json_atomic)
+    from experiments.common import require_output_path
+    from frames.atomic import write_json_atomic
     from frames.exr import write_frame
+    from report.provenance import package_versions, resolved_config
+    from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config
     from rrf.realtime.renderer import blend_of, render_timed
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels

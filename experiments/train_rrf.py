@@ -14,13 +14,13 @@ from experiments.common import entry, one_line_errors
 
 
 def run_train(cfg, run_dir: str) -> dict:
+    import jax
     from omegaconf import OmegaConf
 
-    from experiments.common import init_backend, load_scene_from_config, package_versions, resolved_config
     from frames.atomic import write_atomic
-    from rrf.realtime.training import train_scene
-
-    import jax
+    from report.provenance import package_versions, resolved_config
+    from rrf.realtime.from_config import init_backend, load_scene_from_config
+    from rrf.realtime.training import stop_summary, train_scene
 
     info = init_backend(cfg)
     scene = load_scene_from_config(cfg.scene)
@@ -37,8 +37,6 @@ def run_train(cfg, run_dir: str) -> dict:
         f"val relMSE {metrics['val_relmse_indirect']:.4f}, test relMSE {metrics['test_relmse_indirect']:.4f}; "
         f"data {metrics['datagen_s']:.1f} s, training {metrics['train_s']:.1f} s -> {run_dir}"
     )
-    from rrf.realtime.training import stop_summary
-
     if stop_summary(metrics):
         print(stop_summary(metrics))
     c = metrics["coverage"]["train"]

@@ -77,7 +77,7 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
     from experiments.common import resolved_config
 
     model = _random_model(overlap=0.1)  # trained with overlap, as the defaults: the renderer blends leaves
-    monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene, env: (model, _fake_metrics(model), "none", True))
+    monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene: (model, _fake_metrics(model), "none", True))
     cfg_dir = str((__import__("pathlib").Path(B.__file__).resolve().parent.parent / "configs"))
     with initialize_config_dir(config_dir=cfg_dir, version_base=None):
         cfg = compose(config_name="bench_rrf", overrides=[

@@ -199,7 +199,7 @@ def test_xml_boxes_from_the_sidecar(mi, data_dir, tmp_path):
 
     from omegaconf import OmegaConf
 
-    from experiments.common import complete_scene_section
+    from rrf.realtime.from_config import complete_scene_section
     from experiments.config import SceneConfig
 
     xml = tmp_path / "room.xml"
