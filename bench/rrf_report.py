@@ -1,4 +1,5 @@
-"""Markdown tables and plots of a benchmark result (``experiments.bench_rrf``); files are written atomically."""
+"""Markdown tables, the target sentences and plots of a benchmark result (``experiments.bench_rrf``); files
+are written atomically."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,13 +11,13 @@ from report.figures import pyplot, save_figure
 from report.tables import markdown_table, median_range, sig
 
 
-
 def met_word(value: float, target: float, met: str, missed: str) -> str:
     """``met`` / ``missed`` for value <= target; "no target" where the scene has none (NaN: an XML scene
     without a ``bench.targets`` entry)."""
     if target != target:
         return "no target"
     return met if value <= target else missed
+
 
 def error_table(res: dict) -> str:
     rows = []

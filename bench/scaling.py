@@ -1,5 +1,5 @@
-"""How each cost scales: ``python -m experiments.bench_scaling [preset=debug] [scaling.resolutions=[64,128]] ...`` (the
-library body of that command).
+"""How each cost scales, the library body of ``python -m experiments.bench_scaling [preset=debug]
+[scaling.resolutions=[64,128]] ...``.
 
 Four sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the scaling):
 - ``resolution``: an RRF frame (``rrf.realtime.renderer.render_frame``: G-buffer, direct, traversal, rrf, total)
@@ -20,11 +20,12 @@ search runs a fixed number of iterations, so its cost does not depend on the con
 
 RRF frames are timed in motion (``_frame_tasks``): each round renders a new state of a moving camera,
 light and object, so the numbers include whatever a frame of new content costs (with the renderer's
-static shapes: no recompiles). Every point: one warm-up (compiles), then ``render.repeats`` rounds (``scaling.bframe_repeats`` for
-B-frames) in which every point of the sweep runs once, in an order rotated each round, so slow drifts
-of the machine's load (other processes) fall on all points alike; median, min and max per point. Writes ``results.json`` (rows, fits, machine, resolved config,
-package versions) and ``scaling.png`` into the run directory (``runs/bench_scaling/<time>``) and prints
-a table with the exponents. ``python -m experiments.gather DIR`` adds its rows to a results table.
+static shapes: no recompiles). Every point: one warm-up (compiles), then ``render.repeats`` rounds
+(``scaling.bframe_repeats`` for B-frames) in which every point of the sweep runs once, in an order
+rotated each round, so slow drifts of the machine's load fall on all points alike; median, min and
+max per point. Writes ``results.json`` (rows, fits, machine, resolved config, package versions) and
+``scaling.png`` into the run directory (``runs/bench_scaling/<time>``) and prints a table with the
+exponents. ``python -m experiments.gather DIR`` adds its rows to a results table.
 """
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""Benchmark the RRF against the issue's targets: ``python -m experiments.bench_rrf`` (``preset=debug``
-for a smoke test; ``bench.scenes=[cornell_box]`` for one scene).
+"""Benchmark the RRF against its targets (``bench.targets``, ``bench.target_*``):
+``python -m experiments.bench_rrf`` (``preset=debug`` for a smoke test; ``bench.scenes=[cornell_box]``
+for one scene).
 
 Per scene (trained models come from the same cache as ``experiments.animate``, ``runs/models/``; missing
 ones are trained now): test-split indirect relMSE beside the reference noise, RRF evaluation GFLOP/s

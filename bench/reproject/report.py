@@ -38,7 +38,8 @@ def case_summary(rows: list[dict]) -> list[dict]:
 
 def check_targets(rows: list[dict], timing: dict | None, speed: str = "moderate", n: int = 4, label: str = "",
                   method: str = "bidirectional") -> list[dict]:
-    """The issue's targets (reported, not asserted) on the diffuse scenarios at ``speed``, ``n``."""
+    """The B-frame targets (reported, not asserted) on the diffuse scenarios at ``speed``, ``n``: PSNR, fail
+    fraction, the margin over the baselines and, with ``timing``, the cost against an I-frame and a reference."""
     out = []
     for sc in dict.fromkeys(r["scenario"] for r in rows):
         rs = [r for r in rows if r["scenario"] == sc and r["speed"] == speed and r["n"] == n]

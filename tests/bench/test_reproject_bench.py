@@ -15,7 +15,7 @@ TINY = [
     "bench.scenarios=[camera]", "bench.run_speeds=[fast]", "bench.ns=[2]",
     # The camera inside the box (no void around it): at this size the screen-border band would dominate.
     "bench.camera_offset=[0.013,0.007,-0.7]",
-    "bench.ablation=false", "bench.glossy=false", "report.timing=false", "bench.aa_supersample=0",
+    "bench.ablation=false", "bench.glossy=false", "bench.timing=false", "bench.aa_supersample=0",
     "bench.ffmpeg=false", "bench.flip=false", "bench.repeats=1", "bench.calibrate_steps=2",
     # A throw-away model (its accuracy does not matter: I-frames and ground truth share the renderer).
     "data.train_lights=2", "data.train_cameras=1", "data.val_lights=1", "data.val_cameras=1",

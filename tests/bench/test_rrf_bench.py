@@ -1,6 +1,6 @@
 """The RRF benchmark (experiments/bench_rrf.py, bench/rrf_run.py, bench/rrf.py) at tiny size: result structure and sanity.
 
-Training is replaced by a small random model (the benchmark's training path is experiments.animate's
+Training is replaced by a small random model (the benchmark's training path is rrf.realtime.from_config's
 obtain_model, tested with the pipeline); everything else runs for real on a 16x16 frame.
 """
 import json
