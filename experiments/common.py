@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from report.provenance import package_versions, resolved_config  # noqa: F401  (re-exported for entry points)
+from report.provenance import package_versions, resolved_config  # noqa: F401  (re-exported for the tests that import them from here)
 
 logging.getLogger("jax._src.xla_bridge").setLevel(logging.ERROR)  # no "no TPU" warning on CPU machines
 

@@ -74,7 +74,7 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
 
     import bench.rrf_run
     import experiments.bench_rrf as B
-    from experiments.common import resolved_config
+    from report.provenance import resolved_config
 
     model = _random_model(overlap=0.1)  # trained with overlap, as the defaults: the renderer blends leaves
     monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene: (model, _fake_metrics(model), "none", True))
