@@ -1,5 +1,6 @@
-"""Benchmark the RRF against the issue's targets: ``python -m experiments.bench_rrf`` (``preset=debug``
-for a smoke test; ``bench.scenes=[cornell_box]`` for one scene).
+"""Benchmark the RRF against its targets (``bench.targets``, ``bench.target_*``):
+``python -m experiments.bench_rrf`` (``preset=debug`` for a smoke test; ``bench.scenes=[cornell_box]``
+for one scene).
 
 Per scene (trained models come from the same cache as ``experiments.animate``, ``runs/models/``; missing
 ones are trained now): test-split indirect relMSE beside the reference noise, RRF evaluation GFLOP/s
@@ -19,9 +20,8 @@ from experiments.config import OptimizerRaceConfig, RrfBenchSection as BenchConf
 
 def run_bench(cfg, run_dir: str) -> dict:
     from bench.rrf_run import run_bench as run
-    from experiments.bench_common import command_env
 
-    return run(cfg, run_dir, command_env(cfg))
+    return run(cfg, run_dir)
 
 
 @hydra.main(config_path="../configs", config_name="bench_rrf", version_base=None)

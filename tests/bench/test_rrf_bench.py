@@ -1,6 +1,6 @@
 """The RRF benchmark (experiments/bench_rrf.py, bench/rrf_run.py, bench/rrf.py) at tiny size: result structure and sanity.
 
-Training is replaced by a small random model (the benchmark's training path is experiments.animate's
+Training is replaced by a small random model (the benchmark's training path is rrf.realtime.from_config's
 obtain_model, tested with the pipeline); everything else runs for real on a 16x16 frame.
 """
 import json
@@ -74,10 +74,10 @@ def test_bench_run_tiny(tmp_path, monkeypatch):
 
     import bench.rrf_run
     import experiments.bench_rrf as B
-    from experiments.common import resolved_config
+    from report.provenance import resolved_config
 
     model = _random_model(overlap=0.1)  # trained with overlap, as the defaults: the renderer blends leaves
-    monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene, env: (model, _fake_metrics(model), "none", True))
+    monkeypatch.setattr(bench.rrf_run, "obtain", lambda cfg_b, scene: (model, _fake_metrics(model), "none", True))
     cfg_dir = str((__import__("pathlib").Path(B.__file__).resolve().parent.parent / "configs"))
     with initialize_config_dir(config_dir=cfg_dir, version_base=None):
         cfg = compose(config_name="bench_rrf", overrides=[
