@@ -228,7 +228,7 @@ class Sections(RunSections):
     scene: SceneConfig = field(default_factory=SceneConfig)
 
 
-# Job keys (DESIGN.md command lines), each in the schemas of the commands that read it.
+# Job keys (docs/design.md command lines), each in the schemas of the commands that read it.
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Frame files: one single-part scanline EXR per frame, float32 channels (see DESIGN.md, Contracts).
+"""Frame files: one single-part scanline EXR per frame, float32 channels (see docs/design.md, Contracts).
 
 Screen convention: pixel (row i, column j) has its centre at (x, y) = (j + 0.5, i + 0.5), x to the
 right, y down. Radiance is linear (not sRGB). ``Z`` is view depth along the camera's forward axis in

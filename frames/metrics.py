@@ -1,4 +1,4 @@
-"""Image metrics of DESIGN.md: relMSE on linear radiance, PSNR on clamped sRGB, FLIP (flip-evaluator)."""
+"""Image metrics of docs/design.md: relMSE on linear radiance, PSNR on clamped sRGB, FLIP (flip-evaluator)."""
 from __future__ import annotations
 
 import numpy as np

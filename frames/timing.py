@@ -1,4 +1,4 @@
-"""The one timer and the one timing summary (DESIGN.md, Metrics: the median of several runs after a
+"""The one timer and the one timing summary (docs/design.md, Metrics: the median of several runs after a
 warm-up, with min and max; never a single run).
 
 They sit in this bottom layer because the renderer (``rrf``), the reprojection harness

@@ -56,7 +56,7 @@ class BFrame(NamedTuple):
 
     @property
     def unconverged(self) -> np.ndarray:
-        """(H, W) bool: no search converged (the frame file's ``fail`` channel, DESIGN.md)."""
+        """(H, W) bool: no search converged (the frame file's ``fail`` channel, docs/design.md)."""
         return self.source == FAILED
 
     @property

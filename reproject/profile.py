@@ -1,5 +1,5 @@
 """Where a B-frame's time goes, and how far it is from the memory limit (pure JAX and numpy; the
-reprojection benchmark reports these, bench.reproject.run_timing).
+reprojection benchmark reports these, bench.reproject.timing.run_timing).
 
 - ``bframe_bytes(h, w)``: the bytes a B-frame must touch at the least: read both I-frames' colour,
   depth and flow once (2 x 7 float32 per pixel) and write the output colour (3 float32) and fail

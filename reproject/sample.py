@@ -1,6 +1,6 @@
 """Texture lookups of (H, W, C) buffers at continuous screen positions.
 
-Conventions (DESIGN.md, Contracts): pixel (row i, col j) has its centre at screen position
+Conventions (docs/design.md, Contracts): pixel (row i, col j) has its centre at screen position
 (x, y) = (j + 0.5, i + 0.5), x to the right, y down, in pixels. Positions are arrays of shape
 (..., 2) holding (x, y). Lookups clamp to the edge texel (clamp-to-edge); ``inside_screen`` says
 whether a position lies on the screen, 0 <= x < W and 0 <= y < H.

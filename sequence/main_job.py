@@ -70,7 +70,7 @@ def sequence_rates(recs: list, n: int) -> dict:
                         "I-frames and checked frames' RRF renders for stage_ms_motion and rrf_every_frame_fps; every "
                         "I-frame and B-frame (with its share of the interval's motion flows and its re-render of failed pixels) "
                         "for effective_fps; stage_ms "
-                        "(DESIGN.md) re-renders one warmed view"),
+                        "(docs/design.md) re-renders one warmed view"),
     }
 
 
@@ -164,7 +164,7 @@ def error_by_kind(recs: list) -> dict:
 
 def main_summary(scene, seq: Mapping, config: Mapping, train_metrics: Mapping, model_dir: str, peers: Peers,
                  search: Mapping, record: Mapping) -> dict:
-    """metrics.json's body (DESIGN.md, Contracts): the run's settings, the model's training figures,
+    """metrics.json's body (docs/design.md, Contracts): the run's settings, the model's training figures,
     the sequence's rates (:func:`sequence_rates`) and errors, the peers, every frame's record and ``record``."""
     import jax
 

@@ -1,6 +1,6 @@
 """Pinhole cameras: ray generation at exact pixel centres and world-to-screen projection in JAX.
 
-Conventions (DESIGN.md): pixel (row i, column j) has its centre at screen (x, y) = (j + 0.5, i + 0.5),
+Conventions (docs/design.md): pixel (row i, column j) has its centre at screen (x, y) = (j + 0.5, i + 0.5),
 x to the right, y down, in pixels. ``fov`` is the horizontal field of view in degrees. View depth is
 the distance along the camera's forward axis (not along the ray). The frame matches Mitsuba's
 ``perspective`` sensor with ``fov_axis='x'`` and ``to_world = look_at(origin, target, up)``.

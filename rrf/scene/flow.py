@@ -1,4 +1,4 @@
-"""Motion flow between two frames (DESIGN.md frame contract), from G-buffer positions.
+"""Motion flow between two frames (docs/design.md frame contract), from G-buffer positions.
 
 Forward flow of frame t: for each pixel, the surface point p seen at its centre is carried to time
 t+1 by its object's rigid motion, ``p' = M_{t+1}[id] M_t[id]^-1 p``, and projected with camera t+1:

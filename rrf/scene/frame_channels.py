@@ -1,4 +1,4 @@
-"""Frame-file channel dictionaries for the renders of rrf (contract: frames/exr.py, DESIGN.md)."""
+"""Frame-file channel dictionaries for the renders of rrf (contract: frames/exr.py, docs/design.md)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Per-object BSDF parameters for the RRF's augmented attributes (DESIGN.md: ``a`` at x_p).
+"""Per-object BSDF parameters for the RRF's augmented attributes (docs/design.md: ``a`` at x_p).
 
 Each object gets a constant specular albedo (RGB, normal-incidence reflectance) and a roughness
 (GGX alpha; 1.0 for purely diffuse). The diffuse albedo varies per pixel (textures) and is read in the

@@ -1,7 +1,7 @@
 """Path-traced references at exact pixel centres, split into direct and indirect light.
 
 Indirect-only radiance is ``path(max_depth=-1) - path(max_depth=2)`` traced with the same sampler
-seed and rays, so the direct part cancels exactly (DESIGN.md). Pixel rays go through pixel centres
+seed and rays, so the direct part cancels exactly (docs/design.md). Pixel rays go through pixel centres
 (no sub-pixel jitter) so references line up with the G-buffer of the RRF renderer. Radiance is
 linear RGB; the point light's intensity is the scene's.
 """

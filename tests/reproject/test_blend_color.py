@@ -250,7 +250,7 @@ def test_bad_silhouettes_is_one_line_error(bad):
 
 
 def test_frame_file_channels_keep_fail_for_unconverged_pixels(tmp_path):
-    # DESIGN.md: a frame file's `fail` is 1 where no search converged; pixels a rule rejected (and the
+    # docs/design.md: a frame file's `fail` is 1 where no search converged; pixels a rule rejected (and the
     # fallback re-shaded) go to the added `rejected` channel, so the contract's meaning is unchanged.
     from frames.exr import read_frame
     from reproject.run import run_interpolation

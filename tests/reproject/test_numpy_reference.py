@@ -1,6 +1,6 @@
 """Independent numpy references (scalar Python loops) for the reproject tests, and checks of the references.
 
-Written from DESIGN.md / the seed slides, not from reproject/: pixel (i, j) has centre
+Written from docs/design.md / the seed slides, not from reproject/: pixel (i, j) has centre
 (x, y) = (j + 0.5, i + 0.5); bilinear between texel centres with clamp-to-edge.
 """
 from __future__ import annotations

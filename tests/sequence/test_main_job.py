@@ -1,4 +1,4 @@
-"""The main job end to end (``python -m experiments.animate preset=debug``): the DESIGN.md metrics.json
+"""The main job end to end (``python -m experiments.animate preset=debug``): the docs/design.md metrics.json
 contract, the report files, frame rates from the frames the sequence rendered, and no silent black
 or NaN frame. A tiny training run keeps it short."""
 from __future__ import annotations

@@ -4,7 +4,7 @@ geometry lies outside the room.
 The leak check aims cameras at seam points (odd image size: the centre ray goes exactly through the
 seam, and the centre column lies along a vertical seam), which is where Mitsuba's open-seamed
 rectangles leak; random cameras almost never put a pixel centre within float32 error of a seam
-(0 leaks over 200 random 256x256 cameras even for the open seams, README "Closed rooms").
+(0 leaks over 200 random 256x256 cameras even for the open seams, docs/scenes.md, "Closed rooms").
 """
 from __future__ import annotations
 
