@@ -30,6 +30,7 @@ import numpy as np
 from report.timing import rate, summarize, time_calls
 from frames import metrics
 from rrf.model import ensemble, features, mlp, normalize, partition, train
+from rrf.model.ensemble import grouped as grouped_prediction
 from rrf.scene.camera import Camera
 
 
@@ -157,9 +158,9 @@ def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, ga
     tile, n_tiles = splan.tile, int(np.sum(-(-counts // splan.tile)))
     lights = jnp.asarray(inputs["lights"] if uses_light else np.zeros((0, 3), np.float32))
     colors = jnp.asarray(inputs["colors"] if uses_light else np.zeros((0, 3), np.float32))
-    kern = lambda: np.asarray(ensemble._grouped_kernel(  # noqa: E731
-        model.params, model.in_center, model.in_scale, model.out_mean, model.out_scale, src, dst, tile_leaf,
-        np.int32(n_tiles), Xf, lights, colors, clip=model.clip, light_col=inputs["light_col"], chunk=splan.chunk))
+    kern = lambda: np.asarray(grouped_prediction._grouped_kernel(  # noqa: E731
+        model.nets, grouped_prediction.Tiles(src, tile_leaf, np.int32(n_tiles)), dst, Xf, lights, colors,
+        clip=model.clip, light_col=inputs["light_col"], chunk=splan.chunk))
     kern_sec, _ = time_calls(kern, repeats, warmup=1)
     gsec, _ = time_calls(lambda: np.asarray(ensemble.predict_gather(model, inputs["X_full"])), gather_repeats, warmup=1)
     gflops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * N)  # gather: one light

@@ -24,7 +24,7 @@ import numpy as np
 from frames.atomic import write_atomic
 
 from rrf.model import features, mlp, partition, train
-from rrf.model.ensemble import RRFModel
+from rrf.model.ensemble.model import RRFModel
 
 FORMAT = "rrf-checkpoint"
 VERSION = 1

@@ -19,6 +19,7 @@ import numpy as np
 
 from frames.timing import summarize
 from rrf.model import ensemble, features, partition
+from rrf.model.ensemble.grouped import predict_leaves
 from rrf.scene.camera import Camera
 from rrf.scene.gbuffer import GBuffer, direct_light, direct_rows, faces_away, frame_of_rows, trace_gbuffer, trace_rows
 from rrf.scene.load import LoadedScene
@@ -83,8 +84,8 @@ def _columns(parts, rows: int):
 def predict_from_leaves(model, X, leaf, lights=None, colors=None, light_col: int = -1):
     """Grouped RRF evaluation for samples whose leaves are already known (content-dependent shapes:
     benchmarks of the grouping; the renderer uses :func:`predict_frame`)."""
-    pred = ensemble._grouped(model, X, leaf, None, None if lights is None else np.asarray(lights, np.float32),
-                             None if colors is None else np.asarray(colors, np.float32), light_col=light_col)
+    pred = predict_leaves(model, X, leaf, None, None if lights is None else np.asarray(lights, np.float32),
+                          None if colors is None else np.asarray(colors, np.float32), light_col=light_col)
     return pred.block_until_ready()
 
 

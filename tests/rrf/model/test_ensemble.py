@@ -1,4 +1,4 @@
-"""Whole-RRF prediction paths, several lights, adaptive partitioning, checkpoints (rrf/model/ensemble.py,
+"""Whole-RRF prediction paths, several lights, adaptive partitioning, checkpoints (rrf/model/ensemble/,
 rrf/model/checkpoint.py)."""
 import json
 import os

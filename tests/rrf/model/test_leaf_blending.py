@@ -1,4 +1,4 @@
-"""Render-time leaf blending (rrf/model/partition.py blend_*, rrf/model/ensemble.py predict_*blended):
+"""Render-time leaf blending (rrf/model/partition.py blend_*, rrf/model/ensemble/blending.py predict_*):
 partition of unity, brute-force references, continuity across a split, exactness away from
 boundaries, static shapes."""
 import jax
@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from rrf.model import checkpoint, ensemble, features, mlp, partition
+from rrf.model.ensemble import blending, grouped
+from rrf.model.ensemble import model as ensemble_model
 
 ATT = (("position", 3), ("normal", 3))
 
@@ -86,8 +88,7 @@ def test_blended_prediction_equals_loop_over_leaves():
     m = _model(_irregular_tree())
     X = _points(1500, seed=2)
     W = partition.blend_weights_bruteforce(ensemble.model_blend_table(m), X[:, :3])
-    per_leaf = np.stack([np.asarray(ensemble._gather_kernel(m.params, m.in_center, m.in_scale, m.out_mean, m.out_scale,
-                                                            np.full(len(X), l, np.int32), X, clip=m.clip))
+    per_leaf = np.stack([np.asarray(ensemble_model._gather_kernel(m.nets, np.full(len(X), l, np.int32), X, clip=m.clip))
                          for l in range(m.num_leaves)], axis=1)  # (N, L, 3)
     ref = np.einsum("nl,nlc->nc", W, per_leaf)
     np.testing.assert_allclose(np.asarray(ensemble.predict_blended(m, X)), ref, rtol=1e-5, atol=1e-5)
@@ -128,8 +129,8 @@ def test_continuous_across_the_split_plane():
 
 def _host_slots(pairs, L, plan, num_rows):
     """Reference: the host grouping of (point, leaf) pairs the renderer used before the device path
-    (a stable numpy sort by leaf into the plan's tiles, ensemble._sorted_slots)."""
-    order, flat, tile_leaf, tiles_per = ensemble._sorted_slots(pairs.leaf_of, L, plan.tile, plan.n_tiles)
+    (a stable numpy sort by leaf into the plan's tiles, grouped._sorted_slots)."""
+    order, flat, tile_leaf, tiles_per = grouped._sorted_slots(pairs.leaf_of, L, plan.tile, plan.n_tiles)
     src = np.full(plan.n_tiles * plan.tile, num_rows, np.int32)
     src[flat] = pairs.row[order]
     slot_w = np.zeros(plan.n_tiles * plan.tile, np.float32)
@@ -142,7 +143,7 @@ def test_stable_ranks_equal_a_stable_sort():
     for K, P in ((5, 64), (58, 4096), (300, 2048)):
         key = rng.integers(0, K, P).astype(np.int32)
         key[: P // 3] = K - 1  # a long run of one key across blocks
-        rank, counts = (np.asarray(a) for a in ensemble._stable_ranks(jax.numpy.asarray(key), K))
+        rank, counts = (np.asarray(a) for a in blending._stable_ranks(jax.numpy.asarray(key), K))
         order = np.argsort(key, kind="stable")
         ref = np.empty(P, np.int64)
         ref[order] = np.arange(P) - (np.cumsum(np.bincount(key, minlength=K)) - np.bincount(key, minlength=K))[key[order]]
@@ -193,7 +194,7 @@ def test_static_shapes_no_retrace_for_more_boundary_points():
     N = 2048
     X0 = _points(N, seed=9)
     ensemble.predict_slots(m, X0, ensemble.blend_slots(m, X0, np.ones(N, bool)), np.ones(N, bool))
-    before = (ensemble._blended_kernel._cache_size(), ensemble._blend_slots._cache_size())
+    before = (blending._blended_kernel._cache_size(), blending._blend_slots._cache_size())
     counts = []
     for spread in (0.1, 0.5, 1.0):  # many, some, few points near the x = 0 plane
         rng = np.random.default_rng(int(spread * 100))
@@ -204,7 +205,7 @@ def test_static_shapes_no_retrace_for_more_boundary_points():
         assert int(slots.extra) <= slots.extra_cap  # within the plan's room (beyond it: one more compile)
         ensemble.predict_slots(m, X, slots, active)
         counts.append(int(slots.boundary))
-    after = (ensemble._blended_kernel._cache_size(), ensemble._blend_slots._cache_size())
+    after = (blending._blended_kernel._cache_size(), blending._blend_slots._cache_size())
     assert len(set(counts)) == 3  # different numbers of boundary points ...
     assert after == before  # ... no new trace
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from rrf.model import ensemble, features, mlp, partition
+from rrf.model.ensemble import grouped
 from rrf.realtime import renderer
 from rrf.scene import gbuffer as gb
 from rrf.scene.load import load_scene
@@ -135,7 +136,7 @@ def test_moving_sequence_compiles_only_on_the_first_frame(setup, overlap):
     assert all(not c for c in per_frame[1:]), per_frame
     if overlap:  # the frames did blend: boundary pixels differ from the one-leaf prediction
         assert not np.allclose(fr.indirect, renderer.render_frame(scene, model, st.camera, st.light[None], blend=0.0).indirect)
-    assert ensemble._grouped_kernel._cache_size() >= 1
+    assert grouped._grouped_kernel._cache_size() >= 1
 
 
 def test_subset_buckets():
