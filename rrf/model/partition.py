@@ -142,6 +142,16 @@ def uniform_tree(lo, hi, depth: int) -> KDTree:
     return t
 
 
+class Descent(NamedTuple):
+    """The node arrays a lookup descends (the :class:`KDTree` fields of the same names)."""
+
+    axis: jax.Array
+    split: jax.Array
+    left: jax.Array
+    right: jax.Array
+    leaf: jax.Array
+
+
 @partial(jax.jit, static_argnames=("depth",))
 def _lookup(axis, split, left, right, leaf, points, depth: int):
     node = jnp.zeros(points.shape[0], jnp.int32)
@@ -154,6 +164,10 @@ def _lookup(axis, split, left, right, leaf, points, depth: int):
 
     node = jax.lax.fori_loop(0, depth, body, node)
     return leaf[node]
+
+
+def _descent(tree: KDTree) -> Descent:
+    return Descent(tree.axis, tree.split, tree.left, tree.right, tree.leaf)
 
 
 def lookup(tree: KDTree, points) -> jax.Array:
@@ -275,8 +289,8 @@ def zone_tables(table: BlendTable, ilo: np.ndarray, ihi: np.ndarray):
     [lo, ilo], [ilo, ihi], [ihi, hi] (clipped to the leaf) hold every point sent there. A candidate
     enters a zone's list when its open support meets the zone's closed box (a closed box where its
     ramp is 0), so every leaf with a weight > 0 at a point is in the point's list: exact, and the
-    lists are short (8 at most on the 57-leaf cornell_glossy model, against 26 candidates per leaf)
-    because a point near one face never meets the neighbours across the others."""
+    lists are much shorter than ``nbr``'s because a point near one face never meets the neighbours
+    across the others."""
     lo, hi, d, nbr = table.lo, table.hi, table.delta, table.nbr
     L, C = nbr.shape
     zl = np.stack([lo, np.maximum(lo, ilo), np.maximum(lo, ihi)], axis=1)  # (L, 3 zones, 3 axes)
@@ -357,11 +371,22 @@ def inner_margins(table: BlendTable) -> tuple[np.ndarray, np.ndarray]:
     return ilo.astype(np.float32), ihi.astype(np.float32)
 
 
+class ZoneArrays(NamedTuple):
+    """The :class:`BlendTable` arrays the device blending reads: inner boxes ``ibox``, the zones'
+    candidate boxes ``boxes`` (``zramp`` or ``zbox``) and candidates ``zcand``, the root box."""
+
+    ibox: jax.Array
+    boxes: jax.Array
+    zcand: jax.Array
+    rlo: jax.Array
+    rhi: jax.Array
+
+
 @partial(jax.jit, static_argnames=("depth",))
-def _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth: int):
+def _lookup_inner(descent: Descent, ibox, rlo, rhi, points, depth: int):
     """(leaf (N,), inside (N,) bool): each point's leaf (:func:`lookup`) and whether it lies strictly
     inside that leaf's inner box (ibox (L, 6) = ilo, ihi)."""
-    lf = _lookup(axis, split, left, right, leaf, points, depth=depth)
+    lf = _lookup(*descent, points, depth=depth)
     p = jnp.clip(points, rlo, rhi)
     b = ibox[lf]
     return lf, jnp.all((p > b[:, :3]) & (p < b[:, 3:]), axis=1)
@@ -384,12 +409,13 @@ class DevicePairs(NamedTuple):
 
 
 @partial(jax.jit, static_argnames=("depth", "chunk", "extra_cap", "ramps"))
-def _blend_pairs(axis, split, left, right, leaf, ibox, zbox, zcand, rlo, rhi, points, active, depth: int,
-                 chunk: int, extra_cap: int, ramps: bool):
+def _blend_pairs(descent: Descent, zones: ZoneArrays, points, active, depth: int, chunk: int, extra_cap: int,
+                 ramps: bool):
+    ibox, zbox, zcand, rlo, rhi = zones
     N = points.shape[0]
     L = ibox.shape[0]
     Cz = zcand.shape[1]
-    lf, inside = _lookup_inner(axis, split, left, right, leaf, ibox, rlo, rhi, points, depth=depth)
+    lf, inside = _lookup_inner(descent, ibox, rlo, rhi, points, depth=depth)
     own_key = jnp.where(active, lf, L).astype(jnp.int32)
     if Cz == 1:  # no leaf's support reaches another: every point is alone
         z = jnp.zeros((), jnp.int32)
@@ -449,9 +475,8 @@ def blend_pairs(tree: KDTree, table: BlendTable, points, active, extra_cap: int,
     compaction of their other pairs into ``extra_cap`` slots), no host round trip. Shapes depend on
     (N, extra_cap, the table) only; the cost of the weights on the number of boundary points."""
     ramps = table.zramp is not None
-    return _blend_pairs(tree.axis, tree.split, tree.left, tree.right, tree.leaf, table.ibox,
-                        table.zramp if ramps else table.zbox, table.zcand, table.rlo, table.rhi,
-                        jnp.asarray(points, jnp.float32), jnp.asarray(active, bool),
+    zones = ZoneArrays(table.ibox, table.zramp if ramps else table.zbox, table.zcand, table.rlo, table.rhi)
+    return _blend_pairs(_descent(tree), zones, jnp.asarray(points, jnp.float32), jnp.asarray(active, bool),
                         depth=tree.depth, chunk=int(chunk), extra_cap=int(extra_cap), ramps=ramps)
 
 

@@ -21,7 +21,6 @@ code path for a machine with several accelerators (``devices=None`` takes all of
 from __future__ import annotations
 
 from functools import lru_cache, partial
-from typing import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -142,10 +141,9 @@ def _lm_fn(mesh: Mesh, chunk: int, hist_len: int, leaf_loop: str):
     return jax.jit(f)
 
 
-def lm_train(state: train.LMState, data: train.LeafData, *, iterations: int, lam_dec: float = 0.1,
-             lam_inc: float = 10.0, lam_min: float = 1e-12, lam_max: float = 1e10, ftol: float = 1e-6,
-             gtol: float = 0.0, chunk: int | None = None, return_history: bool = False, devices=None,
-             leaf_loop: str | None = None):
+def lm_train(state: train.LMState, data: train.LeafData, *, iterations: int,
+             settings: train.LMSettings = train.LMSettings(), chunk: int | None = None,
+             return_history: bool = False, devices=None, leaf_loop: str | None = None):
     """``rrf.model.train.lm_train`` with the leaves sharded over ``devices``.
 
     The default Jacobian chunk is the single-device one (``train.lm_chunk`` of the unpadded leaf
@@ -153,8 +151,8 @@ def lm_train(state: train.LMState, data: train.LeafData, *, iterations: int, lam
 
     ``leaf_loop``: how a device runs its block of leaves, ``vmap`` (batched, as rrf.model.train) or
     ``map`` (``lax.map``, one leaf after another). Default: ``map`` when the devices are CPUs and
-    more than one, else ``vmap``. Reason (measured, jaxlib 0.10.2): a batched Cholesky on CPU
-    splits its batch over the host's intra-op thread pool and waits for it; with several CPU
+    more than one, else ``vmap``. Reason: a batched Cholesky on CPU (jaxlib 0.10) splits its batch
+    over the host's intra-op thread pool and waits for it; with several CPU
     devices executing at once and no more pool threads than devices (a 2-core host with
     ``--xla_force_host_platform_device_count=2``), every pool thread waits inside such a call and
     the program deadlocks. Unbatched Cholesky calls do not use the pool.
@@ -170,7 +168,7 @@ def lm_train(state: train.LMState, data: train.LeafData, *, iterations: int, lam
     st = pad_leaves(tuple(state), Lp)
     d = pad_data(data, Lp)
     args = shard((*st, d.X, d.Y, d.W), mesh)
-    hyp = tuple(jnp.float32(v) for v in (lam_dec, lam_inc, lam_min, lam_max, ftol, gtol))
+    hyp = tuple(jnp.float32(v) for v in settings)
     if leaf_loop is None:
         cpu = all(d.platform == "cpu" for d in mesh.devices.flat)
         leaf_loop = "map" if cpu and mesh.size > 1 else "vmap"

@@ -254,10 +254,22 @@ def lm_chunk(num_leaves: int, capacity: int, num_params: int, budget_bytes: floa
     return 1 << (k.bit_length() - 1) if k < capacity else capacity
 
 
-def lm_train(state: LMState, data: LeafData, *, iterations: int, lam_dec: float = 0.1,
-             lam_inc: float = 10.0, lam_min: float = 1e-12, lam_max: float = 1e10,
-             ftol: float = 1e-6, gtol: float = 0.0, chunk: int | None = None,
-             return_history: bool = False):
+class LMSettings(NamedTuple):
+    """Levenberg-Marquardt damping and stopping (module docstring): an accepted step multiplies lam
+    by ``lam_dec`` (floored at ``lam_min``), a rejected one by ``lam_inc``; a leaf stops when an
+    accepted step improves its loss by less than ``ftol`` (relative), its gradient max-norm is <=
+    ``gtol`` or lam exceeds ``lam_max``."""
+
+    lam_dec: float = 0.1
+    lam_inc: float = 10.0
+    lam_min: float = 1e-12
+    lam_max: float = 1e10
+    ftol: float = 1e-6
+    gtol: float = 0.0
+
+
+def lm_train(state: LMState, data: LeafData, *, iterations: int, settings: LMSettings = LMSettings(),
+             chunk: int | None = None, return_history: bool = False):
     """Run up to ``iterations`` LM iterations on every active leaf (vmapped, full batch).
 
     Returns the new LMState, or (state, history (L, iterations) loss after each iteration, NaN
@@ -268,7 +280,7 @@ def lm_train(state: LMState, data: LeafData, *, iterations: int, lam_dec: float 
     if chunk is None:
         P = int(sum(np.prod(a.shape[1:]) for a in jax.tree_util.tree_leaves(params)))
         chunk = lm_chunk(L, C, P)
-    hyp = tuple(jnp.float32(v) for v in (lam_dec, lam_inc, lam_min, lam_max, ftol, gtol))
+    hyp = tuple(jnp.float32(v) for v in settings)
     if iterations <= 0:
         out = state
         hist = jnp.full((L, 0), jnp.nan)

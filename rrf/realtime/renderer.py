@@ -44,8 +44,7 @@ class RenderedFrame(NamedTuple):
 def pixel_matrix(g: GBuffer, attributes, light: np.ndarray | None = None) -> np.ndarray:
     """X (N_hit, D) float32 of the hit pixels in the column layout of ``attributes`` (light columns,
     if any, set to ``light``, and ``to_light`` derived from it): one integer gather per attribute
-    straight into X (~4x faster for a 512x512 frame than building per-attribute arrays and
-    ``features.assemble``)."""
+    straight into X (faster than building per-attribute arrays and ``features.assemble``)."""
     idx = np.flatnonzero(g.hit.reshape(-1))
     X = np.empty((idx.size, features.total_width(attributes)), np.float32)
     for name, sl in features.slices(attributes).items():
@@ -64,7 +63,7 @@ def frame_matrix(g: GBuffer, attributes) -> jax.Array:
 
     Each attribute goes to the device as its own contiguous (H * W, w) array (a constant column, such
     as a pose of :class:`rrf.scene.poses.PosedGBuffer`, as its w values) and one jitted concatenation
-    builds X: numpy's column-slice writes into a row-major X cost ~4 ns per value (13 ms at 512x512)."""
+    builds X: numpy's strided column-slice writes into a row-major X are slow at frame sizes."""
     H, W = g.shape
     constant = getattr(g, "constant_column", lambda name: None)
     parts = []
@@ -294,15 +293,27 @@ def render_frame(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     if poses:
         posing.set_poses(scene, poses)
     if pixels is not None:
-        t0 = time.perf_counter()
-        tr = trace_subset(scene, model, cam, L, C, pixels)
-        (rows,), st = shade_subsets(model, [tr], blend)
-        g = frame_of_rows(tr.gbuffer, tr.pixels, *tr.shape)
-        t1 = time.perf_counter()
-        times = {"gbuffer": tr.times_ms["gbuffer"], "direct": tr.times_ms["direct"],
-                 "traversal": tr.times_ms["inputs"] + st["traversal"], "rrf": st["rrf"]}
-        times["total"] = 1e3 * (t1 - t0)
-        return RenderedFrame(subset_image(tr, tr.direct), subset_image(tr, rows), g, times)
+        return _render_subset(scene, model, cam, L, C, pixels, blend)
+    return _render_whole(scene, model, cam, L, C, blend)
+
+
+def _render_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, L: np.ndarray, C: np.ndarray,
+                   pixels: np.ndarray, blend: float) -> RenderedFrame:
+    """:func:`render_frame` of the ``pixels`` only: traced, compacted and shaded as one subset."""
+    t0 = time.perf_counter()
+    tr = trace_subset(scene, model, cam, L, C, pixels)
+    (rows,), st = shade_subsets(model, [tr], blend)
+    g = frame_of_rows(tr.gbuffer, tr.pixels, *tr.shape)
+    t1 = time.perf_counter()
+    times = {"gbuffer": tr.times_ms["gbuffer"], "direct": tr.times_ms["direct"],
+             "traversal": tr.times_ms["inputs"] + st["traversal"], "rrf": st["rrf"]}
+    times["total"] = 1e3 * (t1 - t0)
+    return RenderedFrame(subset_image(tr, tr.direct), subset_image(tr, rows), g, times)
+
+
+def _render_whole(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, L: np.ndarray, C: np.ndarray,
+                  blend: float) -> RenderedFrame:
+    """:func:`render_frame` of every pixel: the static-shape whole-frame path."""
     pose_cols = posing.pose_columns(scene, [n for n, _ in model.attributes])
     t0 = time.perf_counter()
     view = trace_gbuffer(scene, cam)
@@ -377,9 +388,8 @@ def render_moving(scene: LoadedScene, model, frames: int, width: int, height: in
     movable object move) rendered at u = 0 (the warm-up, excluded) and then at ``frames`` new
     states u = k / frames, each with its own hit pixels and leaves. Returns each timed frame's stage
     times (``RenderedFrame.times_ms``) and per stage the summary (median, min, max, n) in ms. Each
-    frame is dropped once timed, as a viewer drops a shown frame (keeping them all put every new
-    frame's arrays on fresh pages: +15 ms of G-buffer per 512x512 frame here). The scene is put back
-    as it was."""
+    frame is dropped once timed, as a viewer drops a shown frame (keeping them all would put every
+    new frame's arrays on fresh pages and slow its G-buffer). The scene is put back as it was."""
     return render_moving_modes(scene, model, frames, width, height, (blend,), sweeps)[0]
 
 

@@ -120,9 +120,7 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in (STATE_FILE, MODEL_FILE, "metrics.json"):  # temporary files of a run killed while writing
-        for stale in run_dir.glob(f".{name}.*.tmp"):
-            stale.unlink(missing_ok=True)
+    _remove_stale_temporaries(run_dir)
     spec = spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range"))
     fit_cfg = fit_options(cfg)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
@@ -143,15 +141,7 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     state_key = _config_hash({"scene": scene.fingerprint, "data": spec.__dict__, "fit": fit_cfg.fit_key(),
                               "attrs": attributes})
     state_path = run_dir / STATE_FILE
-    init_model = None
-    if bool(cfg.resume) and state_path.exists():
-        try:
-            ck = checkpoint.load_checkpoint(state_path, expected_fingerprint=scene.fingerprint)
-            init_model = ck.model
-            if (ck.meta.get("extra") or {}).get("state_key") != state_key:
-                init_model = None
-        except ValueError:
-            init_model = None
+    init_model = _resume_model(state_path, scene, state_key) if bool(cfg.resume) else None
 
     def on_round(model, info):
         checkpoint.save_checkpoint(state_path, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
@@ -163,7 +153,45 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         fit_cfg, init_model=init_model, on_round=on_round, return_report=True,
         val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None,
     )
-    train_s = time.perf_counter() - t1
+    seconds = {"datagen_wall": datagen_wall, "train": time.perf_counter() - t1}
+    metrics = _run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
+    if extra_meta:
+        metrics.update(extra_meta)
+    checkpoint.save_checkpoint(
+        run_dir / MODEL_FILE, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
+        extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
+    )
+    write_json_atomic(run_dir / "metrics.json", metrics)
+    if state_path.exists():
+        state_path.unlink()
+    return metrics
+
+
+def _remove_stale_temporaries(run_dir: Path) -> None:
+    """Delete the temporary files of a run killed while writing its state, model or metrics."""
+    for name in (STATE_FILE, MODEL_FILE, "metrics.json"):
+        for stale in run_dir.glob(f".{name}.*.tmp"):
+            stale.unlink(missing_ok=True)
+
+
+def _resume_model(state_path: Path, scene: LoadedScene, state_key: str):
+    """The model of an interrupted run's state file, when it exists, loads and was made with the same
+    configuration (``state_key``); else None (train from scratch)."""
+    if not state_path.exists():
+        return None
+    try:
+        ck = checkpoint.load_checkpoint(state_path, expected_fingerprint=scene.fingerprint)
+    except ValueError:
+        return None
+    if (ck.meta.get("extra") or {}).get("state_key") != state_key:
+        return None
+    return ck.model
+
+
+def _run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: dict, attributes, X: dict,
+                 seconds: dict, resumed: bool) -> dict:
+    """metrics.json of a finished fit: the model's size, its relMSE on the val and test samples, the
+    fit's report, the data's sizes and coverage; ``seconds``: datagen_wall and train wall-clock."""
     pred = {s: np.asarray(ensemble.predict_grouped(model, X[s])) for s in ("val", "test")}
     metrics = {
         "scene": scene.name,
@@ -174,8 +202,8 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         "hidden": list(model.hidden),
         "optimizer": fit_cfg.optimizer,
         "datagen_s": float(sum(ds.seconds for ds in splits.values())),
-        "datagen_wall_s": float(datagen_wall),
-        "train_s": float(train_s),
+        "datagen_wall_s": float(seconds["datagen_wall"]),
+        "train_s": float(seconds["train"]),
         "val_relmse_indirect": relmse_samples(pred["val"], splits["val"].target),
         "test_relmse_indirect": relmse_samples(pred["test"], splits["test"].target),
         "val_rel_l2": float(report.get("val_rel_l2", float("nan"))),
@@ -190,19 +218,10 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         "coverage": {s: {"layout": spec.layout, **coverage(spec_views(scene, spec, s), ds.size)}
                      for s, ds in splits.items()},
         "spp": spec.spp,
-        "resumed": init_model is not None,
+        "resumed": resumed,
         "fit_report": _jsonable(report),
     }
     metrics["fit_report"]["coverage"] = metrics["coverage"]["train"]
-    if extra_meta:
-        metrics.update(extra_meta)
-    checkpoint.save_checkpoint(
-        run_dir / MODEL_FILE, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
-        extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
-    )
-    write_json_atomic(run_dir / "metrics.json", metrics)
-    if state_path.exists():
-        state_path.unlink()
     return metrics
 
 

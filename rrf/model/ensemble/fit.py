@@ -55,7 +55,8 @@ class FitConfig:
       hidden: hidden-layer widths, e.g. (20, 10); or several candidates, e.g. ((6,), (20, 10)),
         tried with the fewest parameters first until one meets the target on every leaf.
       optimizer: "lm" (Levenberg-Marquardt, full batch) or "adam".
-      lm_iterations: LM iterations per round; lm_kwargs: further ``train.lm_train`` keywords.
+      lm_iterations: LM iterations per round; lm_kwargs: further ``train.lm_train`` keywords (``settings``:
+        a ``train.LMSettings``, ``chunk``).
       adam_steps, adam_lr, adam_batch: Adam steps per round, learning rate (normalised output
         units), minibatch size (None: full batch).
       relative_floor: 0: every sample weighs alike (MSE in the leaf's output units); > 0: a warm-started
