@@ -131,7 +131,7 @@ def rrf_stage_rates(model: ensemble.RRFModel, inputs: dict, repeats: int = 7, ga
     the tiles in use; the static plan's further tiles are skipped by the kernel)."""
     from rrf.realtime.renderer import predict_frame
 
-    X, leaf, K = inputs["X"], inputs["leaf"], len(inputs["lights"])
+    K = len(inputs["lights"])
     N = inputs["num_hits"]
     flops = float(mlp_flops_per_sample(model.in_dim, model.hidden) * N * K)
     uses_light = inputs["light_col"] >= 0

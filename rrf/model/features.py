@@ -9,7 +9,7 @@ A training matrix X (N, D) is the concatenation of per-attribute columns in the 
 - to_light (4): derived from position and light (:func:`to_light`): the unit vector from the surface
   point toward the light (3) and the natural log of their distance (1, log world units). Kept wherever
   ``light`` is: a tanh network builds the inverse-square falloff and the direction toward a nearby
-  light poorly from two absolute positions (measured: README, "Light-relative inputs").
+  light poorly from two absolute positions (docs/design.md, "Radiance regression functions"; figures in docs/results/rrf-quality.md).
 - normal (3): unit shading normal.
 - diffuse (3), specular (3): BSDF albedos in [0, 1]; roughness (1).
 - pose_<id> (4): the pose of a declared movable object (offset and angle, each mapped from its declared

@@ -20,7 +20,7 @@ steps from the returned state equals running n + m.
 
 Error measures (linear radiance): ``rel_l2 = ||x - ref|| / ||ref||`` over a set of samples
 (all channels) is the one the adaptive partitioning compares with its threshold (the paper's
-"relative error below ~5%"); ``rel_mse = mean((x - ref)^2 / (ref^2 + 0.01))`` is DESIGN.md's metric;
+"relative error below ~5%"); ``rel_mse = mean((x - ref)^2 / (ref^2 + 0.01))`` is docs/design.md's metric;
 ``per_leaf_noise_floor`` is the rel_l2 that noisy targets alone give (the noise stop rule's floor).
 """
 from __future__ import annotations
@@ -316,7 +316,7 @@ def rel_l2(pred, ref, weight=None) -> float:
 
 
 def rel_mse(pred, ref) -> float:
-    """DESIGN.md relMSE = mean((x - ref)^2 / (ref^2 + 0.01))."""
+    """docs/design.md relMSE = mean((x - ref)^2 / (ref^2 + 0.01))."""
     p, r = np.asarray(pred, np.float64), np.asarray(ref, np.float64)
     return float(np.mean((p - r) ** 2 / (r * r + 0.01)))
 

@@ -1,4 +1,4 @@
-"""The real-time RRF renderer: G-buffer, direct light, leaf lookup, RRF evaluation (DESIGN.md).
+"""The real-time RRF renderer: G-buffer, direct light, leaf lookup, RRF evaluation (docs/design.md).
 
 A frame for a camera and K point lights (position, RGB colour relative to the light the model was
 trained with, i.e. colour (1, 1, 1) = the scene's light): Mitsuba traces the pixel-centre G-buffer

@@ -27,7 +27,7 @@ STATE_FILE = "train_state.npz"
 
 
 def relmse_samples(pred: np.ndarray, ref: np.ndarray) -> float:
-    """DESIGN.md relMSE (``frames.metrics.relmse``) over samples (hit pixels) and channels."""
+    """docs/design.md relMSE (``frames.metrics.relmse``) over samples (hit pixels) and channels."""
     return relmse(pred, ref)
 
 
