@@ -20,8 +20,9 @@ def mi():
 
 @pytest.fixture(scope="session")
 def scenes(mi):
-    """``scenes(name)``: a session-cached built-in LoadedScene. Tests that move the light or an
-    object must restore it (or load their own copy with rrf.scene.load_scene)."""
+    """``scenes(name)``: a session-cached built-in LoadedScene, handed out with its light and objects
+    back at the scene's defaults (library calls such as training-data generation leave the light where
+    their last view put it), so a test's result does not depend on which tests ran before it."""
     from rrf.scene.load import load_scene
 
     cache: dict = {}
@@ -29,7 +30,10 @@ def scenes(mi):
     def get(name: str):
         if name not in cache:
             cache[name] = load_scene(name)
-        return cache[name]
+        sc = cache[name]
+        sc.set_light(sc.defaults.light, sc.defaults.light_intensity)
+        sc.reset_poses()
+        return sc
 
     return get
 
