@@ -1,8 +1,9 @@
 """Path-traced reference frame: ``python -m experiments.reference scene=NAME light=[..] camera.origin=[..]
 camera.target=[..] camera.up=[..] camera.fov=DEG camera.width=W camera.height=H spp=N out=FILE.exr``.
 
-Writes a frame file with R,G,B, direct.*, indirect.*, Z and ``FILE.exr.json`` (seconds, spp, config,
-backend, package versions).
+Writes a frame file with R,G,B, direct.*, indirect.*, Z, ``FILE.exr.json`` (seconds, spp, config,
+backend, package versions) and, unless ``png=false``, its tone-mapped preview ``FILE.png``
+(``frames.preview``).
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ def run_reference(cfg) -> dict:
 
     from experiments.common import require_output_path
     from frames.atomic import write_json_atomic
-    from frames.exr import write_frame
+    from frames.exr import RGB, stack, write_frame
+    from frames.preview import write_preview
     from report.provenance import package_versions, resolved_config
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config, load_scene_from_config
     from rrf.scene.frame_channels import reference_channels
@@ -35,7 +37,8 @@ def run_reference(cfg) -> dict:
     g, _ = render_gbuffer(scene, cam, with_direct=False)
     with tqdm(total=cfg.spp, desc="reference", unit="spp") as bar:
         ref = render_reference(scene, cam, cfg.spp, cfg.seed, progress=bar.update)
-    write_frame(out, reference_channels(ref, g.depth))
+    channels = reference_channels(ref, g.depth)
+    write_frame(out, channels)
     record = {
         "seconds": ref.seconds,
         "spp": ref.spp,
@@ -46,6 +49,8 @@ def run_reference(cfg) -> dict:
         "config": resolved_config(cfg),
     }
     write_json_atomic(str(out) + ".json", record)
+    if cfg.get("png", True):  # last, after the frame and its record: nothing that can fail follows it
+        write_preview(out, stack(channels, RGB))
     print(f"wrote {out} ({cam.width}x{cam.height}, {cfg.spp} spp, {ref.seconds:.2f} s, {info.variant})")
     return record
 

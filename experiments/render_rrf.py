@@ -54,6 +54,10 @@ def run_render(cfg) -> dict:
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
     })
     write_json_atomic(str(out) + ".json", record)
+    if cfg.get("png", True):  # the preview FILE.png, last: after the frame and its record
+        from frames.preview import write_preview
+
+        write_preview(out, frame.rgb)
     print(f"wrote {out}: total {record['total']:.1f} ms (gbuffer {record['gbuffer']:.1f}, direct {record['direct']:.1f}, "
           f"traversal {record['traversal']:.1f}, rrf {record['rrf']:.1f})")
     return record

@@ -37,8 +37,21 @@ def psnr(x: np.ndarray, ref: np.ndarray, max_db: float = 100.0) -> float:
     return float(-10.0 * np.log10(mse))
 
 
+#: HDR-FLIP takes its exposure range from the reference; below about 2e-7 of peak luminance the range
+#: it computes is reversed and flip-evaluator ends the process. ``flip`` refuses such black references.
+FLIP_MIN_LUMINANCE = 1e-6
+
+
+def luminance(linear: np.ndarray) -> np.ndarray:
+    """Rec. 709 luminance Y of linear RGB (last axis), as FLIP's colour transform computes it."""
+    return np.asarray(linear, np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+
+
 def flip(x: np.ndarray, ref: np.ndarray) -> float:
-    """Mean HDR-FLIP error between linear radiance images, computed by the flip-evaluator package."""
+    """Mean HDR-FLIP error between linear radiance images, computed by the flip-evaluator package.
+
+    Raises ValueError for a reference whose peak luminance is below ``FLIP_MIN_LUMINANCE`` (black),
+    where HDR-FLIP is undefined."""
     import flip_evaluator as flip_mod
 
     # Writable C-contiguous copies: flip-evaluator's binding rejects read-only arrays (e.g. views of JAX arrays).
@@ -46,6 +59,8 @@ def flip(x: np.ndarray, ref: np.ndarray) -> float:
     b = np.array(ref, dtype=np.float32, order="C", copy=True)
     if a.shape != b.shape:
         raise ValueError(f"flip: shapes differ: {a.shape} vs {b.shape}")
+    if not float(np.max(luminance(b), initial=0.0)) >= FLIP_MIN_LUMINANCE:
+        raise ValueError(f"flip: the reference is black (peak luminance below {FLIP_MIN_LUMINANCE:g}); HDR-FLIP is undefined")
     _, mean_err, _ = flip_mod.evaluate(b, a, "HDR")
     return float(mean_err)
 

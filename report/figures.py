@@ -59,10 +59,7 @@ def draw_front(ax, pts, **kw) -> list[int]:
 
 
 def save_png(path: str | Path, img_uint8) -> str:
-    """Write an (H, W, 3) uint8 image as a PNG atomically; returns the path."""
-    import imageio.v3 as iio
+    """Write an (H, W, 3) uint8 image as a PNG atomically (``frames.preview.write_png``); returns the path."""
+    from frames.preview import write_png
 
-    from frames.atomic import write_atomic
-
-    write_atomic(path, lambda tmp: iio.imwrite(tmp, img_uint8, extension=".png"), suffix=".png")
-    return str(path)
+    return str(write_png(path, img_uint8))
