@@ -485,3 +485,15 @@ def register() -> None:
 
 
 register()
+
+
+@dataclass
+class CompareConfig:
+    """``python -m experiments.compare A.exr REF.exr [out=FILE.png]``: no scene, model or backend sections."""
+
+    a: Optional[str] = None  # frame file to score (required; or the first path on the command line)
+    ref: Optional[str] = None  # reference frame file (required; or the second path)
+    out: Optional[str] = None  # side-by-side picture FILE.png (and FILE.png.json); None: print only
+
+
+ConfigStore.instance().store(name="compare_schema", node=CompareConfig)

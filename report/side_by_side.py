@@ -87,3 +87,20 @@ def save_side_by_side(path: str | Path, x: np.ndarray, ref: np.ndarray, titles: 
             "panels": [*titles, "error map"],
             "error_map": {"metric": "per-pixel relMSE of R, G, B (frames.metrics.relmse_map)", "scale": "log",
                           "range": [lo, hi], "colormap": ERROR_COLORMAP}}
+
+
+def save_comparison(path: str | Path, x: np.ndarray, ref: np.ndarray, record: dict) -> dict:
+    """The picture at ``path`` (titles from ``record['a']`` and ``record['ref']``) and ``path.json``
+    with ``record`` and the picture's description under ``picture``; neither is left if either fails.
+    Returns the JSON's content."""
+    from frames.atomic import write_json_atomic
+
+    path = Path(path)
+    picture = save_side_by_side(path, x, ref, (f"A: {record.get('a', 'A')}", f"REF: {record.get('ref', 'REF')}"))
+    full = {**record, "picture": picture}
+    try:
+        write_json_atomic(f"{path}.json", full)
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
+    return full
