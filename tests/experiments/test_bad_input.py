@@ -230,9 +230,14 @@ def test_good_runs_of_the_same_inputs_record_their_run(fast_results, trained, mi
 
     cwd, rc, _, stderr = fast_results["good_render"]
     assert rc == 0, stderr[-3000:]
-    assert sorted(p.name for p in cwd.iterdir()) == ["frame.exr", "frame.exr.json"]
+    assert sorted(p.name for p in cwd.iterdir()) == ["frame.exr", "frame.exr.json", "frame.png"]
     ch = read_frame(cwd / "frame.exr", required=("R", "G", "B", "Z", "indirect.R"))
     assert all(np.isfinite(ch[c]).all() for c in ("R", "G", "B", "indirect.R"))
+    import imageio.v3 as iio
+
+    from frames.metrics import to_png_uint8
+
+    np.testing.assert_array_equal(iio.imread(cwd / "frame.png"), to_png_uint8(np.stack([ch[c] for c in "RGB"], -1)))
     rec = json.loads((cwd / "frame.exr.json").read_text())
     assert rec["backend"] == mi.variant() and rec["jax_backend"] == "cpu" and rec["versions"]["jax"]
     assert rec["config"]["light"] == [0, 2, 1] and rec["config"]["seed"] == 0

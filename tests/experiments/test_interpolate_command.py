@@ -7,7 +7,10 @@ import numpy as np
 import OpenEXR
 import pytest
 
+import imageio.v3 as iio
+
 from frames.exr import buffers_to_channels, read_frame, write_frame
+from frames.metrics import to_png_uint8
 from reproject.synthetic import demo_scene
 from tests.paths import REPO
 
@@ -41,7 +44,7 @@ def test_round_trip_writes_b_frames_and_json(frames_dir, tmp_path):
     r = _cmd(f"prev={frames_dir / 'A.exr'}", f"next={frames_dir / 'B.exr'}", "n=3", f"out_dir={out}",
              "reproject.eps1=0.25", "reproject.init_dual=false", "reproject.iterations=5")
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["b_1.exr", "b_2.exr", "interpolate.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["b_1.exr", "b_1.png", "b_2.exr", "b_2.png", "interpolate.json"]
     rec = json.loads((out / "interpolate.json").read_text())
     assert rec["n"] == 3 and [f["k"] for f in rec["frames"]] == [1, 2]
     for f in rec["frames"]:
@@ -55,12 +58,21 @@ def test_round_trip_writes_b_frames_and_json(frames_dir, tmp_path):
         assert set(np.unique(ch["fail"])) <= {0.0, 1.0}
         a = k / 3
         rgb = np.stack([ch[c] for c in "RGB"], -1)
+        np.testing.assert_array_equal(iio.imread(out / f"b_{k}.png"), to_png_uint8(rgb))  # each B-frame's preview
         fade = np.stack([(1 - a) * prev[c] + a * nxt[c] for c in "RGB"], -1)
         assert np.isfinite(rgb).all() and not np.allclose(rgb, fade)  # motion was used, not a cross-fade
         assert ch["fail"].mean() == pytest.approx(rec["frames"][k - 1]["fail_fraction"])
     assert not any((ROOT / p).exists() for p in (".hydra", "outputs", "interpolate.log", "multirun"))
     p = rec["params"]  # the overrides reached the search
     assert (p["eps1"], p["init_dual"], p["iterations"], p["eps2"]) == (0.25, False, 5, 0.05)
+
+
+def test_png_false_writes_no_previews(frames_dir, tmp_path):
+    # ``++``: sets the key whether or not the schema declares it
+    r = _cmd(f"prev={frames_dir / 'A.exr'}", f"next={frames_dir / 'B.exr'}", "n=2", f"out_dir={tmp_path / 'out'}",
+             "++png=false", "reproject.iterations=3")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["b_1.exr", "interpolate.json"]
 
 
 @pytest.mark.parametrize("case, expect", [

@@ -10,7 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import imageio.v3 as iio
+
 from frames.exr import DIRECT, INDIRECT, RGB, read_frame
+from frames.metrics import to_png_uint8
 from tests.paths import REPO
 
 DATA = REPO / "tests" / "data"
@@ -33,11 +36,12 @@ def _run(args, cwd, timeout=240):
 
 def _check_output(tmp_path, proc, mi, scene_name, spp=16, size=32):
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["ref.exr", "ref.exr.json"]  # nothing else (no Hydra dirs)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ref.exr", "ref.exr.json", "ref.png"]  # nothing else (no Hydra dirs)
     ch = read_frame(tmp_path / "ref.exr", required=CHANNELS)
     for n in CHANNELS:
         assert ch[n].shape == (size, size)
     rgb = np.stack([ch[n] for n in RGB], -1)
+    np.testing.assert_array_equal(iio.imread(tmp_path / "ref.png"), to_png_uint8(rgb))  # the preview is the frame's
     direct = np.stack([ch[n] for n in DIRECT], -1)
     indirect = np.stack([ch[n] for n in INDIRECT], -1)
     np.testing.assert_allclose(direct + indirect, rgb, rtol=1e-5, atol=1e-6)
