@@ -2,6 +2,13 @@ defaults:
   - animate_schema
   - scene: cornell_box
   - preset: none
+  - optional preset_section/camera@camera: ${preset}
+  - optional preset_section/data@data: ${preset}
+  - optional preset_section/model@model: ${preset}
+  - optional preset_section/partition@partition: ${preset}
+  - optional preset_section/train@train: ${preset}
+  - optional preset_section/render@render: ${preset}
+  - optional preset_section/animate@animate: ${preset}
   - override hydra/job_logging: stdout
   - _self_
 

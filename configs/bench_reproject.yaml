@@ -5,6 +5,11 @@ defaults:
   - scene: cornell_box
   - _self_
   - preset: none
+  - optional preset_section/camera@camera: ${preset}
+  - optional preset_section/data@data: ${preset}
+  - optional preset_section/model@model: ${preset}
+  - optional preset_section/partition@partition: ${preset}
+  - optional preset_section/train@train: ${preset}
   - optional preset_bench_reproject: ${preset}
   - override hydra/job_logging: stdout
 

@@ -8,8 +8,17 @@ defaults:
   - scene: cornell_box
   - _self_
   - preset: none
+  - optional preset_section/camera@camera: ${preset}
+  - optional preset_section/data@data: ${preset}
+  - optional preset_section/model@model: ${preset}
+  - optional preset_section/partition@partition: ${preset}
+  - optional preset_section/train@train: ${preset}
+  - optional preset_section/render@render: ${preset}
   - optional preset_bench_rrf: ${preset}
-  - preset@bench.budget_sections.debug: debug
+  - preset_section/data@bench.budget_sections.debug.data: debug
+  - preset_section/model@bench.budget_sections.debug.model: debug
+  - preset_section/partition@bench.budget_sections.debug.partition: debug
+  - preset_section/train@bench.budget_sections.debug.train: debug
   - override hydra/job_logging: stdout
 
 camera:            # RRF frame, rates, stage timing and equal-quality comparison (the paper's size)

@@ -6,6 +6,7 @@ defaults:
   - scene: cornell_box
   - _self_
   - preset: none
+  - optional preset_section/render@render: ${preset}
   - optional preset_bench_scaling: ${preset}
   - override hydra/job_logging: stdout
 

@@ -2,6 +2,7 @@ defaults:
   - reference_schema
   - scene: cornell_box
   - preset: none
+  - optional preset_section/camera@camera: ${preset}
   - optional preset_reference: ${preset}
   - override hydra/job_logging: stdout
   - _self_

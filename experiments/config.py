@@ -1,21 +1,26 @@
 """Typed configuration defaults for every entry point (Hydra structured configs), in one place.
 
-One schema per command (``TrainRrfConfig``, ``RenderRrfConfig``, ...): the shared sections
-(``Sections``) plus only the job keys that command reads, registered in Hydra's ConfigStore under
-``<command>_schema`` and named first in ``configs/<command>.yaml``'s defaults. YAML files under
-``configs/`` only select groups and state small deltas. Every config node is a closed struct, so an
-unknown key (``train_rrf n=5``) is rejected by OmegaConf; option strings are ``enum.StrEnum`` fields,
-which OmegaConf validates (their members are ``str``, so library code compares and formats them as
-plain strings; ``experiments.common.resolved_config`` records them as plain strings).
+One schema per command (``TrainRrfConfig``, ``RenderRrfConfig``, ...) holding only the sections and job
+keys that command reads, registered in Hydra's ConfigStore under ``<command>_schema`` and named first in
+``configs/<command>.yaml``'s defaults. YAML files under ``configs/`` only select groups and state small
+deltas. Every config node is a closed struct, so a key the command does not read (``train_rrf n=5``,
+``train_rrf animate.n=0``) is rejected by OmegaConf; option strings are ``enum.StrEnum`` fields, which
+OmegaConf validates (their members are ``str``, so library code compares and formats them as plain
+strings; ``report.provenance.resolved_config`` records them as plain strings).
 
-Nested lists (boxes, several lights, movable ranges) are typed ``List[List[Any]]``: OmegaConf rejects an integer such
-as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail. Their
-consumers convert and validate them (``rrf.scene.validation.validate_box``, ``np.asarray(..., float64)``).
+Every key carries its one-line description (``key(default, "help")``, a section its class docstring's
+first line): ``python -m experiments.COMMAND --help`` prints them (``experiments.command_help``).
+
+Nested lists (boxes, several lights, movable ranges) are typed ``List[List[Any]]``: OmegaConf rejects an
+integer such as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail.
+Their consumers convert and validate them (``rrf.scene.validation.validate_box``, ``np.asarray(..., float64)``).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import enum
+import re
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
@@ -23,6 +28,24 @@ from typing import Any, Dict, List, Optional
 from hydra.core.config_store import ConfigStore
 
 from reproject.checks import Fallback, SearchFields, config_key
+
+
+def key(default, help: str, *, required: bool = False):
+    """A schema field: its default (a list or dict is copied per instance) and its one-line description.
+    ``required``: the command refuses to run without it (the default is None and the help says so)."""
+    meta = {"help": help, "required": required}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def section(cls):
+    """A config section field: a fresh ``cls`` per instance, described by its docstring's first line."""
+    return field(default_factory=cls, metadata={"help": (cls.__doc__ or "").strip().splitlines()[0]})
+
+
+def help_of(f: dataclasses.Field) -> str:
+    return str(f.metadata.get("help", ""))
 
 
 class Variant(enum.StrEnum):
@@ -42,54 +65,60 @@ class Optimizer(enum.StrEnum):
 
 @dataclass
 class BackendConfig:
-    variant: Variant = Variant.auto
-    threads: int = 0  # Dr.Jit worker threads; 0 = all cores
-    # JAX devices the leaf training is sharded over along the leaf axis (rrf.model.sharding): 0 = one device,
-    # unsharded; n >= 1 = the first n devices; -1 = all of jax.devices(). (Not part of the model cache key.)
-    devices: int = 0
+    """Mitsuba variant and threads, JAX devices of the leaf training."""
+
+    variant: Variant = key(Variant.auto, "Mitsuba variant; auto: llvm_ad_rgb where a usable libLLVM is found")
+    threads: int = key(0, "Dr.Jit worker threads; 0 = all cores")
+    # Not part of the model cache key: the sharded fit trains the same model (rrf.model.sharding).
+    devices: int = key(0, "JAX devices the leaf training is sharded over: 0 = one, unsharded; n = the first n; -1 = all")
 
 
 @dataclass
 class MovableConfig:
-    object: str = "???"
-    # List[List[Any]] like the boxes (module docstring); rrf.scene.poses converts and checks it
-    translation: List[List[Any]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    angle: List[float] = field(default_factory=lambda: [0.0, 0.0])
+    """One movable object and the range of its pose (rrf.scene.poses converts and checks it)."""
+
+    object: str = key("???", "the object's id in the scene")
+    # List[List[Any]] like the boxes (module docstring)
+    translation: List[List[Any]] = key([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                                       "[[x0,y0,z0],[x1,y1,z1]]: min/max corner of its offset, world units")
+    angle: List[float] = key([0.0, 0.0], "[a0, a1]: degrees about its vertical axis through its rest pivot")
 
 
 @dataclass
 class PoseConfig:
-    object: str = "???"
-    translation: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    angle: float = 0.0
+    """One movable object's pose."""
+
+    object: str = key("???", "the object's id in the scene")
+    translation: List[float] = key([0.0, 0.0, 0.0], "offset from its rest position, world units")
+    angle: float = key(0.0, "degrees about its vertical axis through its rest pivot")
 
 
 @dataclass
 class SceneConfig:
-    name: str = "cornell_box"  # a built-in scene, or xml
-    path: Optional[str] = None  # Mitsuba 3 XML file for name=xml
-    light_box: Optional[List[List[Any]]] = None  # [[x0,y0,z0],[x1,y1,z1]]; None: the scene's default
-    camera_box: Optional[List[List[Any]]] = None
-    target_box: Optional[List[List[Any]]] = None
-    # Movable objects (rrf.scene.poses): each {object: ID, translation: [[x0,y0,z0],[x1,y1,z1]] (min/max
-    # corner of its offset, world units), angle: [a0, a1] (degrees about its vertical axis through its rest
-    # pivot)}; only a scene that declares some gets pose attributes. movable_builtin: also declare the
-    # built-in scene's own (SceneDefaults.movable_ranges; the main job sets it).
-    movable: List[MovableConfig] = field(default_factory=list)
-    movable_builtin: bool = False
-    # Horizontal fov range (degrees) of the training, validation and test views (data.layout=independent)
-    # and of bench_rrf's user-like split; None: the scene's camera fov -+ 20 % (rrf.scene.training_data).
-    fov_range: Optional[List[float]] = None
+    """The scene: a built-in one or a Mitsuba XML file, its boxes and movable objects."""
+
+    name: str = key("cornell_box", "a built-in scene (cornell_box, cornell_glossy, textured_room), or xml")
+    path: Optional[str] = key(None, "Mitsuba 3 XML file for name=xml")
+    light_box: Optional[List[List[Any]]] = key(None, "[[x0,y0,z0],[x1,y1,z1]] of the trained lights; null: the scene's")
+    camera_box: Optional[List[List[Any]]] = key(None, "box of the trained camera origins; null: the scene's")
+    target_box: Optional[List[List[Any]]] = key(None, "box of the trained camera targets; null: the scene's")
+    # Only a scene that declares movable objects gets pose attributes.
+    movable: List[MovableConfig] = key([], "movable objects: [{object: ID, translation: [[..],[..]], angle: [a0,a1]}, ..]")
+    movable_builtin: bool = key(False, "also declare the built-in scene's own movable object (the main job sets it)")
+    # Used with data.layout=independent and by bench_rrf's user-like split (rrf.scene.training_data).
+    fov_range: Optional[List[float]] = key(None, "horizontal fov range (degrees) of the training views; null: scene fov -+ 20 %")
 
 
 @dataclass
 class CameraConfig:
-    origin: Optional[List[float]] = None  # None: the scene's default camera
-    target: Optional[List[float]] = None
-    up: List[float] = field(default_factory=lambda: [0.0, 1.0, 0.0])
-    fov: Optional[float] = None  # horizontal, degrees
-    width: int = 256
-    height: int = 256
+    """The camera of the rendered frames; unset keys take the scene's default camera."""
+
+    origin: Optional[List[float]] = key(None, "[x,y,z]; null: the scene's default camera")
+    target: Optional[List[float]] = key(None, "[x,y,z] looked at; null: the scene's default")
+    up: List[float] = key([0.0, 1.0, 0.0], "up vector")
+    fov: Optional[float] = key(None, "horizontal field of view, degrees; null: the scene's")
+    width: int = key(256, "frame width, pixels")
+    height: int = key(256, "frame height, pixels")
 
 
 class ViewLayout(enum.StrEnum):
@@ -101,74 +130,91 @@ class ViewLayout(enum.StrEnum):
 
 @dataclass
 class DataConfig:
-    """Training data: lights x cameras views of ``width`` x ``height`` pixel-centre samples; with
-    ``layout=independent`` every one of those views has its own light, camera and fov."""
+    """Training data: lights x cameras views of width x height pixel-centre samples (cached)."""
 
-    layout: ViewLayout = ViewLayout.independent
-    train_lights: int = 24
-    train_cameras: int = 6
-    val_lights: int = 4
-    val_cameras: int = 2
-    test_lights: int = 4
-    test_cameras: int = 2
-    width: int = 48
-    height: int = 48
-    # Path-tracer samples per target: the targets' Monte Carlo noise is most of the measured test error
-    # at lower counts (docs/results).
-    spp: int = 512
-    views_per_shard: int = 8
-    cache_dir: str = ".cache/datasets"
+    layout: ViewLayout = key(ViewLayout.independent, "independent: every view its own light, camera and fov; grid: lights x cameras")
+    train_lights: int = key(24, "lights of the training views")
+    train_cameras: int = key(6, "cameras of the training views")
+    val_lights: int = key(4, "lights of the validation views")
+    val_cameras: int = key(2, "cameras of the validation views")
+    test_lights: int = key(4, "lights of the test views")
+    test_cameras: int = key(2, "cameras of the test views")
+    width: int = key(48, "samples per view, horizontally")
+    height: int = key(48, "samples per view, vertically")
+    # The targets' Monte Carlo noise is most of the measured test error at lower counts (docs/results).
+    spp: int = key(512, "path-tracer samples per training target")
+    views_per_shard: int = key(8, "views per cached shard file (does not change the data)")
+    cache_dir: str = key(".cache/datasets", "where the data shards are kept between runs")
 
 
 @dataclass
 class ModelConfig:
-    hidden: List[int] = field(default_factory=lambda: [20, 10])
-    # Sizes tried smallest first until the error target is met (empty: only ``hidden``).
-    grow: List[List[int]] = field(default_factory=list)
-    attributes: Optional[List[str]] = None  # None: chosen from the scene's data
-    # With attributes chosen from the data: wherever the light is an input, add the derived to_light
-    # (direction and log distance from the point to the light; rrf.model.features).
-    to_light: bool = True
+    """The networks: layer sizes and input attributes."""
+
+    hidden: List[int] = key([20, 10], "hidden layer widths of every leaf's network")
+    grow: List[List[int]] = key([], "larger sizes tried in turn until the error target is met (empty: only hidden)")
+    attributes: Optional[List[str]] = key(None, "input attributes; null: chosen from the scene's data")
+    to_light: bool = key(True, "add the derived to_light (direction, log distance to the light) wherever the light is an input")
 
 
 @dataclass
 class PartitionConfig:
-    error_threshold: float = 0.05  # leaf validation relative error to stop splitting
-    # Also stop splitting a leaf whose validation relative error is at most this factor times its
-    # Monte Carlo noise floor (estimated from a second independent trace of the validation targets;
-    # rrf.model.ensemble docstring); 0 switches the rule off. Larger factors stop earlier, with fewer
-    # leaves and a larger test error (docs/results).
-    noise_factor: float = 1.1
-    min_samples: int = 256
-    max_depth: int = 6
-    max_leaves: int = 64
-    overlap: float = 0.1  # expanded training box, fraction of the leaf extent per side
+    """The kd-tree: when a leaf splits."""
+
+    error_threshold: float = key(0.05, "leaf validation relative error below which it stops splitting")
+    # The noise floor is estimated from a second independent trace of the validation targets (rrf.model.ensemble);
+    # larger factors stop earlier, with fewer leaves and a larger test error (docs/results).
+    noise_factor: float = key(1.1, "also stop a leaf within this factor of its Monte Carlo noise floor; 0: off")
+    min_samples: int = key(256, "fewest training samples a leaf needs to split")
+    max_depth: int = key(6, "deepest kd-tree level")
+    max_leaves: int = key(64, "most leaves")
+    overlap: float = key(0.1, "a leaf's training box grows by this fraction of its extent per side")
 
 
 @dataclass
 class TrainConfig:
+    """The fit of the leaf networks."""
+
     # Adam by default: a Levenberg-Marquardt iteration forms and solves J^T J of every leaf's network,
-    # far dearer than a full-batch Adam step on a CPU (bench_rrf's optimizer race). lm is the paper's.
-    optimizer: Optimizer = Optimizer.adam
-    iterations: int = 1500  # Adam steps per partition round, or LM iterations
-    learning_rate: float = 1e-2
-    max_samples_per_leaf: int = 4096
-    # Relative loss: a warm-started leaf weighs each sample by 1 / (s^2 + (relative_floor * mean s)^2), s its
-    # start network's luminance there (rrf.model.ensemble.FitConfig); 0: plain MSE.
-    relative_floor: float = 0.3
-    # ... each output channel by its own start prediction instead of the luminance (FitConfig.relative_channels):
-    # the dim channels of a saturated colour set its hue, which FLIP sees.
-    relative_channels: bool = True
+    # far dearer than a full-batch Adam step on a CPU (bench_rrf's optimizer race).
+    optimizer: Optimizer = key(Optimizer.adam, "adam (full batch) or lm (Levenberg-Marquardt, the paper's)")
+    iterations: int = key(1500, "Adam steps per partition round, or LM iterations")
+    learning_rate: float = key(1e-2, "Adam's learning rate")
+    max_samples_per_leaf: int = key(4096, "training samples drawn per leaf")
+    # The weight of a sample is 1 / (s^2 + (relative_floor * mean s)^2), s its start network's luminance
+    # there (rrf.model.ensemble.FitConfig).
+    relative_floor: float = key(0.3, "relative loss of a warm-started leaf, floored at this fraction of the mean; 0: plain MSE")
+    # The dim channels of a saturated colour set its hue, which FLIP sees (FitConfig.relative_channels).
+    relative_channels: bool = key(True, "weigh each output channel by its own start prediction, not the luminance")
+
+
+def _first_clause(text: str) -> str:
+    """The first clause of a description, parentheses and literal quotes dropped: a one-line help."""
+    text = " ".join(text.replace("``", "").split())
+    while re.search(r" ?\([^()]*\)", text):
+        text = re.sub(r" ?\([^()]*\)", "", text)
+    text = re.split(r"(?<=\w)[.;] ", text + " ", maxsplit=1)[0].strip().rstrip(".")
+    return text.split(": ", 1)[0] if len(text) > 130 else text
+
+
+def _field_help(doc: str, name: str) -> str:
+    """The first clause of field ``name``'s entry in a ``NAME: text`` docstring list (``a / b: text``
+    covers several)."""
+    entries = re.findall(r"^    (\w[\w /]*): (.*(?:\n {8}.*)*)", doc, re.M)
+    return next((_first_clause(t) for names, t in entries if name in [n.strip() for n in names.split("/")]), "")
 
 
 def _reproject_config():
     """The ``reproject`` section, built from reproject.checks.SearchFields (the one definition of the
-    search parameters: keys, types, defaults) plus ``fallback``."""
+    search parameters: keys, types, defaults, descriptions) plus ``fallback``."""
     hints = typing.get_type_hints(SearchFields)
-    fields = [(config_key(f), hints[f.name], field(default=f.default)) for f in dataclasses.fields(SearchFields)]
-    fields.append(("fallback", Fallback, field(default=Fallback.residual)))
+    doc = SearchFields.__doc__ or ""
+    fields = [(config_key(f), hints[f.name], field(default=f.default, metadata={"help": _field_help(doc, f.name)}))
+              for f in dataclasses.fields(SearchFields)]
+    fields.append(("fallback", Fallback, key(Fallback.residual, _first_clause(Fallback.__doc__ or ""))))
     cls = dataclasses.make_dataclass("ReprojectConfig", fields)
-    cls.__module__, cls.__doc__ = __name__, "Bidirectional scene reprojection: " + (SearchFields.__doc__ or "")
+    cls.__module__ = __name__
+    cls.__doc__ = "Bidirectional scene reprojection: the search, visibility and blend of the B-frames."
     return cls
 
 
@@ -177,98 +223,135 @@ ReprojectConfig = _reproject_config()
 
 @dataclass
 class RenderConfig:
-    repeats: int = 5  # timed renders after one warm-up; stage times are medians
-    motion_frames: int = 12  # benchmarks: frames of a moving camera, light and object timed after one warm-up
-    blend_leaves: bool = True  # blend neighbouring kd-tree leaves near their boundaries (no seams)
-    blend_width: float = 1.0  # blend ramps as a fraction of the training overlap, in (0, 1]
+    """The RRF renderer: timing repeats and leaf blending."""
+
+    repeats: int = key(5, "timed renders after one warm-up; stage times are medians")
+    motion_frames: int = key(12, "benchmarks: frames of a moving camera, light and object timed after one warm-up")
+    blend_leaves: bool = key(True, "blend neighbouring kd-tree leaves near their boundaries (no seams)")
+    blend_width: float = key(1.0, "blend ramps as a fraction of the training overlap, in (0, 1]")
 
 
 @dataclass
 class AnimateSection:
-    frames: int = 48  # frames shown (I- and B-frames)
-    fps: int = 24
-    n: int = 4  # an I-frame every n frames, n - 1 B-frames between
-    reference_every: int = 8  # path-traced reference for every k-th frame
-    reference_spp: int = 256
-    camera_sweep: float = 0.35  # world units the camera moves sideways over the sequence
-    light_sweep: float = 0.3
-    # The box's slide (world units; it turns 120 deg per unit). The main job declares the scene's movable
-    # object (configs/animate.yaml: scene.movable_builtin), so the RRF takes its pose as input; the
-    # motion must stay inside the declared range (built-in: slides up to 0.32).
-    object_sweep: float = 0.3
-    # With a rejection rule on (reproject.silhouettes=reject, reproject.color_tol), also run every interval's
-    # B-frames with both rules off (the fast mode: only unconverged pixels re-rendered; its silhouettes
-    # rule is fast_silhouettes, nearer or mix), timed and scored the same way: the report gives both
-    # modes' frame rate and error from one run.
-    compare_fast: bool = True
-    fast_silhouettes: str = "mix"
-    out_dir: str = "runs/animate"
+    """The animated sequence of the main job: frames, motion, references, output."""
+
+    frames: int = key(48, "frames shown (I- and B-frames)")
+    fps: int = key(24, "frame rate of the video")
+    n: int = key(4, "an I-frame every n frames, n - 1 B-frames between")
+    reference_every: int = key(8, "a path-traced reference for every k-th frame")
+    reference_spp: int = key(256, "samples per pixel of those references")
+    camera_sweep: float = key(0.35, "world units the camera moves sideways over the sequence")
+    light_sweep: float = key(0.3, "world units the light moves over the sequence")
+    # The main job declares the scene's movable object (configs/animate.yaml: scene.movable_builtin), so
+    # the motion must stay inside the declared range (built-in: slides up to 0.32).
+    object_sweep: float = key(0.3, "the box's slide, world units (it turns 120 deg per unit)")
+    # The fast mode re-renders only unconverged pixels; its silhouettes rule is fast_silhouettes.
+    compare_fast: bool = key(True, "with a rejection rule on, also time and score the B-frames with the rules off")
+    fast_silhouettes: str = key("mix", "the fast mode's reproject.silhouettes rule: nearer or mix")
+    out_dir: str = key("runs/animate", "where the report, video, frames and metrics.json go")
 
 
-@dataclass
-class RunSections:
-    """The sections every command's schema shares; each command reads the ones it needs."""
-
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    backend: BackendConfig = field(default_factory=BackendConfig)
-    data: DataConfig = field(default_factory=DataConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
-    partition: PartitionConfig = field(default_factory=PartitionConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
-    render: RenderConfig = field(default_factory=RenderConfig)
-    reproject: ReprojectConfig = field(default_factory=ReprojectConfig)
-    animate: AnimateSection = field(default_factory=AnimateSection)
-    seed: int = 0
+def _seed():
+    return key(0, "random seed of the views, traces and fit")
 
 
-@dataclass
-class Sections(RunSections):
-    """RunSections and the scene: every command's but render_rrf's, whose scene is its run's."""
+def _progress():
+    return key(True, "progress bars on a terminal, plain lines otherwise; false: neither")
 
-    scene: SceneConfig = field(default_factory=SceneConfig)
+
+def _png():
+    return key(True, "write a tone-mapped PNG beside every EXR")
+
+
+def _light():
+    return key(None, "point light position [x,y,z]; null: the scene's default")
+
+
+def _out():
+    return key(None, "output frame file (.exr)", required=True)
+
+
+def _resume(what: str):
+    return key(True, f"continue an interrupted fit from {what}")
 
 
 # Job keys (docs/design.md command lines), each in the schemas of the commands that read it.
 
 
 @dataclass
-class TrainRrfConfig(Sections):
-    resume: bool = True  # continue an interrupted fit from the run directory's state
+class TrainRrfConfig:
+    scene: SceneConfig = section(SceneConfig)
+    backend: BackendConfig = section(BackendConfig)
+    data: DataConfig = section(DataConfig)
+    model: ModelConfig = section(ModelConfig)
+    partition: PartitionConfig = section(PartitionConfig)
+    train: TrainConfig = section(TrainConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
+    resume: bool = _resume("the run directory's state")
 
 
 @dataclass
-class RenderRrfConfig(RunSections):
+class RenderRrfConfig:
     """No scene section: the scene is the one the run was trained on (its stored scene config)."""
 
-    run_dir: Optional[str] = None  # trained model directory
-    light: Optional[List[float]] = None  # point light position; None: the scene's default
-    lights: Optional[List[List[Any]]] = None  # several lights, by linearity
-    light_colors: Optional[List[List[Any]]] = None  # RGB relative to the trained light
-    # Poses of the run's declared movable objects: [{object: ID, translation: [x,y,z], angle: DEG}, ..]
-    # (unlisted ones at rest); a pose outside the declared range is an error.
-    pose: List[PoseConfig] = field(default_factory=list)
-    out: Optional[str] = None  # output frame file
+    camera: CameraConfig = section(CameraConfig)
+    backend: BackendConfig = section(BackendConfig)
+    render: RenderConfig = section(RenderConfig)
+    progress: bool = _progress()
+    png: bool = _png()
+    run_dir: Optional[str] = key(None, "trained run directory (train_rrf's)", required=True)
+    light: Optional[List[float]] = _light()
+    lights: Optional[List[List[Any]]] = key(None, "several point lights [[x,y,z],..], summed by linearity")
+    light_colors: Optional[List[List[Any]]] = key(None, "their RGB colours relative to the trained light")
+    # Unlisted objects stay at rest.
+    pose: List[PoseConfig] = key([], "poses of the run's movable objects [{object: ID, translation: [x,y,z], angle: DEG}, ..]; "
+                                     "outside the declared range: an error")
+    out: Optional[str] = _out()
 
 
 @dataclass
-class ReferenceConfig(Sections):
-    light: Optional[List[float]] = None  # point light position; None: the scene's default
-    spp: int = 256  # samples per pixel
-    out: Optional[str] = None  # output frame file
+class ReferenceConfig:
+    scene: SceneConfig = section(SceneConfig)
+    camera: CameraConfig = section(CameraConfig)
+    backend: BackendConfig = section(BackendConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
+    png: bool = _png()
+    light: Optional[List[float]] = _light()
+    spp: int = key(256, "samples per pixel")
+    out: Optional[str] = _out()
 
 
 @dataclass
-class InterpolateConfig(Sections):
-    prev: Optional[str] = None  # I-frame at t with R,G,B,Z,fwd.*
-    next: Optional[str] = None  # I-frame at t+1 with R,G,B,Z,bwd.*
-    n: int = 2  # B-frames at alpha = k/n, k = 1..n-1
-    out_dir: Optional[str] = None  # writes b_K.exr and interpolate.json
+class InterpolateConfig:
+    reproject: ReprojectConfig = section(ReprojectConfig)
+    seed: int = key(0, "recorded with the run (the search draws no random numbers)")
+    progress: bool = _progress()
+    png: bool = _png()
+    prev: Optional[str] = key(None, "I-frame at t with R,G,B,Z,fwd.*", required=True)
+    next: Optional[str] = key(None, "I-frame at t+1 with R,G,B,Z,bwd.*", required=True)
+    n: int = key(2, "B-frames at alpha = k/n, k = 1..n-1")
+    out_dir: Optional[str] = key(None, "directory for b_K.exr and interpolate.json", required=True)
 
 
 @dataclass
-class AnimateConfig(Sections):
-    run_dir: Optional[str] = None  # trained model directory; None: the model cache (trained on demand)
-    resume: bool = True  # of a model trained on demand
+class AnimateConfig:
+    scene: SceneConfig = section(SceneConfig)
+    camera: CameraConfig = section(CameraConfig)
+    backend: BackendConfig = section(BackendConfig)
+    data: DataConfig = section(DataConfig)
+    model: ModelConfig = section(ModelConfig)
+    partition: PartitionConfig = section(PartitionConfig)
+    train: TrainConfig = section(TrainConfig)
+    render: RenderConfig = section(RenderConfig)
+    reproject: ReprojectConfig = section(ReprojectConfig)
+    animate: AnimateSection = section(AnimateSection)
+    seed: int = _seed()
+    progress: bool = _progress()
+    png: bool = _png()
+    run_dir: Optional[str] = key(None, "trained run directory; null: the model cache (trained on demand)")
+    resume: bool = _resume("the cache's state (a model trained on demand)")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -308,80 +391,79 @@ class ScalingCost(enum.StrEnum):
 class OptimizerRaceConfig:
     """bench_rrf's LM against Adam race on one small problem."""
 
-    enabled: bool = True
-    scene: str = "cornell_box"  # its main-budget dataset is used
-    depth: int = 1  # uniform kd-tree depth: 2**depth fixed leaves
-    max_samples_per_leaf: int = 2048
-    hidden: List[int] = field(default_factory=lambda: [20, 10])
-    adam_steps: int = 1500  # the training default (train.iterations)
-    adam_chunk: int = 50
-    learning_rate: float = 1e-2
-    lm_iterations: int = 25
-    lm_chunk: int = 1
+    enabled: bool = key(True, "run the race")
+    scene: str = key("cornell_box", "its main-budget dataset is used")
+    depth: int = key(1, "uniform kd-tree depth: 2**depth fixed leaves")
+    max_samples_per_leaf: int = key(2048, "training samples per leaf")
+    hidden: List[int] = key([20, 10], "hidden layer widths")
+    adam_steps: int = key(1500, "Adam steps (the training default, train.iterations)")
+    adam_chunk: int = key(50, "Adam steps between two points of its curve")
+    learning_rate: float = key(1e-2, "Adam's learning rate")
+    lm_iterations: int = key(25, "LM iterations")
+    lm_chunk: int = key(1, "LM iterations between two points of its curve")
 
 
 @dataclass
 class UserSplitConfig:
-    """bench_rrf's user-like split: random (light, camera, fov) configurations inside the scene's boxes
-    (their own seed stream), RRF and a pt_spp path tracer against a reference_spp pixel-centre reference."""
+    """bench_rrf's user-like split: random light, camera and fov configurations inside the scene's boxes."""
 
-    enabled: bool = True
-    configs: int = 16
-    width: int = 128
-    height: int = 128
-    pt_spp: int = 64
+    enabled: bool = key(True, "measure the split (its own seed stream)")
+    configs: int = key(16, "random (light, camera, fov) configurations")
+    width: int = key(128, "frame width, pixels")
+    height: int = key(128, "frame height, pixels")
+    pt_spp: int = key(64, "samples per pixel of the path tracer compared with the RRF")
     # High enough that the reference's own noise is a small part of the RRF's measured error.
-    reference_spp: int = 4096
-    # Where the configurations' path-traced frames and references are kept between runs (keyed by
-    # scene, state, camera, spp, seed and Mitsuba: rrf.scene.reference_cache); "" traces every run.
-    cache_dir: str = ".cache/references"
-    worst_shown: int = 4  # configurations in the error-map contact sheet (the worst by RRF relMSE)
+    reference_spp: int = key(4096, "samples per pixel of the pixel-centre reference")
+    # Keyed by scene, state, camera, spp, seed and Mitsuba (rrf.scene.reference_cache).
+    cache_dir: str = key(".cache/references", "where its path-traced frames are kept between runs; \"\": trace every run")
+    worst_shown: int = key(4, "configurations in the error-map contact sheet (the worst by RRF relMSE)")
 
 
 @dataclass
 class RrfBenchSection:
-    """``bench.*`` of bench_rrf."""
+    """bench_rrf's scenes, budgets, targets and measurement sizes."""
 
-    scenes: List[str] = field(default_factory=lambda: ["cornell_box", "cornell_glossy", "textured_room"])
-    # Mitsuba XML scenes benchmarked after ``scenes``: paths to FILE.xml, each with its boxes in
-    # FILE.boxes.json beside it ({"light_box": .., "camera_box": .., "target_box": .., "fov_range"?: ..}).
-    xml_scenes: List[str] = field(default_factory=list)
-    # Training budgets: debug (the debug preset's data/model/partition/train sections), default (this
-    # run's own sections), or the name of another configs/preset file. The last one listed is the
-    # scene's main model (errors, rates, timings).
-    budgets: List[str] = field(default_factory=lambda: ["debug", "default"])
-    targets: Dict[str, float] = field(default_factory=lambda: {"cornell_box": 0.01, "cornell_glossy": 0.03,
-                                                               "textured_room": 0.03})
-    test_image_size: int = 96  # full test images (capped by camera.width/height); refs at data.spp
-    matmul_size: int = 2048
-    rate_repeats: int = 15
-    gather_repeats: int = 3
-    # Path-tracing ladder (each rung pt_repeats times); stops early once below the RRF's error (and
-    # >= pt_min_spp); beyond its top, relMSE ~ 1/spp is extrapolated (see report.ladder.equal_error_fit).
-    spp_ladder: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16, 32, 64])
-    pt_repeats: int = 3
-    pt_min_spp: int = 4
-    # Equal-quality errors on the pixels [::eq_stride, ::eq_stride] (times always for the whole frame):
-    # the reference (spp, top level) then costs 1/eq_stride^2 per spp, so it can have more spp.
-    eq_stride: int = 2
-    target_rate_fraction: float = 0.3
-    target_speedup: float = 300.0
-    # leaf blending: the renderer's traversal + rrf stages in motion with blending, at most this many
-    # times those without it (the same frames, interleaved)
-    target_blend_cost: float = 1.3
-    extra_models: List[str] = field(default_factory=list)  # more run dirs for the size-vs-error plot
-    # Training sections of named budgets as Hydra composes them (configs/bench_rrf.yaml: debug = the
-    # debug preset's data, model, partition, train).
-    budget_sections: Dict[str, Any] = field(default_factory=dict)
-    optim: OptimizerRaceConfig = field(default_factory=OptimizerRaceConfig)
-    user_split: UserSplitConfig = field(default_factory=UserSplitConfig)
+    scenes: List[str] = key(["cornell_box", "cornell_glossy", "textured_room"], "built-in scenes benchmarked")
+    xml_scenes: List[str] = key([], "Mitsuba XML scenes benchmarked after scenes, each with FILE.boxes.json beside it")
+    # debug: the debug preset's data/model/partition/train sections; default: this run's own sections.
+    budgets: List[str] = key(["debug", "default"], "training budgets (default or a key of budget_sections); the last is the main model")
+    targets: Dict[str, float] = key({"cornell_box": 0.01, "cornell_glossy": 0.03, "textured_room": 0.03},
+                                    "per scene: the test indirect relMSE target")
+    test_image_size: int = key(96, "size of the full test images (capped by camera.width/height); references at data.spp")
+    matmul_size: int = key(2048, "size of the jnp.dot rate the RRF's evaluation rate is set against")
+    rate_repeats: int = key(15, "timed runs of each rate")
+    gather_repeats: int = key(3, "timed runs of the per-point gather evaluation")
+    # Beyond the ladder's top, relMSE ~ 1/spp is extrapolated (report.ladder.equal_error_fit).
+    spp_ladder: List[int] = key([1, 2, 4, 8, 16, 32, 64], "path-tracing spp ladder; stops once below the RRF's error")
+    pt_repeats: int = key(3, "timed runs of each rung of the ladder")
+    pt_min_spp: int = key(4, "the ladder runs at least up to this spp")
+    # The reference (spp, top level) then costs 1/eq_stride^2 per spp, so it can have more spp.
+    eq_stride: int = key(2, "equal-quality errors on the pixels [::eq_stride, ::eq_stride] (times: the whole frame)")
+    target_rate_fraction: float = key(0.3, "target: RRF GFLOP/s at least this fraction of jnp.dot's")
+    target_speedup: float = key(300.0, "target: equal-quality speed-up over the path tracer")
+    target_blend_cost: float = key(1.3, "target: traversal + rrf stages with leaf blending over those without")
+    extra_models: List[str] = key([], "more run dirs for the size-vs-error plot")
+    # configs/bench_rrf.yaml composes debug: the debug preset's data, model, partition, train.
+    budget_sections: Dict[str, Any] = key({}, "training sections of the named budgets, as Hydra composes them")
+    optim: OptimizerRaceConfig = section(OptimizerRaceConfig)
+    user_split: UserSplitConfig = section(UserSplitConfig)
 
 
 @dataclass
-class BenchRrfConfig(Sections):
-    spp: int = 4096  # equal-quality reference (independent seed) on every bench.eq_stride-th pixel
-    resume: bool = True  # of models trained on demand
-    bench: RrfBenchSection = field(default_factory=RrfBenchSection)
+class BenchRrfConfig:
+    scene: SceneConfig = section(SceneConfig)
+    camera: CameraConfig = section(CameraConfig)
+    backend: BackendConfig = section(BackendConfig)
+    data: DataConfig = section(DataConfig)
+    model: ModelConfig = section(ModelConfig)
+    partition: PartitionConfig = section(PartitionConfig)
+    train: TrainConfig = section(TrainConfig)
+    render: RenderConfig = section(RenderConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
+    spp: int = key(4096, "equal-quality reference spp (independent seed) on every bench.eq_stride-th pixel")
+    resume: bool = _resume("the cache's state (models trained on demand)")
+    bench: RrfBenchSection = section(RrfBenchSection)
 
 
 # Off the exactly symmetric default Cornell camera (world units): there the rays along the image
@@ -392,77 +474,91 @@ CAMERA_OFFSET = (0.013, 0.007, 0.0)
 
 @dataclass
 class ReprojectBenchSection:
-    """``bench.*`` of bench_reproject."""
+    """bench_reproject's scenarios, speeds, methods and its ablation, glossy and timing cases."""
 
-    out_dir: str = "runs/bench_reproject/${now:%Y-%m-%d_%H-%M-%S}"
-    scenarios: List[Scenario] = field(default_factory=lambda: list(Scenario))
-    # Target max screen displacement between I-frames, px at speed_reference_width (scaled with camera.width).
-    speeds: Dict[str, float] = field(default_factory=lambda: {"slow": 3.0, "moderate": 10.0, "fast": 30.0})
-    speed_reference_width: int = 256
-    camera_offset: List[float] = field(default_factory=lambda: list(CAMERA_OFFSET))  # off the symmetric pose (cracks)
-    run_speeds: List[str] = field(default_factory=lambda: ["slow", "moderate", "fast"])  # keys of speeds to run
-    ns: List[int] = field(default_factory=lambda: [2, 4, 8])
-    methods: List[BFrameMethod] = field(default_factory=lambda: list(BFrameMethod))
-    ffmpeg: bool = True  # minterpolate (skipped anyway when no ffmpeg binary is found)
-    flip: bool = True
-    repeats: int = 5  # timed runs per measurement after one warm-up
-    calibrate_steps: int = 5  # secant steps scaling a motion to its target displacement
-    calibrate_tolerance: float = 0.02  # relative
-    ablation: bool = True
-    ablation_scenario: Scenario = Scenario.both
-    ablation_speed: str = "moderate"
-    ablation_ns: List[int] = field(default_factory=lambda: [4, 8])
-    glossy: bool = True
-    glossy_scene: str = "cornell_glossy"
-    glossy_compare_scene: str = "cornell_box"
-    # Light path between the I-frames (world, inside the Cornell light box): low and in front, sweeping
-    # sideways, so the gold box's front face shows a highlight that moves across it.
-    glossy_light_start: List[float] = field(default_factory=lambda: [-0.4, 0.35, 0.5])
-    glossy_light_end: List[float] = field(default_factory=lambda: [0.4, 0.35, 0.5])
-    glossy_n: int = 4
-    glossy_run_dir: Optional[str] = None  # trained model of glossy_scene; None: obtain_model's cache
-    timing: bool = True
-    timing_size: int = 512
-    timing_scenario: Scenario = Scenario.both
-    timing_speed: str = "moderate"  # the world motion calibrated at camera.width, rendered at timing_size
-    timing_n: int = 4
-    timing_render_repeats: int = 5
-    timing_reference_spp: int = 256
-    timing_reference_repeats: int = 1
-    # Anti-aliased variant: colour supersampled aa_supersample^2 per pixel (G-buffer, flows at pixel centres);
-    # 0 or 1 disables it. Same world motions as the main cases.
-    aa_supersample: int = 3
-    aa_speeds: List[str] = field(default_factory=lambda: ["moderate"])
-    aa_ns: List[int] = field(default_factory=lambda: [4])
-    plots: bool = True
+    out_dir: str = key("runs/bench_reproject/${now:%Y-%m-%d_%H-%M-%S}", "the run directory")
+    scenarios: List[Scenario] = key(list(Scenario), "motion scenarios")
+    speeds: Dict[str, float] = key({"slow": 3.0, "moderate": 10.0, "fast": 30.0},
+                                   "target max screen displacement between I-frames, px at speed_reference_width")
+    speed_reference_width: int = key(256, "frame width the speeds are given at (scaled with camera.width)")
+    camera_offset: List[float] = key(list(CAMERA_OFFSET), "camera offset off the symmetric pose (its crack pixels)")
+    run_speeds: List[str] = key(["slow", "moderate", "fast"], "keys of speeds to run")
+    ns: List[int] = key([2, 4, 8], "I-frame intervals n")
+    methods: List[BFrameMethod] = key(list(BFrameMethod), "the bidirectional search and the baselines")
+    ffmpeg: bool = key(True, "minterpolate (skipped anyway when no ffmpeg binary is found)")
+    flip: bool = key(True, "score FLIP beside PSNR and relMSE")
+    repeats: int = key(5, "timed runs per measurement after one warm-up")
+    calibrate_steps: int = key(5, "secant steps scaling a motion to its target displacement")
+    calibrate_tolerance: float = key(0.02, "relative tolerance of that calibration")
+    ablation: bool = key(True, "run the initialisation ablation")
+    ablation_scenario: Scenario = key(Scenario.both, "scenario of the ablation")
+    ablation_speed: str = key("moderate", "speed of the ablation")
+    ablation_ns: List[int] = key([4, 8], "intervals of the ablation")
+    glossy: bool = key(True, "run the glossy-highlight case (a moving light)")
+    glossy_scene: str = key("cornell_glossy", "scene of the glossy case")
+    glossy_compare_scene: str = key("cornell_box", "diffuse scene under the same light motion")
+    # Low and in front, sweeping sideways, so the gold box's front face shows a highlight that moves across it.
+    glossy_light_start: List[float] = key([-0.4, 0.35, 0.5], "light position at the first I-frame (world)")
+    glossy_light_end: List[float] = key([0.4, 0.35, 0.5], "light position at the second I-frame (world)")
+    glossy_n: int = key(4, "interval of the glossy case")
+    glossy_run_dir: Optional[str] = key(None, "trained model of glossy_scene; null: the model cache")
+    timing: bool = key(True, "run the B-frame / I-frame / path-tracer timing")
+    timing_size: int = key(512, "frame size of the timing")
+    timing_scenario: Scenario = key(Scenario.both, "scenario of the timing")
+    timing_speed: str = key("moderate", "its world motion, calibrated at camera.width, rendered at timing_size")
+    timing_n: int = key(4, "interval of the timing")
+    timing_render_repeats: int = key(5, "timed RRF I-frame renders")
+    timing_reference_spp: int = key(256, "spp of the timed path-traced reference")
+    timing_reference_repeats: int = key(1, "timed path-traced references")
+    # G-buffer and flows stay at pixel centres; same world motions as the main cases.
+    aa_supersample: int = key(3, "anti-aliased variant: colour supersampled aa_supersample^2 per pixel; 0 or 1: off")
+    aa_speeds: List[str] = key(["moderate"], "speeds of the anti-aliased variant")
+    aa_ns: List[int] = key([4], "intervals of the anti-aliased variant")
+    plots: bool = key(True, "draw the plots")
 
 
 @dataclass
-class BenchReprojectConfig(Sections):
-    resume: bool = True  # of models trained on demand
-    bench: ReprojectBenchSection = field(default_factory=ReprojectBenchSection)
+class BenchReprojectConfig:
+    scene: SceneConfig = section(SceneConfig)
+    camera: CameraConfig = section(CameraConfig)
+    backend: BackendConfig = section(BackendConfig)
+    data: DataConfig = section(DataConfig)
+    model: ModelConfig = section(ModelConfig)
+    partition: PartitionConfig = section(PartitionConfig)
+    train: TrainConfig = section(TrainConfig)
+    reproject: ReprojectConfig = section(ReprojectConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
+    resume: bool = _resume("the cache's state (models trained on demand)")
+    bench: ReprojectBenchSection = section(ReprojectBenchSection)
 
 
 @dataclass
 class ScalingSection:
-    """``scaling.*`` of bench_scaling."""
+    """bench_scaling's sweeps and the synthetic models they time."""
 
-    costs: List[ScalingCost] = field(default_factory=lambda: list(ScalingCost))
-    resolutions: List[int] = field(default_factory=lambda: [64, 128, 256, 512])
-    size: int = 256  # frame size of the partitions and lights sweeps
-    partitions: List[int] = field(default_factory=lambda: [1, 4, 16, 64, 256])  # powers of two
-    lights: List[int] = field(default_factory=lambda: [1, 2, 4, 8, 16])
-    ns: List[int] = field(default_factory=lambda: [2, 3, 4, 6, 8])
-    bframe_size: int = 256
-    bframe_repeats: int = 5
-    hidden: List[int] = field(default_factory=lambda: [20, 10])
-    leaves: int = 64  # partitions of the model in the resolution and lights sweeps
-    attributes: List[str] = field(default_factory=lambda: ["position", "light", "normal", "diffuse"])
+    costs: List[ScalingCost] = key(list(ScalingCost), "the sweeps to run")
+    resolutions: List[int] = key([64, 128, 256, 512], "frame sizes of the resolution sweep")
+    size: int = key(256, "frame size of the partitions and lights sweeps")
+    partitions: List[int] = key([1, 4, 16, 64, 256], "leaves of the partitions sweep (powers of two)")
+    lights: List[int] = key([1, 2, 4, 8, 16], "light counts of the lights sweep")
+    ns: List[int] = key([2, 3, 4, 6, 8], "intervals n of the B-frame sweep")
+    bframe_size: int = key(256, "frame size of the B-frame sweep")
+    bframe_repeats: int = key(5, "timed rounds of the B-frame sweep")
+    hidden: List[int] = key([20, 10], "hidden widths of the random networks")
+    leaves: int = key(64, "partitions of the model in the resolution and lights sweeps")
+    attributes: List[str] = key(["position", "light", "normal", "diffuse"], "input attributes of the random networks")
 
 
 @dataclass
-class BenchScalingConfig(Sections):
-    scaling: ScalingSection = field(default_factory=ScalingSection)
+class BenchScalingConfig:
+    scene: SceneConfig = section(SceneConfig)
+    backend: BackendConfig = section(BackendConfig)
+    render: RenderConfig = section(RenderConfig)
+    reproject: ReprojectConfig = section(ReprojectConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
+    scaling: ScalingSection = section(ScalingSection)
 
 
 #: Command (``configs/<command>.yaml``, ``python -m experiments.<command>``) -> its schema.

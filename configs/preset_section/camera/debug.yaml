@@ -1,0 +1,3 @@
+# preset=debug's camera section (configs/preset/debug.yaml).
+width: 32
+height: 32
