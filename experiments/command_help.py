@@ -74,7 +74,8 @@ def key_line(name: str, f: dataclasses.Field, tp, value, indent: str = "  ") -> 
     required = bool(f.metadata.get("required"))
     shown = "(required)" if required and value is None else show(value)
     text = f"{name} = {shown}  {f.metadata.get('help', '')}{_choices(tp)}"
-    return textwrap.fill(text, WIDTH, initial_indent=indent, subsequent_indent=indent + "    ", break_long_words=False)
+    return textwrap.fill(text, WIDTH, initial_indent=indent, subsequent_indent=indent + "    ", break_long_words=False,
+                         break_on_hyphens=False)
 
 
 def section_keys(cls, prefix: str = "") -> list[str]:

@@ -1,5 +1,6 @@
-"""Command-line glue shared by the entry points: override checks before a job runs, one-line errors,
-the output-path check and the process start (``entry``). Config sections become library objects in
+"""Command-line glue shared by the entry points: ``--help`` (``experiments.command_help``), flags that
+stand for overrides (``--no-png``), override checks before a job runs, one-line errors, the output-path
+check and the process start (``entry``). Config sections become library objects in
 ``rrf.realtime.from_config``."""
 from __future__ import annotations
 
@@ -63,6 +64,10 @@ def one_line_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            if args and hasattr(args[0], "get"):  # the composed config: its progress key, for every bar
+                from report.progress import set_enabled
+
+                set_enabled(bool(args[0].get("progress", True)))
             return fn(*args, **kwargs)
         except (ValueError, FileNotFoundError, RuntimeError, KeyError, OmegaConfBaseException) as exc:
             msg = error_line(exc) if isinstance(exc, OmegaConfBaseException) else " ".join(str(exc).split())
@@ -115,7 +120,8 @@ def compose_jobs(command: str, argv: list[str]) -> list:
     (the basic sweeper's product of the command line's and ``hydra.sweeper.params``' sweeps).
 
     Returns the composed configs; raises Hydra's or OmegaConf's own exception for an override they
-    reject. Command lines with other Hydra flags (``--help``, ``--cfg``, ``-cn``...) are left to Hydra."""
+    reject. Command lines with other Hydra flags (``--cfg``, ``-cn``...) are left to Hydra; ``--help`` is
+    answered before (``entry``)."""
     from hydra import initialize_config_dir
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra.core.global_hydra import GlobalHydra
@@ -150,15 +156,45 @@ def check_overrides(command: str, argv: list[str]) -> None:
     try:
         compose_jobs(command, argv)
     except (HydraException, OmegaConfBaseException) as exc:
-        print(f"error: {error_line(exc)}", file=sys.stderr)
+        print(f"error: {_name_the_override(error_line(exc), command, argv)}", file=sys.stderr)
         sys.exit(2)
+
+
+def _name_the_override(msg: str, command: str, argv: list[str]) -> str:
+    """An unknown key's line names the whole key of the override (``animate.n``, not the section
+    ``animate`` the schema lacks) and where the command's keys are listed."""
+    prefix = "unknown config key '"
+    if not msg.startswith(prefix):
+        return msg
+    known = msg[len(prefix):].split("'", 1)[0]
+    keys = [a.split("=", 1)[0].lstrip("+~") for a in argv if "=" in a and not a.startswith("-")]
+    full = next((k for k in keys if k == known or k.startswith(known + ".")), known)
+    return f"{prefix}{full}' ({command} does not read it; python -m experiments.{command} --help lists its keys)"
+
+
+#: Flags that stand for an override (``--no-png``: ``png=false``).
+FLAG_OVERRIDES = {"--no-png": "png=false"}
+
+
+def flags_as_overrides(argv: list[str]) -> list[str]:
+    """``argv`` with every flag of FLAG_OVERRIDES replaced by its override."""
+    return [FLAG_OVERRIDES.get(a, a) for a in argv]
 
 
 def entry(main_fn, command: str) -> None:
     """Run a Hydra main after checking its command line (``if __name__ == '__main__': entry(main, "NAME")``).
-    First the process starts itself again with glibc's malloc tunables for XLA (frames.allocator), once."""
+
+    ``--help``/``-h`` [SECTION] prints the command's help (experiments.command_help) and exits, before
+    Hydra. Otherwise the process starts itself again with glibc's malloc tunables for XLA
+    (frames.allocator), once; flags that stand for overrides become them; the overrides are checked."""
+    from experiments.command_help import help_request, print_help
+
+    request = help_request(sys.argv[1:])
+    if request is not None:
+        sys.exit(print_help(command, *request))
     from frames.allocator import restart_with_tunables
 
     restart_with_tunables()
+    sys.argv[1:] = flags_as_overrides(sys.argv[1:])
     check_overrides(command, sys.argv[1:])
     main_fn()

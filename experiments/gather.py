@@ -49,6 +49,7 @@ from __future__ import annotations
 import glob
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -56,19 +57,31 @@ from bench.results import find_records, gather, write_table
 from bench.results_plots import draw_figures
 from bench.sweeps import ROOT, evaluate_runs, parse_int_list, sweep_command
 
-OPTIONS = {
-    "out": None,  # table path (.csv or .json); default: <first dir>/results.csv
-    "figures": None,  # figure directory; default: <table dir>/figures; "none": no figures
-    "evaluate": None,  # true | false (default: true with sweep=, else false)
-    "sweep": None,  # a configs/sweep/*.yaml name: run the multirun first
-    "eval.width": "96",
-    "eval.height": "96",
-    "eval.spp": "1024",
-    "eval.ladder": "[1,2,4,8,16,32]",
-    "eval.repeats": "7",
-    "eval.seed": "7",
-    "eval.backend": "auto",
+#: option -> (default, one-line description): ``gather --help`` prints them.
+OPTION_HELP = {
+    "out": (None, "table path (.csv or .json); default: <first dir>/results.csv"),
+    "figures": (None, "figure directory; default: <table dir>/figures; none: no figures"),
+    "evaluate": (None, "true | false: render and score every trained run (default: true with sweep=, else false)"),
+    "sweep": (None, "a configs/sweep/*.yaml name: run that multirun first"),
+    "eval.width": ("96", "evaluation frame width, pixels"),
+    "eval.height": ("96", "evaluation frame height, pixels"),
+    "eval.spp": ("1024", "samples per pixel of the evaluation reference"),
+    "eval.ladder": ("[1,2,4,8,16,32]", "spp of the path tracer's baseline curve"),
+    "eval.repeats": ("7", "timed rounds of every evaluation task"),
+    "eval.seed": ("7", "seed of the evaluation reference"),
+    "eval.backend": ("auto", "Mitsuba variant of the evaluation"),
 }
+OPTIONS = {k: v for k, (v, _) in OPTION_HELP.items()}
+
+
+def usage() -> str:
+    """What ``gather --help`` prints: the module docstring's opening and the options."""
+    opening = (__doc__ or "").split("\n\n")[:3]
+    lines = [" ".join(p.split()).replace("``", "") for p in opening]
+    lines = [ln for p in lines for ln in textwrap.wrap(p, 100) + [""]]
+    lines.append("options (KEY=VALUE):")
+    lines += [f"  {k} = {'(none)' if v is None else v}  {h}" for k, (v, h) in OPTION_HELP.items()]
+    return "\n".join(lines)
 
 
 def parse_args(argv: Sequence[str]) -> tuple[list[str], dict, list[str]]:
@@ -140,8 +153,12 @@ def run(argv: Sequence[str], log=print) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if any(a in ("-h", "--help") for a in argv[:argv.index("--") if "--" in argv else len(argv)]):
+        print(usage())
+        return 0
     try:
-        run(sys.argv[1:] if argv is None else argv)
+        run(argv)
     except (ValueError, FileNotFoundError, RuntimeError, KeyError) as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

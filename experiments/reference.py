@@ -14,11 +14,10 @@ from experiments.common import entry, one_line_errors
 
 def run_reference(cfg) -> dict:
     """Render the reference described by ``cfg`` into ``cfg.out``; returns the run record."""
-    from tqdm import tqdm
-
     from experiments.common import require_output_path
     from frames.atomic import write_json_atomic
     from frames.exr import write_frame
+    from report.progress import progress
     from report.provenance import package_versions, resolved_config
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config, load_scene_from_config
     from rrf.scene.frame_channels import reference_channels
@@ -33,7 +32,7 @@ def run_reference(cfg) -> dict:
     cam = camera_from_config(cfg.camera, scene)
     scene.set_light(light_from_config(cfg.light, scene))
     g, _ = render_gbuffer(scene, cam, with_direct=False)
-    with tqdm(total=cfg.spp, desc="reference", unit="spp") as bar:
+    with progress(cfg.spp, "reference", "spp") as bar:
         ref = render_reference(scene, cam, cfg.spp, cfg.seed, progress=bar.update)
     write_frame(out, reference_channels(ref, g.depth))
     record = {

@@ -289,12 +289,12 @@ def stream_frames(setup: SequenceSetup, kept: Collected, progress: bool) -> None
     I-frame, the flows between the two, the B-frames between), written as they are made; the earlier
     I-frame is then dropped, so memory holds two I-frames whatever the sequence's length. Warm-up
     renders (full and one per subset bucket) and flows come first, so the timings exclude compilation."""
-    from tqdm import tqdm
+    from report.progress import progress as progress_bar
 
     s0 = state_at(setup.motion, 0.0, setup.pivot)
     apply_state(setup.scene, s0)
     warm_up(setup.scene, setup.model, s0.camera, s0.light[None])
-    bar = tqdm(total=setup.plan.num_frames, desc="frames", unit="frame", disable=not progress)
+    bar = progress_bar(setup.plan.num_frames, "frames", "frame", progress)
     i_idx = setup.plan.i_frames
     cur, bwd_in = render_iframe(setup, i_idx[0], kept), None  # bwd_in: the current I-frame's backward flow
     if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
@@ -336,7 +336,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     Memory holds two I-frames and the checked frames' images, whatever the sequence's length. A checked
     frame's every-frame RRF render is timed too: with the I-frames, these are the RRF renders of frames
     in motion the report's rates come from."""
-    from tqdm import tqdm
+    from report.progress import track
 
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
@@ -345,7 +345,7 @@ def render_sequence(scene, model, motion: Motion, frames: int, n: int, out_dir, 
     kept = Collected.start(plan)
     stream_frames(setup, kept, progress)
     refs = {f: check_frame(setup, f, checks, kept)
-            for f in tqdm(plan.reference_frames, desc="references", unit="frame", disable=not progress)}
+            for f in track(plan.reference_frames, "references", "frame", progress)}
     apply_state(scene, state_at(motion, 0.0, setup.pivot))
     return {"frames": kept.records, "num_frames": plan.num_frames, "n": n, "i_frames": plan.i_frames,
             "reference_frames": plan.reference_frames, "shown": kept.shown, "references": refs}

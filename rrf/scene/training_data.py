@@ -323,7 +323,7 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
                    noise: bool = False) -> Dataset:
     """Load or make the shards of one split, then concatenate them. ``noise``: also the second,
     independent estimate of every target (``Dataset.target_b``; its shards count in ``seconds``)."""
-    from tqdm import tqdm
+    from report.progress import progress as progress_bar
 
     views = spec_views(scene, spec, split)
     root = Path(cache_dir) / dataset_key(scene, spec)
@@ -334,7 +334,7 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     per = max(1, spec.views_per_shard)
     shards = [views[i : i + per] for i in range(0, len(views), per)]
     parts, made_s = [], 0.0
-    bar = tqdm(total=len(views), desc=f"data {split}", unit="view", disable=not progress)
+    bar = progress_bar(len(views), f"data {split}", "view", progress)
     for k, chunk in enumerate(shards):
         path = root / f"{split}_{k:04d}.npz"
         shard = _load_shard(path) if path.exists() else None
@@ -359,7 +359,7 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     bar.close()
     noise_parts = []
     if noise:
-        bar = tqdm(total=len(views), desc=f"data {split} (2nd estimate)", unit="view", disable=not progress)
+        bar = progress_bar(len(views), f"data {split} (2nd estimate)", "view", progress)
         for k, chunk in enumerate(shards):
             part, made = _noise_shard(scene, spec, split, k, chunk, parts[k], root, bar)
             noise_parts.append(part)

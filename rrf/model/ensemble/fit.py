@@ -29,14 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from report.progress import progress as progress_bar
 from rrf.model import features, mlp, normalize, partition, sharding, train
 from rrf.model.ensemble.grouped import predict_grouped
 from rrf.model.ensemble.model import RRFModel
-
-try:  # tqdm is a declared dependency; keep working without it
-    from tqdm.auto import tqdm
-except Exception:  # pragma: no cover
-    tqdm = None
 
 
 #: Smallest share of a sample's luminance a channel's relative weight divides by (FitConfig.relative_channels):
@@ -416,25 +412,21 @@ def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, i
               progress: bool, Vv=None):
     """Adaptive fit of one network size: rounds of train, measure, split until nothing splits."""
     fit = _AdaptiveFit(X, Y, Xv, Yv, attributes, hidden, size_idx, cfg, init_model, Vv)
-    bar = tqdm(total=cfg.max_leaves, desc=f"rrf {hidden}", disable=not progress) if tqdm else None
+    bar = progress_bar(cfg.max_leaves, f"rrf {hidden}", "leaf", progress)
     while True:
         train_s, n_samples, inits = fit.train_new_leaves()
         model, ev = fit.measure(inits)
         rec = fit.record(ev, train_s, n_samples)
-        if bar is not None:
-            bar.n = min(rec["num_leaves"], cfg.max_leaves)
-            bar.set_postfix(round=rec["round"], trained=rec["trained"], failing=rec["failing"],
-                            max_err=f"{rec['max_err']:.3f}", val=f"{ev['val_rel_l2']:.3f}",
-                            ksamp_s=f"{rec['samples_per_s'] / 1e3:.1f}")
-            bar.refresh()
+        bar.update_to(min(rec["num_leaves"], cfg.max_leaves), round=rec["round"], trained=rec["trained"],
+                      failing=rec["failing"], max_err=f"{rec['max_err']:.3f}", val=f"{ev['val_rel_l2']:.3f}",
+                      ksamp_s=f"{rec['samples_per_s'] / 1e3:.1f}")
         if on_round is not None:
             on_round(model, {"round": rec["round"], "hidden": hidden, "rounds": list(fit.rounds)})
         split_ids = fit.choose_splits(ev)
         if not split_ids:
             break
         fit.split(split_ids)
-    if bar is not None:
-        bar.close()
+    bar.close()
     return model, fit.report(model, ev)
 
 
