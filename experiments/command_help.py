@@ -73,6 +73,7 @@ def key_line(name: str, f: dataclasses.Field, tp, value, indent: str = "  ") -> 
     """``name = default  description``, wrapped at WIDTH."""
     required = bool(f.metadata.get("required"))
     shown = "(required)" if required and value is None else show(value)
+    shown = shown if len(shown) <= 60 else shown[:56] + "...}"[:4 if shown.endswith("}") else 3]
     text = f"{name} = {shown}  {f.metadata.get('help', '')}{_choices(tp)}"
     return textwrap.fill(text, WIDTH, initial_indent=indent, subsequent_indent=indent + "    ", break_long_words=False,
                          break_on_hyphens=False)

@@ -11,13 +11,24 @@ from experiments.config import SCHEMAS
 
 COMMANDS = ["train_rrf", "render_rrf", "reference", "interpolate", "animate", "bench_rrf", "bench_reproject",
             "bench_scaling"]
-SHARED = {"camera", "backend", "data", "model", "partition", "train", "render", "reproject", "animate", "seed"}
+TRAINING = {"scene", "backend", "data", "model", "partition", "train", "seed"}
+#: The sections (and seed) each command reads: its schema holds these and no others.
+SECTIONS = {
+    "train_rrf": TRAINING,
+    "render_rrf": {"camera", "backend", "render"},  # the scene is its run's
+    "reference": {"scene", "camera", "backend", "seed"},
+    "interpolate": {"reproject", "seed"},
+    "animate": TRAINING | {"camera", "render", "reproject", "animate"},
+    "bench_rrf": TRAINING | {"camera", "render"},
+    "bench_reproject": TRAINING | {"camera", "reproject"},
+    "bench_scaling": {"scene", "backend", "render", "reproject", "seed"},
+}
 JOB_KEYS = {
     "train_rrf": {"resume"},
-    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out"},
-    "reference": {"light", "spp", "out"},
-    "interpolate": {"prev", "next", "n", "out_dir"},
-    "animate": {"run_dir", "resume"},
+    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out", "png"},
+    "reference": {"light", "spp", "out", "png"},
+    "interpolate": {"prev", "next", "n", "out_dir", "png"},
+    "animate": {"run_dir", "resume", "png"},
     "bench_rrf": {"spp", "resume", "bench"},
     "bench_reproject": {"resume", "bench"},
     "bench_scaling": {"scaling"},
@@ -43,11 +54,29 @@ def test_every_command_has_its_own_schema():
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_job_keys_only_where_they_belong(composed, command):
+def test_each_command_has_only_the_keys_it_reads(composed, command):
     for debug in (False, True):
         keys = set(composed[command, debug])
-        scene = set() if command == "render_rrf" else {"scene"}  # render_rrf renders its run's scene
-        assert keys == SHARED | scene | JOB_KEYS[command], (command, debug, keys)
+        assert keys == SECTIONS[command] | JOB_KEYS[command] | {"progress"}, (command, debug, keys)
+
+
+# The model cache folders (rrf.realtime.runs.model_dir_for, scene fingerprint "fp") of the commands that
+# train on demand, as the schemas with every section composed them: a model trained before the schemas
+# held only the sections each command reads is still found.
+CACHE_DIRS = {
+    ("train_rrf", False): "cornell_box-d5772abe66", ("train_rrf", True): "cornell_box-5af11cb223",
+    ("animate", False): "cornell_box-35d524c670", ("animate", True): "cornell_box-ca0546fec9",
+    ("bench_reproject", False): "cornell_box-4e21fb46c6", ("bench_reproject", True): "cornell_box-5af11cb223",
+    ("bench_rrf", False): "cornell_box-d5772abe66", ("bench_rrf", True): "cornell_box-5af11cb223",
+}
+
+
+@pytest.mark.parametrize("command, debug", sorted(CACHE_DIRS))
+def test_the_model_cache_key_is_unchanged(composed, command, debug):
+    from report.provenance import resolved_config
+    from rrf.realtime.runs import model_dir_for
+
+    assert model_dir_for(resolved_config(composed[command, debug]), "fp") == "runs/models/" + CACHE_DIRS[command, debug]
 
 
 @pytest.mark.parametrize("command, argv, words", [
@@ -56,7 +85,7 @@ def test_job_keys_only_where_they_belong(composed, command):
     ("reference", ["resume=false"], "unknown config key 'resume'"),
     ("interpolate", ["spp=4"], "unknown config key 'spp'"),
     ("render_rrf", ["scene=cornell_glossy"], "scene"),
-    ("bench_scaling", ["bench.scenes=[cornell_box]"], "unknown config key 'bench'"),
+    ("bench_scaling", ["bench.scenes=[cornell_box]"], "unknown config key 'bench.scenes'"),
     ("train_rrf", ["train.optimizer=sgd"], "bad value for train.optimizer: Invalid value 'sgd', expected one of [adam, lm]"),
     ("interpolate", ["reproject.fill=nearest"], "bad value for reproject.fill"),
     ("interpolate", ["reproject.fallback=rerender"], "bad value for reproject.fallback"),
@@ -67,6 +96,19 @@ def test_job_keys_only_where_they_belong(composed, command):
     ("bench_scaling", ["scaling.costs=[memory]"], "bad value for scaling.costs[0]"),
     ("bench_rrf", ["-m", "bench.rate_repeats=2,x"], "bad value for bench.rate_repeats"),  # every sweep job is composed
     ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of debug, none"),
+    # a key of a section the command does not read, whatever the section, names the whole key
+    ("train_rrf", ["animate.n=0"], "unknown config key 'animate.n'"),
+    ("train_rrf", ["camera.width=0"], "unknown config key 'camera.width'"),
+    ("train_rrf", ["render.repeats=1"], "unknown config key 'render.repeats'"),
+    ("train_rrf", ["reproject.eps1=1"], "unknown config key 'reproject.eps1'"),
+    ("interpolate", ["data.spp=3"], "unknown config key 'data.spp'"),
+    ("interpolate", ["backend.variant=scalar_rgb"], "unknown config key 'backend.variant'"),
+    ("render_rrf", ["train.iterations=3"], "unknown config key 'train.iterations'"),
+    ("render_rrf", ["seed=3"], "unknown config key 'seed'"),
+    ("reference", ["render.repeats=3"], "unknown config key 'render.repeats'"),
+    ("bench_scaling", ["camera.width=40"], "unknown config key 'camera.width'"),
+    ("bench_reproject", ["animate.frames=4"], "unknown config key 'animate.frames'"),
+    ("train_rrf", ["png=false"], "unknown config key 'png'"),
 ])
 def test_bad_overrides_give_one_line(capsys, command, argv, words):
     with pytest.raises(SystemExit) as e:
@@ -114,15 +156,28 @@ def _numbers(node) -> float:
 @pytest.mark.parametrize("command", COMMANDS)
 def test_debug_preset_shrinks_every_section_it_touches(composed, command):
     full, debug = composed[command, False], composed[command, True]
-    for key in ("data", "model", "partition", "train", "render"):
+    for key in {"data", "model", "partition", "train", "render", "animate"} & SECTIONS[command]:
         assert _numbers(debug[key]) < _numbers(full[key]), (command, key)
-    assert debug.data.spp <= 32 and debug.train.iterations <= 20 and debug.render.repeats <= 2
-    if command != "animate":  # animate.yaml sets its own frame size after the preset
+    if "data" in full:
+        assert debug.data.spp <= 32 and debug.train.iterations <= 20
+    if "render" in full:
+        assert debug.render.repeats <= 2
+    if "camera" in full and command != "animate":  # animate.yaml sets its own frame size after the preset
         assert debug.camera.width * debug.camera.height < full.camera.width * full.camera.height
-    assert debug.animate.frames < full.animate.frames
     for key in ("bench", "scaling", "spp"):
         if key in full:
             assert _numbers(debug[key]) < _numbers(full[key]), (command, key)
+
+
+def test_the_debug_preset_has_one_file_per_section_and_each_command_composes_its_own():
+    """Every section file of the debug preset is a section some command reads, and each command's YAML
+    composes exactly the files of the sections it has."""
+    files = {p.parent.name for p in (CONFIG_DIR / "preset_section").glob("*/debug.yaml")}
+    assert files == {"camera", "data", "model", "partition", "train", "render", "animate"}
+    for command in COMMANDS:
+        text = (CONFIG_DIR / f"{command}.yaml").read_text()
+        composed_files = {s for s in files if f"optional preset_section/{s}@{s}: ${{preset}}" in text}
+        assert composed_files == files & SECTIONS[command], command
 
 
 def test_debug_preset_shrinks_the_benchmarks(composed):
@@ -141,5 +196,36 @@ def test_debug_preset_shrinks_the_benchmarks(composed):
 
 
 def test_a_user_override_beats_the_preset():
-    cfg = _compose("bench_scaling", ["preset=debug", "scaling.size=48", "camera.width=40"])
-    assert cfg.scaling.size == 48 and cfg.camera.width == 40 and max(cfg.scaling.resolutions) == 32
+    cfg = _compose("bench_scaling", ["preset=debug", "scaling.size=48", "render.repeats=4"])
+    assert cfg.scaling.size == 48 and cfg.render.repeats == 4 and max(cfg.scaling.resolutions) == 32
+    cfg = _compose("bench_rrf", ["preset=debug", "camera.width=40"])
+    assert cfg.camera.width == 40 and cfg.data.spp == 32
+
+
+def test_every_key_of_every_schema_has_a_description():
+    from experiments.command_help import is_section
+
+    def walk(cls, prefix):
+        import typing
+
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            assert 8 <= len(f.metadata.get("help", "")) <= 130 and "\n" not in f.metadata["help"], prefix + f.name
+            if is_section(hints[f.name]):
+                walk(hints[f.name], prefix + f.name + ".")
+            elif typing.get_origin(hints[f.name]) is list and is_section(typing.get_args(hints[f.name])[0]):
+                walk(typing.get_args(hints[f.name])[0], prefix + f.name + "[].")
+
+    for command, schema in SCHEMAS.items():
+        walk(schema, command + ":")
+
+
+def test_the_reprojection_keys_are_described_by_their_one_definition():
+    """The reproject section's descriptions are the first clauses of SearchFields' docstring entries."""
+    from experiments.config import ReprojectConfig
+
+    helps = {f.name: f.metadata["help"] for f in dataclasses.fields(ReprojectConfig)}
+    assert helps["eps1"] == "screen residual tolerance in pixels"
+    assert helps["iterations"] == "fixed-point iterations m per seed"
+    assert helps["init_dual"].startswith("which search initialisations run")
+    assert all("(" not in h or ")" in h for h in helps.values())
