@@ -1,7 +1,7 @@
 """``--help`` of the commands: what a command does, its required keys, its job keys and the sections it
 reads, from the command's module docstring and its typed schema (``experiments.config``: every key's
-one-line description is its field's ``help``), with the defaults the command composes
-(``configs/<command>.yaml``, so a command's own YAML deltas show).
+one-line description is its field's ``help``), with the defaults of the command's composed config
+(``configs/<command>.yaml``, so a command's own YAML deltas show; ``experiments.common.help_page``).
 
 ``python -m experiments.COMMAND --help`` (or ``-h``) prints the command's page; ``--help SECTION``
 (or ``--help=SECTION``; a dotted name for a nested section, e.g. ``bench.optim``) lists that
@@ -15,6 +15,7 @@ import enum
 import importlib
 import textwrap
 import typing
+from pathlib import Path
 
 WIDTH = 100
 DOC_LINES = 10  # at most this many lines of the module docstring's opening paragraphs
@@ -87,13 +88,6 @@ def section_keys(cls, prefix: str = "") -> list[str]:
     return out
 
 
-def _composed(command: str, overrides: list[str]):
-    """The command's config as Hydra composes it with ``overrides`` (no job runs)."""
-    from experiments.common import compose_jobs
-
-    return compose_jobs(command, overrides)[0]
-
-
 def _doc(command: str) -> list[str]:
     """The opening paragraphs of the command's module docstring, at most DOC_LINES lines."""
     doc = (importlib.import_module(f"experiments.{command}").__doc__ or "").strip()
@@ -110,11 +104,11 @@ def required_keys(schema) -> list[str]:
     return [f.name for f, _ in _fields(schema) if f.metadata.get("required")]
 
 
-def command_help(command: str, overrides: list[str] | None = None) -> str:
-    """The page ``python -m experiments.COMMAND --help`` prints."""
+def command_help(command: str, cfg, config_dir: Path) -> str:
+    """The page ``python -m experiments.COMMAND --help`` prints; ``cfg``: the command's composed config."""
     from experiments.config import SCHEMAS
 
-    schema, cfg = SCHEMAS[command], _composed(command, list(overrides or []))
+    schema = SCHEMAS[command]
     fields = _fields(schema)
     required = required_keys(schema)
     lines = [f"usage: python -m experiments.{command} [KEY=VALUE ...] [--help [SECTION]]", "", *_doc(command), ""]
@@ -126,31 +120,29 @@ def command_help(command: str, overrides: list[str] | None = None) -> str:
         if is_section(tp):
             keys = ", ".join(g.name + (".*" if is_section(gt) else "") for g, gt in _fields(tp))
             lines.append(textwrap.fill(f"{f.name}: {keys}", WIDTH, initial_indent="  ", subsequent_indent="      "))
-    groups = _groups(command)
+    groups = _groups(command, config_dir)
     if groups:
         lines.append("choices: " + "; ".join(groups))
     return "\n".join(lines)
 
 
-def _groups(command: str) -> list[str]:
+def _groups(command: str, config_dir: Path) -> list[str]:
     """``scene=a|b|c`` and ``preset=...`` where the command's YAML selects those groups."""
-    from experiments.common import CONFIG_DIR
-
-    text = (CONFIG_DIR / f"{command}.yaml").read_text()
+    text = (config_dir / f"{command}.yaml").read_text()
     out = []
     for group in ("scene", "preset"):
         if f"  - {group}: " in text:
-            options = sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
+            options = sorted(p.stem for p in (config_dir / group).glob("*.yaml"))
             out.append(f"{group}={'|'.join(options)}")
     return out
 
 
-def section_help(command: str, topic: str, overrides: list[str] | None = None) -> str:
+def section_help(command: str, topic: str, cfg) -> str:
     """The page of ``--help SECTION`` (a dotted name for a nested section; a job key gives its own line).
     Raises KeyError naming the sections when ``topic`` is none of the command's."""
     from experiments.config import SCHEMAS
 
-    cls, node, path = SCHEMAS[command], _composed(command, list(overrides or [])), []
+    cls, node, path = SCHEMAS[command], cfg, []
     for part in topic.split("."):
         match = [(f, tp) for f, tp in _fields(cls) if f.name == part] if is_section(cls) else []
         if not match:
@@ -173,24 +165,3 @@ def _section_lines(cls, node, prefix: str) -> list[str]:
         else:
             out.append(key_line(prefix + f.name, f, tp, node.get(f.name)))
     return out
-
-
-def print_help(command: str, topic: str | None, overrides: list[str]) -> int:
-    """Print the command's help page (or a section's); the exit status: 0, or 2 with one ``error:`` line."""
-    import sys
-
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
-    from experiments.common import error_line
-
-    try:
-        text = section_help(command, topic, overrides) if topic else command_help(command, overrides)
-    except KeyError as exc:
-        print(f"error: {exc.args[0]}", file=sys.stderr)
-        return 2
-    except (HydraException, OmegaConfBaseException) as exc:
-        print(f"error: {error_line(exc)}", file=sys.stderr)
-        return 2
-    print(text)
-    return 0

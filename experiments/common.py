@@ -181,13 +181,39 @@ def flags_as_overrides(argv: list[str]) -> list[str]:
     return [FLAG_OVERRIDES.get(a, a) for a in argv]
 
 
+def help_page(command: str, topic: str | None = None, overrides=()) -> str:
+    """The command's ``--help`` page, or its section ``topic``'s, with the defaults it composes with
+    ``overrides`` (experiments.command_help). Raises KeyError for a topic the command lacks."""
+    from experiments.command_help import command_help, section_help
+
+    cfg = compose_jobs(command, list(overrides))[0]
+    return section_help(command, topic, cfg) if topic else command_help(command, cfg, CONFIG_DIR)
+
+
+def print_help(command: str, topic: str | None, overrides: list[str]) -> int:
+    """Print ``help_page``; the exit status: 0, or 2 after one ``error:`` line."""
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        text = help_page(command, topic, overrides)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except (HydraException, OmegaConfBaseException) as exc:
+        print(f"error: {error_line(exc)}", file=sys.stderr)
+        return 2
+    print(text)
+    return 0
+
+
 def entry(main_fn, command: str) -> None:
     """Run a Hydra main after checking its command line (``if __name__ == '__main__': entry(main, "NAME")``).
 
     ``--help``/``-h`` [SECTION] prints the command's help (experiments.command_help) and exits, before
     Hydra. Otherwise the process starts itself again with glibc's malloc tunables for XLA
     (frames.allocator), once; flags that stand for overrides become them; the overrides are checked."""
-    from experiments.command_help import help_request, print_help
+    from experiments.command_help import help_request
 
     request = help_request(sys.argv[1:])
     if request is not None:

@@ -9,8 +9,8 @@ import typing
 
 import pytest
 
-from experiments.command_help import command_help, help_request, section_help
-from experiments.common import compose_jobs, flags_as_overrides
+from experiments.command_help import help_request
+from experiments.common import compose_jobs, flags_as_overrides, help_page
 from experiments.config import SCHEMAS
 from tests.paths import REPO
 
@@ -62,12 +62,12 @@ def test_help_explains_the_command_in_under_60_lines(command):
 
 
 def test_help_shows_the_defaults_the_command_composes():
-    text = command_help("animate")
+    text = help_page("animate")
     assert "camera: origin" in text
-    page = section_help("animate", "camera")
+    page = help_page("animate", "camera")
     assert "width = 192" in page  # configs/animate.yaml's own frame size, not the schema's 256
-    assert "spp = 32" in section_help("train_rrf", "data", ["preset=debug"])
-    assert "spp = 512" in section_help("train_rrf", "data")
+    assert "spp = 32" in help_page("train_rrf", "data", ["preset=debug"])
+    assert "spp = 512" in help_page("train_rrf", "data")
 
 
 @pytest.mark.parametrize("command", sorted(SCHEMAS))
@@ -75,7 +75,7 @@ def test_help_of_every_section_lists_its_keys_with_descriptions(command):
     for f, tp in _fields(SCHEMAS[command]):
         if not _is_section(tp):
             continue
-        page = section_help(command, f.name)
+        page = help_page(command, f.name)
         lines = page.splitlines()
         assert lines[0].startswith(f"{f.name}: ") and len(lines[0]) > len(f.name) + 10
         for g, gt in _fields(tp):
@@ -91,9 +91,9 @@ def test_help_section_forms_and_a_nested_section():
     c = _run("experiments.train_rrf", "-h", "data")
     assert a.returncode == b.returncode == c.returncode == 0 and a.stdout == b.stdout == c.stdout
     assert a.stdout.startswith("data: ") and "spp = 512" in a.stdout and "train_lights = 24" in a.stdout
-    nested = section_help("bench_rrf", "bench.optim")
+    nested = help_page("bench_rrf", "bench.optim")
     assert nested.startswith("bench.optim: ") and "adam_steps = 1500" in nested
-    assert section_help("reference", "spp").startswith("spp = 256  samples per pixel")
+    assert help_page("reference", "spp").startswith("spp = 256  samples per pixel")
 
 
 def test_help_of_a_section_the_command_does_not_read_is_one_error_line():
