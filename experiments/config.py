@@ -255,6 +255,10 @@ def _seed():
     return key(0, "random seed of the views, traces and fit")
 
 
+def _recorded_seed(what: str):
+    return key(0, f"recorded with the run (the {what} draws no random numbers)")
+
+
 def _progress():
     return key(True, "progress bars on a terminal, plain lines otherwise; false: neither")
 
@@ -298,6 +302,7 @@ class RenderRrfConfig:
     camera: CameraConfig = section(CameraConfig)
     backend: BackendConfig = section(BackendConfig)
     render: RenderConfig = section(RenderConfig)
+    seed: int = _recorded_seed("renderer")
     progress: bool = _progress()
     png: bool = _png()
     run_dir: Optional[str] = key(None, "trained run directory (train_rrf's)", required=True)
@@ -326,7 +331,7 @@ class ReferenceConfig:
 @dataclass
 class InterpolateConfig:
     reproject: ReprojectConfig = section(ReprojectConfig)
-    seed: int = key(0, "recorded with the run (the search draws no random numbers)")
+    seed: int = _recorded_seed("search")
     progress: bool = _progress()
     png: bool = _png()
     prev: Optional[str] = key(None, "I-frame at t with R,G,B,Z,fwd.*", required=True)

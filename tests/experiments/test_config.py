@@ -15,7 +15,7 @@ TRAINING = {"scene", "backend", "data", "model", "partition", "train", "seed"}
 #: The sections (and seed) each command reads: its schema holds these and no others.
 SECTIONS = {
     "train_rrf": TRAINING,
-    "render_rrf": {"camera", "backend", "render"},  # the scene is its run's
+    "render_rrf": {"camera", "backend", "render", "seed"},  # the scene is its run's; seed: recorded
     "reference": {"scene", "camera", "backend", "seed"},
     "interpolate": {"reproject", "seed"},
     "animate": TRAINING | {"camera", "render", "reproject", "animate"},
@@ -104,7 +104,7 @@ def test_the_model_cache_key_is_unchanged(composed, command, debug):
     ("interpolate", ["data.spp=3"], "unknown config key 'data.spp'"),
     ("interpolate", ["backend.variant=scalar_rgb"], "unknown config key 'backend.variant'"),
     ("render_rrf", ["train.iterations=3"], "unknown config key 'train.iterations'"),
-    ("render_rrf", ["seed=3"], "unknown config key 'seed'"),
+    ("render_rrf", ["data.spp=3"], "unknown config key 'data.spp'"),
     ("reference", ["render.repeats=3"], "unknown config key 'render.repeats'"),
     ("bench_scaling", ["camera.width=40"], "unknown config key 'camera.width'"),
     ("bench_reproject", ["animate.frames=4"], "unknown config key 'animate.frames'"),
