@@ -32,7 +32,7 @@ def run_reference(cfg) -> dict:
     cam = camera_from_config(cfg.camera, scene)
     scene.set_light(light_from_config(cfg.light, scene))
     g, _ = render_gbuffer(scene, cam, with_direct=False)
-    with progress(cfg.spp, "reference", "spp") as bar:
+    with progress(cfg.spp, "reference", "spp", enabled=bool(cfg.progress)) as bar:
         ref = render_reference(scene, cam, cfg.spp, cfg.seed, progress=bar.update)
     write_frame(out, reference_channels(ref, g.depth))
     record = {

@@ -74,7 +74,8 @@ class PlainLines(Silent):
         step = int(STEPS * min(n, self.total) / self.total) if self.total else 0
         if step > self._step and n < self.total:
             self._step = step
-            self._write(f"{self.desc}: {100 * step // STEPS} % ({_num(n)}/{self.total} {self.unit}){_postfix(postfix)}")
+            pct = int(100 * n / self.total)
+            self._write(f"{self.desc}: {pct} % ({_num(n)}/{self.total} {self.unit}){_postfix(postfix)}")
 
     def update(self, k: float = 1) -> None:
         self.update_to(self.n + k)

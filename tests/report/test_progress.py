@@ -45,7 +45,7 @@ def test_plain_lines_with_jumps_fractions_and_postfix():
     bar.close()
     bar.close()  # closing twice writes one end line
     lines = s.getvalue().splitlines()
-    assert len(lines) == 3 and lines[1] == "rrf (8, 4): 20 % (1/4 leaf) (round 0, val 0.5)"
+    assert len(lines) == 3 and lines[1] == "rrf (8, 4): 25 % (1/4 leaf) (round 0, val 0.5)"
     assert lines[2].startswith("rrf (8, 4): done, 4/4 leaf in ") and lines[2].endswith("(round 2, val 0.1)")
     s = io.StringIO()
     with P.progress(16, "reference", "spp", stream=s) as bar:
@@ -98,3 +98,21 @@ def test_a_command_with_stderr_to_a_pipe_writes_plain_lines(tmp_path):
     assert len(lines) <= 12
     quiet = _reference(tmp_path, "progress=false")
     assert quiet.returncode == 0 and "reference: " not in quiet.stderr, quiet.stderr[-2000:]
+
+
+def test_a_commands_progress_key_sets_the_process_default():
+    """experiments.common.one_line_errors hands the composed config's ``progress`` to every bar, so library
+    calls that do not take ``progress=`` (training data, the fit, the sequence) are silenced too."""
+    from omegaconf import OmegaConf
+
+    from experiments.common import one_line_errors
+
+    seen = []
+
+    @one_line_errors
+    def main(cfg):
+        seen.append(type(P.progress(5, "x", stream=io.StringIO())))
+
+    main(OmegaConf.create({"progress": False}))
+    main(OmegaConf.create({"progress": True}))
+    assert seen == [P.Silent, P.PlainLines]
