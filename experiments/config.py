@@ -9,7 +9,8 @@ OmegaConf validates (their members are ``str``, so library code compares and for
 strings; ``report.provenance.resolved_config`` records them as plain strings).
 
 Every key carries its one-line description (``key(default, "help")``, a section its class docstring's
-first line): ``python -m experiments.COMMAND --help`` prints them (``experiments.command_help``).
+first line; ``experiments.schema_keys``): ``python -m experiments.COMMAND --help`` prints them
+(``experiments.command_help``).
 
 Nested lists (boxes, several lights, movable ranges) are typed ``List[List[Any]]``: OmegaConf rejects an
 integer such as ``0`` inside a ``List[List[float]]``, so ``scene.light_box=[[0,0,0],[1,1,1]]`` would fail.
@@ -17,35 +18,16 @@ Their consumers convert and validate them (``rrf.scene.validation.validate_box``
 """
 from __future__ import annotations
 
-import copy
 import dataclasses
 import enum
-import re
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
 
+from experiments.schema_keys import field_help, first_clause, key, section
 from reproject.checks import Fallback, SearchFields, config_key
-
-
-def key(default, help: str, *, required: bool = False):
-    """A schema field: its default (a list or dict is copied per instance) and its one-line description.
-    ``required``: the command refuses to run without it (the default is None and the help says so)."""
-    meta = {"help": help, "required": required}
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
-    return field(default=default, metadata=meta)
-
-
-def section(cls):
-    """A config section field: a fresh ``cls`` per instance, described by its docstring's first line."""
-    return field(default_factory=cls, metadata={"help": (cls.__doc__ or "").strip().splitlines()[0]})
-
-
-def help_of(f: dataclasses.Field) -> str:
-    return str(f.metadata.get("help", ""))
 
 
 class Variant(enum.StrEnum):
@@ -188,30 +170,14 @@ class TrainConfig:
     relative_channels: bool = key(True, "weigh each output channel by its own start prediction, not the luminance")
 
 
-def _first_clause(text: str) -> str:
-    """The first clause of a description, parentheses and literal quotes dropped: a one-line help."""
-    text = " ".join(text.replace("``", "").split())
-    while re.search(r" ?\([^()]*\)", text):
-        text = re.sub(r" ?\([^()]*\)", "", text)
-    text = re.split(r"(?<=\w)[.;] ", text + " ", maxsplit=1)[0].strip().rstrip(".")
-    return text.split(": ", 1)[0] if len(text) > 130 else text
-
-
-def _field_help(doc: str, name: str) -> str:
-    """The first clause of field ``name``'s entry in a ``NAME: text`` docstring list (``a / b: text``
-    covers several)."""
-    entries = re.findall(r"^    (\w[\w /]*): (.*(?:\n {8}.*)*)", doc, re.M)
-    return next((_first_clause(t) for names, t in entries if name in [n.strip() for n in names.split("/")]), "")
-
-
 def _reproject_config():
     """The ``reproject`` section, built from reproject.checks.SearchFields (the one definition of the
     search parameters: keys, types, defaults, descriptions) plus ``fallback``."""
     hints = typing.get_type_hints(SearchFields)
     doc = SearchFields.__doc__ or ""
-    fields = [(config_key(f), hints[f.name], field(default=f.default, metadata={"help": _field_help(doc, f.name)}))
+    fields = [(config_key(f), hints[f.name], field(default=f.default, metadata={"help": field_help(doc, f.name)}))
               for f in dataclasses.fields(SearchFields)]
-    fields.append(("fallback", Fallback, key(Fallback.residual, _first_clause(Fallback.__doc__ or ""))))
+    fields.append(("fallback", Fallback, key(Fallback.residual, first_clause(Fallback.__doc__ or ""))))
     cls = dataclasses.make_dataclass("ReprojectConfig", fields)
     cls.__module__ = __name__
     cls.__doc__ = "Bidirectional scene reprojection: the search, visibility and blend of the B-frames."
