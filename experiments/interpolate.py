@@ -33,7 +33,7 @@ def main(cfg) -> None:
 
     record = run_from_config(cfg, extra={"seed": int(cfg.seed), "versions": package_versions(),
                                          "config": resolved_config(cfg)})
-    if cfg.get("png", True):
+    if cfg.png:
         write_bframe_previews(cfg.out_dir, [f["k"] for f in record["frames"]])
     fails = ", ".join(f"{f['fail_fraction']:.4f}" for f in record["frames"]) or "-"
     ms = ", ".join(f"{f['ms']:.2f}" for f in record["frames"]) or "-"

@@ -15,12 +15,11 @@ from experiments.common import entry, one_line_errors
 
 def run_reference(cfg) -> dict:
     """Render the reference described by ``cfg`` into ``cfg.out``; returns the run record."""
-    from tqdm import tqdm
-
     from experiments.common import require_output_path
     from frames.atomic import write_json_atomic
     from frames.exr import RGB, stack, write_frame
     from frames.preview import write_preview
+    from report.progress import progress
     from report.provenance import package_versions, resolved_config
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config, load_scene_from_config
     from rrf.scene.frame_channels import reference_channels
@@ -35,7 +34,7 @@ def run_reference(cfg) -> dict:
     cam = camera_from_config(cfg.camera, scene)
     scene.set_light(light_from_config(cfg.light, scene))
     g, _ = render_gbuffer(scene, cam, with_direct=False)
-    with tqdm(total=cfg.spp, desc="reference", unit="spp") as bar:
+    with progress(cfg.spp, "reference", "spp", enabled=bool(cfg.progress)) as bar:
         ref = render_reference(scene, cam, cfg.spp, cfg.seed, progress=bar.update)
     channels = reference_channels(ref, g.depth)
     write_frame(out, channels)
@@ -49,7 +48,7 @@ def run_reference(cfg) -> dict:
         "config": resolved_config(cfg),
     }
     write_json_atomic(str(out) + ".json", record)
-    if cfg.get("png", True):  # last, after the frame and its record: nothing that can fail follows it
+    if cfg.png:  # last, after the frame and its record: nothing that can fail follows it
         write_preview(out, stack(channels, RGB))
     print(f"wrote {out} ({cam.width}x{cam.height}, {cfg.spp} spp, {ref.seconds:.2f} s, {info.variant})")
     return record

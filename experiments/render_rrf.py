@@ -54,7 +54,7 @@ def run_render(cfg) -> dict:
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
     })
     write_json_atomic(str(out) + ".json", record)
-    if cfg.get("png", True):  # the preview FILE.png, last: after the frame and its record
+    if cfg.png:  # the preview FILE.png, last: after the frame and its record
         from frames.preview import write_preview
 
         write_preview(out, frame.rgb)
