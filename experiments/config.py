@@ -237,6 +237,16 @@ class TrainRrfConfig(Sections):
 
 
 @dataclass
+class NeighbourCameraConfig:
+    """The camera of a next or previous frame (render_rrf's flow channels); the frame size is this frame's."""
+
+    origin: Optional[List[float]] = None  # None: this frame's camera origin
+    target: Optional[List[float]] = None  # None: this frame's camera target
+    up: Optional[List[float]] = None  # None: this frame's camera up
+    fov: Optional[float] = None  # horizontal, degrees; None: this frame's fov
+
+
+@dataclass
 class RenderRrfConfig(RunSections):
     """No scene section: the scene is the one the run was trained on (its stored scene config)."""
 
@@ -248,6 +258,12 @@ class RenderRrfConfig(RunSections):
     # (unlisted ones at rest); a pose outside the declared range is an error.
     pose: List[PoseConfig] = field(default_factory=list)
     out: Optional[str] = None  # output frame file
+    next_camera: NeighbourCameraConfig = field(default_factory=NeighbourCameraConfig)  # next frame's camera: writes fwd.* (flow to it)
+    next_light: Optional[List[float]] = None  # next frame's light (writes fwd.*; a light's move carries no surface point)
+    next_pose: List[PoseConfig] = field(default_factory=list)  # next frame's poses (writes fwd.*); unlisted objects keep this frame's
+    prev_camera: NeighbourCameraConfig = field(default_factory=NeighbourCameraConfig)  # previous frame's camera: writes bwd.*
+    prev_light: Optional[List[float]] = None  # previous frame's light (writes bwd.*)
+    prev_pose: List[PoseConfig] = field(default_factory=list)  # previous frame's poses (writes bwd.*); unlisted keep this frame's
 
 
 @dataclass

@@ -5,6 +5,12 @@ Writes R,G,B, direct.*, indirect.*, Z to FILE.exr and stage times in ms (medians
 ``render.repeats`` renders after a warm-up; min/max beside them) to FILE.exr.json. Several lights:
 ``lights=[[x,y,z],..] light_colors=[[r,g,b],..]`` (colours relative to the trained light). The scene
 is the run's: the record's ``config.scene`` is the scene config the run was trained on.
+
+Flows for ``interpolate``: ``next_camera.origin=.. next_camera.target=..`` (``.up``, ``.fov``),
+``next_light=..`` or ``next_pose=[..]`` add fwd.* (the flow to that next frame; unset parts are this
+frame's), ``prev_*`` likewise bwd.* (rrf.realtime.neighbours). A light or camera outside the run's
+training boxes is rendered all the same, with a warning on stderr and ``extrapolated`` flags in the JSON
+(rrf.realtime.extrapolation); a pose outside its declared range is an error.
 """
 from __future__ import annotations
 
@@ -15,6 +21,8 @@ from experiments.common import entry, one_line_errors
 
 
 def run_render(cfg) -> dict:
+    import sys
+
     import jax
     import numpy as np
 
@@ -22,7 +30,9 @@ def run_render(cfg) -> dict:
     from frames.atomic import write_json_atomic
     from frames.exr import write_frame
     from report.provenance import package_versions, resolved_config
+    from rrf.realtime.extrapolation import extrapolation, scene_boxes
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config
+    from rrf.realtime.neighbours import describe, flow_to, neighbour_from_config
     from rrf.realtime.renderer import blend_of, render_timed
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
@@ -41,9 +51,14 @@ def run_render(cfg) -> dict:
         colors = None if cfg.light_colors is None else np.asarray(cfg.light_colors, np.float64).reshape(-1, 3)
     else:
         lights, colors = light_from_config(cfg.light, scene)[None], None
+    near = {k: neighbour_from_config(k, cfg[f"{k}_camera"], cfg[f"{k}_light"], cfg[f"{k}_pose"], scene, cam, lights, pose)
+            for k in ("next", "prev")}  # checked before anything is rendered
+    ranges = {oid: (r.translation, r.angle) for oid, r in scene.movable.items()} if scene.movable else {}
+    flags, warnings = extrapolation(scene_boxes(scene), lights, cam.origin, cam.target, pose, ranges)
     frame, stats = render_timed(scene, model, cam, lights, colors, repeats=int(cfg.render.repeats),
                                 blend=blend_of(cfg.render))
-    write_frame(out, split_channels(frame.direct, frame.indirect, frame.gbuffer.depth))
+    fwd, bwd = (None if near[k] is None else flow_to(scene, frame.gbuffer, cam, near[k]) for k in ("next", "prev"))
+    write_frame(out, split_channels(frame.direct, frame.indirect, frame.gbuffer.depth, fwd, bwd))
     record = {s: stats[s]["median"] for s in stats}
     record.update({
         "stats_ms": stats, "repeats": int(cfg.render.repeats), "width": cam.width, "height": cam.height,
@@ -52,8 +67,11 @@ def run_render(cfg) -> dict:
         "backend": info.variant, "jax_backend": jax.default_backend(),
         "versions": package_versions(),
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
+        "extrapolated": flags, **{k: describe(v) for k, v in near.items() if v is not None},
     })
     write_json_atomic(str(out) + ".json", record)
+    for line in warnings:
+        print(f"warning: {line}", file=sys.stderr)
     print(f"wrote {out}: total {record['total']:.1f} ms (gbuffer {record['gbuffer']:.1f}, direct {record['direct']:.1f}, "
           f"traversal {record['traversal']:.1f}, rrf {record['rrf']:.1f})")
     return record

@@ -29,6 +29,7 @@ from frames.exr import FrameBuffers
 from .blend import FAILED
 from .kernel import interval_fn, latest_scales
 from .params import SearchParams
+from .run import FLOW_SOURCES
 
 Fallback = Union[str, Callable[[np.ndarray, float], np.ndarray]]
 
@@ -81,9 +82,9 @@ def check_n(n) -> int:
 def check_pair(prev: FrameBuffers, next: FrameBuffers) -> tuple[np.ndarray, ...]:
     """Validate the two I-frames; return float32 (rgb0, z0, vf, rgb1, z1, vb). ValueError with one line."""
     if prev.fwd is None:
-        raise ValueError("prev frame has no forward flow (channels fwd.X, fwd.Y, fwd.Z)")
+        raise ValueError(f"prev frame has no forward flow (channels fwd.X, fwd.Y, fwd.Z): {FLOW_SOURCES['fwd']}")
     if next.bwd is None:
-        raise ValueError("next frame has no backward flow (channels bwd.X, bwd.Y, bwd.Z)")
+        raise ValueError(f"next frame has no backward flow (channels bwd.X, bwd.Y, bwd.Z): {FLOW_SOURCES['bwd']}")
     out = []
     for frame_name, fr, flow_name in (("prev", prev, "fwd"), ("next", next, "bwd")):
         rgb = np.asarray(fr.rgb, np.float32)

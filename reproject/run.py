@@ -21,6 +21,14 @@ from frames.exr import FrameFileError, read_buffers, write_frame
 
 from .checks import Fallback, SearchFields, config_key
 
+#: Where I-frames with flows come from, for the errors that find a flow missing.
+FLOW_SOURCES = {
+    "fwd": "render the earlier frame with python -m experiments.render_rrf ... next_camera.origin=.. (next_camera.*, "
+           "next_light, next_pose: the later frame's view), or take an I-frame of animate's frames/ (not the last)",
+    "bwd": "render the later frame with python -m experiments.render_rrf ... prev_camera.origin=.. (prev_camera.*, "
+           "prev_light, prev_pose: the earlier frame's view), or take an I-frame of animate's frames/ (not the first)",
+}
+
 
 def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
     """SearchParams keyword arguments and the fallback name from a ``reproject`` config section (config
@@ -50,6 +58,19 @@ def _write_json_atomic(path: Path, obj) -> None:
     write_json_atomic(path, obj)
 
 
+def _read_iframe(path, flow: str):
+    """An I-frame file with its ``flow`` channels (``fwd`` or ``bwd``). A file that has the other
+    channels but not these fails with the reader's line (the file and the channel) and where frames with
+    that flow come from."""
+    frame = read_buffers(path)
+    if getattr(frame, flow) is None:
+        try:
+            read_buffers(path, need_fwd=flow == "fwd", need_bwd=flow == "bwd")
+        except FrameFileError as exc:
+            raise FrameFileError(f"{exc}: {FLOW_SOURCES[flow]}") from None
+    return frame
+
+
 def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="residual", extra=None) -> dict:
     """Interpolate the frame files and write the B-frames; returns the interpolate.json record.
 
@@ -67,8 +88,8 @@ def run_interpolation(prev_path, next_path, n, out_dir, params=None, fallback="r
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out_dir {out} exists and is not a directory")
-    prev = read_buffers(prev_path, need_fwd=True)
-    nxt = read_buffers(next_path, need_bwd=True)
+    prev = _read_iframe(prev_path, "fwd")
+    nxt = _read_iframe(next_path, "bwd")
     if prev.depth.shape != nxt.depth.shape:
         (h0, w0), (h1, w1) = prev.depth.shape, nxt.depth.shape
         raise FrameFileError(f"frame sizes differ: {prev_path} is {w0}x{h0}, {next_path} is {w1}x{h1} (WxH)")

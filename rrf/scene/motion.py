@@ -3,7 +3,8 @@
 A ``Motion`` maps normalised time u in [0, 1] to a camera (origin and target interpolated linearly),
 a light position (linear) and the moving object's rigid pose (translation linear, rotation about the
 world y axis with a linearly changing angle). ``render_state`` renders one state with the RRF;
-``flows_between`` gives the forward/backward flow fields of two rendered states (rrf.scene.flow).
+``flows_between`` gives the forward/backward flow fields of two rendered states (rrf.scene.flow);
+``poses_with`` the object poses of a state without moving the scene.
 """
 from __future__ import annotations
 
@@ -86,6 +87,16 @@ def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
             scene.set_pose(handle, M)
     scene.set_light(state.light)
     return scene.poses.copy()
+
+
+def poses_with(scene: LoadedScene, transforms: dict) -> np.ndarray:
+    """All object poses (K, 4, 4) as ``LoadedScene.set_pose`` would leave them with each movable unit
+    named in ``transforms`` {object id: (4, 4)} moved there and every other object as it is now; the
+    scene itself does not move (a flow to a state that is never rendered needs only its poses)."""
+    out = scene.poses.copy()
+    for oid, M in transforms.items():
+        out[scene._handles[scene.handle_of(oid)]] = np.asarray(M, np.float64).reshape(4, 4)
+    return out
 
 
 def object_pivot(scene: LoadedScene, object_id: str | None):
