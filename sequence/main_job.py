@@ -43,6 +43,15 @@ def check_motion_range(scene, config: Mapping):
     return motion
 
 
+def moving_parts(motion) -> dict:
+    """What the motion moves (metrics.json ``moving``, which the report's sentences read): ``camera``,
+    ``light`` (bool) and ``object``, the id of the object whose pose changes, or None."""
+    moves = lambda pair: not np.array_equal(np.asarray(pair[0], np.float64), np.asarray(pair[1], np.float64))  # noqa: E731
+    obj = motion.object_id is not None and (moves(motion.object_translation) or moves(motion.object_angle_deg))
+    return {"camera": bool(moves(motion.cam_origin) or moves(motion.cam_target)), "light": bool(moves(motion.light)),
+            "object": motion.object_id if obj else None}
+
+
 def sequence_rates(recs: list, n: int) -> dict:
     """Frame rates and per-stage times from the frames the sequence rendered (its warm-up render
     excluded): ``effective_fps`` = frames shown / (sum of I-frame and B-frame ms, the B-frames'
@@ -163,9 +172,10 @@ def error_by_kind(recs: list) -> dict:
 
 
 def main_summary(scene, seq: Mapping, config: Mapping, train_metrics: Mapping, model_dir: str, peers: Peers,
-                 search: Mapping, record: Mapping) -> dict:
-    """metrics.json's body (docs/design.md, Contracts): the run's settings, the model's training figures,
-    the sequence's rates (:func:`sequence_rates`) and errors, the peers, every frame's record and ``record``."""
+                 search: Mapping, record: Mapping, motion=None) -> dict:
+    """metrics.json's body (docs/design.md, Contracts): the run's settings, what its ``motion`` moves
+    (:func:`moving_parts`), the model's training figures, the sequence's rates (:func:`sequence_rates`)
+    and errors, the peers, every frame's record and ``record``."""
     import jax
 
     from rrf.scene.poses import describe as describe_movable
@@ -175,7 +185,8 @@ def main_summary(scene, seq: Mapping, config: Mapping, train_metrics: Mapping, m
     return {
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
         "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": int(config["seed"]), "model_dir": model_dir,
-        "attributes": tm["attributes"], "movable": describe_movable(scene), "num_partitions": tm["num_partitions"],
+        "attributes": tm["attributes"], "movable": describe_movable(scene),
+        **({"moving": moving_parts(motion)} if motion is not None else {}), "num_partitions": tm["num_partitions"],
         "leaves_stopped_by": tm.get("leaves_stopped_by", {}), "num_params": tm["num_params"],
         "model_bytes": tm["model_bytes"], "datagen_s": tm["datagen_s"], "train_s": tm["train_s"],
         "val_relmse_indirect": tm["val_relmse_indirect"], "reference_spp": int(a["reference_spp"]),
@@ -230,7 +241,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, BFrameSettings(SearchParams(**search), alt=alt),
                           ReferenceChecks(int(a["reference_every"]), int(a["reference_spp"]), seed))
     peers = measure_peers(scene, model, motion, seq, config)
-    summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record)
+    summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record, motion)
     if alt is not None:
         summary["fast_mode"] = fast_mode_summary(summary["frames"], summary, alt.silhouettes)
     write_outputs(out, summary, train_metrics["model_bytes"], int(a["fps"]))

@@ -225,17 +225,41 @@ def error_lines(s: dict, files: dict) -> list[str]:
         f"{s.get('mean_silhouette_fraction', 0.0):.4%} lay on an edge that crossed the pixel between the I-frames "
         f"(reproject.silhouettes = {s.get('silhouettes', 'nearer')}; reject: re-rendered).",
         "",
-        ("The RRF takes the moving object's pose as an input (declared movable: "
-         f"{', '.join(s['movable'])}), so its indirect light follows the motion. " if s.get("movable") else
-         "The RRF is trained with every object at rest (as in the paper: dynamic light and view, static "
-         "geometry), so the moving object's indirect light is extrapolated: the error grows with its "
-         "displacement over the sequence (see the plot). ")
-        + "B-frames add the reprojection error, which sits on geometric edges, where surfaces were hidden in "
-        "one I-frame, and where the shading changed between the I-frames (the moving light's shadows)"
-        + (", which the rejection rules hand to the renderer." if s.get("color_tol", 0.0) > 0 or s.get("silhouettes") == "reject"
-           else "."),
+        motion_sentence(s) + " " + bframe_error_sentence(s),
         "",
     ]
+
+
+def motion_sentence(s: dict) -> str:
+    """What the sequence moves and whether the RRF takes the moving object's pose as an input, from the
+    run itself: ``moving`` (what its motion changes, sequence.main_job.moving_parts) and ``attributes``
+    (the model's inputs, where a pose is ``pose_<id>``)."""
+    moving = s.get("moving") or {}
+    parts = [p for p in ("camera", "light") if moving.get(p)]
+    obj = moving.get("object")
+    poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_"))
+    names = [f"the {p}" for p in parts] + ([f"object {obj}"] if obj else [])
+    if not names:
+        return "Nothing moves in this sequence."
+    moved = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    head = f"In this sequence {moved} move{'s' if len(names) == 1 else ''}."
+    if obj is None:
+        still = f" ({', '.join(poses)}, whose pose the model takes as an input, stays at rest)" if poses else ""
+        return f"{head} No object moves{still}: the geometry is static, as in the paper."
+    if obj in poses:
+        return f"{head} The RRF takes the moving object's pose as an input (pose_{obj}), so its indirect light follows the motion."
+    return (f"{head} The RRF was trained with {obj} at rest, without its pose as an input (attributes: "
+            f"{', '.join(s.get('attributes', []))}), so the moving object's indirect light is extrapolated from its rest pose.")
+
+
+def bframe_error_sentence(s: dict) -> str:
+    """Where the B-frames' own error comes from, naming the moving light's shadows only when the light
+    moves and the rejection rules only when they are on."""
+    light = " (the moving light's shadows)" if (s.get("moving") or {}).get("light") else ""
+    rules = s.get("color_tol", 0.0) > 0 or s.get("silhouettes") == "reject"
+    return ("B-frames add the reprojection error, which sits on geometric edges, where surfaces were hidden in "
+            f"one I-frame, and where the shading changed between the I-frames{light}"
+            + (", which the rejection rules hand to the renderer." if rules else "."))
 
 
 def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:

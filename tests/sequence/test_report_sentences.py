@@ -1,0 +1,61 @@
+"""The animate report says what its run did: what the motion moves (sequence.main_job.moving_parts) and
+whether the model takes the moving object's pose as an input (its attributes), not what the scene declares."""
+import pytest
+
+from rrf.scene.motion import Motion
+from sequence.main_job import moving_parts
+from sequence.report import bframe_error_sentence, motion_sentence
+
+POSED = ["position", "light", "to_light", "normal", "diffuse", "pose_small-box"]
+STATIC = POSED[:-1]
+ALL_MOVE = {"camera": True, "light": True, "object": "small-box"}
+
+
+def _motion(**kw):
+    base = dict(cam_origin=((0, 0, 3.9), (0.1, 0, 3.9)), cam_target=((0, 0, 0), (0, 0, 0)), light=((0, 0.6, 0), (0.1, 0.6, 0)),
+                object_id="small-box", object_translation=((0, 0, 0), (0, 0, 0.3)), object_angle_deg=(0.0, 36.0))
+    return Motion(**{**base, **kw})
+
+
+@pytest.mark.parametrize("kw, expect", [
+    ({}, ALL_MOVE),
+    ({"light": ((0, 0.6, 0), (0, 0.6, 0))}, {**ALL_MOVE, "light": False}),
+    ({"cam_origin": ((0, 0, 3.9), (0, 0, 3.9))}, {**ALL_MOVE, "camera": False}),
+    ({"object_translation": ((0, 0, 0), (0, 0, 0)), "object_angle_deg": (0.0, 0.0)}, {**ALL_MOVE, "object": None}),
+    ({"object_translation": ((0, 0, 0), (0, 0, 0))}, ALL_MOVE),  # turning only still moves it
+    ({"object_id": None}, {**ALL_MOVE, "object": None}),
+])
+def test_moving_parts_reads_the_motion(kw, expect):
+    assert moving_parts(_motion(**kw)) == expect
+
+
+def test_a_run_trained_with_the_pose_says_the_pose_is_an_input():
+    text = motion_sentence({"moving": ALL_MOVE, "attributes": POSED})
+    assert text.startswith("In this sequence the camera, the light and object small-box move.")
+    assert "takes the moving object's pose as an input (pose_small-box)" in text
+
+
+def test_a_run_trained_without_poses_says_the_object_is_not_an_input():
+    text = motion_sentence({"moving": ALL_MOVE, "attributes": STATIC,
+                            "movable": {"small-box": {"translation": [[0, 0, 0], [0, 0, 0.32]], "angle": [0, 40]}}})
+    assert "takes the moving object's pose as an input" not in text  # the scene's declaration is not the model's input
+    assert "trained with small-box at rest, without its pose as an input" in text and "extrapolated" in text
+
+
+@pytest.mark.parametrize("attributes, words", [
+    (STATIC, "No object moves: the geometry is static"),
+    (POSED, "No object moves (small-box, whose pose the model takes as an input, stays at rest)"),
+])
+def test_a_sequence_where_no_object_moves_says_so(attributes, words):
+    text = motion_sentence({"moving": {"camera": True, "light": False, "object": None}, "attributes": attributes})
+    assert text.startswith("In this sequence the camera moves.") and words in text and "pose as an input (" not in text
+
+
+def test_nothing_moving_and_the_light_only_when_it_moves():
+    assert motion_sentence({"moving": {"camera": False, "light": False, "object": None}, "attributes": POSED}) == \
+        "Nothing moves in this sequence."
+    still = {"camera": True, "light": False, "object": None}
+    assert "moving light" not in bframe_error_sentence({"moving": still})
+    assert "moving light's shadows" in bframe_error_sentence({"moving": ALL_MOVE})
+    assert bframe_error_sentence({"moving": ALL_MOVE, "color_tol": 0.3}).endswith("rejection rules hand to the renderer.")
+    assert bframe_error_sentence({"moving": ALL_MOVE, "color_tol": 0.0, "silhouettes": "nearer"}).endswith("light's shadows).")
