@@ -14,7 +14,8 @@ COMMANDS = ["train_rrf", "render_rrf", "reference", "interpolate", "animate", "b
 SHARED = {"camera", "backend", "data", "model", "partition", "train", "render", "reproject", "animate", "seed"}
 JOB_KEYS = {
     "train_rrf": {"resume"},
-    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out"},
+    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out", "next_camera", "next_light", "next_pose",
+                   "prev_camera", "prev_light", "prev_pose"},
     "reference": {"light", "spp", "out"},
     "interpolate": {"prev", "next", "n", "out_dir"},
     "animate": {"run_dir", "resume"},
