@@ -27,9 +27,9 @@ import numpy as np
 from frames.exr import FrameBuffers
 
 from .blend import FAILED
+from .flow_hints import FLOW_SOURCES
 from .kernel import interval_fn, latest_scales
 from .params import SearchParams
-from .run import FLOW_SOURCES
 
 Fallback = Union[str, Callable[[np.ndarray, float], np.ndarray]]
 

@@ -20,14 +20,7 @@ from frames.atomic import write_json_atomic
 from frames.exr import FrameFileError, read_buffers, write_frame
 
 from .checks import Fallback, SearchFields, config_key
-
-#: Where I-frames with flows come from, for the errors that find a flow missing.
-FLOW_SOURCES = {
-    "fwd": "render the earlier frame with python -m experiments.render_rrf ... next_camera.origin=.. (next_camera.*, "
-           "next_light, next_pose: the later frame's view), or take an I-frame of animate's frames/ (not the last)",
-    "bwd": "render the later frame with python -m experiments.render_rrf ... prev_camera.origin=.. (prev_camera.*, "
-           "prev_light, prev_pose: the earlier frame's view), or take an I-frame of animate's frames/ (not the first)",
-}
+from .flow_hints import FLOW_SOURCES
 
 
 def params_from_config(section: Mapping[str, Any] | None) -> tuple[dict, str]:
