@@ -262,6 +262,16 @@ class TrainRrfConfig:
 
 
 @dataclass
+class NeighbourCameraConfig:
+    """The camera of a next or previous frame (render_rrf's flow channels); the frame size is this frame's."""
+
+    origin: Optional[List[float]] = key(None, "null: this frame's camera origin")
+    target: Optional[List[float]] = key(None, "null: this frame's camera target")
+    up: Optional[List[float]] = key(None, "null: this frame's camera up")
+    fov: Optional[float] = key(None, "horizontal, degrees; null: this frame's fov")
+
+
+@dataclass
 class RenderRrfConfig:
     """No scene section: the scene is the one the run was trained on (its stored scene config)."""
 
@@ -279,6 +289,12 @@ class RenderRrfConfig:
     pose: List[PoseConfig] = key([], "poses of the run's movable objects [{object: ID, translation: [x,y,z], angle: DEG}, ..]; "
                                      "outside the declared range: an error")
     out: Optional[str] = _out()
+    next_camera: NeighbourCameraConfig = section(NeighbourCameraConfig)
+    next_light: Optional[List[float]] = key(None, "next frame's light: writes fwd.* (a light's move carries no surface point)")
+    next_pose: List[PoseConfig] = key([], "next frame's poses: writes fwd.*; unlisted objects keep this frame's")
+    prev_camera: NeighbourCameraConfig = section(NeighbourCameraConfig)
+    prev_light: Optional[List[float]] = key(None, "previous frame's light: writes bwd.*")
+    prev_pose: List[PoseConfig] = key([], "previous frame's poses: writes bwd.*; unlisted objects keep this frame's")
 
 
 @dataclass

@@ -25,7 +25,8 @@ SECTIONS = {
 }
 JOB_KEYS = {
     "train_rrf": {"resume"},
-    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out", "png"},
+    "render_rrf": {"run_dir", "light", "lights", "light_colors", "pose", "out", "png", "next_camera", "next_light",
+                   "next_pose", "prev_camera", "prev_light", "prev_pose"},
     "reference": {"light", "spp", "out", "png"},
     "interpolate": {"prev", "next", "n", "out_dir", "png"},
     "animate": {"run_dir", "resume"},  # its frame PNGs make the video and contact sheet: not optional
