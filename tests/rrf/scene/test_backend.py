@@ -111,7 +111,8 @@ def test_scalar_variant_reference_end_to_end(tmp_path, scenes, tiny_camera):
     ch = read_frame(out, required=["R", "G", "B", "direct.R", "direct.G", "direct.B", "indirect.R", "Z"])
     rec = json.loads(Path(str(out) + ".json").read_text())
     assert rec["backend"] == "scalar_rgb" and rec["spp"] == 2
-    assert re.search(r"\| 2(\.0)?/2 \[", proc.stderr), proc.stderr  # progress counts spp, not spp x pixels
+    # progress counts spp, not spp x pixels (plain lines: stderr is a pipe, report.progress)
+    assert re.search(r"done, 2(\.0)?/2 spp", proc.stderr), proc.stderr
     # Same default camera and light in this (LLVM or scalar) process: depth and the noise-free direct part.
     sc = scenes("cornell_box")
     cam = tiny_camera(width=4, height=3)
