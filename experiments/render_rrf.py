@@ -30,7 +30,7 @@ def run_render(cfg) -> dict:
     from frames.atomic import write_json_atomic
     from frames.exr import write_frame
     from report.provenance import package_versions, resolved_config
-    from rrf.realtime.extrapolation import extrapolation, scene_boxes
+    from rrf.realtime.extrapolation import extrapolation, scene_boxes, trained_fov_range
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config
     from rrf.realtime.neighbours import describe, flow_to, neighbour_from_config
     from rrf.realtime.renderer import blend_of, render_timed
@@ -54,7 +54,8 @@ def run_render(cfg) -> dict:
     near = {k: neighbour_from_config(k, cfg[f"{k}_camera"], cfg[f"{k}_light"], cfg[f"{k}_pose"], scene, cam, lights, pose)
             for k in ("next", "prev")}  # checked before anything is rendered
     ranges = {oid: (r.translation, r.angle) for oid, r in scene.movable.items()} if scene.movable else {}
-    flags, warnings = extrapolation(scene_boxes(scene), lights, cam.origin, cam.target, pose, ranges)
+    fov_range = trained_fov_range(scene, meta)
+    flags, warnings = extrapolation(scene_boxes(scene), lights, cam.origin, cam.target, pose, ranges, cam.fov, fov_range)
     frame, stats = render_timed(scene, model, cam, lights, colors, repeats=int(cfg.render.repeats),
                                 blend=blend_of(cfg.render))
     fwd, bwd = (None if near[k] is None else flow_to(scene, frame.gbuffer, cam, near[k]) for k in ("next", "prev"))

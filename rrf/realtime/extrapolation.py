@@ -31,12 +31,15 @@ def _box(b) -> str:
 
 
 def extrapolation(boxes: Mapping, lights, origin, target, poses: Mapping | None = None,
-                  pose_ranges: Mapping | None = None) -> tuple[dict, list[str]]:
+                  pose_ranges: Mapping | None = None, fov: float | None = None,
+                  fov_range=None) -> tuple[dict, list[str]]:
     """(flags, warnings) of one view against a run's training ranges.
 
     ``boxes``: ``light_box``, ``camera_box``, ``target_box`` (each (2, 3), world units); ``lights``
     (K, 3) light positions; ``origin``, ``target`` (3,) the camera's; ``poses`` {object id: (translation
-    (3,), angle degrees)} and ``pose_ranges`` {object id: (translation box (2, 3), angle range (2,))}.
+    (3,), angle degrees)} and ``pose_ranges`` {object id: (translation box (2, 3), angle range (2,))};
+    ``fov`` the camera's horizontal fov and ``fov_range`` (lo, hi) the training views' (degrees; either
+    None: not checked).
     Flags: ``{"light": bool, "camera": bool, "pose": {object id: bool}}``; one warning line per
     quantity outside its box, e.g. ``light [5,5,5] is outside the trained light box [[..],[..]]: the RRF
     extrapolates``."""
@@ -51,6 +54,9 @@ def extrapolation(boxes: Mapping, lights, origin, target, poses: Mapping | None 
             cam = True
             warn.append(f"{name} {_fmt(point)} is outside the trained {key.replace('_', ' ')} {_box(boxes[key])}: "
                         "the RRF extrapolates")
+    if fov is not None and fov_range is not None and outside_box([[float(fov)]], np.reshape(fov_range, (2, 1)))[0]:
+        cam = True
+        warn.append(f"camera fov {float(fov):.6g} deg is outside the trained fov range {_fmt(fov_range)}: the RRF extrapolates")
     pose_flags = {}
     for oid, (tr, ang) in (poses or {}).items():
         if oid not in (pose_ranges or {}):
@@ -68,3 +74,18 @@ def scene_boxes(scene) -> dict:
     """The training boxes of a loaded scene (``light_box``, ``camera_box``, ``target_box``; a run's scene
     reloads with the boxes it was trained on) as (2, 3) arrays."""
     return {k: np.asarray(getattr(scene, k), np.float64) for k in ("light_box", "camera_box", "target_box")}
+
+
+def trained_fov_range(scene, meta: Mapping) -> tuple[float, float] | None:
+    """The horizontal fov range (degrees) a run's training views were drawn from: the declared or default
+    range of independent views (rrf.scene.training_data.fov_range_of), the scene's one fov for a grid of
+    views; None when the run's record does not say its layout."""
+    from rrf.scene.training_data import fov_range_of
+
+    layout = ((meta.get("coverage") or {}).get("train") or {}).get("layout")
+    if layout == "independent":
+        return fov_range_of(scene, (meta.get("scene_config") or {}).get("fov_range"))
+    if layout == "grid":
+        f = float(scene.defaults.camera_fov)
+        return (f, f)
+    return None

@@ -59,3 +59,25 @@ def test_a_pose_outside_its_range_is_flagged_and_undeclared_objects_are_skipped(
                                     pose_ranges=RANGES)
     assert flags["pose"] == {"box": True}
     assert len(warnings) == 1 and warnings[0].startswith("pose of box (translation [0,0,0.1], angle 45 deg) is outside")
+
+
+@pytest.mark.parametrize("fov, outside", [(40.0, False), (32.0, False), (48.0, False), (31.9, True), (90.0, True)])
+def test_a_fov_outside_the_training_views_range_flags_the_camera(fov, outside):
+    flags, warnings = extrapolation(BOXES, **INSIDE, fov=fov, fov_range=(32.0, 48.0))
+    assert flags["camera"] is outside and len(warnings) == int(outside)
+    if outside:
+        assert warnings[0].startswith(f"camera fov {fov:g} deg is outside the trained fov range [32,48]")
+    assert extrapolation(BOXES, **INSIDE, fov=90.0, fov_range=None)[0]["camera"] is False  # range unknown: not checked
+
+
+def test_the_trained_fov_range_follows_the_runs_layout(scenes):
+    from rrf.realtime.extrapolation import trained_fov_range
+    from rrf.scene.training_data import fov_range_of
+
+    sc = scenes("cornell_box")
+    assert trained_fov_range(sc, {"coverage": {"train": {"layout": "independent"}}}) == fov_range_of(sc)
+    assert trained_fov_range(sc, {"coverage": {"train": {"layout": "independent"}},
+                                  "scene_config": {"fov_range": [30.0, 35.0]}}) == (30.0, 35.0)
+    f = float(sc.defaults.camera_fov)
+    assert trained_fov_range(sc, {"coverage": {"train": {"layout": "grid"}}}) == (f, f)
+    assert trained_fov_range(sc, {}) is None
