@@ -203,7 +203,10 @@ def print_help(command: str, topic: str | None, overrides: list[str]) -> int:
     except (HydraException, OmegaConfBaseException) as exc:
         print(f"error: {error_line(exc)}", file=sys.stderr)
         return 2
-    print(text)
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:  # ``--help | head``: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -1,7 +1,8 @@
 """Render one RRF frame: ``python -m experiments.render_rrf run_dir=DIR light=[x,y,z] camera.origin=[..]
 camera.target=[..] camera.up=[..] camera.fov=DEG camera.width=W camera.height=H out=FILE.exr``.
 
-Writes R,G,B, direct.*, indirect.*, Z to FILE.exr and stage times in ms (medians of
+Writes R,G,B, direct.*, indirect.*, Z to FILE.exr (with ``next_*``/``prev_*`` keys also the flows
+fwd.*/bwd.* that ``interpolate`` reads), a tone-mapped FILE.png, and stage times in ms (medians of
 ``render.repeats`` renders after a warm-up; min/max beside them) to FILE.exr.json. Several lights:
 ``lights=[[x,y,z],..] light_colors=[[r,g,b],..]`` (colours relative to the trained light). The scene
 is the run's: the record's ``config.scene`` is the scene config the run was trained on.

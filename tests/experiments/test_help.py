@@ -133,3 +133,12 @@ def test_no_png_is_the_override_png_false():
         assert proc.returncode == 2 and "unknown config key 'png'" in proc.stderr and proc.stderr.count("\n") == 1
     proc = _run("experiments.reference", "--no-png", "out=ref.txt")
     assert proc.returncode == 2 and proc.stderr.strip() == "error: out must end in .exr, got ref.txt", proc.stderr
+
+
+def test_help_into_a_pipe_closed_early_ends_quietly():
+    """``--help | head -1``: the reader closes the pipe; the command exits 0 without a traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.reference", "--help"], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=0)
+    proc.stdout.close()  # before the page is written: its write meets a closed pipe
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0 and "Traceback" not in err, err
