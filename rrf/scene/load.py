@@ -408,7 +408,7 @@ def _load_builtin(mi, name: str, light_box, camera_box, target_box) -> _Source:
     lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
     cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
     tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
-    fingerprint = f"builtin:{name}:v3"  # v3: walls closed from inside (library._closed_room)
+    fingerprint = f"builtin:{name}:{defaults.version}"  # v3, or a generated scene's hash (library.SceneDefaults)
     return _Source(scene, lb, cb, tb, defaults, fingerprint, name)
 
 
