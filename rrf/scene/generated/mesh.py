@@ -85,7 +85,14 @@ def lathe(pieces: list, segments: int) -> Mesh:
         r, y = prof[:, :1], prof[:, 1:]
         pos = np.stack([r * np.cos(t), np.broadcast_to(y, (len(prof), segments)), r * np.sin(t)], -1)
         parts.append(Mesh(pos.reshape(-1, 3), _grid_faces(len(prof), segments, wrap=True)))
-    return merge(parts)
+    return without_degenerate(merge(parts))
+
+
+def without_degenerate(m: Mesh) -> Mesh:
+    """``m`` without its zero-area triangles (a lathe's ring on the axis makes one per cell)."""
+    t = np.asarray(m.positions, np.float64)[m.faces]
+    area = np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    return Mesh(m.positions, m.faces[area > 1e-14], m.uv)
 
 
 def tube(points: np.ndarray, radius, sides: int) -> Mesh:
