@@ -211,3 +211,30 @@ def test_meshes_are_finite_without_degenerate_triangles(scenes, name):
     tris = _all_triangles(sc)
     area = np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
     assert np.isfinite(tris).all() and area.min() > 0
+
+
+@pytest.mark.slow
+def test_plant_trains_and_renders_from_the_command_line(tmp_path):
+    """train_rrf scene=plant preset=debug (with the book declared movable) from an empty scene cache,
+    then render_rrf of its run with the book moved: both exit 0, the frame is finite and lit."""
+    import os
+    import subprocess
+    import sys
+
+    from frames.exr import read_frame
+    from tests.paths import REPO
+
+    env = {**os.environ, "RRF_SCENE_CACHE": str(tmp_path / "scenes"), "PYTHONPATH": str(REPO)}
+    run = tmp_path / "run"
+    train = [sys.executable, "-m", "experiments.train_rrf", "preset=debug", "scene=plant", "scene.movable_builtin=true",
+             "progress=false", f"data.cache_dir={tmp_path / 'data'}", f"hydra.run.dir={run}"]
+    proc = subprocess.run(train, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert any(p.name.startswith("plant-") for p in (tmp_path / "scenes").iterdir())
+    render = [sys.executable, "-m", "experiments.render_rrf", "preset=debug", f"run_dir={run}", "light=[0.1,0.6,0]",
+              "pose=[{object:book,translation:[0,0,0.05],angle:20}]", f"out={tmp_path / 'f.exr'}", "progress=false"]
+    proc = subprocess.run(render, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    frame = read_frame(str(tmp_path / "f.exr"))
+    rgb = np.stack([frame[c] for c in ("R", "G", "B")], -1)
+    assert np.isfinite(rgb).all() and rgb.mean() > 0.01
