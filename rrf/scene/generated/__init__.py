@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from rrf.scene.generated import cache, kitchen, mesh, plant, textures
-from rrf.scene.library import SceneDefaults, _closed_room, _point_light, _rgb
+from rrf.scene.rooms import SceneDefaults, closed_room, point_light, rgb
 
 GENERATORS = {"plant": (plant, plant.PlantParams), "kitchen": (kitchen, kitchen.KitchenParams)}
 
@@ -28,7 +28,7 @@ def build(mi, name: str, closed: bool = True, params=None, root=None) -> tuple[d
     """(Mitsuba dict, defaults) of generated scene ``name``; the defaults' version is its hash."""
     module, _ = GENERATORS[name]
     p, folder, info = generated_folder(name, params, root)
-    d = module.scene_dict(mi, folder, p, _rgb)
+    d = module.scene_dict(mi, folder, p, rgb)
     defaults = dataclasses.replace(module.DEFAULTS, version=info["hash"])
-    d["light"] = _point_light(defaults.light, defaults.light_intensity)
-    return (_closed_room(mi, d) if closed else d), defaults
+    d["light"] = point_light(defaults.light, defaults.light_intensity)
+    return (closed_room(mi, d) if closed else d), defaults

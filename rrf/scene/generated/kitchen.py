@@ -16,7 +16,7 @@ import numpy as np
 
 from rrf.scene.generated import cache, textures
 from rrf.scene.generated.mesh import Mesh, box, lathe, merge, moved
-from rrf.scene.library import SceneDefaults
+from rrf.scene.rooms import SceneDefaults
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import numpy as np
 
 from rrf.scene.generated import cache, mesh, textures
 from rrf.scene.generated.mesh import Mesh, box, lathe, merge, tube
-from rrf.scene.library import SceneDefaults
+from rrf.scene.rooms import SceneDefaults
 
 LEAF_ROWS, LEAF_COLS = 5, 3  # vertices along and across a leaf
 
