@@ -1,12 +1,14 @@
-"""``kitchen``: a furnished kitchen in a closed room, repeated furniture as instances.
+"""``kitchen``: a furnished kitchen in a closed room, repeated furniture as copies and instances.
 
 The room is the built-in [-1, 1]^3 room open at +z (rrf.scene.library), closed from inside, with a
-tiled floor. Along the back wall stand base and wall cabinets (their doors and handles one
-``shapegroup`` placed by ``instance``s), a marble counter with a stove, a copper pot, a kettle,
-bottles, canisters and a toaster (the movable object); on the left a fridge and a picture, on the
-right shelves of jars and cans; in the middle a table with plates, mugs and a bowl of fruit, four
-chairs and a rug. Textures are generated (wood, tiles, marble) or procedural (the rug's checkerboard);
-glossy parts are rough plastic and rough conductors. Lathed objects carry most of the triangles.
+tiled floor. Along the back wall stand base and wall cabinets with their doors and handles, a marble
+counter with a stove, a copper pot, a kettle, bottles, canisters and a toaster (the movable object);
+on the left a fridge and a picture, on the right shelves of jars and cans; in the middle a table with
+plates, mugs and a bowl of fruit, four chairs and a rug. Repeated parts are a ``shapegroup`` each:
+the chairs are ``instance``s of theirs, the others meshes of their own that read the group's files
+(``KitchenParams.instanced``). Textures are generated (wood, tiles, marble) or procedural (the rug's
+checkerboard); glossy parts are rough plastic and rough conductors. Lathed objects carry most of the
+triangles.
 """
 from __future__ import annotations
 
@@ -27,6 +29,11 @@ class KitchenParams:
     cans_per_shelf: int = 4
     fruits: int = 10
     segments: int = 128  # around a bottle, the pot and the kettle (smaller objects use half)
+    # groups placed by Mitsuba ``instance``s; the other groups' copies are meshes of their own (the
+    # group's files with a ``to_world``). On the LLVM backend each instance adds milliseconds to every
+    # G-buffer and path-tracing call (the doors' 12 add 90 ms to a 64x48 G-buffer of 65 ms), a mesh a
+    # fraction of that
+    instanced: tuple = ("chair",)
     texture_size: int = 256
 
 
@@ -173,7 +180,7 @@ def generate(p: KitchenParams) -> tuple[dict, dict, dict]:
     tex = {"wood.png": textures.wood(p.seed, p.texture_size), "tiles.png": textures.tiles(p.seed, p.texture_size),
            "marble.png": textures.marble(p.seed, p.texture_size),
            "picture.png": textures.marble(p.seed + 1, p.texture_size, (0.9, 0.7, 0.35), (0.15, 0.25, 0.5))}
-    counts = {"objects": objects, "instances": len(placed), "triangles": int(sum(m.triangles for m in meshes.values())),
+    counts = {"objects": objects, "instances": sum(g in p.instanced for _, g, _, _ in placed), "triangles": int(sum(m.triangles for m in meshes.values())),
               "triangles_placed": int(sum(m.triangles for k, (m, _) in _unique(p).items()) + sum(per_group[g] for _, g, _, _ in placed))}
     return meshes, tex, counts
 
@@ -213,11 +220,23 @@ def scene_dict(mi, folder, p: KitchenParams, rgb) -> dict:
         "left-wall": {"type": "rectangle", "to_world": T().translate([-1, 0, 0]).rotate([0, 1, 0], 90), "bsdf": wall([0.7, 0.72, 0.6])},
         "right-wall": {"type": "rectangle", "to_world": T().translate([1, 0, 0]).rotate([0, 1, 0], -90), "bsdf": wall([0.78, 0.7, 0.6])},
     }
+    # one BSDF object per material, referenced by its shapes: a frame's kernels trace every distinct
+    # BSDF the scene holds, so one per shape would make each G-buffer and path-tracing call slower
+    d.update({f"mat-{m}": bsdf for m, bsdf in mats.items()})
+    ref = lambda m: {"type": "ref", "id": f"mat-{m}"}  # noqa: E731
     for oid, (_, mat) in _unique(p).items():
-        d[oid] = cache.mesh_shape(folder, f"{oid}.ply", mats[mat])
+        d[oid] = cache.mesh_shape(folder, f"{oid}.ply", ref(mat))
     for g, shapes in _groups(p).items():
-        d[g] = {"type": "shapegroup", **{s: cache.mesh_shape(folder, f"{g}-{s}.ply", mats[mat]) for s, (_, mat) in shapes.items()}}
+        d[g] = {"type": "shapegroup", **{s: cache.mesh_shape(folder, f"{g}-{s}.ply", ref(mat)) for s, (_, mat) in shapes.items()}}
+    groups = _groups(p)
+    for g in set(groups) - set(p.instanced):
+        del d[g]
     for iid, g, offset, angle in _instances(p, np.random.default_rng(p.seed)):
-        d[iid] = {"type": "instance", "shapegroup": {"type": "ref", "id": g},
-                  "to_world": T().translate(list(offset)).rotate([0, 1, 0], float(np.degrees(angle)))}
+        to_world = T().translate(list(offset)).rotate([0, 1, 0], float(np.degrees(angle)))
+        if g in p.instanced:
+            d[iid] = {"type": "instance", "shapegroup": {"type": "ref", "id": g}, "to_world": to_world}
+            continue
+        for s, (_, mat) in groups[g].items():  # a copy: one mesh per shape, ids INSTANCE or INSTANCE-SHAPE
+            key = iid if len(groups[g]) == 1 else f"{iid}-{s}"
+            d[key] = {**cache.mesh_shape(folder, f"{g}-{s}.ply", ref(mat)), "to_world": to_world}
     return d
