@@ -4,7 +4,7 @@ A scene's files live in ``<root>/<name>-<hash>/`` where the hash covers the gene
 and the source of the modules that generate it, so a changed generator writes a new folder and its
 scene gets a new fingerprint (``builtin:NAME:<hash>``). Every file is written atomically; the
 manifest (``scene.json``: the file list and the scene's counts) is written last, and a folder with a
-manifest is reused as is. ``root`` is ``RRF_SCENE_CACHE`` when set, else ``.cache/scenes``.
+manifest and all its files is reused as is (one that lost a file is written again). ``root`` is ``RRF_SCENE_CACHE`` when set, else ``.cache/scenes``.
 """
 from __future__ import annotations
 
@@ -55,7 +55,9 @@ def scene_folder(name: str, digest: str, make_files, root=None) -> tuple[Path, d
     folder = cache_root(root) / f"{name}-{digest}"
     manifest = folder / MANIFEST
     if manifest.is_file():
-        return folder, json.loads(manifest.read_text())
+        info = json.loads(manifest.read_text())
+        if all((folder / f).is_file() for f in [*info["meshes"], *info["textures"]]):
+            return folder, info
     meshes, textures, counts = make_files()
     folder.mkdir(parents=True, exist_ok=True)
     for fname, mesh in meshes.items():

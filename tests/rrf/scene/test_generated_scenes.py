@@ -45,6 +45,10 @@ def test_generation_is_deterministic_and_cached(mi, tmp_path, name):
     stamp = {p.name: p.stat().st_mtime_ns for p in a.iterdir()}
     generated_folder(name, root=tmp_path / "a")  # a folder with a manifest is reused
     assert stamp == {p.name: p.stat().st_mtime_ns for p in a.iterdir()}
+    lost = sorted(info["meshes"])[0]
+    (a / lost).unlink()
+    generated_folder(name, root=tmp_path / "a")  # a folder that lost a file is written again
+    assert (a / lost).read_bytes() == (b / lost).read_bytes()
 
 
 def test_plant_has_hundreds_of_leaves(scenes):
