@@ -45,11 +45,12 @@ def xml_entry(path: str) -> dict:
 
 def scene_entries(b) -> list[dict]:
     """bench.scenes (built-in names) then bench.xml_scenes (xml_entry), as scene config sections."""
-    from rrf.scene.library import BUILTIN_SCENES
+    from rrf.scene.library import BUILTIN_SCENES, COMPLEX_SCENES
 
-    bad = [s for s in b.scenes if s not in BUILTIN_SCENES]
+    known = BUILTIN_SCENES + COMPLEX_SCENES
+    bad = [s for s in b.scenes if s not in known]
     if bad:
-        raise ValueError(f"bench.scenes: unknown scene(s) {bad}; choose from {', '.join(BUILTIN_SCENES)} "
+        raise ValueError(f"bench.scenes: unknown scene(s) {bad}; choose from {', '.join(known)} "
                          "(XML scenes: bench.xml_scenes=[FILE.xml])")
     return [{"name": s} for s in b.scenes] + [xml_entry(p) for p in (b.get("xml_scenes") or [])]
 

@@ -79,7 +79,7 @@ class PoseConfig:
 class SceneConfig:
     """The scene: a built-in one or a Mitsuba XML file, its boxes and movable objects."""
 
-    name: str = key("cornell_box", "a built-in scene (cornell_box, cornell_glossy, textured_room), or xml")
+    name: str = key("cornell_box", "a built-in scene (cornell_box, cornell_glossy, textured_room, plant, kitchen), or xml")
     path: Optional[str] = key(None, "Mitsuba 3 XML file for name=xml")
     light_box: Optional[List[List[Any]]] = key(None, "[[x0,y0,z0],[x1,y1,z1]] of the trained lights; null: the scene's")
     camera_box: Optional[List[List[Any]]] = key(None, "box of the trained camera origins; null: the scene's")
