@@ -295,10 +295,10 @@ def _load_shard(path: Path) -> dict | None:
         return None  # a damaged shard is regenerated
 
 
-def _noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: list, shard: dict, root: Path,
+def load_or_make_noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: list, shard: dict, root: Path,
                  bar) -> tuple[dict, float]:
     """The second-estimate shard of data shard k (loaded, or traced and written); (arrays, seconds made)."""
-    path = root / f"{split}_noise_{k:04d}.npz"
+    path = shard_path(root, split, k, noise=True)
     noise = _load_shard(path) if path.exists() else None
     if noise is not None and np.array_equal(noise.get("pixel"), shard["pixel"]):
         bar.update(len(chunk))
@@ -319,6 +319,53 @@ def _noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: 
     return noise, float(noise["seconds"])
 
 
+def dataset_root(scene: LoadedScene, spec: DataSpec, cache_dir: str | os.PathLike) -> Path:
+    """The cache folder of the dataset (``cache_dir/<key>``), made with its ``spec.json``."""
+    root = Path(cache_dir) / dataset_key(scene, spec)
+    root.mkdir(parents=True, exist_ok=True)
+    meta = root / "spec.json"
+    if not meta.exists():
+        write_json_atomic(meta, {"scene": scene.fingerprint, "spec": spec.__dict__, "version": DATA_VERSION})
+    return root
+
+
+def split_shards(views: list, spec: DataSpec) -> list[list]:
+    """The views of a split cut into shards of ``views_per_shard`` (the last one may be short)."""
+    per = max(1, spec.views_per_shard)
+    return [views[i : i + per] for i in range(0, len(views), per)]
+
+
+def shard_path(root: Path, split: str, k: int, noise: bool = False) -> Path:
+    """Shard k's file: ``<split>_<k>.npz``, or its second estimate ``<split>_noise_<k>.npz``."""
+    return root / (f"{split}_noise_{k:04d}.npz" if noise else f"{split}_{k:04d}.npz")
+
+
+def load_or_make_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: list, root: Path,
+                       bar) -> tuple[dict, float]:
+    """Data shard k of a split (its ``chunk`` of views): loaded when its file is complete, else traced
+    and written atomically; (arrays, seconds spent making it now)."""
+    path = shard_path(root, split, k)
+    shard = _load_shard(path) if path.exists() else None
+    if shard is not None:
+        bar.update(len(chunk))
+        return shard, 0.0
+    t0 = time.perf_counter()
+    per = max(1, spec.views_per_shard)
+    rows = []
+    for vi, v in enumerate(chunk):
+        vid = k * per + vi
+        s = view_samples(scene, v, spec.spp, seed=_view_seed(spec, split, vid))
+        s["view_id"] = np.full(len(s["target"]), vid, np.int32)
+        s["light_id"] = np.full(len(s["target"]), v.light_index, np.int32)
+        s["camera_id"] = np.full(len(s["target"]), v.camera_index, np.int32)
+        rows.append(s)
+        bar.update(1)
+    shard = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
+    shard["seconds"] = np.array(time.perf_counter() - t0)
+    _save_npz_atomic(path, shard)
+    return shard, float(shard["seconds"])
+
+
 def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: str | os.PathLike, progress: bool = True,
                    noise: bool = False) -> Dataset:
     """Load or make the shards of one split, then concatenate them. ``noise``: also the second,
@@ -326,42 +373,20 @@ def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: st
     from report.progress import progress as progress_bar
 
     views = spec_views(scene, spec, split)
-    root = Path(cache_dir) / dataset_key(scene, spec)
-    root.mkdir(parents=True, exist_ok=True)
-    meta = root / "spec.json"
-    if not meta.exists():
-        write_json_atomic(meta, {"scene": scene.fingerprint, "spec": spec.__dict__, "version": DATA_VERSION})
-    per = max(1, spec.views_per_shard)
-    shards = [views[i : i + per] for i in range(0, len(views), per)]
+    root = dataset_root(scene, spec, cache_dir)
+    shards = split_shards(views, spec)
     parts, made_s = [], 0.0
     bar = progress_bar(len(views), f"data {split}", "view", progress)
     for k, chunk in enumerate(shards):
-        path = root / f"{split}_{k:04d}.npz"
-        shard = _load_shard(path) if path.exists() else None
-        if shard is None:
-            t0 = time.perf_counter()
-            rows = []
-            for vi, v in enumerate(chunk):
-                vid = k * per + vi
-                s = view_samples(scene, v, spec.spp, seed=_view_seed(spec, split, vid))
-                s["view_id"] = np.full(len(s["target"]), vid, np.int32)
-                s["light_id"] = np.full(len(s["target"]), v.light_index, np.int32)
-                s["camera_id"] = np.full(len(s["target"]), v.camera_index, np.int32)
-                rows.append(s)
-                bar.update(1)
-            shard = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
-            shard["seconds"] = np.array(time.perf_counter() - t0)
-            _save_npz_atomic(path, shard)
-            made_s += float(shard["seconds"])
-        else:
-            bar.update(len(chunk))
+        shard, made = load_or_make_shard(scene, spec, split, k, chunk, root, bar)
         parts.append(shard)
+        made_s += made
     bar.close()
     noise_parts = []
     if noise:
         bar = progress_bar(len(views), f"data {split} (2nd estimate)", "view", progress)
         for k, chunk in enumerate(shards):
-            part, made = _noise_shard(scene, spec, split, k, chunk, parts[k], root, bar)
+            part, made = load_or_make_noise_shard(scene, spec, split, k, chunk, parts[k], root, bar)
             noise_parts.append(part)
             made_s += made
         bar.close()
