@@ -556,6 +556,22 @@ class CompareConfig:
     out: Optional[str] = key(None, "side-by-side picture FILE.png (and FILE.png.json); null: print only")
 
 
+
+@dataclass
+class ClusterSection:
+    """One scene's data and fit over the jobs of an array (rrf.realtime.distributed, docs/cluster.md)."""
+
+    stage: str = key("all", "all (one process), data (array), top, subtrees (array) or merge")
+    job: int = key(0, "this job's index in its array, 0..jobs-1")
+    jobs: int = key(1, "jobs in the array: each makes every jobs-th shard or subtree")
+    top_depth: int = key(2, "kd-tree splits fitted in one process before the subtrees go to the jobs")
+    run_dir: str = key("runs/train_rrf_cluster/${scene.name}", "the run directory every stage and job shares")
+
+
+@dataclass
+class TrainRrfClusterConfig(TrainRrfConfig):
+    cluster: ClusterSection = section(ClusterSection)
+
 #: Command (``configs/<command>.yaml``, ``python -m experiments.<command>``) -> its schema.
 SCHEMAS = {
     "train_rrf": TrainRrfConfig,
@@ -567,6 +583,7 @@ SCHEMAS = {
     "bench_reproject": BenchReprojectConfig,
     "bench_scaling": BenchScalingConfig,
     "compare": CompareConfig,
+    "train_rrf_cluster": TrainRrfClusterConfig,
 }
 
 
