@@ -233,6 +233,7 @@ def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=No
     check_job(stage, job, jobs)
     if int(c.top_depth) < 0:
         raise ValueError(f"cluster.top_depth must be >= 0, got {c.top_depth}")
+    subtrees._one_size(fit_options(cfg))  # model.grow is refused before any data is traced
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     out: dict = {"stage": stage, "job": job, "jobs": jobs}
@@ -243,7 +244,6 @@ def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=No
         out["data"] = make_data_share(scene, spec, cfg.data.cache_dir, j, n, noise, bool(cfg.get("progress", True)))
     if stage == "data":
         return out
-    subtrees._one_size(fit_options(cfg))  # model.grow is refused before the data is read
     data = SplitData(scene, cfg)
     resume = bool(cfg.resume)
     if stage in ("top", "all"):
