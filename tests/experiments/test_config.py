@@ -10,7 +10,7 @@ from experiments.common import CONFIG_DIR, check_overrides
 from experiments.config import SCHEMAS
 
 COMMANDS = ["train_rrf", "render_rrf", "reference", "interpolate", "animate", "bench_rrf", "bench_reproject",
-            "bench_scaling"]
+            "bench_scaling", "train_rrf_cluster"]
 TRAINING = {"scene", "backend", "data", "model", "partition", "train", "seed"}
 #: The sections (and seed) each command reads: its schema holds these and no others.
 SECTIONS = {
@@ -22,6 +22,7 @@ SECTIONS = {
     "bench_rrf": TRAINING | {"camera", "render"},
     "bench_reproject": TRAINING | {"camera", "reproject"},
     "bench_scaling": {"scene", "backend", "render", "reproject", "seed"},
+    "train_rrf_cluster": TRAINING | {"cluster"},
 }
 JOB_KEYS = {
     "train_rrf": {"resume"},
@@ -33,6 +34,7 @@ JOB_KEYS = {
     "bench_rrf": {"spp", "resume", "bench"},
     "bench_reproject": {"resume", "bench"},
     "bench_scaling": {"scaling"},
+    "train_rrf_cluster": {"resume"},
 }
 
 

@@ -7,6 +7,7 @@
 # its run directory under hydra.sweep.dir; gather afterwards with python -m experiments.gather DIR.
 # Training data is cached per spec under data.cache_dir: put it on the shared file system and generate
 # it once first (one job per scene/data spec), or the jobs of a sweep regenerate it concurrently.
+# One scene's data and fit over array jobs (experiments.train_rrf_cluster): docs/cluster.md.
 # Keys: https://hydra.cc/docs/plugins/submitit_launcher/
 defaults:
   - submitit_slurm
