@@ -13,8 +13,8 @@ Stages, each a job array or one process, all reading and writing one shared run 
   ``metrics.json``) from the top stage and every subtree.
 - ``all``: the four in one process, in order (the one-process reference).
 
-Every stage file carries the key of the data, fit settings and attributes it was made for; a stage
-skips its finished files (``resume=true``) and a later stage refuses to start while a file it reads is
+Every stage file carries the key of the data, fit settings and attributes it was made for (a subtree's
+also the id of the top stage it grew from); a stage skips its finished files (``resume=true``) and a later stage refuses to start while a file it reads is
 missing, naming it.
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ import hashlib
 import json
 import pickle
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -47,13 +48,13 @@ def data_units(scene: LoadedScene, spec: td.DataSpec) -> list[tuple[str, int]]:
 
 def make_data_share(scene: LoadedScene, spec: td.DataSpec, cache_dir, job: int, jobs: int, noise: bool,
                     progress: bool = True) -> dict:
-    """Make (or find complete) the shards of job ``job`` of ``jobs`` (``subtrees.subtree_share`` of
+    """Make (or find complete) the shards of job ``job`` of ``jobs`` (``subtrees.job_share`` of
     :func:`data_units`); ``noise``: the val shards with their second estimate. Returns the shards
     made and found and the seconds spent tracing."""
     from report.progress import progress as progress_bar
 
     units = data_units(scene, spec)
-    mine = [units[i] for i in subtrees.subtree_share(len(units), jobs, job)]
+    mine = [units[i] for i in subtrees.job_share(len(units), jobs, job)]
     root = td.dataset_root(scene, spec, cache_dir)
     views = {s: td.split_shards(td.spec_views(scene, spec, s), spec) for s in td.SPLITS}
     bar = progress_bar(sum(len(views[s][k]) for s, k in mine), f"data job {job}/{jobs}", "view", progress)
@@ -72,6 +73,8 @@ def make_data_share(scene: LoadedScene, spec: td.DataSpec, cache_dir, job: int, 
 
 
 class _Quiet:
+    """A progress bar that shows nothing (the second estimates count in the shard's view)."""
+
     def update(self, n=1):
         pass
 
@@ -137,14 +140,17 @@ def _save(path: Path, obj: dict) -> None:
     write_atomic(path, _write, suffix=".tmp")
 
 
-def _load(path: Path, key: str) -> dict | None:
-    """A stage file made for ``key``, or None (absent, damaged or made for other data or settings)."""
+def _load(path: Path, key: str, top_id: str | None = None) -> dict | None:
+    """A stage file made for ``key`` (and, for a subtree, from the top stage ``top_id``), or None
+    (absent, damaged, or made for other data, settings or another top stage)."""
     try:
         with open(path, "rb") as fh:
             obj = pickle.load(fh)
     except Exception:
         return None
-    return obj if isinstance(obj, dict) and obj.get("key") == key else None
+    if not isinstance(obj, dict) or obj.get("key") != key:
+        return None
+    return obj if top_id is None or obj.get("top_id") == top_id else None
 
 
 def subtree_path(run_dir: Path, k: int) -> Path:
@@ -158,7 +164,7 @@ def run_top(data: SplitData, run_dir: Path, resume: bool = True) -> dict:
     if top is None:
         t0 = time.perf_counter()
         top = subtrees.fit_top(*data.fit_args(), data.attributes, data.fit_cfg, data.top_depth, data.val_var)
-        top.update(key=data.key, seconds=time.perf_counter() - t0)
+        top.update(key=data.key, seconds=time.perf_counter() - t0, top_id=uuid.uuid4().hex)
         _save(path, top)
     return top
 
@@ -175,13 +181,13 @@ def run_subtrees(data: SplitData, run_dir: Path, job: int, jobs: int, resume: bo
     """Fit job ``job``'s subtrees (those not finished for the same key); their indices."""
     top = _top_of(data, run_dir)
     X, Y, Xv, Yv = data.fit_args()
-    mine = subtrees.subtree_share(len(top["frontier"]), jobs, job)
+    mine = subtrees.job_share(len(top["frontier"]), jobs, job)
     for k in mine:
-        if resume and _load(subtree_path(run_dir, k), data.key) is not None:
+        if resume and _load(subtree_path(run_dir, k), data.key, top["top_id"]) is not None:
             continue
         t0 = time.perf_counter()
         sub = subtrees.fit_subtree(X, Y, Xv, Yv, top, k, data.fit_cfg, data.val_var)
-        sub.update(key=data.key, seconds=time.perf_counter() - t0, job=job, jobs=jobs)
+        sub.update(key=data.key, seconds=time.perf_counter() - t0, job=job, jobs=jobs, top_id=top["top_id"])
         _save(subtree_path(run_dir, k), sub)
     return mine
 
@@ -192,7 +198,7 @@ def run_merge(scene: LoadedScene, data: SplitData, run_dir: Path, scene_config: 
     ``train_rrf``'s, plus ``cluster``); the metrics."""
     run_dir = Path(run_dir)
     top = _top_of(data, run_dir)
-    subs = [_load(subtree_path(run_dir, k), data.key) for k in range(len(top["frontier"]))]
+    subs = [_load(subtree_path(run_dir, k), data.key, top["top_id"]) for k in range(len(top["frontier"]))]
     missing = [k for k, s in enumerate(subs) if s is None]
     if missing:
         raise ValueError(f"{len(missing)} of {len(subs)} subtree(s) missing ({', '.join(map(str, missing[:8]))}): "
@@ -222,7 +228,7 @@ def check_job(stage: str, job: int, jobs: int) -> None:
     """A known stage and a job index inside its array."""
     if stage not in STAGES:
         raise ValueError(f"cluster.stage must be one of {', '.join(STAGES)}, got {stage!r}")
-    subtrees.subtree_share(0, int(jobs), int(job))
+    subtrees.job_share(0, int(jobs), int(job))
 
 
 def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=None) -> dict:

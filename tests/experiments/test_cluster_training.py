@@ -20,13 +20,13 @@ from tests.paths import REPO
 
 @pytest.mark.parametrize("count, jobs", [(0, 1), (1, 2), (7, 2), (8, 3), (5, 8)])
 def test_shares_are_disjoint_and_complete(count, jobs):
-    shares = [subtrees.subtree_share(count, jobs, j) for j in range(jobs)]
+    shares = [subtrees.job_share(count, jobs, j) for j in range(jobs)]
     flat = sorted(i for s in shares for i in s)
     assert flat == list(range(count))  # every item once
     assert max(len(s) for s in shares) - min(len(s) for s in shares) <= 1  # balanced
     for bad in ((count, jobs, jobs), (count, jobs, -1), (count, 0, 0)):
         with pytest.raises(ValueError, match="job must be in 0..jobs-1"):
-            subtrees.subtree_share(*bad)
+            subtrees.job_share(*bad)
 
 
 def _tiny_spec():

@@ -193,14 +193,14 @@ def merge_subtrees(top: dict, subtrees: list[dict], cfg: FitConfig, Xv=None, Yv=
 def fit_split(X, Y, Xv, Yv, attributes, cfg: FitConfig, depth: int, val_noise_var=None, jobs: int = 1
               ) -> tuple[RRFModel, dict]:
     """The whole split fit in one process: the top stage, every subtree (job by job, each job's
-    share :func:`subtree_share`), the merge. The result does not depend on ``jobs``."""
+    share :func:`job_share`), the merge. The result does not depend on ``jobs``."""
     top = fit_top(X, Y, Xv, Yv, attributes, cfg, depth, val_noise_var)
     subs = [fit_subtree(X, Y, Xv, Yv, top, i, cfg, val_noise_var)
-            for job in range(jobs) for i in subtree_share(len(top["frontier"]), jobs, job)]
+            for job in range(jobs) for i in job_share(len(top["frontier"]), jobs, job)]
     return merge_subtrees(top, subs, cfg, Xv, Yv)
 
 
-def subtree_share(count: int, jobs: int, job: int) -> list[int]:
+def job_share(count: int, jobs: int, job: int) -> list[int]:
     """The items (subtrees, shards) of job ``job`` of ``jobs``: every jobs-th from ``job`` (disjoint,
     together all ``count``)."""
     if jobs < 1 or not 0 <= job < jobs:
