@@ -168,7 +168,35 @@ def test_bad_stage_input_is_one_line(tmp_path, args, words):
     assert proc.returncode == 2, proc.stderr[-2000:]
     lines = proc.stderr.strip().splitlines()
     assert lines[-1].startswith("error: ") and words in lines[-1], lines[-3:]
-    assert not (tmp_path / "run" / "model.npz").exists()
+    assert not (tmp_path / "run").exists()  # no partial output
+
+
+def test_a_lost_subtree_is_refitted_alone_and_merges_to_the_same_model(scenes, tmp_path):
+    from experiments.common import compose_jobs
+    from rrf.realtime import distributed
+
+    (cfg,) = compose_jobs("train_rrf_cluster", [
+        "preset=debug", "data.width=12", "data.height=12", "data.spp=4", "data.views_per_shard=3",
+        "train.iterations=10", "partition.noise_factor=0", "cluster.top_depth=1", "progress=false", f"data.cache_dir={tmp_path / 'cache'}"])
+    run = tmp_path / "run"
+    sc = scenes("cornell_box")
+    first = distributed.run_stage(sc, cfg, run)["metrics"]
+    model = _model(run)
+    assert first["cluster"]["subtrees"] == 2
+    distributed.subtree_path(run, 1).unlink()
+    kept = os.stat(distributed.subtree_path(run, 0)).st_mtime_ns
+    cfg.cluster.stage = "merge"
+    with pytest.raises(ValueError, match=r"1 of 2 subtree\(s\) missing \(1\)"):
+        distributed.run_stage(sc, cfg, run)
+    cfg.cluster.stage, cfg.cluster.jobs = "subtrees", 2
+    for job in (0, 1):
+        cfg.cluster.job = job
+        assert distributed.run_stage(sc, cfg, run)["subtrees"] == [job]
+    assert os.stat(distributed.subtree_path(run, 0)).st_mtime_ns == kept  # the finished subtree untouched
+    cfg.cluster.stage = "merge"
+    distributed.run_stage(sc, cfg, run)
+    again = _model(run)
+    assert again.keys() == model.keys() and all(np.array_equal(again[k], model[k]) for k in model)
 
 
 TINY = ["preset=debug", "data.views_per_shard=2", "backend.threads=1", "cluster.top_depth=1", "progress=false",
