@@ -29,7 +29,9 @@ Cache: ``cache_dir/<key>/<split>_<k>.npz``, one shard per ``views_per_shard`` vi
 atomically; the key hashes everything that determines the data, so a rerun reuses finished shards
 and an interrupted run resumes at the first missing shard. The second estimate lives in its own
 shard files ``<split>_noise_<k>.npz`` (``target_b``, ``pixel``), so a cache made without it is
-completed by tracing only the missing estimates; no finished shard is ever rewritten.
+completed by tracing only the missing estimates; no finished shard is ever rewritten. A shard is made
+by itself (``load_or_make_shard``, ``load_or_make_noise_shard``), so the jobs of an array can share
+one dataset's shards (``rrf.realtime.distributed``).
 """
 from __future__ import annotations
 
@@ -295,8 +297,8 @@ def _load_shard(path: Path) -> dict | None:
         return None  # a damaged shard is regenerated
 
 
-def load_or_make_noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: list, shard: dict, root: Path,
-                 bar) -> tuple[dict, float]:
+def load_or_make_noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, chunk: list, shard: dict,
+                             root: Path, bar) -> tuple[dict, float]:
     """The second-estimate shard of data shard k (loaded, or traced and written); (arrays, seconds made)."""
     path = shard_path(root, split, k, noise=True)
     noise = _load_shard(path) if path.exists() else None
