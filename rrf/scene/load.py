@@ -10,16 +10,20 @@ import hashlib
 import json
 import os
 import re
+import sys
+import time
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from rrf.scene.backend import mitsuba_module
-from rrf.scene.materials import UnsupportedBSDF, describe
+from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.row_products import matmul
-from rrf.scene.validation import SceneError, check_fov_range, validate_box  # noqa: F401  (SceneError, validate_box re-exported)
+from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
+                                  validate_box)
 
 
 @dataclass
@@ -165,6 +169,7 @@ class SceneObject:
     roughness: float
     glossy: bool
     has_diffuse: bool
+    one_sided: bool = False  # its BSDF has no back side (LoadedScene.one_sided)
 
 
 def _registry_id(mi, shape, fallback: int) -> int:
@@ -175,48 +180,70 @@ def _registry_id(mi, shape, fallback: int) -> int:
     return fallback  # scalar variants: the G-buffer compares shape objects instead
 
 
-def _group_members(params, inst, source: str, iid: str) -> list:
-    """The shapes of an instance's shapegroup, in the scene parameters' order, as (name, shape)."""
+def _group_members(inst, source: str, iid: str, groups: dict) -> list:
+    """The shapes of an instance's shapegroup, in the scene parameters' order, as (name, shape);
+    ``groups`` is :func:`_group_index` of the scene parameters."""
     m = re.search(r'ShapeGroup\[\s*name = "([^"]*)"', str(inst))
     if m is None or not m.group(1):
         raise SceneError(f"{source}: cannot tell which shapegroup instance {iid!r} places (give the shapegroup an id)")
-    prefix = m.group(1) + "."
-    members = []
-    for key, (_, _, node, _) in params.properties.items():
-        if not key.startswith(prefix) or node is None or not hasattr(node, "bsdf") or node.class_name() == "Instance":
-            continue
-        name = key[len(prefix):].rsplit(".", 1)[0]
-        if "." in name or any(node == s for _, s in members):
-            continue  # a nested object's parameter (a BSDF's texture, ...), or a shape already seen
-        members.append((node.id() or name, node))
+    members = groups.get(m.group(1), [])
     if not members:
         raise SceneError(f"{source}: instance {iid!r} places shapegroup {m.group(1)!r}, which holds no shape")
     return members
 
 
-def _scene_objects(scene, params, source: str) -> list:
-    """Every shaded object of a loaded scene with its material attributes (SceneObject list).
+def _group_index(params) -> dict:
+    """{shapegroup name: its shapes as (name, shape) in the scene parameters' order}: one pass over
+    the parameters for all instances (a pass per instance would grow with instances x parameters).
+    A key ``GROUP.NAME.PARAM`` of a shape node names a member (NAME without a dot); a key of a
+    nested object's parameter (a BSDF's texture, ...) has a node that is not a shape."""
+    groups: dict = {}
+    seen: set = set()
+    for key, (_, _, node, _) in params.properties.items():
+        parts = key.rsplit(".", 2)
+        if len(parts) != 3 or node is None or not hasattr(node, "bsdf") or node.class_name() == "Instance":
+            continue
+        members = groups.setdefault(parts[0], [])
+        if (parts[0], node) not in seen:
+            seen.add((parts[0], node))
+            members.append((node.id() or parts[1], node))
+    return groups
 
-    Raises SceneError naming the shape and its BSDF type for a BSDF the attributes cannot describe."""
+
+def _object_table(scene, params, source: str) -> list:
+    """Every shaded object of a loaded scene as (name, handle, outer, shape, instance, shape registry
+    id, instance registry id), in the order of scene.shapes() (a group's shapes in its order)."""
     mi = mitsuba_module()
-    objects = []
+    objects, groups = [], None
     for k, sh in enumerate(scene.shapes()):
         oid = sh.id() or f"shape_{k}"
         if sh.class_name() == "Instance":
-            members = _group_members(params, sh, source, oid)
+            groups = _group_index(params) if groups is None else groups
+            members = _group_members(sh, source, oid, groups)
             for mid, member in members:
                 name = oid if len(members) == 1 else f"{oid}/{mid}"
                 objects.append((name, oid, sh, member, sh, _registry_id(mi, member, 1 << 30 | len(objects)),
                                 _registry_id(mi, sh, k + 1)))
         else:
             objects.append((oid, oid, sh, sh, None, _registry_id(mi, sh, k + 1), 0))
-    out = []
-    for name, handle, outer, shape, inst, sreg, ireg in objects:
+    return objects
+
+
+def _scene_objects(table: list, source: str) -> list:
+    """The SceneObject of each row of :func:`_object_table`, with its material attributes (each
+    BSDF described once, however many shapes share it).
+
+    Raises SceneError naming the shape and its BSDF type for a BSDF the attributes cannot describe."""
+    mi = mitsuba_module()
+    out, described = [], {}
+    for name, handle, outer, shape, inst, sreg, ireg in table:
+        bsdf = shape.bsdf()
         try:
-            spec, rough, glossy, diffuse = describe(shape.bsdf(), mi)
+            spec, rough, glossy, diffuse = describe_shared(bsdf, mi, described)
         except UnsupportedBSDF as exc:
             raise SceneError(f"{source}: shape {name!r} has BSDF {exc}; refused") from None
-        out.append(SceneObject(name, handle, outer, shape, inst, sreg, ireg, spec, rough, glossy, diffuse))
+        one_sided = not (bsdf.flags() & mi.BSDFFlags.BackSide)
+        out.append(SceneObject(name, handle, outer, shape, inst, sreg, ireg, spec, rough, glossy, diffuse, one_sided))
     return out
 
 
@@ -291,7 +318,8 @@ def _keep_written(params, light_key: str, rest: dict) -> None:
         else:
             keys.append(f"{prefix}.to_world")
     params.update()  # settles the reads made while loading (each read registers its key for the next update)
-    params.keep([re.escape(k) + "$" for k in keys])
+    wanted = set(keys)  # what SceneParameters.keep([re.escape(k) + "$", ...]) keeps, without a regex per key per parameter
+    params.properties = {k: v for k, v in params.properties.items() if k in wanted}
 
 
 def _light_param_key(params) -> str:
@@ -338,15 +366,18 @@ def read_boxes_sidecar(path: str) -> dict | None:
     return out
 
 
-def _shape_param_prefix(params, shape, oid: str) -> str:
+def _shape_param_prefix(params, shape, oid: str, unnamed: dict) -> str:
     """The key prefix of ``shape`` in the scene parameters: its id, or for an unnamed shape the
-    name Mitsuba made up for it (``object_<address>``)."""
+    name Mitsuba made up for it (``object_<address>``), looked up in ``unnamed`` ({shape: prefix},
+    filled by one pass over the parameters the first time a shape needs it)."""
     if f"{oid}.to_world" in params.keys() or f"{oid}.vertex_positions" in params.keys():
         return oid
-    for key, (_, _, node, _) in params.properties.items():
-        if node == shape and (key.endswith(".to_world") or key.endswith(".vertex_positions")):
-            return key.rsplit(".", 1)[0]
-    return oid
+    if not unnamed:
+        for key, (_, _, node, _) in params.properties.items():
+            if node is not None and (key.endswith(".to_world") or key.endswith(".vertex_positions")):
+                unnamed.setdefault(node, key.rsplit(".", 1)[0])
+        unnamed.setdefault(None, None)  # filled: an empty scan is not repeated
+    return unnamed.get(shape, oid)
 
 
 class _Source(NamedTuple):
@@ -375,9 +406,10 @@ def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
     return tuple(given[k] for k in BOX_KEYS)
 
 
-def _load_xml(mi, path: str | None, light_box, camera_box, target_box) -> _Source:
+def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) -> _Source:
     """A Mitsuba 3 XML file with its boxes; its defaults put the light and camera at their boxes'
-    centres looking at the target box's centre."""
+    centres looking at the target box's centre. ``clock`` (:class:`_Stages`) times Mitsuba's load
+    and the fingerprint."""
     if not path:
         raise SceneError("scene=xml needs scene.path=FILE.xml")
     if not os.path.isfile(path):
@@ -386,8 +418,11 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box) -> _Sourc
     try:
         scene = mi.load_file(str(path), optimize=False)
     except Exception as exc:
-        msg = " ".join(str(exc).split())[:300]
-        raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg}") from None
+        msg = " ".join(str(exc).split())
+        if "invalid vertex" in msg:
+            _refuse_bad_mesh_file(mi, path)
+        raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg[:300]}") from None
+    clock.mark("mitsuba_load")
     lb, cb, tb = (validate_box(n, b) for n, b in (("scene.light_box", light_box), ("scene.camera_box", camera_box), ("scene.target_box", target_box)))
     _find_point_light(scene, path)
     defaults = SceneDefaults(
@@ -395,15 +430,18 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box) -> _Sourc
         light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
         camera_origin=cb.mean(0).tolist(), camera_target=tb.mean(0).tolist(),
     )
-    return _Source(scene, lb, cb, tb, defaults, xml_fingerprint(path), path)
+    fingerprint = xml_fingerprint(path)
+    clock.mark("fingerprint")
+    return _Source(scene, lb, cb, tb, defaults, fingerprint, path)
 
 
-def _load_builtin(mi, name: str, light_box, camera_box, target_box) -> _Source:
+def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
     """A built-in scene (rrf.scene.library); boxes not given are its own."""
     if name not in BUILDERS:
         raise SceneError(f"unknown scene {name!r}; choose one of {', '.join(BUILDERS)} or xml")
     d, defaults = BUILDERS[name](mi)
     scene = mi.load_dict(d, optimize=False)
+    clock.mark("mitsuba_load")
     _find_point_light(scene, name)
     lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
     cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
@@ -415,12 +453,12 @@ def _load_builtin(mi, name: str, light_box, camera_box, target_box) -> _Source:
 def _rest_poses(params, objects: list) -> tuple[dict, dict]:
     """(rest, handles): each movable unit's rest state, ("mesh", positions, normals or None, key) or
     ("to_world", 4x4, key) with ``key`` its scene-parameter prefix, and its object indices."""
-    rest, handles = {}, {}
+    rest, handles, unnamed = {}, {}, {}
     for k, o in enumerate(objects):
         handles.setdefault(o.handle, []).append(k)
         if o.handle in rest:
             continue
-        key = _shape_param_prefix(params, o.outer, o.handle)
+        key = _shape_param_prefix(params, o.outer, o.handle, unnamed)
         if o.instance is None and f"{key}.vertex_positions" in params.keys():
             pos = np.array(params[f"{key}.vertex_positions"], np.float64).reshape(-1, 3)
             nkey = f"{key}.vertex_normals"
@@ -431,26 +469,85 @@ def _rest_poses(params, objects: list) -> tuple[dict, dict]:
     return rest, handles
 
 
-def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None) -> LoadedScene:
+_WARNED: set = set()  # the zero-area warnings printed: once per scene and process
+
+
+def _check_meshes(mi, objects: list, source: str) -> None:
+    """Refuse a mesh whose hits would have an undefined G-buffer normal, warn once about zero-area
+    triangles (``rrf.scene.validation.check_meshes``). Each shape is read once however many
+    instances place it."""
+    seen, meshes = set(), []
+    for o in objects:
+        sh = o.shape
+        if sh in seen or not isinstance(sh, mi.Mesh):
+            continue
+        seen.add(sh)
+        nrm = np.array(sh.vertex_normals_buffer(), np.float64) if sh.has_vertex_normals() else None
+        meshes.append((o.object_id, np.array(sh.vertex_positions_buffer(), np.float64),
+                       np.array(sh.faces_buffer(), np.int64), nrm))
+    msg = check_meshes(source, meshes)
+    if msg is not None and msg not in _WARNED:
+        _WARNED.add(msg)
+        print(f"warning: {msg}", file=sys.stderr)
+
+
+def _refuse_bad_mesh_file(mi, path: str) -> None:
+    """Mitsuba refused a mesh file of ``path`` for invalid vertex data: raise SceneError naming the
+    shape (its id), its file and how many of its vertices are bad, read from the file itself."""
+    state = mi.parser.parse_file(mi.parser.ParserConfig(mi.variant()), str(path))
+    resolver = mi.FileResolver(mi.file_resolver())
+    resolver.prepend(os.path.dirname(os.path.abspath(path)))
+    for node in state.nodes:
+        if node.props.plugin_name() not in ("ply", "obj") or "filename" not in node.props:
+            continue
+        name = str(node.props["filename"])
+        problem = mesh_file_problem(str(resolver.resolve(name)))
+        if problem is not None:
+            raise SceneError(f"scene.path {path}: shape {node.props.id() or '(unnamed)'!r} ({name}) has {problem}; refused")
+
+
+class _Stages:
+    """Seconds per stage of one load, added into ``out`` (a dict, or None: not recorded)."""
+
+    def __init__(self, out: dict | None):
+        self.out, self.t = out, time.perf_counter()
+
+    def mark(self, stage: str) -> None:
+        now = time.perf_counter()
+        if self.out is not None:
+            self.out[stage] = self.out.get(stage, 0.0) + now - self.t
+        self.t = now
+
+
+def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None,
+               stages: dict | None = None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
     sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs all three. Raises SceneError
     with a one-line message for an unknown name, a missing or malformed file, a scene without exactly
-    one point emitter, or bad boxes.
+    one point emitter, bad boxes, or a mesh whose G-buffer would be undefined (:func:`_check_meshes`).
+    ``stages``: a dict that gets the seconds of each stage (mitsuba_load, fingerprint, object_table,
+    attributes, meshes, parameters).
     """
     mi = mitsuba_module()
+    clock = _Stages(stages)
     if name == "xml":
-        src = _load_xml(mi, path, light_box, camera_box, target_box)
+        src = _load_xml(mi, path, light_box, camera_box, target_box, clock)
     else:
-        src = _load_builtin(mi, name, light_box, camera_box, target_box)
+        src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
     params = mi.traverse(scene)
     light_key = _light_param_key(params)
-    objects = _scene_objects(scene, params, src.source)
+    table = _object_table(scene, params, src.source)
+    clock.mark("object_table")
+    objects = _scene_objects(table, src.source)
+    clock.mark("attributes")
+    _check_meshes(mi, objects, src.source)
+    clock.mark("meshes")
     object_ids = [o.object_id for o in objects]
     if len(set(object_ids)) != len(object_ids):
-        dup = sorted({i for i in object_ids if object_ids.count(i) > 1})
+        dup = sorted(i for i, c in Counter(object_ids).items() if c > 1)
         raise SceneError(f"{src.source}: object ids {dup} occur more than once")
     rest, handles = _rest_poses(params, objects)
     intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
@@ -476,9 +573,10 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         light_position=position,
         instance_ids=np.asarray([o.instance_reg for o in objects], np.int64),
         has_diffuse=np.asarray([o.has_diffuse for o in objects], bool),
-        one_sided=np.asarray([not (o.shape.bsdf().flags() & mi.BSDFFlags.BackSide) for o in objects], bool),
+        one_sided=np.asarray([o.one_sided for o in objects], bool),
         _objects=objects,
         _handles=handles,
     )
     ls._light_key = light_key
+    clock.mark("parameters")
     return ls

@@ -180,3 +180,19 @@ def describe(bsdf, mi) -> tuple[np.ndarray, float, bool, bool]:
         alpha = 1.0 if sum(glossy_w) == 0 else (glossy_w[0] * a[1] + glossy_w[1] * b[1]) / sum(glossy_w)
         return spec, float(alpha), bool(a[2] and w < 1.0) or bool(b[2] and w > 0.0), True
     raise UnsupportedBSDF(f"{name}: not a BSDF type the RRF attributes model")
+
+
+def describe_shared(bsdf, mi, described: dict) -> tuple[np.ndarray, float, bool, bool]:
+    """:func:`describe` of ``bsdf``, once per BSDF object: ``described`` ({bsdf: result or the
+    UnsupportedBSDF}) holds what earlier calls found, so thousands of shapes sharing a few BSDFs
+    traverse each BSDF once. The arrays are copies: each object owns its attributes."""
+    if bsdf not in described:
+        try:
+            described[bsdf] = describe(bsdf, mi)
+        except UnsupportedBSDF as exc:
+            described[bsdf] = exc
+    found = described[bsdf]
+    if isinstance(found, UnsupportedBSDF):
+        raise found
+    spec, rough, glossy, diffuse = found
+    return np.array(spec, np.float64, copy=True), rough, glossy, diffuse
