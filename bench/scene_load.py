@@ -1,7 +1,8 @@
 """How loading a user's XML scene scales with its shape count, the library body of
 ``python -m experiments.bench_scene_load [preset=debug] [scene_load.counts=[100,1000]]``.
 
-``write_synthetic_scene`` writes a closed room (six rectangles) holding N small objects on a grid
+``write_synthetic_scene`` writes a closed room (six rectangles, x and y in [-1, 1], z from -1 to 4.5
+around the cameras) holding N small objects on a grid
 above the floor: a mix of PLY boxes (one file each), cubes, spheres and ``instance``s of three
 ``shapegroup``s, under four BSDFs (diffuse, rough plastic, rough conductor, principled), one point
 light and a boxes sidecar. ``run_scene_load`` times, per N, the stages of ``rrf.scene.load.load_scene``
@@ -13,6 +14,7 @@ whole call, one warm-up then ``scene_load.repeats`` runs (median, min, max), and
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +32,8 @@ _BSDFS = """    <bsdf type="diffuse" id="matte"><rgb name="reflectance" value="0
 """
 BSDF_IDS = ("matte", "plastic", "metal", "paint")
 
-_ROOM = """    <shape type="rectangle" id="floor"><transform name="to_world"><scale value="1.01"/><rotate x="1" angle="-90"/><translate y="-1"/></transform><ref id="matte"/></shape>
-    <shape type="rectangle" id="ceiling"><transform name="to_world"><scale value="1.01"/><rotate x="1" angle="90"/><translate y="1"/></transform><ref id="matte"/></shape>
+_ROOM = """    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.01" y="2.8" z="1"/><rotate x="1" angle="-90"/><translate y="-1" z="1.75"/></transform><ref id="matte"/></shape>
+    <shape type="rectangle" id="ceiling"><transform name="to_world"><scale x="1.01" y="2.8" z="1"/><rotate x="1" angle="90"/><translate y="1" z="1.75"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="back"><transform name="to_world"><scale value="1.01"/><translate z="-1"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="front"><transform name="to_world"><scale value="1.01"/><rotate y="1" angle="180"/><translate z="4.5"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="left"><transform name="to_world"><scale x="2.8" y="1.01" z="1"/><rotate y="1" angle="90"/><translate x="-1" z="1.75"/></transform><ref id="plastic"/></shape>
@@ -147,3 +149,157 @@ def expected_object_count(n: int) -> int:
     """Objects ``load_scene`` makes of a synthetic scene: six walls, n objects, one more for each
     instance of the two-shape group (``INSTANCE/SHAPE``)."""
     return 6 + n + sum(1 for i in range(n) if i % 4 == 3 and (i // 4) % 3 == 2)
+
+
+STAGES = ("fingerprint", "mitsuba_load", "object_table", "attributes", "meshes", "parameters", "total")
+
+
+def check_section(sl) -> None:
+    """One-line errors for a ``scene_load`` section that cannot run."""
+    counts = [int(v) for v in sl.counts]
+    if not counts or min(counts) < 1:
+        raise ValueError(f"scene_load.counts must be a non-empty list of integers >= 1, got {list(sl.counts)}")
+    for k in ("repeats", "gbuffer_size"):
+        if int(sl[k]) < 1:
+            raise ValueError(f"scene_load.{k} must be >= 1, got {sl[k]}")
+
+
+def timed_load(path: str) -> dict:
+    """Seconds of each stage of one ``load_scene`` of XML file ``path`` (``STAGES``; total: the call)."""
+    import time
+
+    from rrf.scene.load import load_scene
+
+    stages: dict = {}
+    t0 = time.perf_counter()
+    load_scene("xml", path, stages=stages)
+    stages["total"] = time.perf_counter() - t0
+    return stages
+
+
+def gbuffer_check(path: str, size: int) -> dict:
+    """Trace a ``size`` x ``size`` G-buffer of the scene's default view: every hit must map to an
+    object (the trace raises otherwise). {hits, objects_seen, objects}."""
+    from rrf.scene.camera import make_camera
+    from rrf.scene.gbuffer import trace_gbuffer
+    from rrf.scene.load import load_scene
+
+    scene = load_scene("xml", path)
+    d = scene.defaults
+    g = trace_gbuffer(scene, make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, size, size)).gbuffer
+    oid = np.asarray(g.object_id)
+    return {"hits": int((oid >= 0).sum()), "objects_seen": int(len(np.unique(oid[oid >= 0]))),
+            "objects": len(scene.object_ids)}
+
+
+def measure(folder, counts, repeats: int, gbuffer_size: int, log=print) -> list[dict]:
+    """One row per shape count: the scene written under ``folder``, its stage seconds (median, min,
+    max of ``repeats`` loads after a warm-up, the counts interleaved round by round) and its G-buffer
+    check."""
+    import time
+
+    from report.summary import summarize
+    from report.timing import interleaved
+
+    paths = {}
+    for n in counts:
+        t0 = time.perf_counter()
+        paths[n] = write_synthetic_scene(folder, int(n))
+        log(f"wrote a scene of {n} shapes in {time.perf_counter() - t0:.2f} s")
+    runs = interleaved({n: (lambda r, p=paths[n]: timed_load(p)) for n in paths}, repeats)
+    rows = []
+    for n, loads in runs.items():
+        stages = {s: summarize([ld.get(s, 0.0) for ld in loads]) for s in STAGES}
+        rows.append({"shapes": int(n), "objects": expected_object_count(int(n)), "seconds": stages,
+                     "gbuffer": gbuffer_check(paths[n], gbuffer_size)})
+        log(f"N = {n}: load_scene {stages['total']['median']:.3f} s (median of {repeats})")
+    return rows
+
+
+def fits(rows: list[dict]) -> dict:
+    """{stage: log-log fit of its median seconds against the shape count}."""
+    from report.summary import loglog_fit
+
+    return {s: loglog_fit([r["shapes"] for r in rows], [r["seconds"][s]["median"] for r in rows]) for s in STAGES}
+
+
+def draw(rows: list[dict], path) -> str:
+    """Log-log seconds per stage against the shape count (the PNG's path)."""
+    from report.figures import log_axes, pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    x = [r["shapes"] for r in rows]
+    for s in STAGES:
+        med = [max(r["seconds"][s]["median"], 1e-6) for r in rows]
+        lo = [med[k] - max(r["seconds"][s]["min"], 1e-6) for k, r in enumerate(rows)]
+        hi = [max(r["seconds"][s]["max"], 1e-6) - med[k] for k, r in enumerate(rows)]
+        ax.errorbar(x, med, yerr=[lo, hi], marker="o", lw=2.5 if s == "total" else 1, capsize=2, label=s)
+    log_axes(ax)
+    ax.set_xlabel("shapes in the XML scene")
+    ax.set_ylabel("seconds (median, min-max)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    return save_figure(fig, path)
+
+
+def report_markdown(res: dict) -> str:
+    """report.md: per shape count the stage medians, the exponents, the G-buffer check, the machine."""
+    from report.tables import markdown_table
+
+    rows = []
+    for r in res["rows"]:
+        sec = r["seconds"]
+        rows.append([r["shapes"], r["objects"], *[f"{sec[s]['median']:.3f}" for s in STAGES[:-1]],
+                     f"{sec['total']['median']:.3f} ({sec['total']['min']:.3f}-{sec['total']['max']:.3f})",
+                     f"{r['gbuffer']['hits']} / {r['gbuffer']['objects_seen']}"])
+    expo = ["exponent p (s ~ N^p)", "", *["-" if f["exponent"] is None else f"{f['exponent']:.2f}"
+                                         for f in (res["fits"][s] for s in STAGES)], ""]
+    head = ["shapes", "objects", *STAGES[:-1], "total (min-max)", "G-buffer hits / objects seen"]
+    m = res["machine"]
+    return "\n".join([
+        "# Loading a big XML scene", "",
+        f"`{res['command']}`; seconds per stage of `load_scene` (median of {res['repeats']} loads after a warm-up), "
+        f"G-buffer {res['gbuffer_size']}x{res['gbuffer_size']}: every hit mapped to an object.", "",
+        markdown_table(head, rows + [expo]), "",
+        f"Machine: {m['cpu_count']} CPUs, {m['platform']}, Mitsuba {res['backend']}; load average at start "
+        f"{', '.join(f'{v:.2f}' for v in m['loadavg_start'])}.", ""])
+
+
+def run_scene_load(cfg, run_dir: str) -> dict:
+    """The benchmark (module doc); writes results.json, report.md and scene_load.png into ``run_dir``."""
+    import sys
+    import tempfile
+    import time
+
+    from frames.atomic import write_atomic, write_json_atomic
+    from report.provenance import machine, package_versions, resolved_config
+    from rrf.realtime.from_config import init_backend
+
+    sl = cfg.scene_load
+    check_section(sl)
+    backend = init_backend(cfg).variant
+    t_start = time.perf_counter()
+
+    def log(msg):
+        print(f"[scene_load {time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
+
+    res = {"kind": "bench_scene_load", "command": "python -m experiments.bench_scene_load " + " ".join(sys.argv[1:]),
+           "backend": backend, "repeats": int(sl.repeats), "gbuffer_size": int(sl.gbuffer_size), "machine": machine(),
+           "config": resolved_config(cfg), "versions": package_versions()}
+    with tempfile.TemporaryDirectory(prefix="scene_load_") as folder:
+        res["rows"] = measure(folder, [int(n) for n in sl.counts], int(sl.repeats), int(sl.gbuffer_size), log)
+    res["fits"] = fits(res["rows"])
+    res["machine"]["loadavg_end"] = list(os.getloadavg())
+    res["runtime_s"] = time.perf_counter() - t_start
+    out = Path(run_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "results.json", res)
+    write_atomic(out / "report.md", lambda tmp: Path(tmp).write_text(report_markdown(res), encoding="utf-8"))
+    try:
+        res["files"] = {"figure": draw(res["rows"], out / "scene_load.png")}
+    except Exception as exc:  # the figure is a convenience; the JSON is the result
+        log(f"figure skipped: {exc}")
+    write_json_atomic(out / "results.json", res)
+    print(report_markdown(res))
+    return res

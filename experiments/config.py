@@ -577,3 +577,23 @@ def register() -> None:
 
 
 register()
+
+
+@dataclass
+class SceneLoadSection:
+    """bench_scene_load's synthetic XML scenes and how often each is loaded."""
+
+    counts: List[int] = key([100, 1000, 10000], "shape counts N of the synthetic scenes (a room with N small objects)")
+    repeats: int = key(3, "timed loads per scene after one warm-up (median, min, max)")
+    gbuffer_size: int = key(64, "side of the G-buffer whose every hit must map to an object, pixels")
+
+
+@dataclass
+class BenchSceneLoadConfig:
+    backend: BackendConfig = section(BackendConfig)
+    progress: bool = _progress()
+    scene_load: SceneLoadSection = section(SceneLoadSection)
+
+
+SCHEMAS["bench_scene_load"] = BenchSceneLoadConfig
+register()
