@@ -4,7 +4,7 @@
 ``write_synthetic_scene`` writes a closed room (six rectangles, x and y in [-1, 1], z from -1 to 4.5
 around the cameras) holding N small objects on a grid
 above the floor: a mix of PLY boxes (one file each), cubes, spheres and ``instance``s of three
-``shapegroup``s, under four BSDFs (diffuse, rough plastic, rough conductor, principled), one point
+``shapegroup``s of meshes, under four BSDFs (diffuse, rough plastic, rough conductor, principled), one point
 light and a boxes sidecar. ``run_scene_load`` times, per N, the stages of ``rrf.scene.load.load_scene``
 separately (the fingerprint, Mitsuba's load, the object table, the attribute extraction) and the
 whole call, one warm-up then ``scene_load.repeats`` runs (median, min, max), and checks that a
@@ -114,13 +114,16 @@ def _shape_xml(i: int, centre, half: float, mesh_dir: str) -> str:
             f'<translate x="{cx}" y="{cy}" z="{cz}"/></transform></shape>\n')
 
 
-def _groups_xml() -> str:
-    """Three shapegroups of unit-size shapes (a cube, a sphere, a cube and a small sphere)."""
+def _groups_xml(mesh_dir: str) -> str:
+    """Three shapegroups of unit-size meshes: a cube, a PLY box shared by every instance of its group,
+    a two-shape stack (a flat cube under a small one). No analytic spheres inside groups: Mitsuba
+    misses or misplaces hits on a sphere in an instance scaled to a few hundredths."""
     return ('    <shape type="shapegroup" id="group-0"><shape type="cube" id="g0-cube"><ref id="paint"/></shape></shape>\n'
-            '    <shape type="shapegroup" id="group-1"><shape type="sphere" id="g1-ball"><ref id="metal"/></shape></shape>\n'
+            f'    <shape type="shapegroup" id="group-1"><shape type="ply" id="g1-box"><string name="filename" '
+            f'value="{mesh_dir}/group_box.ply"/><ref id="metal"/></shape></shape>\n'
             '    <shape type="shapegroup" id="group-2"><shape type="cube" id="g2-base"><transform name="to_world">'
             '<scale y="0.5"/><translate y="-0.5"/></transform><ref id="matte"/></shape>'
-            '<shape type="sphere" id="g2-top"><transform name="to_world"><scale value="0.5"/><translate y="0.5"/>'
+            '<shape type="cube" id="g2-top"><transform name="to_world"><scale value="0.5"/><translate y="0.5"/>'
             '</transform><ref id="plastic"/></shape></shape>\n')
 
 
@@ -132,7 +135,8 @@ def write_synthetic_scene(folder, n: int) -> str:
     (folder / mesh_dir).mkdir(parents=True, exist_ok=True)
     centres, half = _grid(n)
     pos, nrm, tri = box_mesh()
-    parts = ['<?xml version="1.0" encoding="utf-8"?>\n<scene version="3.0.0">\n', _BSDFS, _ROOM, _groups_xml()]
+    write_ply(folder / mesh_dir / "group_box.ply", pos, tri, nrm)
+    parts = ['<?xml version="1.0" encoding="utf-8"?>\n<scene version="3.0.0">\n', _BSDFS, _ROOM, _groups_xml(mesh_dir)]
     for i in range(n):
         if i % 4 == 0:
             write_ply(folder / mesh_dir / f"box_{i}.ply", pos * half + centres[i], tri, nrm)
