@@ -10,7 +10,7 @@ from experiments.common import CONFIG_DIR, check_overrides
 from experiments.config import SCHEMAS
 
 COMMANDS = ["train_rrf", "render_rrf", "reference", "interpolate", "animate", "bench_rrf", "bench_reproject",
-            "bench_scaling"]
+            "bench_scaling", "bench_scene_load"]
 TRAINING = {"scene", "backend", "data", "model", "partition", "train", "seed"}
 #: The sections (and seed) each command reads: its schema holds these and no others.
 SECTIONS = {
@@ -22,6 +22,7 @@ SECTIONS = {
     "bench_rrf": TRAINING | {"camera", "render"},
     "bench_reproject": TRAINING | {"camera", "reproject"},
     "bench_scaling": {"scene", "backend", "render", "reproject", "seed"},
+    "bench_scene_load": {"backend"},  # its scenes are generated; generation is deterministic
 }
 JOB_KEYS = {
     "train_rrf": {"resume"},
@@ -33,6 +34,7 @@ JOB_KEYS = {
     "bench_rrf": {"spp", "resume", "bench"},
     "bench_reproject": {"resume", "bench"},
     "bench_scaling": {"scaling"},
+    "bench_scene_load": {"scene_load"},
 }
 
 
@@ -165,7 +167,7 @@ def test_debug_preset_shrinks_every_section_it_touches(composed, command):
         assert debug.render.repeats <= 2
     if "camera" in full and command != "animate":  # animate.yaml sets its own frame size after the preset
         assert debug.camera.width * debug.camera.height < full.camera.width * full.camera.height
-    for key in ("bench", "scaling", "spp"):
+    for key in ("bench", "scaling", "spp", "scene_load"):
         if key in full:
             assert _numbers(debug[key]) < _numbers(full[key]), (command, key)
 

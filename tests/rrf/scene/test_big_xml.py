@@ -212,3 +212,23 @@ def test_mesh_defects_counts_against_a_direct_count():
     assert d.bad_normals == int(5 in tris[area > 0])
     pos[[2, 9]] = np.nan
     assert mesh_defects(pos, tris).bad_positions == 2 and mesh_defects(pos, tris).vertices == 40
+
+
+def test_a_command_on_a_scene_with_a_bad_mesh_stops_with_one_line_and_no_output(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from tests.paths import REPO
+
+    pos = QUAD.copy()
+    pos[0] = np.nan
+    path = _scene_with(tmp_path, _ply_shape(tmp_path, "nan.ply", pos, QUAD_TRIS))
+    out = tmp_path / "ref.exr"
+    p = subprocess.run([sys.executable, "-m", "experiments.reference", "scene=xml", f"scene.path={path}", f"out={out}",
+                        "preset=debug"], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True,
+                       text=True, timeout=180)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1, p.stderr
+    assert lines[0].startswith("error: ") and "shape 'floor-mesh' (nan.ply) has 1 of 5 vertices" in lines[0]
+    assert not out.exists() and not (tmp_path / "ref.exr.json").exists()
