@@ -144,11 +144,34 @@ def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.nda
     return diffuse
 
 
+#: Above this many objects the G-buffer's calls over shapes run evaluated (a kernel per shape the
+#: rays hit) instead of symbolic (one kernel that holds every shape): Dr.Jit traces a symbolic call
+#: through each shape of the scene on every trace, so a frame of a 2,000-shape scene took 16 s and
+#: of 10,000 shapes minutes, against under a second evaluated. Smaller scenes keep symbolic calls.
+EVALUATED_CALLS_ABOVE = 256
+
+
+def _shape_calls(scene: LoadedScene):
+    """The context the scene's ray casts run in (:data:`EVALUATED_CALLS_ABOVE`)."""
+    import contextlib
+
+    import drjit as dr
+
+    if len(scene.object_ids) <= EVALUATED_CALLS_ABOVE:
+        return contextlib.nullcontext()
+    return dr.scoped_set_flag(dr.JitFlag.SymbolicCalls, False)
+
+
 def _trace_attributes(scene: LoadedScene, origins, dirs, dtype=np.float64):
     """Vectorised: per-ray (valid, position, normal, t (float64), diffuse, object index) and the hit
     state; position, normal and diffuse as ``dtype`` (float32: Mitsuba's values, for the G-buffer).
 
     All outputs are evaluated by one kernel launch (``dr.eval``) before they are read."""
+    with _shape_calls(scene):
+        return _trace_attributes_in(scene, origins, dirs, dtype)
+
+
+def _trace_attributes_in(scene: LoadedScene, origins, dirs, dtype):
     mi = mitsuba_module()
     import drjit as dr
 
@@ -171,10 +194,11 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64) -> np.ndarra
     times BSDF * cosine (exact for a point light)."""
     mi = mitsuba_module()
     si, ray = state
-    bsdf = si.bsdf(ray)
-    ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
-    f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
-    return vector_rows(f * em, dtype)
+    with _shape_calls(scene):
+        bsdf = si.bsdf(ray)
+        ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
+        f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
+        return vector_rows(f * em, dtype)
 
 
 def _surface_attributes(scene: LoadedScene, origins, dirs):

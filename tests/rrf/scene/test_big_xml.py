@@ -232,3 +232,28 @@ def test_a_command_on_a_scene_with_a_bad_mesh_stops_with_one_line_and_no_output(
     assert p.returncode == 2 and len(lines) == 1, p.stderr
     assert lines[0].startswith("error: ") and "shape 'floor-mesh' (nan.ply) has 1 of 5 vertices" in lines[0]
     assert not out.exists() and not (tmp_path / "ref.exr.json").exists()
+
+
+def test_evaluated_shape_calls_give_the_symbolic_calls_g_buffer_and_direct_light(tmp_path, monkeypatch):
+    """A scene above ``EVALUATED_CALLS_ABOVE`` objects traces with evaluated calls over its shapes:
+    the same G-buffer and direct light as symbolic calls."""
+    from rrf.scene import backend, gbuffer
+
+    if not backend.is_vectorized():
+        pytest.skip("calls over shapes are a vectorised variant's")
+    scene = load_scene("xml", write_synthetic_scene(tmp_path, 40))
+    out = {}
+    for limit in (10_000, 10):  # symbolic, then evaluated
+        monkeypatch.setattr(gbuffer, "EVALUATED_CALLS_ABOVE", limit)
+        view = _gbuffer_view(scene, 24)
+        out[limit] = (view.gbuffer, gbuffer.direct_light(scene, view))
+    (g0, d0), (g1, d1) = out[10_000], out[10]
+    for a, b in zip(g0, g1):
+        np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(d0, d1, rtol=1e-5, atol=1e-7)
+    assert np.array_equal(g0.object_id, g1.object_id) and (g0.object_id >= 0).mean() > 0.9
+
+
+def _gbuffer_view(scene, size):
+    d = scene.defaults
+    return trace_gbuffer(scene, make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, size, size))
