@@ -182,18 +182,26 @@ def timed_load(path: str) -> dict:
 
 
 def gbuffer_check(path: str, size: int) -> dict:
-    """Trace a ``size`` x ``size`` G-buffer of the scene's default view: every hit must map to an
-    object (the trace raises otherwise). {hits, objects_seen, objects}."""
+    """Trace a ``size`` x ``size`` G-buffer of the scene's default view twice: every hit must map to
+    an object (the trace raises otherwise). {hits, objects_seen, objects, first_s (the first trace,
+    with its kernels' compilation), again_s (the second)}."""
+    import time
+
     from rrf.scene.camera import make_camera
     from rrf.scene.gbuffer import trace_gbuffer
     from rrf.scene.load import load_scene
 
     scene = load_scene("xml", path)
     d = scene.defaults
-    g = trace_gbuffer(scene, make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, size, size)).gbuffer
+    cam = make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, size, size)
+    seconds = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        g = trace_gbuffer(scene, cam).gbuffer
+        seconds.append(time.perf_counter() - t0)
     oid = np.asarray(g.object_id)
     return {"hits": int((oid >= 0).sum()), "objects_seen": int(len(np.unique(oid[oid >= 0]))),
-            "objects": len(scene.object_ids)}
+            "objects": len(scene.object_ids), "first_s": seconds[0], "again_s": seconds[1]}
 
 
 def measure(folder, counts, repeats: int, gbuffer_size: int, log=print) -> list[dict]:
@@ -256,10 +264,12 @@ def report_markdown(res: dict) -> str:
         sec = r["seconds"]
         rows.append([r["shapes"], r["objects"], *[f"{sec[s]['median']:.3f}" for s in STAGES[:-1]],
                      f"{sec['total']['median']:.3f} ({sec['total']['min']:.3f}-{sec['total']['max']:.3f})",
-                     f"{r['gbuffer']['hits']} / {r['gbuffer']['objects_seen']}"])
+                     f"{r['gbuffer']['hits']} / {r['gbuffer']['objects_seen']}",
+                     f"{r['gbuffer']['first_s']:.2f} / {r['gbuffer']['again_s']:.3f}"])
     expo = ["exponent p (s ~ N^p)", "", *["-" if f["exponent"] is None else f"{f['exponent']:.2f}"
-                                         for f in (res["fits"][s] for s in STAGES)], ""]
-    head = ["shapes", "objects", *STAGES[:-1], "total (min-max)", "G-buffer hits / objects seen"]
+                                         for f in (res["fits"][s] for s in STAGES)], "", ""]
+    head = ["shapes", "objects", *STAGES[:-1], "total (min-max)", "G-buffer hits / objects seen",
+            "G-buffer s (first / again)"]
     m = res["machine"]
     return "\n".join([
         "# Loading a big XML scene", "",

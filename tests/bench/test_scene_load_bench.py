@@ -65,7 +65,7 @@ def test_a_debug_run_writes_results_report_and_figure(tmp_path):
     assert [r["shapes"] for r in res["rows"]] == [4, 30] and res["repeats"] == 2
     for r in res["rows"]:
         assert r["objects"] == SL.expected_object_count(r["shapes"]) == r["gbuffer"]["objects"]
-        assert r["gbuffer"]["hits"] > 0 and r["gbuffer"]["objects_seen"] > 1
+        assert r["gbuffer"]["hits"] > 0 and r["gbuffer"]["objects_seen"] > 1 and r["gbuffer"]["again_s"] > 0
         for s in SL.STAGES:
             assert 0 <= r["seconds"][s]["min"] <= r["seconds"][s]["median"] <= r["seconds"][s]["max"]
             assert r["seconds"][s]["n"] == 2
