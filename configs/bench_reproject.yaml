@@ -1,5 +1,5 @@
 # python -m experiments.bench_reproject [bench.ns=[2,4] bench.run_speeds=[moderate] bench.scenarios=[camera] ...]
-# Reprojection against frames rendered at t + alpha (schema: experiments/config.py BenchReprojectConfig).
+# Reprojection against frames rendered at t + alpha (schema: experiments/bench_schemas.py BenchReprojectConfig).
 defaults:
   - bench_reproject_schema
   - scene: cornell_box

@@ -1,5 +1,5 @@
 # python -m experiments.bench_rrf [preset=debug] [bench.scenes=[cornell_box]] [bench.*=..]
-# Schema: experiments/config.py BenchRrfConfig (the sections it reads, spp, resume and bench.*).
+# Schema: experiments/bench_schemas.py BenchRrfConfig (the sections it reads, spp, resume and bench.*).
 # _self_ comes before the preset so preset=debug also shrinks the sizes set here; preset_bench_rrf/<preset>
 # shrinks the bench section with it. bench.budget_sections.debug: the debug preset as Hydra composes it
 # (the training budget "debug" is its data, model, partition and train sections).

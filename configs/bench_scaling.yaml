@@ -1,5 +1,5 @@
 # python -m experiments.bench_scaling [preset=debug] [scene=..] [scaling.resolutions=[64,128] ...]
-# Schema: experiments/config.py BenchScalingConfig; preset_bench_scaling/<preset> shrinks scaling.* with the preset.
+# Schema: experiments/bench_schemas.py BenchScalingConfig; preset_bench_scaling/<preset> shrinks scaling.* with the preset.
 # render.repeats timed runs per point after a warm-up (the debug preset: 2).
 defaults:
   - bench_scaling_schema

@@ -1,5 +1,5 @@
 # python -m experiments.bench_scene_load [preset=debug] [scene_load.counts=[100,1000] ...]
-# Schema: experiments/config.py BenchSceneLoadConfig; preset_bench_scene_load/<preset> shrinks scene_load.*.
+# Schema: experiments/bench_schemas.py BenchSceneLoadConfig; preset_bench_scene_load/<preset> shrinks scene_load.*.
 defaults:
   - bench_scene_load_schema
   - _self_

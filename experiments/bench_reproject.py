@@ -12,8 +12,9 @@ from __future__ import annotations
 import hydra
 
 from experiments.common import entry, one_line_errors
-from experiments.config import BFrameMethod, CAMERA_OFFSET, Scenario  # noqa: F401  (schema: experiments.config)
-from experiments.config import BenchReprojectConfig as BenchConfig, ReprojectBenchSection as BenchSection  # noqa: F401
+from experiments import config as _schema  # noqa: F401  (registers the structured configs)
+from experiments.bench_schemas import BFrameMethod, CAMERA_OFFSET, Scenario  # noqa: F401  (the schema)
+from experiments.bench_schemas import BenchReprojectConfig as BenchConfig, ReprojectBenchSection as BenchSection  # noqa: F401
 
 
 def run_bench(cfg, out_dir=None, log=print) -> dict:

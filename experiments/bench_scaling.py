@@ -10,7 +10,8 @@ from __future__ import annotations
 import hydra
 
 from experiments.common import entry, one_line_errors
-from experiments.config import ScalingCost, ScalingSection  # noqa: F401  (schema, registered there)
+from experiments import config as _schema  # noqa: F401  (registers the structured configs)
+from experiments.bench_schemas import ScalingCost, ScalingSection  # noqa: F401  (the schema)
 
 
 def run_scaling(cfg, run_dir: str) -> dict:

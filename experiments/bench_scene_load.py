@@ -10,7 +10,7 @@ from __future__ import annotations
 import hydra
 
 from experiments.common import entry, one_line_errors
-from experiments.config import BenchSceneLoadConfig  # noqa: F401  (schema, registered there)
+from experiments import config as _schema  # noqa: F401  (registers the structured configs)
 
 
 @hydra.main(config_path="../configs", config_name="bench_scene_load", version_base=None)

@@ -174,7 +174,7 @@ def test_xml_scene_entries_and_their_one_line_errors(tmp_path):
         scene_entries(SimpleNamespace(scenes=["nope"], get=lambda k, d=None: d))
     from omegaconf import OmegaConf
 
-    from experiments.config import BenchRrfConfig
+    from experiments.bench_schemas import BenchRrfConfig
 
     c = budget_config(OmegaConf.structured(BenchRrfConfig), "xml", "default", e)
     assert c.scene.path == str(room) and c.scene.camera_box == e["camera_box"] and c.scene.name == "xml"

@@ -227,7 +227,7 @@ def test_every_key_of_every_schema_has_a_description():
 
 def test_the_reprojection_keys_are_described_by_their_one_definition():
     """The reproject section's descriptions are the first clauses of SearchFields' docstring entries."""
-    from experiments.config import ReprojectConfig
+    from experiments.schema_sections import ReprojectConfig
 
     helps = {f.name: f.metadata["help"] for f in dataclasses.fields(ReprojectConfig)}
     assert helps["eps1"] == "screen residual tolerance in pixels"

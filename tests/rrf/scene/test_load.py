@@ -200,7 +200,7 @@ def test_xml_boxes_from_the_sidecar(mi, data_dir, tmp_path):
     from omegaconf import OmegaConf
 
     from rrf.realtime.from_config import complete_scene_section
-    from experiments.config import SceneConfig
+    from experiments.schema_sections import SceneConfig
 
     xml = tmp_path / "room.xml"
     shutil.copy(data_dir / "two_boxes.xml", xml)
