@@ -96,42 +96,49 @@ def child_boxes(tree: KDTree, leaf_id: int):
 
 
 def split_leaves(tree: KDTree, leaf_ids) -> tuple[KDTree, np.ndarray]:
-    """Split the given leaves at their midpoints.
+    """Split the given leaves at their midpoints (:func:`split_plane`), all at once (array ops).
 
     Returns (new tree, origin) with origin[l_new] = the old leaf whose box contains leaf l_new.
-    Leaf l keeps id l (as its left child); right children get ids L, L+1, ... in the given order.
+    Leaf l keeps id l (as its left child); right children get ids L, L+1, ... in the given order;
+    the j-th split leaf's children are nodes M + 2j (left) and M + 2j + 1 (right).
     """
-    leaf_ids = [int(l) for l in leaf_ids]
-    if len(set(leaf_ids)) != len(leaf_ids):
+    ids = np.asarray([int(l) for l in leaf_ids], np.int64)
+    if len(np.unique(ids)) != len(ids):
         raise ValueError("split_leaves: duplicate leaf ids")
-    f = {k: np.asarray(getattr(tree, k)).copy() for k in
-         ("lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth", "leaf_node")}
-    L = tree.num_leaves
-    origin = list(range(L))
-    for l in leaf_ids:
-        if not 0 <= l < L:
-            raise ValueError(f"split_leaves: leaf id {l} out of range [0, {L})")
-        n = int(f["leaf_node"][l])
-        (lo_l, hi_l), (lo_r, hi_r) = child_boxes(tree, l)
-        ax, s = split_plane(f["lo"][n], f["hi"][n])
-        m = f["axis"].shape[0]
-        new_r = len(origin)
-        d = f["node_depth"][n] + 1
-        f["lo"] = np.concatenate([f["lo"], lo_l[None], lo_r[None]])
-        f["hi"] = np.concatenate([f["hi"], hi_l[None], hi_r[None]])
-        f["axis"] = np.concatenate([f["axis"], [-1, -1]]).astype(np.int32)
-        f["split"] = np.concatenate([f["split"], [0, 0]]).astype(np.float32)
-        f["left"] = np.concatenate([f["left"], [-1, -1]]).astype(np.int32)
-        f["right"] = np.concatenate([f["right"], [-1, -1]]).astype(np.int32)
-        f["leaf"] = np.concatenate([f["leaf"], [l, new_r]]).astype(np.int32)
-        f["node_depth"] = np.concatenate([f["node_depth"], [d, d]]).astype(np.int32)
-        f["axis"][n], f["split"][n] = ax, s
-        f["left"][n], f["right"][n], f["leaf"][n] = m, m + 1, -1
-        f["leaf_node"][l] = m
-        f["leaf_node"] = np.concatenate([f["leaf_node"], [m + 1]]).astype(np.int32)
-        origin.append(l)
-    depth = int(f["node_depth"][f["leaf_node"]].max())
-    return KDTree(**f, depth=depth), np.asarray(origin, np.int32)
+    L, M, k = tree.num_leaves, tree.num_nodes, len(ids)
+    bad = ids[(ids < 0) | (ids >= L)]
+    if len(bad):
+        raise ValueError(f"split_leaves: leaf id {int(bad[0])} out of range [0, {L})")
+    f = {n: np.asarray(getattr(tree, n)) for n in ("lo", "hi", "axis", "split", "left", "right", "leaf", "node_depth",
+                                                   "leaf_node")}
+    n = f["leaf_node"][ids].astype(np.int64)
+    lo, hi = f["lo"][n].astype(np.float32), f["hi"][n].astype(np.float32)
+    ax = np.argmax(hi - lo, axis=1)
+    r = np.arange(k)
+    s = (lo[r, ax] + (hi[r, ax] - lo[r, ax]) * np.float32(0.5)).astype(np.float32)
+    hl, lr = hi.copy(), lo.copy()
+    hl[r, ax] = s
+    lr[r, ax] = s
+    left, right = M + 2 * r, M + 2 * r + 1
+    new_r = L + r
+    inter = lambda a, b: np.stack([a, b], axis=1).reshape((2 * k,) + np.shape(a)[1:])  # noqa: E731
+    d = f["node_depth"][n] + 1
+    out = {
+        "lo": np.concatenate([f["lo"], inter(lo, lr)]), "hi": np.concatenate([f["hi"], inter(hl, hi)]),
+        "axis": np.concatenate([f["axis"], np.full(2 * k, -1, np.int32)]),
+        "split": np.concatenate([f["split"], np.zeros(2 * k, np.float32)]),
+        "left": np.concatenate([f["left"], np.full(2 * k, -1, np.int32)]),
+        "right": np.concatenate([f["right"], np.full(2 * k, -1, np.int32)]),
+        "leaf": np.concatenate([f["leaf"], inter(ids, new_r).astype(np.int32)]),
+        "node_depth": np.concatenate([f["node_depth"], inter(d, d).astype(np.int32)]),
+        "leaf_node": np.concatenate([f["leaf_node"], right.astype(np.int32)]),
+    }
+    out["axis"][n], out["split"][n] = ax, s
+    out["left"][n], out["right"][n], out["leaf"][n] = left, right, -1
+    out["leaf_node"][ids] = left
+    out = {key: v.astype(np.asarray(f[key]).dtype) for key, v in out.items()}
+    depth = int(out["node_depth"][out["leaf_node"]].max())
+    return KDTree(**out, depth=depth), np.concatenate([np.arange(L), ids]).astype(np.int32)
 
 
 def uniform_tree(lo, hi, depth: int) -> KDTree:

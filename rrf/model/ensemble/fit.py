@@ -31,7 +31,8 @@ import numpy as np
 
 from report.progress import progress as progress_bar
 from rrf.model import features, mlp, normalize, partition, sharding, train
-from rrf.model.ensemble.grouped import predict_grouped
+from rrf.model.ensemble import leaf_cap, leaf_samples
+from rrf.model.ensemble.leaf_errors import leaf_errors
 from rrf.model.ensemble.model import RRFModel
 
 
@@ -71,7 +72,10 @@ class FitConfig:
         in :func:`fit_rrf`; a factor below 1 stops only leaves that beat the noise by chance.
       min_samples: training samples each child's expanded box must hold for a split (None: the
         network's parameter count).
-      max_depth, max_leaves: limits of the kd-tree.
+      max_depth, max_leaves: limits of the kd-tree; None: derived from the data and the machine
+        (rrf.model.ensemble.leaf_cap: a memory cap on the leaves, a depth no budgeted tree reaches).
+      time_budget_s: no round starts that the fit's measured time per leaf-round projects past this
+        many seconds of fitting (the leaves left stop with reason ``time_budget``); None: no limit.
       overlap: a leaf trains on its box grown by this fraction of its extent on each side.
       bounds: root box ((x0, y0, z0), (x1, y1, z1)), world units; None: the bounding box of the
         training positions.
@@ -96,8 +100,9 @@ class FitConfig:
     error_threshold: float = 0.05
     noise_factor: float = 0.0
     min_samples: int | None = None
-    max_depth: int = 10
-    max_leaves: int = 256
+    max_depth: int | None = 10
+    max_leaves: int | None = 256
+    time_budget_s: float | None = None
     overlap: float = 0.1
     max_samples_per_leaf: int | None = 8192
     lm_iterations: int = 100
@@ -137,11 +142,24 @@ class FitConfig:
 
     def fit_key(self) -> dict:
         """The fields that decide the fitted model (all but ``devices``), for cache and resume keys;
-        ``relative_floor`` and ``relative_channels`` only when set (keys of fits made before they
+        ``relative_floor``, ``relative_channels`` and ``time_budget_s`` only when set (keys of fits made before they
         existed stay valid)."""
-        unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels}
+        unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels,
+                 "time_budget_s": self.time_budget_s is None}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                 if f.name != "devices" and not unset.get(f.name, False)}
+
+
+@jax.jit
+def _apply_many(params, X):
+    """Stacked networks (L, ...) on their own inputs X (L, C, D): (L, C, 3)."""
+    return jax.vmap(mlp.apply)(params, X)
+
+
+@partial(jax.jit, static_argnames=("in_dim", "hidden"))
+def _init_many(key, nodes, in_dim: int, hidden: tuple):
+    """Fresh networks of the kd-tree nodes ``nodes`` (k,), each from fold_in(key, node)."""
+    return jax.vmap(lambda n: mlp.init(jax.random.fold_in(key, n), in_dim, hidden))(nodes)
 
 
 def _take(params, i):
@@ -179,6 +197,11 @@ class _AdaptiveFit:
         self.out_floor = 1e-3 * float(np.std(Y)) + 1e-12
         self.D = X.shape[1]
         self.min_samples = mlp.num_params(self.D, hidden) if cfg.min_samples is None else cfg.min_samples
+        C = train.round_up(min(len(X), cfg.max_samples_per_leaf or len(X)))
+        self.limits = leaf_cap.leaf_limits(cfg, self.D, hidden, len(X), C, (1 + 2 * cfg.overlap) ** 3)
+        self.max_leaves = self.limits["max_leaves"]["value"]
+        self.max_depth = self.limits["max_depth"]["value"]
+        self.t_start = time.perf_counter()
         root_key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), size_idx)
         self.k_init, self.k_batch = jax.random.fold_in(root_key, 0), jax.random.fold_in(root_key, 1)
         if init_model is not None:
@@ -186,28 +209,30 @@ class _AdaptiveFit:
             self.params = [_take(m.params, i) for i in range(m.num_leaves)]
             self.norms = [(m.in_center[i], m.in_scale[i], m.out_mean[i], m.out_scale[i]) for i in range(m.num_leaves)]
             self.to_train, self.parent = [], {}
+            self.member_sets = leaf_samples.tree_members(self.tree, self.pos, cfg.overlap, self.pad)
         else:
             self.params, self.norms = [None], [None]
             self.to_train, self.parent = [0], {0: None}
+            self.member_sets = [leaf_samples.members_within(self.pos, np.arange(len(X)), rlo, rhi, cfg.overlap,
+                                                            self.pad)]
         self.final = np.zeros(len(self.params), bool)
         self.limit = [""] * len(self.params)  # the tree limit that made a failing leaf final, per leaf
-        self.cached: dict[int, np.ndarray] = {}  # training-sample indices of new children
+        self.child_sets: dict[int, np.ndarray] = {}  # training-sample indices of the children of a split
         self.train_loss = np.full(len(self.params), np.nan)
         self.rounds: list[dict] = []
         self.timings = {"train_s": 0.0, "eval_s": 0.0, "data_s": 0.0}
         self.round, self.reverted = 0, 0
 
-    def members(self, lo, hi) -> np.ndarray:
-        """Training-sample indices inside the box [lo, hi] expanded by the overlap."""
-        elo, ehi = partition.expand_boxes(lo, hi, self.cfg.overlap, self.pad)
-        return np.flatnonzero(partition.in_box(self.pos, elo, ehi))
+    def members(self, l: int, lo, hi) -> np.ndarray:
+        """Training-sample indices inside the box [lo, hi] (inside leaf l's) expanded by the overlap."""
+        return leaf_samples.members_within(self.pos, self.member_sets[l], lo, hi, self.cfg.overlap, self.pad)
 
     def assemble(self, params=None) -> RRFModel:
         return _assemble(self.tree, self.params if params is None else params, self.norms, self.attributes,
                          self.hidden, self.cfg.clip, self.cfg.overlap)
 
     def leaf_errors(self, model) -> dict:
-        return _leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv)
+        return leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv)
 
     def within_noise(self, ev: dict) -> np.ndarray:
         """(L,) bool: the leaf's error is within noise_factor of its noise floor (never with the rule off)."""
@@ -221,12 +246,10 @@ class _AdaptiveFit:
 
     # ---- round step 1
     def _leaf_problem(self, l: int, llo, lhi):
-        """Normalised training data, norms and initial network of leaf l."""
+        """Normalised training data, norms and warm start (None: a fresh network) of leaf l."""
         cfg, X, Y = self.cfg, self.X, self.Y
         node = int(self.tree.leaf_node[l])
-        idx = self.cached.pop(l, None)
-        if idx is None:
-            idx = self.members(llo[l], lhi[l])
+        idx = self.member_sets[l]
         if cfg.max_samples_per_leaf and len(idx) > cfg.max_samples_per_leaf:
             rng = np.random.default_rng([cfg.seed, self.size_idx, node])
             idx = np.sort(rng.choice(idx, cfg.max_samples_per_leaf, replace=False))
@@ -236,21 +259,31 @@ class _AdaptiveFit:
         x = np.clip((X[idx] - c) * s, -cfg.clip, cfg.clip).astype(np.float32)
         y = ((Y[idx] - om) / os).astype(np.float32)
         pl = self.parent.get(l)
+        init = None
         if cfg.warm_start and pl is not None:
             pc, ps, pm, pos_ = pl[1]
             init = mlp.reparametrize(pl[0], ps / s, (c - pc) * ps, pos_ / os, (pm - om) / os)
-        else:
-            init = mlp.init(jax.random.fold_in(self.k_init, node), self.D, self.hidden)
-        w = None
-        if cfg.relative_floor > 0 and cfg.warm_start and pl is not None:
-            start = np.maximum(np.asarray(mlp.apply(init, x), np.float64) * os + om, 0.0)  # (n, 3)
+        return x, y, (c, s, om, os), init
+
+    def _relative_weights(self, p0, data: train.LeafData, warm: list[int], norms: list) -> np.ndarray:
+        """The relative loss's weights (FitConfig.relative_floor) of the warm-started leaves ``warm``
+        (rows of ``data``), from their start networks' predictions, all leaves in one vmapped call."""
+        cfg = self.cfg
+        start_all = np.asarray(_apply_many(p0, data.X), np.float64)  # (Lt, C, 3) normalised units
+        W = np.array(data.W)
+        if cfg.relative_channels:
+            W = np.repeat(W[:, :, None], 3, axis=2)
+        for j in warm:
+            n = int(data.count[j])
+            _, _, om, os = norms[j]
+            start = np.maximum(start_all[j, :n] * os + om, 0.0)
             lum = start.mean(-1)
             s_ = lum
             if cfg.relative_channels:  # a channel counts as at least RELATIVE_CHANNEL_MIN of the luminance
                 s_ = np.maximum(start, RELATIVE_CHANNEL_MIN * lum[:, None])
             w = 1.0 / (s_ ** 2 + (cfg.relative_floor * np.maximum(s_.mean(0), 1e-12)) ** 2)
-            w = (w / w.mean()).astype(np.float32)
-        return x, y, (c, s, om, os), init, w
+            W[j, :n] = (w / w.mean()).astype(np.float32)
+        return W
 
     def train_new_leaves(self) -> tuple[float, int, list]:
         """Train the leaves of ``to_train`` together (vmapped or sharded); returns (train seconds,
@@ -260,17 +293,21 @@ class _AdaptiveFit:
             return 0.0, 0, []
         t0 = time.perf_counter()
         llo, lhi = self.tree.leaf_boxes()
-        Xs, Ys, Ws, new_norms, inits = [], [], [], [], []
-        for l in to_train:
-            x, y, norm, init, w = self._leaf_problem(l, llo, lhi)
-            Xs.append(x)
-            Ys.append(y)
-            Ws.append(np.ones(len(x), np.float32) if w is None else w)
-            new_norms.append(norm)
-            inits.append(init)
+        problems = [self._leaf_problem(l, llo, lhi) for l in to_train]
+        fresh = [j for j, p in enumerate(problems) if p[3] is None]
+        if fresh:  # fresh networks of every leaf without a warm start, in one call
+            nodes = jnp.asarray([int(self.tree.leaf_node[to_train[j]]) for j in fresh])
+            stacked = jax.tree_util.tree_map(np.asarray, _init_many(self.k_init, nodes, self.D, self.hidden))
+            for i, j in enumerate(fresh):
+                problems[j] = problems[j][:3] + (_take(stacked, i),)
+        new_norms = [p[2] for p in problems]
+        inits = [p[3] for p in problems]
         Lt = train.round_up(len(to_train), minimum=1)
-        data = train.pad_leaves(Xs, Ys, num_leaves=Lt, Ws=Ws)
+        data = train.pad_leaves([p[0] for p in problems], [p[1] for p in problems], num_leaves=Lt)
         p0 = jax.tree_util.tree_map(jnp.asarray, _stack(inits + [inits[0]] * (Lt - len(to_train))))
+        warm = [j for j in range(len(to_train)) if j not in set(fresh)]
+        if cfg.relative_floor > 0 and cfg.warm_start and warm:
+            data = data._replace(W=self._relative_weights(p0, data, warm, new_norms))
         t1 = time.perf_counter()
         self.timings["data_s"] += t1 - t0
         devices = cfg.devices
@@ -332,32 +369,49 @@ class _AdaptiveFit:
     # ---- round step 3
     def choose_splits(self, ev: dict) -> list[int]:
         """Failing leaves (above the threshold and not within the noise) to split, worst first; a
-        failing leaf at max_depth, beyond max_leaves or with a child holding fewer than min_samples
-        training samples becomes final. The children's sample indices are cached for the next round."""
-        cfg, tree = self.cfg, self.tree
+        failing leaf at max_depth, beyond max_leaves, with a child holding fewer than min_samples
+        training samples, or beyond what the time budget admits becomes final. The children's
+        sample indices are kept for the next round."""
+        tree = self.tree
         L = tree.num_leaves
         err = ev["err"]
         failing = ~self.meets_target(ev) & ~self.final
         depths = tree.leaf_depths()
         split_ids = []
+        self.child_sets = {}
+        admitted = self.time_admitted(2 * int(failing.sum())) // 2
         for l in np.argsort(-np.where(failing, err, -np.inf), kind="stable"):
             l = int(l)
             if not failing[l]:
                 break
-            if depths[l] >= cfg.max_depth or L + len(split_ids) >= cfg.max_leaves:
+            if depths[l] >= self.max_depth or L + len(split_ids) >= self.max_leaves:
                 self.final[l] = True
-                self.limit[l] = "max_depth" if depths[l] >= cfg.max_depth else "max_leaves"
+                self.limit[l] = "max_depth" if depths[l] >= self.max_depth else "max_leaves"
+                continue
+            if len(split_ids) >= admitted:
+                self.final[l] = True
+                self.limit[l] = "time_budget"
                 continue
             (a_lo, a_hi), (b_lo, b_hi) = partition.child_boxes(tree, l)
-            ia, ib = self.members(a_lo, a_hi), self.members(b_lo, b_hi)
+            ia, ib = self.members(l, a_lo, a_hi), self.members(l, b_lo, b_hi)
             if len(ia) < self.min_samples or len(ib) < self.min_samples:
                 self.final[l] = True
                 self.limit[l] = "min_samples"
                 continue
             split_ids.append(l)
-            self.cached[l] = ia
-            self.cached[L + len(split_ids) - 1] = ib
+            self.child_sets[l] = ia
+            self.child_sets[L + len(split_ids) - 1] = ib
         return split_ids
+
+    def per_leaf_round_s(self) -> float:
+        """The fit's measured seconds per leaf trained in a round (median over the finished rounds)."""
+        per = [r["round_s"] / r["trained"] for r in self.rounds if r.get("round_s") and r["trained"]]
+        return float(np.median(per)) if per else 0.0
+
+    def time_admitted(self, trainings: int) -> int:
+        """How many of ``trainings`` leaf trainings the time budget still admits."""
+        return leaf_cap.time_admits(self.cfg.time_budget_s, time.perf_counter() - self.t_start,
+                                    self.per_leaf_round_s(), trainings)
 
     def split(self, split_ids: list[int]) -> None:
         """Split the leaves; both children of each start from the parent (trained next round)."""
@@ -368,6 +422,10 @@ class _AdaptiveFit:
             parent[j] = parent[int(origin[j])]
             self.params.append(self.params[int(origin[j])])
             self.norms.append(self.norms[int(origin[j])])
+            self.member_sets.append(self.child_sets[j])
+        for l in split_ids:
+            self.member_sets[l] = self.child_sets[l]
+        self.child_sets = {}
         self.parent = parent if self.cfg.warm_start else {k: None for k in parent}
         n_new = self.tree.num_leaves - L
         self.final = np.concatenate([self.final, np.zeros(n_new, bool)])
@@ -380,11 +438,23 @@ class _AdaptiveFit:
         """Why each leaf of the final tree stopped splitting: ``error_threshold`` (met it), ``noise``
         (within noise_factor of its noise floor), or the tree limit that stopped a leaf still above
         both: ``max_depth``, ``max_leaves``, ``min_samples`` (a child's expanded box held fewer
-        training samples); ``unsplit`` for a failing leaf no limit stopped (not expected of a finished
+        training samples), ``time_budget``; ``unsplit`` for a failing leaf no limit stopped (not expected of a finished
         fit)."""
         met, noisy = ev["err"] <= self.cfg.error_threshold, self.within_noise(ev)
         return ["error_threshold" if met[l] else "noise" if noisy[l] else (self.limit[l] or "unsplit")
                 for l in range(len(self.limit))]
+
+    def limits_record(self, reasons: list[str]) -> dict:
+        """The fit's limits with the measured time per leaf-round and why it stopped (leaf_cap.record)."""
+        return leaf_cap.record(self.limits, reasons, STOP_REASONS[2:], self.per_leaf_round_s(),
+                               time.perf_counter() - self.t_start)
+
+    def starving(self, reasons: list[str]) -> dict:
+        """Leaves above the error target that could not split because a child would hold fewer than
+        ``min_samples`` training samples: more views there would let them split."""
+        ids = [l for l, r in enumerate(reasons) if r == "min_samples"]
+        return {"count": len(ids), "min_samples": int(self.min_samples), "leaf_ids": ids,
+                "train_samples": [int(len(self.member_sets[l])) for l in ids]}
 
     def report(self, model: RRFModel, ev: dict) -> dict:
         err = ev["err"]
@@ -395,7 +465,8 @@ class _AdaptiveFit:
             "passed": bool(np.all(self.meets_target(ev))), "val_rel_l2": ev["val_rel_l2"],
             "val_rel_mse": ev["val_rel_mse"], "train_rel_l2": ev["train_rel_l2"],
             "noise_factor": self.cfg.noise_factor, "leaves_within_noise": int(np.sum(self.within_noise(ev))),
-            "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r != "unsplit"},
+            "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r not in OPTIONAL_REASONS},
+            "limits": self.limits_record(reasons), "starving": self.starving(reasons),
             "leaf": {"err": err, "noise_floor": ev["floor"], "within_noise": self.within_noise(ev),
                      "train_loss": self.train_loss, "depth": self.tree.leaf_depths(), "stopped_by": reasons,
                      **{f"val_{k}": v for k, v in ev["val"].items()},
@@ -404,28 +475,40 @@ class _AdaptiveFit:
         }
 
 
-# why a leaf of a finished fit stopped splitting (_AdaptiveFit.stop_reasons), in report order
-STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "unsplit")
+# why a leaf of a finished fit stopped splitting (_AdaptiveFit.stop_reasons), in report order; the
+# optional ones are counted in leaves_stopped_by only where a leaf stopped so
+STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "time_budget", "unsplit")
+OPTIONAL_REASONS = ("time_budget", "unsplit")
 
 
 def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, init_model, on_round,
               progress: bool, Vv=None):
-    """Adaptive fit of one network size: rounds of train, measure, split until nothing splits."""
+    """Adaptive fit of one network size: rounds of train, measure, split until nothing splits. Each
+    round's record gets its wall time ``round_s`` and its parts (``prepare_s``: the leaves' data,
+    ``train_s``, ``eval_s``: errors of every leaf, ``split_s``: the choice of splits and the split)."""
     fit = _AdaptiveFit(X, Y, Xv, Yv, attributes, hidden, size_idx, cfg, init_model, Vv)
-    bar = progress_bar(cfg.max_leaves, f"rrf {hidden}", "leaf", progress)
+    bar = progress_bar(fit.max_leaves, f"rrf {hidden}", "leaf", progress)
     while True:
+        t0, d0 = time.perf_counter(), fit.timings["data_s"]
         train_s, n_samples, inits = fit.train_new_leaves()
+        t1 = time.perf_counter()
         model, ev = fit.measure(inits)
         rec = fit.record(ev, train_s, n_samples)
-        bar.update_to(min(rec["num_leaves"], cfg.max_leaves), round=rec["round"], trained=rec["trained"],
+        rec.update(prepare_s=fit.timings["data_s"] - d0, eval_s=time.perf_counter() - t1)
+        bar.update_to(min(rec["num_leaves"], fit.max_leaves), round=rec["round"], trained=rec["trained"],
                       failing=rec["failing"], max_err=f"{rec['max_err']:.3f}", val=f"{ev['val_rel_l2']:.3f}",
                       ksamp_s=f"{rec['samples_per_s'] / 1e3:.1f}")
         if on_round is not None:
             on_round(model, {"round": rec["round"], "hidden": hidden, "rounds": list(fit.rounds)})
+        t2 = time.perf_counter()
+        rec["round_s"] = t2 - t0  # the projection of the time budget uses the rounds so far
         split_ids = fit.choose_splits(ev)
+        if split_ids:
+            fit.split(split_ids)
+        rec["split_s"] = time.perf_counter() - t2
+        rec["round_s"] = time.perf_counter() - t0
         if not split_ids:
             break
-        fit.split(split_ids)
     bar.close()
     return model, fit.report(model, ev)
 
@@ -434,29 +517,6 @@ def _assemble(tree, params, norms, attributes, hidden, clip, overlap: float = 0.
     c, s, om, os = (np.stack([n[i] for n in norms]).astype(np.float32) for i in range(4))
     return RRFModel(tree, _stack(params), c, s, om, os, tuple(attributes), tuple(hidden), float(clip),
                     float(overlap))
-
-
-def _leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None):
-    L = model.num_leaves
-    pt = np.asarray(predict_grouped(model, X))
-    lt = np.asarray(partition.lookup(model.tree, X[:, :3]))
-    tr = train.per_leaf_errors(pt, Y, lt, L)
-    if Xv is not None and len(Xv):
-        pv = np.asarray(predict_grouped(model, Xv))
-        lv = np.asarray(partition.lookup(model.tree, Xv[:, :3]))
-        va = train.per_leaf_errors(pv, Yv, lv, L)
-        val_rel_l2, val_rel_mse = train.rel_l2(pv, Yv), train.rel_mse(pv, Yv)
-        floor = train.per_leaf_noise_floor(Vv, Yv, lv, L) if Vv is not None else np.full(L, np.nan)
-    else:
-        va = {k: np.full(L, np.nan) for k in tr}
-        va["count"] = np.zeros(L, np.int64)
-        val_rel_l2 = val_rel_mse = float("nan")
-        floor = np.full(L, np.nan)
-    on_val = va["count"] >= min_val_samples
-    err = np.where(on_val, va["rel_l2"], tr["rel_l2"])
-    err = np.where(np.isnan(err), 0.0, err)
-    return {"err": err, "floor": np.where(on_val, floor, np.nan), "val": va, "train": tr,
-            "val_rel_l2": val_rel_l2, "val_rel_mse": val_rel_mse, "train_rel_l2": train.rel_l2(pt, Y)}
 
 
 def fit_rrf(X_train, Y_train, X_val, Y_val, attributes, config: FitConfig | None = None, *,

@@ -302,8 +302,13 @@ def test_relative_floor_weights_come_from_the_start_network(monkeypatch, channel
     Xv, Yv = _wide_range_data(400, 1)
     att = (("position", 3), ("normal", 3))
     seen, rounds = [], {}
-    real = train.pad_leaves
-    monkeypatch.setattr(train, "pad_leaves", lambda Xs, Ys, **kw: seen.append(kw["Ws"]) or real(Xs, Ys, **kw))
+    real = train.adam_train
+
+    def spy(state, data, keys, **kw):  # each trained leaf's weights over its real samples
+        seen.append([np.asarray(data.W[j, :n]) for j, n in enumerate(np.asarray(data.count)) if n])
+        return real(state, data, keys, **kw)
+
+    monkeypatch.setattr(train, "adam_train", spy)
     ensemble.fit_rrf(X, Y, Xv, Yv, att, relative_floor=0.3, relative_channels=channels,
                      on_round=lambda m, i: rounds.setdefault(i["round"], m), **REL_KW)
     assert len(seen) == 2 and np.all(seen[0][0] == 1.0)
