@@ -148,8 +148,11 @@ class PartitionConfig:
     # larger factors stop earlier, with fewer leaves and a larger test error (docs/results).
     noise_factor: float = key(1.1, "also stop a leaf within this factor of its Monte Carlo noise floor; 0: off")
     min_samples: int = key(256, "fewest training samples a leaf needs to split")
-    max_depth: int = key(6, "deepest kd-tree level")
-    max_leaves: int = key(64, "most leaves")
+    # Left null, the error and the noise end the fit; the caps are safety limits derived from the data and
+    # the machine (rrf.model.ensemble.leaf_cap) and stated in metrics.json fit_report.limits.
+    max_depth: Optional[int] = key(None, "deepest kd-tree level; null: a safety bound no budgeted tree reaches")
+    max_leaves: Optional[int] = key(None, "most leaves; null: what half the available memory holds")
+    time_budget_s: Optional[float] = key(3600.0, "no partition round starts that the measured time per leaf projects past this many fit seconds; null: no limit")
     overlap: float = key(0.1, "a leaf's training box grows by this fraction of its extent per side")
 
 

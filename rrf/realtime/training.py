@@ -18,7 +18,7 @@ import numpy as np
 from frames.metrics import relmse
 from frames.atomic import write_json_atomic
 
-from rrf.model import checkpoint, ensemble, features
+from rrf.model import checkpoint, ensemble, features, partition
 from rrf.scene.training_data import Dataset, coverage, generate_split, noise_variance, spec_from_config, spec_views
 from rrf.scene.load import LoadedScene
 
@@ -65,8 +65,9 @@ def fit_options(cfg) -> ensemble.FitConfig:
         error_threshold=float(cfg.partition.error_threshold),
         noise_factor=float(cfg.partition.noise_factor),
         min_samples=int(cfg.partition.min_samples),
-        max_depth=int(cfg.partition.max_depth),
-        max_leaves=int(cfg.partition.max_leaves),
+        max_depth=_optional_int(cfg.partition, "max_depth", 0),
+        max_leaves=_optional_int(cfg.partition, "max_leaves", 1),
+        time_budget_s=_time_budget(cfg.partition),
         overlap=float(cfg.partition.overlap),
         max_samples_per_leaf=int(cfg.train.max_samples_per_leaf),
         lm_iterations=int(cfg.train.iterations),
@@ -77,6 +78,26 @@ def fit_options(cfg) -> ensemble.FitConfig:
         seed=int(cfg.seed),
         devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
     )
+
+
+def _optional_int(section, name: str, least: int):
+    """An explicit limit of the section (an int >= ``least``), or None (derived by the fit)."""
+    v = section.get(name)
+    if v is None:
+        return None
+    if int(v) != v or int(v) < least:
+        raise ValueError(f"partition.{name} must be an integer >= {least} or null (derived), got {v}")
+    return int(v)
+
+
+def _time_budget(section):
+    """partition.time_budget_s as seconds > 0, or None (no time limit)."""
+    v = section.get("time_budget_s")
+    if v is None:
+        return None
+    if not 0.0 < float(v) < float("inf"):
+        raise ValueError(f"partition.time_budget_s must be > 0 seconds or null (no limit), got {v}")
+    return float(v)
 
 
 def _devices(n):
@@ -93,7 +114,8 @@ def _devices(n):
 
 STOP_WORDS = {"error_threshold": "met the error threshold", "noise": "within their noise floor",
               "max_depth": "stopped at partition.max_depth", "max_leaves": "stopped at partition.max_leaves",
-              "min_samples": "stopped by partition.min_samples", "unsplit": "unsplit"}
+              "min_samples": "stopped by partition.min_samples", "time_budget": "stopped by partition.time_budget_s",
+              "unsplit": "unsplit"}
 
 
 def stop_summary(metrics: dict) -> str:
@@ -103,7 +125,13 @@ def stop_summary(metrics: dict) -> str:
     by = metrics.get("leaves_stopped_by") or {}
     if not by:
         return ""
-    parts = [f"{n} {STOP_WORDS.get(r, r)}" for r, n in by.items() if n]
+    limits = (metrics.get("fit_report") or {}).get("limits") or {}
+
+    def words(r):
+        lim = limits.get(r) if r in ("max_leaves", "max_depth") else None
+        return STOP_WORDS.get(r, r) + (f" {lim['value']} ({lim['source']})" if lim else "")
+
+    parts = [f"{n} {words(r)}" for r, n in by.items() if n]
     limited = sum(n for r, n in by.items() if r not in ("error_threshold", "noise"))
     line = "leaves: " + ", ".join(parts)
     if limited:
@@ -222,7 +250,27 @@ def _run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits:
         "fit_report": _jsonable(report),
     }
     metrics["fit_report"]["coverage"] = metrics["coverage"]["train"]
+    if "starving" in report:
+        metrics["fit_report"]["starving"] = starving_views(model, report["starving"], X["train"], splits["train"].view_id)
     return metrics
+
+
+def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarray, top: int = 8) -> dict:
+    """The fit's starving leaves (above the error target, too few samples to split) with the training
+    views that feed them: per leaf the ``top`` views with the most samples in it, and every such view
+    (``views``, ascending): views whose light and camera would add samples there are the ones to add."""
+    out = dict(starving)
+    ids = np.asarray(starving.get("leaf_ids") or [], np.int64)
+    leaf = np.asarray(partition.lookup(model.tree, X_train[:, :3])) if len(ids) else np.zeros(0, np.int64)
+    per_leaf = []
+    for l in ids:
+        v, n = np.unique(np.asarray(view_id)[leaf == l], return_counts=True)
+        order = np.argsort(-n, kind="stable")[:top]
+        per_leaf.append({"leaf": int(l), "views": v[order].tolist(), "samples": n[order].tolist()})
+    out["feeding_views"] = per_leaf
+    out["views"] = sorted({int(v) for p in per_leaf for v in p["views"]})
+    out["views_added"] = "not built: the data's views are fixed before the fit"
+    return out
 
 
 def _scene_meta(scene: LoadedScene) -> dict:
