@@ -1,13 +1,15 @@
 """How each cost scales, the library body of ``python -m experiments.bench_scaling [preset=debug]
 [scaling.resolutions=[64,128]] ...``.
 
-Four sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the scaling):
+Five sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the scaling):
 - ``resolution``: an RRF frame (``rrf.realtime.renderer.render_frame``: G-buffer, direct, traversal, rrf, total)
   at ``scaling.resolutions`` (square, pixels on the x axis);
 - ``partitions``: the same frame at ``scaling.size`` with RRFs of ``scaling.partitions`` leaves (x: leaves;
   series traversal, rrf, total);
 - ``lights``: the frame with K point lights (x: K; direct is K shadow-ray passes, rrf sums K
   evaluations by linearity);
+- ``leaves``: the adaptive fit's time per leaf-round and memory, and the frame's traversal and rrf
+  stages in motion with no recompiles, up to thousands of leaves (``bench.scaling_leaves``);
 - ``bframes_n``: B-frames between one I-frame pair at ``scaling.bframe_size`` for n intervals (x: n):
   ``per_bframe`` (one B-frame), ``all_bframes`` (the n - 1 B-frames), and ``per_shown_frame`` =
   (one RRF I-frame + the n - 1 B-frames) / n, the cost per displayed frame of an I-frame every n frames.
@@ -38,13 +40,14 @@ import numpy as np
 
 from bench.reproject.evaluation import search_params
 from bench.rrf import default_camera
+from bench.scaling_leaves import sweep_leaves
 from frames.atomic import write_atomic, write_json_atomic
 from report.provenance import machine, package_versions, resolved_config
 from report.summary import loglog_fit, summarize
 from report.tables import markdown_table
 from report.timing import interleaved
 
-COSTS = ("resolution", "partitions", "lights", "bframes_n")
+COSTS = ("resolution", "partitions", "lights", "bframes_n", "leaves")
 
 
 def synthetic_model(lo, hi, num_leaves: int, hidden, attributes, seed: int = 0):
@@ -197,7 +200,8 @@ def sweep_bframes(scene, sc, reproject_cfg, repeats, log) -> list[dict]:
     return rows
 
 
-X_NAMES = {"resolution": "pixels", "partitions": "partitions (leaves)", "lights": "point lights", "bframes_n": "n (frame intervals per I-frame pair)"}
+X_NAMES = {"resolution": "pixels", "partitions": "partitions (leaves)", "lights": "point lights",
+           "bframes_n": "n (frame intervals per I-frame pair)", "leaves": "leaves"}
 
 
 def check_section(sc, repeats: int) -> None:
@@ -205,15 +209,18 @@ def check_section(sc, repeats: int) -> None:
     bad = [c for c in sc.costs if c not in COSTS]
     if bad:
         raise ValueError(f"scaling.costs: unknown {bad}; choose from {', '.join(COSTS)}")
-    for key in ("resolutions", "partitions", "lights", "ns"):
+    for key in ("resolutions", "partitions", "lights", "ns", "leaf_counts"):
         vals = [int(v) for v in sc[key]]
         if not vals or min(vals) < (2 if key == "ns" else 1):
             raise ValueError(f"scaling.{key} must be a non-empty list of integers >= {2 if key == 'ns' else 1}, got {list(sc[key])}")
-    for key in ("size", "bframe_size", "bframe_repeats", "leaves"):
+    for key in ("size", "bframe_size", "bframe_repeats", "leaves", "leaf_samples", "leaf_steps", "leaf_frame_size"):
         if int(sc[key]) < 1:
             raise ValueError(f"scaling.{key} must be >= 1, got {sc[key]}")
     if repeats < 1:
         raise ValueError(f"render.repeats must be >= 1, got {repeats}")
+    bad = [int(v) for v in sc.leaf_counts if int(v) & (int(v) - 1)]
+    if bad:
+        raise ValueError(f"scaling.leaf_counts must be powers of two, got {bad}")
 
 
 def run_scaling(cfg, run_dir: str) -> dict:
@@ -244,15 +251,19 @@ def run_scaling(cfg, run_dir: str) -> dict:
            "machine": machine(), "costs": {}, **record}
     for cost in sc.costs:
         t0 = time.perf_counter()
+        extra = {}
         if cost == "resolution":
             rows = sweep_resolution(scene, sc, repeats, log)
         elif cost == "partitions":
             rows = sweep_partitions(scene, sc, repeats, log)
         elif cost == "lights":
             rows = sweep_lights(scene, sc, repeats, int(cfg.seed), log)
+        elif cost == "leaves":
+            rows, extra = sweep_leaves(scene, sc, repeats, int(cfg.seed), log)
         else:
             rows = sweep_bframes(scene, sc, cfg.reproject, repeats, log)
-        res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": fits(rows), "seconds": time.perf_counter() - t0}
+        res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": fits(rows), "seconds": time.perf_counter() - t0,
+                              **extra}
         if cost == "bframes_n":  # the n - 1 B-frames of an interval: linear in n - 1, not in n
             sel = [r for r in rows if r["series"] == "all_bframes"]
             res["costs"][cost]["fits_extra"] = {"all_bframes vs n-1": loglog_fit([r["n"] - 1 for r in sel],

@@ -374,6 +374,7 @@ class ScalingCost(enum.StrEnum):
     partitions = "partitions"
     lights = "lights"
     bframes_n = "bframes_n"
+    leaves = "leaves"
 
 
 @dataclass
@@ -537,6 +538,11 @@ class ScalingSection:
     hidden: List[int] = key([20, 10], "hidden widths of the random networks")
     leaves: int = key(64, "partitions of the model in the resolution and lights sweeps")
     attributes: List[str] = key(["position", "light", "normal", "diffuse"], "input attributes of the random networks")
+    # The leaves sweep fits synthetic data (no Mitsuba) to exactly each leaf count, then renders models of those counts.
+    leaf_counts: List[int] = key([64, 256, 1024, 2048, 4096], "leaf counts of the leaves sweep (powers of two)")
+    leaf_samples: int = key(64, "leaves sweep: training samples per leaf of the synthetic fit")
+    leaf_steps: int = key(20, "leaves sweep: Adam steps per round of the synthetic fit")
+    leaf_frame_size: int = key(512, "leaves sweep: frame size of the traversal and rrf timings")
 
 
 @dataclass

@@ -10,3 +10,7 @@ scaling:
   bframe_repeats: 2
   hidden: [8, 4]
   leaves: 4
+  leaf_counts: [4, 8]
+  leaf_samples: 16
+  leaf_steps: 2
+  leaf_frame_size: 32
