@@ -54,7 +54,8 @@ def _cfg(overrides):
 
 
 TINY = ["preset=debug", "scaling.resolutions=[16,24]", "scaling.size=16", "scaling.partitions=[1,4]", "scaling.lights=[1,2]",
-        "scaling.ns=[2,4]", "scaling.bframe_size=16", "scaling.bframe_repeats=2", "scaling.leaves=4", "scaling.hidden=[4]"]
+        "scaling.ns=[2,4]", "scaling.bframe_size=16", "scaling.bframe_repeats=2", "scaling.leaves=4", "scaling.hidden=[4]",
+        "scaling.leaf_counts=[2,4]", "scaling.leaf_samples=12", "scaling.leaf_steps=2", "scaling.leaf_frame_size=16"]
 
 
 def _check(res, out, costs):
@@ -81,6 +82,36 @@ def _check(res, out, costs):
             assert by[n, "per_shown_frame"]["ms"]["median"] == pytest.approx((i_ms + by[n, "all_bframes"]["ms"]["median"]) / n)
         if 2 in ns:  # one B-frame per interval: all of them is that one
             assert by[2, "all_bframes"]["ms"] == pytest.approx(by[2, "per_bframe"]["ms"])
+
+
+def test_leaves_cost(tmp_path, mi):
+    """The leaves sweep: fits that end at exactly each leaf count (their parts add up to the round),
+    frames of those counts with no compilation during the timed rounds, memory per count."""
+    cfg = _cfg(TINY + ["scaling.costs=[leaves]", "render.repeats=1"])
+    res = B.run_scaling(cfg, str(tmp_path))
+    _check(res, tmp_path, ["leaves"])
+    c = json.loads((tmp_path / "results.json").read_text())["costs"]["leaves"]
+    by = {(r["x"], r["series"]): r["ms"]["median"] for r in c["rows"]}
+    assert {s for _, s in by} == {"fit_round_per_leaf", "prepare", "train", "eval", "split", "fit_per_leaf",
+                                  "traversal", "rrf", "total"}
+    assert {x for x, _ in by} == {2, 4}
+    assert c["compiles"]["count"] == 0 and c["compiles"]["frames"] == 2 * int(cfg.render.repeats)
+    assert [m["x"] for m in c["memory"]] == [2, 4] and all(m["peak_rss_bytes"] > m["param_bytes"] > 0 for m in c["memory"])
+
+
+def test_leaf_fit_ends_at_the_leaf_count():
+    from omegaconf import OmegaConf
+
+    from bench.scaling_leaves import _fit_times, fit_to_leaves
+
+    rep = fit_to_leaves(8, OmegaConf.create({"leaf_samples": 12, "leaf_steps": 2, "hidden": [4]}))
+    assert rep["num_leaves"] == 8 and [r["trained"] for r in rep["rounds"]] == [1, 2, 4, 8]
+    t = _fit_times(rep)
+    last = rep["rounds"][-1]
+    parts = sum(last[p] for p in ("prepare_s", "train_s", "eval_s", "split_s"))
+    assert parts <= last["round_s"] * 1.001 and t["fit_round_per_leaf"] == pytest.approx(1e3 * last["round_s"] / 8)
+    with pytest.raises(ValueError, match="powers of two"):
+        fit_to_leaves(6, OmegaConf.create({"leaf_samples": 12, "leaf_steps": 2, "hidden": [4]}))
 
 
 def test_tiny_run(tmp_path, mi):
@@ -120,3 +151,11 @@ def test_frames_are_timed_in_motion(monkeypatch, mi):
     assert not np.allclose(seen[0][2], seen[-1][2])  # the object moved
     np.testing.assert_allclose(scene.light_position, light0)
     np.testing.assert_allclose(scene.poses, np.broadcast_to(np.eye(4), scene.poses.shape))
+
+
+def test_leaf_counts_must_be_powers_of_two():
+    cfg = _cfg(TINY + ["scaling.leaf_counts=[64,100]"])
+    with pytest.raises(ValueError, match=r"scaling.leaf_counts must be powers of two, got \[100\]"):
+        S.check_section(cfg.scaling, 2)
+    with pytest.raises(ValueError, match="scaling.leaf_frame_size must be >= 1"):
+        S.check_section(_cfg(TINY + ["scaling.leaf_frame_size=0"]).scaling, 2)
