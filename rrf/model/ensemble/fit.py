@@ -217,6 +217,7 @@ class _AdaptiveFit:
                                                             self.pad)]
         self.final = np.zeros(len(self.params), bool)
         self.limit = [""] * len(self.params)  # the tree limit that made a failing leaf final, per leaf
+        self.child_min: dict[int, int] = {}  # a leaf stopped by min_samples: its smaller child's samples
         self.child_sets: dict[int, np.ndarray] = {}  # training-sample indices of the children of a split
         self.train_loss = np.full(len(self.params), np.nan)
         self.rounds: list[dict] = []
@@ -397,6 +398,7 @@ class _AdaptiveFit:
             if len(ia) < self.min_samples or len(ib) < self.min_samples:
                 self.final[l] = True
                 self.limit[l] = "min_samples"
+                self.child_min[l] = min(len(ia), len(ib))
                 continue
             split_ids.append(l)
             self.child_sets[l] = ia
@@ -451,10 +453,12 @@ class _AdaptiveFit:
 
     def starving(self, reasons: list[str]) -> dict:
         """Leaves above the error target that could not split because a child would hold fewer than
-        ``min_samples`` training samples: more views there would let them split."""
+        ``min_samples`` training samples (``child_samples``: the smaller child's): more views there
+        would let them split."""
         ids = [l for l, r in enumerate(reasons) if r == "min_samples"]
         return {"count": len(ids), "min_samples": int(self.min_samples), "leaf_ids": ids,
-                "train_samples": [int(len(self.member_sets[l])) for l in ids]}
+                "train_samples": [int(len(self.member_sets[l])) for l in ids],
+                "child_samples": [int(self.child_min.get(l, -1)) for l in ids]}
 
     def report(self, model: RRFModel, ev: dict) -> dict:
         err = ev["err"]

@@ -76,6 +76,7 @@ def test_fit_records_derived_limits_and_why_it_stopped():
     for l, n in zip(rep["starving"]["leaf_ids"], rep["starving"]["train_samples"]):
         elo, ehi = partition.expand_boxes(lo[l], hi[l], 0.1, pad)
         assert n == int(partition.in_box(X[:, :3], elo, ehi).sum())
+    assert all(0 <= c < 60 for c in rep["starving"]["child_samples"])
     _, rep2 = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, error_threshold=1e-6, max_leaves=4, **KW)
     assert rep2["limits"]["max_leaves"]["source"] == "explicit"
     assert "max_leaves 4 (explicit)" in rep2["limits"]["stopped_because"]
