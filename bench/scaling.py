@@ -40,7 +40,7 @@ import numpy as np
 
 from bench.reproject.evaluation import search_params
 from bench.rrf import default_camera
-from bench.scaling_leaves import sweep_leaves
+from bench.scaling_leaves import FrameTools, sweep_leaves
 from frames.atomic import write_atomic, write_json_atomic
 from report.provenance import machine, package_versions, resolved_config
 from report.summary import loglog_fit, summarize
@@ -259,7 +259,8 @@ def run_scaling(cfg, run_dir: str) -> dict:
         elif cost == "lights":
             rows = sweep_lights(scene, sc, repeats, int(cfg.seed), log)
         elif cost == "leaves":
-            rows, extra = sweep_leaves(scene, sc, repeats, int(cfg.seed), log)
+            rows, extra = sweep_leaves(scene, sc, repeats, int(cfg.seed), log,
+                                       FrameTools(synthetic_model, _frame_tasks, _frame_rows))
         else:
             rows = sweep_bframes(scene, sc, cfg.reproject, repeats, log)
         res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": fits(rows), "seconds": time.perf_counter() - t0,

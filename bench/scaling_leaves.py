@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import resource
 import time
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -135,20 +136,19 @@ class CompileCounter:
         return False
 
 
-def sweep_leaf_frames(scene, sc, repeats: int, log) -> tuple[list[dict], dict]:
+def sweep_leaf_frames(scene, sc, repeats: int, log, frames) -> tuple[list[dict], dict]:
     """(rows, compiles): the frame series (module doc), frames in motion at ``scaling.leaf_frame_size``
     for each leaf count, warmed once per count, then ``repeats`` interleaved rounds, and the
-    compilations counted during those."""
+    compilations counted during those. ``frames``: bench.scaling's frame tools (:class:`FrameTools`)."""
     from bench.rrf import default_camera
-    from bench.scaling import _frame_tasks, _frame_rows, synthetic_model
     from report.timing import interleaved
 
     S = int(sc.leaf_frame_size)
     cam = default_camera(scene, S, S)
     light = np.asarray(scene.defaults.light, np.float64)[None]
-    models = {int(L): synthetic_model(*scene.bbox, int(L), sc.hidden, sc.attributes, seed=int(L))
+    models = {int(L): frames.synthetic_model(*scene.bbox, int(L), sc.hidden, sc.attributes, seed=int(L))
               for L in sc.leaf_counts}
-    tasks = _frame_tasks(scene, {L: (m, cam, light) for L, m in models.items()}, repeats)
+    tasks = frames.frame_tasks(scene, {L: (m, cam, light) for L, m in models.items()}, repeats)
     for run in tasks.values():  # the warm-up of interleaved, before the counting starts
         run(-1)
     with CompileCounter() as counter:
@@ -156,7 +156,7 @@ def sweep_leaf_frames(scene, sc, repeats: int, log) -> tuple[list[dict], dict]:
         res = interleaved({k: (lambda f: lambda r: None if r < 0 else f(r))(f) for k, f in tasks.items()}, repeats)
     extras = {L: {"x": L, "num_partitions": L, "width": S, "height": S, "model_bytes": int(m.model_bytes)}
               for L, m in models.items()}
-    rows = _frame_rows(res, extras, ("traversal", "rrf", "total"))
+    rows = frames.frame_rows(res, extras, ("traversal", "rrf", "total"))
     compiles = {"count": counter.count, "frames": repeats * len(models), "width": S, "height": S}
     for r in rows:
         if r["series"] == "rrf":
@@ -165,8 +165,16 @@ def sweep_leaf_frames(scene, sc, repeats: int, log) -> tuple[list[dict], dict]:
     return rows, compiles
 
 
-def sweep_leaves(scene, sc, repeats: int, seed: int, log) -> tuple[list[dict], dict]:
+class FrameTools(NamedTuple):
+    """bench.scaling's synthetic models and frame timing, handed in (bench.scaling imports this module)."""
+
+    synthetic_model: Callable
+    frame_tasks: Callable
+    frame_rows: Callable
+
+
+def sweep_leaves(scene, sc, repeats: int, seed: int, log, frames: FrameTools) -> tuple[list[dict], dict]:
     """(rows, extra): both families' rows; extra = {memory: per leaf count, compiles: of the frames}."""
     fit_rows, memory = sweep_leaf_fit(sc, repeats, seed, log)
-    frame_rows, compiles = sweep_leaf_frames(scene, sc, repeats, log)
+    frame_rows, compiles = sweep_leaf_frames(scene, sc, repeats, log, frames)
     return fit_rows + frame_rows, {"memory": memory, "compiles": compiles}

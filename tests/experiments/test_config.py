@@ -65,10 +65,10 @@ def test_each_command_has_only_the_keys_it_reads(composed, command):
 # train on demand, as the schemas with every section composed them: a model trained before the schemas
 # held only the sections each command reads is still found.
 CACHE_DIRS = {
-    ("train_rrf", False): "cornell_box-d5772abe66", ("train_rrf", True): "cornell_box-5af11cb223",
-    ("animate", False): "cornell_box-35d524c670", ("animate", True): "cornell_box-ca0546fec9",
-    ("bench_reproject", False): "cornell_box-4e21fb46c6", ("bench_reproject", True): "cornell_box-5af11cb223",
-    ("bench_rrf", False): "cornell_box-d5772abe66", ("bench_rrf", True): "cornell_box-5af11cb223",
+    ("train_rrf", False): "cornell_box-0a7734fcf0", ("train_rrf", True): "cornell_box-40df024395",
+    ("animate", False): "cornell_box-069a7febf6", ("animate", True): "cornell_box-ca30f314d3",
+    ("bench_reproject", False): "cornell_box-44ec0cd536", ("bench_reproject", True): "cornell_box-40df024395",
+    ("bench_rrf", False): "cornell_box-0a7734fcf0", ("bench_rrf", True): "cornell_box-40df024395",
 }
 
 
