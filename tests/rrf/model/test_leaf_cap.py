@@ -134,3 +134,31 @@ def test_thousand_leaves_train_in_flat_time_per_leaf():
     assert time.perf_counter() - t0 < 120
     per = {r["trained"]: r["round_s"] / r["trained"] for r in rep["rounds"]}
     assert rep["num_leaves"] == 1024 and per[1024] < 3.0 * per[128], per
+
+
+def _train_cfg(overrides):
+    from hydra import compose, initialize_config_dir
+
+    from experiments.common import CONFIG_DIR
+    from experiments.config import register
+
+    register()  # the command schemas in Hydra's config store
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        return compose(config_name="train_rrf", overrides=overrides)
+
+
+def test_train_rrf_limits_default_to_derived_and_explicit_values_win():
+    from rrf.realtime.training import fit_options
+
+    cfg = fit_options(_train_cfg([]))
+    assert cfg.max_leaves is None and cfg.max_depth is None and cfg.time_budget_s == 3600.0
+    cfg = fit_options(_train_cfg(["partition.max_leaves=8", "partition.max_depth=3", "partition.time_budget_s=null"]))
+    assert (cfg.max_leaves, cfg.max_depth, cfg.time_budget_s) == (8, 3, None)
+    debug = fit_options(_train_cfg(["preset=debug"]))
+    assert (debug.max_leaves, debug.max_depth) == (4, 2)  # the golden metrics' caps
+    for bad, msg in (("partition.max_leaves=0", "partition.max_leaves must be an integer >= 1 or null"),
+                     ("partition.max_depth=-1", "partition.max_depth must be an integer >= 0 or null"),
+                     ("partition.time_budget_s=0", "partition.time_budget_s must be > 0 seconds or null")):
+        with pytest.raises(ValueError, match=msg):
+            fit_options(_train_cfg([bad]))
