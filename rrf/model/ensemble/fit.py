@@ -75,7 +75,8 @@ class FitConfig:
       max_depth, max_leaves: limits of the kd-tree; None: derived from the data and the machine
         (rrf.model.ensemble.leaf_cap: a memory cap on the leaves, a depth no budgeted tree reaches).
       time_budget_s: no round starts that the fit's measured time per leaf-round projects past this
-        many seconds of fitting (the leaves left stop with reason ``time_budget``); None: no limit.
+        many seconds of fitting one network size (the leaves left stop with reason ``time_budget``);
+        None: no limit.
       overlap: a leaf trains on its box grown by this fraction of its extent on each side.
       bounds: root box ((x0, y0, z0), (x1, y1, z1)), world units; None: the bounding box of the
         training positions.

@@ -162,3 +162,12 @@ def test_train_rrf_limits_default_to_derived_and_explicit_values_win():
                      ("partition.time_budget_s=0", "partition.time_budget_s must be > 0 seconds or null")):
         with pytest.raises(ValueError, match=msg):
             fit_options(_train_cfg([bad]))
+
+
+def test_stop_summary_names_the_cap_and_its_source():
+    from rrf.realtime.training import stop_summary
+
+    m = {"leaves_stopped_by": {"error_threshold": 1, "noise": 0, "max_depth": 0, "max_leaves": 3, "min_samples": 0},
+         "fit_report": {"limits": {"max_leaves": {"value": 4, "source": "explicit"}, "max_depth": {"value": 32, "source": "derived"}}}}
+    assert stop_summary(m) == ("leaves: 1 met the error threshold, 3 stopped at partition.max_leaves 4 (explicit) "
+                               "(3 still above both: a tree limit, not the error, ended the fit there)")
