@@ -269,22 +269,29 @@ class _AdaptiveFit:
 
     def _relative_weights(self, p0, data: train.LeafData, warm: list[int], norms: list) -> np.ndarray:
         """The relative loss's weights (FitConfig.relative_floor) of the warm-started leaves ``warm``
-        (rows of ``data``), from their start networks' predictions, all leaves in one vmapped call."""
+        (rows of ``data``), from their start networks' predictions: one vmapped call and array
+        operations over all leaves, means over each leaf's real samples."""
         cfg = self.cfg
-        start_all = np.asarray(_apply_many(p0, data.X), np.float64)  # (Lt, C, 3) normalised units
+        rows = np.asarray(warm)
+        om = np.stack([norms[j][2] for j in warm]).astype(np.float64)[:, None, :]  # (k, 1, 3)
+        os = np.asarray([norms[j][3] for j in warm], np.float64).reshape(-1, 1, 1)
+        start = np.maximum(np.asarray(_apply_many(p0, data.X), np.float64)[rows] * os + om, 0.0)  # (k, C, 3)
+        n = np.asarray(data.count, np.float64)[rows]
+        real = np.arange(start.shape[1])[None, :] < n[:, None]  # (k, C)
+        lum = start.mean(-1)
+        s_ = lum
+        if cfg.relative_channels:  # a channel counts as at least RELATIVE_CHANNEL_MIN of the luminance
+            s_ = np.maximum(start, RELATIVE_CHANNEL_MIN * lum[..., None])
+        mask = real if s_.ndim == 2 else real[..., None]
+        mean_s = np.sum(np.where(mask, s_, 0.0), axis=1, keepdims=True) / n.reshape((-1,) + (1,) * (s_.ndim - 1))
+        w = 1.0 / (s_ ** 2 + (cfg.relative_floor * np.maximum(mean_s, 1e-12)) ** 2)
+        over = tuple(range(1, s_.ndim))  # a leaf's samples (and channels): w / w.mean() per leaf
+        w_mean = np.sum(np.where(mask, w, 0.0), axis=over, keepdims=True) / (
+            n.reshape((-1,) + (1,) * (s_.ndim - 1)) * (3 if s_.ndim == 3 else 1))
         W = np.array(data.W)
         if cfg.relative_channels:
             W = np.repeat(W[:, :, None], 3, axis=2)
-        for j in warm:
-            n = int(data.count[j])
-            _, _, om, os = norms[j]
-            start = np.maximum(start_all[j, :n] * os + om, 0.0)
-            lum = start.mean(-1)
-            s_ = lum
-            if cfg.relative_channels:  # a channel counts as at least RELATIVE_CHANNEL_MIN of the luminance
-                s_ = np.maximum(start, RELATIVE_CHANNEL_MIN * lum[:, None])
-            w = 1.0 / (s_ ** 2 + (cfg.relative_floor * np.maximum(s_.mean(0), 1e-12)) ** 2)
-            W[j, :n] = (w / w.mean()).astype(np.float32)
+        W[rows] = np.where(mask, w / w_mean, 0.0).astype(np.float32)
         return W
 
     def train_new_leaves(self) -> tuple[float, int, list]:
