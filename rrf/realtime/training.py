@@ -251,7 +251,8 @@ def _run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits:
     }
     metrics["fit_report"]["coverage"] = metrics["coverage"]["train"]
     if "starving" in report:
-        metrics["fit_report"]["starving"] = starving_views(model, report["starving"], X["train"], splits["train"].view_id)
+        metrics["fit_report"]["starving"] = starving_views(model, report["starving"], X["train"],
+                                                           splits["train"].view_id)
     return metrics
 
 

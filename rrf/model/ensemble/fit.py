@@ -143,8 +143,8 @@ class FitConfig:
 
     def fit_key(self) -> dict:
         """The fields that decide the fitted model (all but ``devices``), for cache and resume keys;
-        ``relative_floor``, ``relative_channels`` and ``time_budget_s`` only when set (keys of fits made before they
-        existed stay valid)."""
+        ``relative_floor``, ``relative_channels`` and ``time_budget_s`` only when set (keys of fits
+        made before they existed stay valid)."""
         unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels,
                  "time_budget_s": self.time_budget_s is None}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
@@ -448,8 +448,8 @@ class _AdaptiveFit:
         """Why each leaf of the final tree stopped splitting: ``error_threshold`` (met it), ``noise``
         (within noise_factor of its noise floor), or the tree limit that stopped a leaf still above
         both: ``max_depth``, ``max_leaves``, ``min_samples`` (a child's expanded box held fewer
-        training samples), ``time_budget``; ``unsplit`` for a failing leaf no limit stopped (not expected of a finished
-        fit)."""
+        training samples), ``time_budget``; ``unsplit`` for a failing leaf no limit stopped (not
+        expected of a finished fit)."""
         met, noisy = ev["err"] <= self.cfg.error_threshold, self.within_noise(ev)
         return ["error_threshold" if met[l] else "noise" if noisy[l] else (self.limit[l] or "unsplit")
                 for l in range(len(self.limit))]
@@ -477,7 +477,8 @@ class _AdaptiveFit:
             "passed": bool(np.all(self.meets_target(ev))), "val_rel_l2": ev["val_rel_l2"],
             "val_rel_mse": ev["val_rel_mse"], "train_rel_l2": ev["train_rel_l2"],
             "noise_factor": self.cfg.noise_factor, "leaves_within_noise": int(np.sum(self.within_noise(ev))),
-            "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r not in OPTIONAL_REASONS},
+            "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS
+                                  if r in reasons or r not in OPTIONAL_REASONS},
             "limits": self.limits_record(reasons), "starving": self.starving(reasons),
             "leaf": {"err": err, "noise_floor": ev["floor"], "within_noise": self.within_noise(ev),
                      "train_loss": self.train_loss, "depth": self.tree.leaf_depths(), "stopped_by": reasons,
