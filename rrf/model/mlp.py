@@ -110,6 +110,12 @@ def init_stacked(keys, in_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN, out_
     return jax.vmap(lambda k: init(k, in_dim, hidden, out_dim))(keys)
 
 
+@jax.jit
+def apply_stacked(params, X):
+    """Stacked networks (L, ...) each on its own inputs X (L, C, D): (L, C, out_dim)."""
+    return jax.vmap(apply)(params, X)
+
+
 def apply(params, x, precision=None):
     """Forward pass of ONE network: x (..., D) normalised -> (..., out_dim)."""
     return module_for(params, precision).apply(params, x)

@@ -151,18 +151,6 @@ class FitConfig:
                 if f.name != "devices" and not unset.get(f.name, False)}
 
 
-@jax.jit
-def _apply_many(params, X):
-    """Stacked networks (L, ...) on their own inputs X (L, C, D): (L, C, 3)."""
-    return jax.vmap(mlp.apply)(params, X)
-
-
-@partial(jax.jit, static_argnames=("in_dim", "hidden"))
-def _init_many(key, nodes, in_dim: int, hidden: tuple):
-    """Fresh networks of the kd-tree nodes ``nodes`` (k,), each from fold_in(key, node)."""
-    return jax.vmap(lambda n: mlp.init(jax.random.fold_in(key, n), in_dim, hidden))(nodes)
-
-
 def _take(params, i):
     return jax.tree_util.tree_map(lambda a: np.asarray(a[i]), params)
 
@@ -275,7 +263,7 @@ class _AdaptiveFit:
         rows = np.asarray(warm)
         om = np.stack([norms[j][2] for j in warm]).astype(np.float64)[:, None, :]  # (k, 1, 3)
         os = np.asarray([norms[j][3] for j in warm], np.float64).reshape(-1, 1, 1)
-        start = np.maximum(np.asarray(_apply_many(p0, data.X), np.float64)[rows] * os + om, 0.0)  # (k, C, 3)
+        start = np.maximum(np.asarray(mlp.apply_stacked(p0, data.X), np.float64)[rows] * os + om, 0.0)  # (k, C, 3)
         n = np.asarray(data.count, np.float64)[rows]
         real = np.arange(start.shape[1])[None, :] < n[:, None]  # (k, C)
         lum = start.mean(-1)
@@ -306,7 +294,8 @@ class _AdaptiveFit:
         fresh = [j for j, p in enumerate(problems) if p[3] is None]
         if fresh:  # fresh networks of every leaf without a warm start, in one call
             nodes = jnp.asarray([int(self.tree.leaf_node[to_train[j]]) for j in fresh])
-            stacked = jax.tree_util.tree_map(np.asarray, _init_many(self.k_init, nodes, self.D, self.hidden))
+            keys = jax.vmap(lambda n: jax.random.fold_in(self.k_init, n))(nodes)
+            stacked = jax.tree_util.tree_map(np.asarray, mlp.init_stacked(keys, self.D, self.hidden))
             for i, j in enumerate(fresh):
                 problems[j] = problems[j][:3] + (_take(stacked, i),)
         new_norms = [p[2] for p in problems]
