@@ -146,7 +146,8 @@ def _stops_cell(by) -> str:
         return "-"
     keys = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples")
     cell = " / ".join(str(by.get(k, 0)) for k in keys)
-    return cell + (f" (+{by['unsplit']} unsplit)" if by.get("unsplit") else "")
+    extra = [f"+{by[k]} {k.replace('_', ' ')}" for k in ("time_budget", "unsplit") if by.get(k)]
+    return cell + (f" ({', '.join(extra)})" if extra else "")
 
 
 def _coverage_cell(c) -> str:

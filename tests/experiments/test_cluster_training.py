@@ -134,6 +134,19 @@ def test_subtree_fit_merged_from_jobs_equals_one_process(split_case):
     assert mrep["val_rel_l2"] == pytest.approx(rep["val_rel_l2"], rel=1e-4)
 
 
+def test_derived_caps_reach_the_subtrees_as_derived(split_case):
+    """partition.max_leaves/max_depth null: no share of a cap to split, each job derives its own."""
+    import dataclasses
+
+    (X, Y, Xv, Yv), _, _ = split_case
+    cfg = dataclasses.replace(CFG, max_leaves=None, max_depth=None)
+    top = subtrees.fit_top(X, Y, Xv, Yv, ATT, cfg, 1)
+    assert subtrees.subtree_budget(top, cfg) is None
+    merged, _ = subtrees.merge_subtrees(top, [subtrees.fit_subtree(X, Y, Xv, Yv, top, k, cfg) for k in (0, 1)], cfg, Xv, Yv)
+    lookup = np.asarray(partition.lookup(merged.tree, X[:200, :3]))
+    assert merged.num_leaves >= 2 and np.array_equal(lookup, partition.lookup_bruteforce(merged.tree, X[:200, :3]))
+
+
 def test_subtree_budgets_keep_the_leaf_cap_and_merge_needs_every_subtree(split_case):
     (X, Y, Xv, Yv), _, _ = split_case
     import dataclasses

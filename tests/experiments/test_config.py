@@ -66,13 +66,13 @@ def test_each_command_has_only_the_keys_it_reads(composed, command):
 
 
 # The model cache folders (rrf.realtime.runs.model_dir_for, scene fingerprint "fp") of the commands that
-# train on demand, as the schemas with every section composed them: a model trained before the schemas
-# held only the sections each command reads is still found.
+# train on demand. They change only when a training section's keys or defaults change on purpose (the last
+# time: partition.time_budget_s and the nullable leaf caps); a change here retrains every cached model once.
 CACHE_DIRS = {
-    ("train_rrf", False): "cornell_box-d5772abe66", ("train_rrf", True): "cornell_box-5af11cb223",
-    ("animate", False): "cornell_box-35d524c670", ("animate", True): "cornell_box-ca0546fec9",
-    ("bench_reproject", False): "cornell_box-4e21fb46c6", ("bench_reproject", True): "cornell_box-5af11cb223",
-    ("bench_rrf", False): "cornell_box-d5772abe66", ("bench_rrf", True): "cornell_box-5af11cb223",
+    ("train_rrf", False): "cornell_box-71794f7b2f", ("train_rrf", True): "cornell_box-40df024395",
+    ("animate", False): "cornell_box-c34f506ccb", ("animate", True): "cornell_box-ca30f314d3",
+    ("bench_reproject", False): "cornell_box-44ec0cd536", ("bench_reproject", True): "cornell_box-40df024395",
+    ("bench_rrf", False): "cornell_box-71794f7b2f", ("bench_rrf", True): "cornell_box-40df024395",
 }
 
 

@@ -26,7 +26,8 @@ import dataclasses
 import numpy as np
 
 from rrf.model import features, partition
-from rrf.model.ensemble.fit import STOP_REASONS, FitConfig, _AdaptiveFit, _assemble, _leaf_errors
+from rrf.model.ensemble.fit import OPTIONAL_REASONS, STOP_REASONS, FitConfig, _AdaptiveFit, _assemble
+from rrf.model.ensemble.leaf_errors import leaf_errors as _leaf_errors
 from rrf.model.ensemble.grouped import predict_grouped
 from rrf.model.ensemble.model import RRFModel
 from rrf.model.train import rel_l2
@@ -98,8 +99,11 @@ class _SubtreeFit(_AdaptiveFit):
         return _leaf_errors(model, self.X[i], self.Y[i], self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv)
 
 
-def subtree_budget(top: dict, cfg: FitConfig) -> int:
-    """Leaves each subtree may grow to: an equal share of the leaves max_leaves leaves after the top stage."""
+def subtree_budget(top: dict, cfg: FitConfig) -> int | None:
+    """Leaves each subtree may grow to: an equal share of the leaves max_leaves leaves after the top stage;
+    None (derived caps) lets each job derive its own from its data and its machine."""
+    if cfg.max_leaves is None:
+        return None
     n = max(1, len(top["frontier"]))
     return 1 + max(0, cfg.max_leaves - top["tree"].num_leaves) // n
 
@@ -115,8 +119,8 @@ def fit_subtree(X, Y, Xv, Yv, top: dict, index: int, cfg: FitConfig, val_noise_v
     elo, ehi = partition.expand_boxes(lo, hi, cfg.overlap, top["context"]["pad"])
     rows = np.flatnonzero(partition.in_box(X[:, :3], elo, ehi))
     inside = np.asarray(partition.lookup(tree, X[rows, :3])) == leaf
-    sub_cfg = dataclasses.replace(cfg, bounds=(lo, hi), max_depth=cfg.max_depth - int(tree.node_depth[node]),
-                                  max_leaves=subtree_budget(top, cfg))
+    depth = None if cfg.max_depth is None else cfg.max_depth - int(tree.node_depth[node])
+    sub_cfg = dataclasses.replace(cfg, bounds=(lo, hi), max_depth=depth, max_leaves=subtree_budget(top, cfg))
     if Xv is not None and len(Xv):
         vrows = np.flatnonzero(np.asarray(partition.lookup(tree, Xv[:, :3])) == leaf)
         Xv, Yv = Xv[vrows], Yv[vrows]
@@ -183,7 +187,7 @@ def merge_subtrees(top: dict, subtrees: list[dict], cfg: FitConfig, Xv=None, Yv=
         "num_params": model.num_params, "model_bytes": model.model_bytes, "passed": bool(passed.all()),
         "val_rel_l2": val, "noise_factor": cfg.noise_factor,
         "leaves_within_noise": int(np.sum(leaf["within_noise"])),
-        "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r != "unsplit"},
+        "leaves_stopped_by": {r: reasons.count(r) for r in STOP_REASONS if r in reasons or r not in OPTIONAL_REASONS},
         "rounds": top["rounds"], "subtree_rounds": [s["report"]["rounds"] for s in subs], "leaf": leaf,
         **{k: top["timings"][k] + sum(s["report"][k] for s in subs) for k in top["timings"]},
     }
