@@ -8,9 +8,8 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Optional
 
 from experiments.schema_keys import key, section
-from experiments.schema_sections import (BackendConfig, CameraConfig, DataConfig, ModelConfig, PartitionConfig,
-                                         RenderConfig, ReprojectConfig, SceneConfig, TrainConfig, _progress, _resume,
-                                         _seed)
+from experiments.schema_sections import (BackendConfig, CameraConfig, RenderConfig, ReprojectConfig, SceneConfig,
+                                         TrainingSections, _progress, _resume, _seed)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -110,17 +109,9 @@ class RrfBenchSection:
 
 
 @dataclass
-class BenchRrfConfig:
-    scene: SceneConfig = section(SceneConfig)
+class BenchRrfConfig(TrainingSections):
     camera: CameraConfig = section(CameraConfig)
-    backend: BackendConfig = section(BackendConfig)
-    data: DataConfig = section(DataConfig)
-    model: ModelConfig = section(ModelConfig)
-    partition: PartitionConfig = section(PartitionConfig)
-    train: TrainConfig = section(TrainConfig)
     render: RenderConfig = section(RenderConfig)
-    seed: int = _seed()
-    progress: bool = _progress()
     spp: int = key(4096, "equal-quality reference spp (independent seed) on every bench.eq_stride-th pixel")
     resume: bool = _resume("the cache's state (models trained on demand)")
     bench: RrfBenchSection = section(RrfBenchSection)
@@ -178,17 +169,9 @@ class ReprojectBenchSection:
 
 
 @dataclass
-class BenchReprojectConfig:
-    scene: SceneConfig = section(SceneConfig)
+class BenchReprojectConfig(TrainingSections):
     camera: CameraConfig = section(CameraConfig)
-    backend: BackendConfig = section(BackendConfig)
-    data: DataConfig = section(DataConfig)
-    model: ModelConfig = section(ModelConfig)
-    partition: PartitionConfig = section(PartitionConfig)
-    train: TrainConfig = section(TrainConfig)
     reproject: ReprojectConfig = section(ReprojectConfig)
-    seed: int = _seed()
-    progress: bool = _progress()
     resume: bool = _resume("the cache's state (models trained on demand)")
     bench: ReprojectBenchSection = section(ReprojectBenchSection)
 

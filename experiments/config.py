@@ -27,24 +27,16 @@ from hydra.core.config_store import ConfigStore
 
 from experiments.bench_schemas import BenchReprojectConfig, BenchRrfConfig, BenchScalingConfig, BenchSceneLoadConfig
 from experiments.schema_keys import key, section
-from experiments.schema_sections import (AnimateSection, BackendConfig, CameraConfig, DataConfig, ModelConfig,
-                                         PartitionConfig, PoseConfig, RenderConfig, ReprojectConfig, SceneConfig,
-                                         TrainConfig, _light, _out, _png, _progress, _recorded_seed, _resume, _seed)
+from experiments.schema_sections import (AnimateSection, BackendConfig, CameraConfig, PoseConfig, RenderConfig,
+                                         ReprojectConfig, SceneConfig, TrainingSections, _light, _out, _png, _progress,
+                                         _recorded_seed, _resume, _seed)
 
 
 # Job keys (docs/design.md command lines), each in the schemas of the commands that read it.
 
 
 @dataclass
-class TrainRrfConfig:
-    scene: SceneConfig = section(SceneConfig)
-    backend: BackendConfig = section(BackendConfig)
-    data: DataConfig = section(DataConfig)
-    model: ModelConfig = section(ModelConfig)
-    partition: PartitionConfig = section(PartitionConfig)
-    train: TrainConfig = section(TrainConfig)
-    seed: int = _seed()
-    progress: bool = _progress()
+class TrainRrfConfig(TrainingSections):
     resume: bool = _resume("the run directory's state")
 
 
@@ -110,19 +102,11 @@ class InterpolateConfig:
 
 
 @dataclass
-class AnimateConfig:
-    scene: SceneConfig = section(SceneConfig)
+class AnimateConfig(TrainingSections):
     camera: CameraConfig = section(CameraConfig)
-    backend: BackendConfig = section(BackendConfig)
-    data: DataConfig = section(DataConfig)
-    model: ModelConfig = section(ModelConfig)
-    partition: PartitionConfig = section(PartitionConfig)
-    train: TrainConfig = section(TrainConfig)
     render: RenderConfig = section(RenderConfig)
     reproject: ReprojectConfig = section(ReprojectConfig)
     animate: AnimateSection = section(AnimateSection)
-    seed: int = _seed()
-    progress: bool = _progress()
     run_dir: Optional[str] = key(None, "trained run directory; null: the model cache (trained on demand)")
     resume: bool = _resume("the cache's state (a model trained on demand)")
 

@@ -9,7 +9,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, List, Optional
 
-from experiments.schema_keys import field_help, first_clause, key
+from experiments.schema_keys import field_help, first_clause, key, section
 from reproject.checks import Fallback, SearchFields, config_key
 
 
@@ -229,3 +229,18 @@ def _out():
 
 def _resume(what: str):
     return key(True, f"continue an interrupted fit from {what}")
+
+
+@dataclass
+class TrainingSections:
+    """The sections of every command that trains an RRF or finds it in the model cache (their keys are
+    the cache's key: rrf.realtime.runs.TRAINING_SECTIONS), with the seed and the progress switch."""
+
+    scene: SceneConfig = section(SceneConfig)
+    backend: BackendConfig = section(BackendConfig)
+    data: DataConfig = section(DataConfig)
+    model: ModelConfig = section(ModelConfig)
+    partition: PartitionConfig = section(PartitionConfig)
+    train: TrainConfig = section(TrainConfig)
+    seed: int = _seed()
+    progress: bool = _progress()
