@@ -31,7 +31,10 @@ import numpy as np
 import pytest
 
 ARGS = ["preset=debug", "data.views_per_shard=1"]
-TIMING_KEYS = {"datagen_s", "datagen_wall_s", "train_s", "total_s", "eval_s", "data_s", "samples_per_s"}
+# Keys that measure the run's machine, not its result: timings, and the free memory a derived leaf cap
+# reads (recorded under fit_report.limits whether the cap was derived or explicit).
+TIMING_KEYS = {"datagen_s", "datagen_wall_s", "train_s", "total_s", "eval_s", "data_s", "samples_per_s",
+               "per_leaf_round_s", "elapsed_s", "split_s", "prepare_s", "round_s", "memory"}
 # Keys a resumed run reports differently by design: whether it resumed, and its fit report, whose
 # per-round history covers only the rounds the last process ran (the earlier ones live in the
 # killed process's train_state.npz, which is removed at the end).
