@@ -32,7 +32,7 @@ from frames.atomic import write_atomic, write_json_atomic
 
 from rrf.model import checkpoint
 from rrf.model.ensemble import subtrees
-from rrf.realtime.training import (MODEL_FILE, _run_metrics, _scene_meta, choose_attributes, design_matrix,
+from rrf.realtime.training import (MODEL_FILE, run_metrics, scene_meta, choose_attributes, design_matrix,
                                    fit_options)
 from rrf.scene import training_data as td
 from rrf.scene.load import LoadedScene
@@ -207,7 +207,7 @@ def run_merge(scene: LoadedScene, data: SplitData, run_dir: Path, scene_config: 
     fit_s = top["seconds"] + sum(s["seconds"] for s in subs)
     # the jobs' wall clocks do not add up: the data's is the shards' summed tracing time
     seconds = {"datagen_wall": sum(ds.seconds for ds in data.splits.values()), "train": fit_s}
-    metrics = _run_metrics(scene, model, report, data.fit_cfg, data.spec, data.splits, data.attributes, data.X,
+    metrics = run_metrics(scene, model, report, data.fit_cfg, data.spec, data.splits, data.attributes, data.X,
                            seconds, False)
     metrics["cluster"] = {
         "top_depth": data.top_depth, "subtrees": len(subs), "top_s": top["seconds"],
@@ -218,7 +218,7 @@ def run_merge(scene: LoadedScene, data: SplitData, run_dir: Path, scene_config: 
     checkpoint.save_checkpoint(
         run_dir / MODEL_FILE, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
         extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name},
-               "scene_info": _scene_meta(scene),
+               "scene_info": scene_meta(scene),
                "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}})
     write_json_atomic(run_dir / "metrics.json", metrics)
     return metrics

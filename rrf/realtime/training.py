@@ -182,12 +182,12 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None,
     )
     seconds = {"datagen_wall": datagen_wall, "train": time.perf_counter() - t1}
-    metrics = _run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
+    metrics = run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
     if extra_meta:
         metrics.update(extra_meta)
     checkpoint.save_checkpoint(
         run_dir / MODEL_FILE, model, scene_name=scene.name, scene_fingerprint=scene.fingerprint,
-        extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": _scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
+        extra={"scene": scene.name, "scene_config": scene_config or {"name": scene.name}, "scene_info": scene_meta(scene), "metrics": {k: metrics[k] for k in ("attributes", "num_partitions", "num_params", "model_bytes")}},
     )
     write_json_atomic(run_dir / "metrics.json", metrics)
     if state_path.exists():
@@ -216,7 +216,7 @@ def _resume_model(state_path: Path, scene: LoadedScene, state_key: str):
     return ck.model
 
 
-def _run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: dict, attributes, X: dict,
+def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: dict, attributes, X: dict,
                  seconds: dict, resumed: bool) -> dict:
     """metrics.json of a finished fit: the model's size, its relMSE on the val and test samples, the
     fit's report, the data's sizes and coverage; ``seconds``: datagen_wall and train wall-clock."""
@@ -274,7 +274,8 @@ def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarr
     return out
 
 
-def _scene_meta(scene: LoadedScene) -> dict:
+def scene_meta(scene: LoadedScene) -> dict:
+    """What a run records of its scene (metrics.json ``scene_info``)."""
     return {
         "name": scene.name,
         "fingerprint": scene.fingerprint,

@@ -1,6 +1,6 @@
 """The adaptive fit of an RRF: kd-tree partitioning in rounds, one network per leaf.
 
-:func:`fit_rrf`, configured by a :class:`FitConfig`, partitions in rounds (:class:`_AdaptiveFit`):
+:func:`fit_rrf`, configured by a :class:`FitConfig`, partitions in rounds (:class:`AdaptiveFit`):
 train every new leaf (vmapped), measure each leaf's relative error, split the leaves above the
 threshold, repeat.
 
@@ -159,7 +159,7 @@ def _stack(plist):
     return jax.tree_util.tree_map(lambda *a: np.stack(a), *plist)
 
 
-class _AdaptiveFit:
+class AdaptiveFit:
     """One network size's adaptive fit: the per-leaf state between rounds and the round's steps
     (:meth:`train_new_leaves`, :meth:`measure`, :meth:`choose_splits`, :meth:`split`).
 
@@ -218,7 +218,7 @@ class _AdaptiveFit:
         return leaf_samples.members_within(self.pos, self.member_sets[l], lo, hi, self.cfg.overlap, self.pad)
 
     def assemble(self, params=None) -> RRFModel:
-        return _assemble(self.tree, self.params if params is None else params, self.norms, self.attributes,
+        return assemble_model(self.tree, self.params if params is None else params, self.norms, self.attributes,
                          self.hidden, self.cfg.clip, self.cfg.overlap)
 
     def leaf_errors(self, model) -> dict:
@@ -477,7 +477,7 @@ class _AdaptiveFit:
         }
 
 
-# why a leaf of a finished fit stopped splitting (_AdaptiveFit.stop_reasons), in report order; the
+# why a leaf of a finished fit stopped splitting (AdaptiveFit.stop_reasons), in report order; the
 # optional ones are counted in leaves_stopped_by only where a leaf stopped so
 STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "time_budget", "unsplit")
 OPTIONAL_REASONS = ("time_budget", "unsplit")
@@ -488,7 +488,7 @@ def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, i
     """Adaptive fit of one network size: rounds of train, measure, split until nothing splits. Each
     round's record gets its wall time ``round_s`` and its parts (``prepare_s``: the leaves' data,
     ``train_s``, ``eval_s``: errors of every leaf, ``split_s``: the choice of splits and the split)."""
-    fit = _AdaptiveFit(X, Y, Xv, Yv, attributes, hidden, size_idx, cfg, init_model, Vv)
+    fit = AdaptiveFit(X, Y, Xv, Yv, attributes, hidden, size_idx, cfg, init_model, Vv)
     bar = progress_bar(fit.max_leaves, f"rrf {hidden}", "leaf", progress)
     while True:
         t0, d0 = time.perf_counter(), fit.timings["data_s"]
@@ -515,7 +515,8 @@ def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, i
     return model, fit.report(model, ev)
 
 
-def _assemble(tree, params, norms, attributes, hidden, clip, overlap: float = 0.0) -> RRFModel:
+def assemble_model(tree, params, norms, attributes, hidden, clip, overlap: float = 0.0) -> RRFModel:
+    """The RRFModel pytree of a kd-tree, its leaves' parameters (a list, one pytree per leaf) and norms."""
     c, s, om, os = (np.stack([n[i] for n in norms]).astype(np.float32) for i in range(4))
     return RRFModel(tree, _stack(params), c, s, om, os, tuple(attributes), tuple(hidden), float(clip),
                     float(overlap))

@@ -26,7 +26,7 @@ import dataclasses
 import numpy as np
 
 from rrf.model import features, partition
-from rrf.model.ensemble.fit import OPTIONAL_REASONS, STOP_REASONS, FitConfig, _AdaptiveFit, _assemble
+from rrf.model.ensemble.fit import OPTIONAL_REASONS, STOP_REASONS, FitConfig, AdaptiveFit, assemble_model
 from rrf.model.ensemble.leaf_errors import leaf_errors as _leaf_errors
 from rrf.model.ensemble.grouped import predict_grouped
 from rrf.model.ensemble.model import RRFModel
@@ -42,7 +42,7 @@ def _one_size(cfg: FitConfig) -> tuple:
     return sizes[0]
 
 
-def _run_rounds(fit: _AdaptiveFit, max_splits: int | None) -> tuple[dict, list[int]]:
+def _run_rounds(fit: AdaptiveFit, max_splits: int | None) -> tuple[dict, list[int]]:
     """Rounds of train, measure, split until nothing splits or ``max_splits`` rounds have split;
     (the report of the last measured tree, the leaves it split in its last round)."""
     while True:
@@ -67,7 +67,7 @@ def fit_top(X, Y, Xv, Yv, attributes, cfg: FitConfig, depth: int, val_noise_var=
     if depth < 0:
         raise ValueError(f"the top stage's depth must be >= 0, got {depth}")
     attributes = features.as_attributes(attributes)
-    fit = _AdaptiveFit(X, Y, Xv, Yv, attributes, _one_size(cfg), 0, cfg, None, val_noise_var)
+    fit = AdaptiveFit(X, Y, Xv, Yv, attributes, _one_size(cfg), 0, cfg, None, val_noise_var)
     done: dict = {}
     if depth == 0:
         frontier = [0]
@@ -84,7 +84,7 @@ def fit_top(X, Y, Xv, Yv, attributes, cfg: FitConfig, depth: int, val_noise_var=
     }
 
 
-class _SubtreeFit(_AdaptiveFit):
+class _SubtreeFit(AdaptiveFit):
     """The adaptive fit of one subtree: its training samples are those of its root's expanded box,
     ``inside`` marks the ones its tree holds (the samples its leaf errors are measured on)."""
 
@@ -176,7 +176,7 @@ def merge_subtrees(top: dict, subtrees: list[dict], cfg: FitConfig, Xv=None, Yv=
             rows[int(l)] = {k: np.asarray(v)[j] for k, v in s["report"]["leaf"].items()}
     depth = int(fields["node_depth"][fields["leaf_node"]].max())
     tree = partition.KDTree(**fields, depth=depth)
-    model = _assemble(tree, params, norms, top["attributes"], top["hidden"], cfg.clip, cfg.overlap)
+    model = assemble_model(tree, params, norms, top["attributes"], top["hidden"], cfg.clip, cfg.overlap)
     leaf = {k: np.stack([rows[l][k] for l in range(model.num_leaves)]) for k in rows[0]} if rows else {}
     leaf["depth"] = tree.leaf_depths()
     reasons = [str(r) for r in leaf["stopped_by"]]
