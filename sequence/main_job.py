@@ -22,6 +22,9 @@ def check_settings(animate: Mapping) -> None:
     fast = animate.get("fast_silhouettes", "mix")
     if fast not in ("nearer", "mix"):
         raise ValueError(f"animate.fast_silhouettes must be nearer or mix (the fast mode re-renders nothing), got {fast!r}")
+    span = float(animate.get("object_span", 0.8))
+    if not 0.0 < span <= 1.0:
+        raise ValueError(f"animate.object_span must be in (0, 1] (a share of each declared movable range), got {span}")
 
 
 def main_motion(scene, config: Mapping):
@@ -30,26 +33,31 @@ def main_motion(scene, config: Mapping):
 
     a, cam = config["animate"], config["camera"]
     return default_motion(scene, int(cam["width"]), int(cam["height"]), float(a["camera_sweep"]),
-                          float(a["light_sweep"]), float(a["object_sweep"]))
+                          float(a["light_sweep"]), float(a["object_sweep"]), float(a.get("object_span", 0.8)))
 
 
 def check_motion_range(scene, config: Mapping):
-    """ValueError (one line) when the main job's object motion leaves the scene's declared movable
+    """ValueError (one line) when the main job's motion of any object leaves its declared movable
     range (rrf.scene.poses); returns the motion."""
     from rrf.scene.poses import check_motion
 
     motion = main_motion(scene, config)
     check_motion(scene, motion.object_id, motion.object_translation, motion.object_angle_deg)
+    for oid, trs, angs, _pivot in motion.others:
+        check_motion(scene, oid, trs, angs)
     return motion
 
 
 def moving_parts(motion) -> dict:
     """What the motion moves (metrics.json ``moving``, which the report's sentences read): ``camera``,
-    ``light`` (bool) and ``object``, the id of the object whose pose changes, or None."""
+    ``light`` (bool), ``object`` (the first object whose pose changes, or None) and ``objects`` (all of
+    them, rrf.scene.motion.moving_objects)."""
+    from rrf.scene.motion import moving_objects
+
     moves = lambda pair: not np.array_equal(np.asarray(pair[0], np.float64), np.asarray(pair[1], np.float64))  # noqa: E731
-    obj = motion.object_id is not None and (moves(motion.object_translation) or moves(motion.object_angle_deg))
+    objs = moving_objects(motion)
     return {"camera": bool(moves(motion.cam_origin) or moves(motion.cam_target)), "light": bool(moves(motion.light)),
-            "object": motion.object_id if obj else None}
+            "object": objs[0] if objs else None, "objects": objs}
 
 
 def sequence_rates(recs: list, n: int) -> dict:
@@ -228,6 +236,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     ``metrics.json`` (the summary, with ``record`` merged in) and ``report.md``; return the summary."""
     from reproject.params import SearchParams
     from reproject.run import params_from_config
+    from rrf.scene.extent import length_unit
+    from rrf.scene.motion import pixel_motion
     from sequence.run import BFrameSettings, ReferenceChecks, render_sequence
 
     a, seed = config["animate"], int(config["seed"])
@@ -242,6 +252,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
                           ReferenceChecks(int(a["reference_every"]), int(a["reference_spp"]), seed))
     peers = measure_peers(scene, model, motion, seq, config)
     summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record, motion)
+    summary["pixel_motion"] = pixel_motion(scene, motion)
+    summary["length_unit"] = length_unit(scene)
     if alt is not None:
         summary["fast_mode"] = fast_mode_summary(summary["frames"], summary, alt.silhouettes)
     write_outputs(out, summary, train_metrics["model_bytes"], int(a["fps"]))

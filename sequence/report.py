@@ -230,26 +230,52 @@ def error_lines(s: dict, files: dict) -> list[str]:
     ]
 
 
+def _listed(names: list) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def pixel_sentence(s: dict) -> str:
+    """How far the run's motion moved things on screen (metrics.json ``pixel_motion``, measured from
+    the motion flows of its first and last frames: rrf.scene.motion.pixel_motion); empty without it."""
+    pm, moving = s.get("pixel_motion"), s.get("moving") or {}
+    if not pm:
+        return ""
+    parts = []
+    if moving.get("camera"):
+        parts.append(f"the camera moves the static surfaces by {pm['camera_px']:.1f} px on average")
+    for oid, o in pm.get("objects", {}).items():
+        parts.append(f"object {oid} moves by {o['px']:.1f} px with the camera held (over {o['pixels']} of its pixels)")
+    if moving.get("light"):
+        parts.append(f"the light moves {pm['light_world']:.4g} world units ({pm['light_scene_units']:.3g} scene units)")
+    return f" From its first frame to its last, {_listed(parts)}." if parts else ""
+
+
 def motion_sentence(s: dict) -> str:
-    """What the sequence moves and whether the RRF takes the moving object's pose as an input, from the
-    run itself: ``moving`` (what its motion changes, sequence.main_job.moving_parts) and ``attributes``
-    (the model's inputs, where a pose is ``pose_<id>``)."""
+    """What the sequence moves, by how much on screen (:func:`pixel_sentence`) and whether the RRF
+    takes each moving object's pose as an input, from the run itself: ``moving`` (what its motion
+    changes, sequence.main_job.moving_parts) and ``attributes`` (the model's inputs, where a pose is
+    ``pose_<id>``). It claims nothing the run did not measure."""
     moving = s.get("moving") or {}
     parts = [p for p in ("camera", "light") if moving.get(p)]
-    obj = moving.get("object")
+    objs = moving.get("objects", [moving["object"]] if moving.get("object") else [])
     poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_"))
-    names = [f"the {p}" for p in parts] + ([f"object {obj}"] if obj else [])
+    names = [f"the {p}" for p in parts] + [f"object {o}" for o in objs]
     if not names:
         return "Nothing moves in this sequence."
-    moved = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-    head = f"In this sequence {moved} move{'s' if len(names) == 1 else ''}."
-    if obj is None:
+    head = f"In this sequence {_listed(names)} move{'s' if len(names) == 1 else ''}." + pixel_sentence(s)
+    if not objs:
         still = f" ({', '.join(poses)}, whose pose the model takes as an input, stays at rest)" if poses else ""
         return f"{head} No object moves{still}: the geometry is static, as in the paper."
-    if obj in poses:
-        return f"{head} The RRF takes the moving object's pose as an input (pose_{obj}), so its indirect light follows the motion."
-    return (f"{head} The RRF was trained with {obj} at rest, without its pose as an input (attributes: "
-            f"{', '.join(s.get('attributes', []))}), so the moving object's indirect light is extrapolated from its rest pose.")
+    posed, rest = [o for o in objs if o in poses], [o for o in objs if o not in poses]
+    out = head
+    if posed:
+        which = "the moving object's pose" if len(posed) == 1 else "the moving objects' poses"
+        out += f" The RRF takes {which} as an input ({', '.join('pose_' + o for o in posed)})."
+    if rest:
+        out += (f" The RRF was trained with {_listed(rest)} at rest, without {'its pose' if len(rest) == 1 else 'their poses'} "
+                f"as an input (attributes: {', '.join(s.get('attributes', []))}), so the moving object's indirect light is "
+                f"extrapolated from its rest pose.")
+    return out
 
 
 def bframe_error_sentence(s: dict) -> str:

@@ -1,8 +1,9 @@
-"""Animated scene states: camera, point light and one rigid object, linear in time.
+"""Animated scene states: camera, point light and rigid objects, linear in time.
 
 A ``Motion`` maps normalised time u in [0, 1] to a camera (origin and target interpolated linearly),
-a light position (linear) and the moving object's rigid pose (translation linear, rotation about the
-world y axis with a linearly changing angle). ``render_state`` renders one state with the RRF;
+a light position (linear) and each moving object's rigid pose (translation linear, rotation about the
+world y axis through its pivot with a linearly changing angle). Default lengths are in scene units
+(rrf.scene.extent.length_unit: 1 for a built-in room). ``render_state`` renders one state with the RRF;
 ``flows_between`` gives the forward/backward flow fields of two rendered states (rrf.scene.flow);
 ``poses_with`` the object poses of a state without moving the scene.
 """
@@ -14,14 +15,16 @@ from typing import NamedTuple
 import numpy as np
 
 from rrf.scene.camera import Camera, make_camera
-from rrf.scene.flow import motion_flow
+from rrf.scene.extent import length_unit
+from rrf.scene.flow import OFFSCREEN, motion_flow
 from rrf.scene.gbuffer import GBuffer
 from rrf.scene.load import LoadedScene
 
 
 @dataclass(frozen=True)
 class Motion:
-    """Start and end of a linear motion; object_id None (or no translation/angle) for a static scene."""
+    """Start and end of a linear motion; object_id None (or no translation/angle) for a static scene.
+    ``others``: further moving objects, each ``(object id, (t0, t1), (a0, a1), pivot (3,))``."""
 
     cam_origin: tuple  # ((3,), (3,)) start and end
     cam_target: tuple
@@ -33,6 +36,7 @@ class Motion:
     fov: float = 40.0
     width: int = 128
     height: int = 128
+    others: tuple = ()
 
 
 class State(NamedTuple):
@@ -70,6 +74,8 @@ def state_at(motion: Motion, u: float, pivot=None) -> State:
         tr = _lerp(*motion.object_translation, u)
         ang = float(_lerp(motion.object_angle_deg[0], motion.object_angle_deg[1], u))
         poses[motion.object_id] = rigid_about(pivot if pivot is not None else (0.0, 0.0, 0.0), tr, ang)
+    for oid, trs, angs, piv in motion.others:
+        poses[oid] = rigid_about(piv, _lerp(*trs, u), float(_lerp(angs[0], angs[1], u)))
     return State(cam, _lerp(*motion.light, u), poses)
 
 
@@ -100,9 +106,13 @@ def poses_with(scene: LoadedScene, transforms: dict) -> np.ndarray:
 
 
 def object_pivot(scene: LoadedScene, object_id: str | None):
-    """Centre of an object's rest bounding box (the rotation axis of its motion)."""
+    """Centre of an object's rest bounding box (the rotation axis of its motion): a declared object's
+    recorded one (rrf.scene.poses.MovableRange.pivot, whatever its pose now), else its current box's."""
     if object_id is None:
         return None
+    declared = (getattr(scene, "movable", None) or {}).get(object_id)
+    if declared is not None:
+        return np.asarray(declared.pivot, np.float64)
     bb = scene.object_bbox(object_id)
     return 0.5 * (bb[0] + bb[1])
 
@@ -114,23 +124,97 @@ def flows_between(g0: GBuffer, s0: State, poses0: np.ndarray, g1: GBuffer, s1: S
     return fwd, bwd
 
 
+def moving_objects(motion: Motion) -> list[str]:
+    """Ids of the objects whose pose changes over the motion."""
+    moves = lambda a, b: not np.array_equal(np.asarray(a, np.float64), np.asarray(b, np.float64))  # noqa: E731
+    out = [motion.object_id] if motion.object_id is not None and (
+        moves(*motion.object_translation) or moves(*motion.object_angle_deg)) else []
+    return out + [oid for oid, trs, angs, _ in motion.others if moves(*trs) or moves(*angs)]
+
+
+def _mean_px(flow: np.ndarray, mask: np.ndarray) -> tuple[float, int]:
+    """(mean screen displacement in pixels, pixel count) of the flow's pixels in ``mask`` that stay
+    in front of the other camera."""
+    px = np.linalg.norm(flow[..., :2], axis=-1)[mask]
+    px = px[px < 0.5 * OFFSCREEN]
+    return (float(px.mean()) if px.size else 0.0), int(px.size)
+
+
+def pixel_motion(scene: LoadedScene, motion: Motion) -> dict:
+    """How far the motion moves things on screen over the whole sequence (u = 0 to 1), measured from
+    motion flows (rrf.scene.flow) of the first and last frames, forward and backward pooled:
+    ``camera_px``, mean pixel displacement of the static surfaces with the objects held (the camera's
+    own motion); per moving object ``objects[id] = {"px", "pixels"}``, mean displacement of its pixels
+    with the camera held and their count; ``light_world`` and ``light_scene_units``, the light's
+    displacement (a light has no pixels). Leaves the scene at the motion's start."""
+    from rrf.scene.gbuffer import render_gbuffer
+
+    pivot = object_pivot(scene, motion.object_id)
+    s0, s1 = state_at(motion, 0.0, pivot), state_at(motion, 1.0, pivot)
+    p1 = apply_state(scene, s1)
+    g1, _ = render_gbuffer(scene, s1.camera, with_direct=False)
+    p0 = apply_state(scene, s0)
+    g0, _ = render_gbuffer(scene, s0.camera, with_direct=False)
+    ids = moving_objects(motion)
+    ks = {oid: scene._handles[scene.handle_of(oid)] for oid in ids}
+    every = [k for v in ks.values() for k in v]
+
+    def pooled(flows_masks):
+        stats = [_mean_px(f, m) for f, m in flows_masks]
+        n = sum(c for _, c in stats)
+        return (sum(v * c for v, c in stats) / n if n else 0.0), n
+
+    cam_px, _ = pooled([(motion_flow(g0, s0.camera, s1.camera, p0, p0), g0.hit & ~np.isin(g0.object_id, every)),
+                        (motion_flow(g1, s1.camera, s0.camera, p1, p1), g1.hit & ~np.isin(g1.object_id, every))])
+    objects = {}
+    for oid, k in ks.items():
+        px, n = pooled([(motion_flow(g0, s0.camera, s0.camera, p0, p1), np.isin(g0.object_id, k)),
+                        (motion_flow(g1, s1.camera, s1.camera, p1, p0), np.isin(g1.object_id, k))])
+        objects[oid] = {"px": px, "pixels": n}
+    light = float(np.linalg.norm(np.asarray(s1.light) - np.asarray(s0.light)))
+    return {"camera_px": cam_px, "objects": objects, "light_world": light, "light_scene_units": light / length_unit(scene)}
+
+
+def span_of(r, span: float) -> tuple:
+    """((t0, t1), (a0, a1)): the middle ``span`` (a fraction in (0, 1]) of a declared range
+    (rrf.scene.poses.MovableRange), crossed from its low corner side to its high one."""
+    c_t, h_t = 0.5 * (r.translation[0] + r.translation[1]), 0.5 * span * (r.translation[1] - r.translation[0])
+    c_a, h_a = 0.5 * (r.angle[0] + r.angle[1]), 0.5 * span * (r.angle[1] - r.angle[0])
+    return (tuple(c_t - h_t), tuple(c_t + h_t)), (float(c_a - h_a), float(c_a + h_a))
+
+
+def _object_motions(scene: LoadedScene, object_sweep: float, object_span: float) -> tuple:
+    """(object id, translations, angles, others): a built-in scene's own movable object slides
+    ``object_sweep`` scene units along z and turns 120 degrees per unit (SceneDefaults.movable); every
+    other declared movable object (``scene.movable``) crosses the middle ``object_span`` of its range."""
+    d, unit = scene.defaults, length_unit(scene)
+    declared = getattr(scene, "movable", None) or {}
+    own = d.movable[0] if d.movable else None
+    spans = [(oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64))) for oid, r in declared.items() if oid != own]
+    if own is not None:
+        return own, ((0.0, 0.0, 0.0), (0.0, 0.0, object_sweep * unit)), (0.0, 30.0 * object_sweep / 0.25), tuple(spans)
+    if spans:
+        return spans[0][0], spans[0][1], spans[0][2], tuple(spans[1:])
+    return None, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), (0.0, 0.0), ()
+
+
 def default_motion(scene: LoadedScene, width: int, height: int, camera_sweep: float, light_sweep: float,
-                   object_sweep: float) -> Motion:
-    """A sideways camera move, a light moving across its box, and the scene's movable object sliding
-    and turning; all inside the scene's boxes."""
-    d = scene.defaults
+                   object_sweep: float, object_span: float = 0.8) -> Motion:
+    """A sideways camera move, a light moving across its box, and the scene's movable objects sliding
+    and turning (:func:`_object_motions`); sweeps in scene units (rrf.scene.extent.length_unit), the
+    camera and light clipped to their boxes."""
+    d, unit = scene.defaults, length_unit(scene)
     o = np.asarray(d.camera_origin, np.float64)
     t = np.asarray(d.camera_target, np.float64)
     cb, lb = scene.camera_box, scene.light_box
-    dx = np.array([camera_sweep / 2, 0.0, 0.0])
+    dx = np.array([camera_sweep * unit / 2, 0.0, 0.0])
     o0, o1 = np.clip(o - dx, cb[0], cb[1]), np.clip(o + dx, cb[0], cb[1])
     l = np.asarray(d.light, np.float64)
-    dl = np.array([light_sweep / 2, 0.0, light_sweep / 4])
+    dl = np.array([light_sweep * unit / 2, 0.0, light_sweep * unit / 4])
     l0, l1 = np.clip(l - dl, lb[0], lb[1]), np.clip(l + dl, lb[0], lb[1])
-    obj = d.movable[0] if d.movable else None
+    obj, trs, angs, others = _object_motions(scene, object_sweep, object_span)
     return Motion(
-        cam_origin=(tuple(o0), tuple(o1)), cam_target=(tuple(t), tuple(t + np.array([0.05, 0.0, 0.0]))),
-        light=(tuple(l0), tuple(l1)), object_id=obj,
-        object_translation=((0.0, 0.0, 0.0), (0.0, 0.0, object_sweep)), object_angle_deg=(0.0, 30.0 * object_sweep / 0.25),
-        up=tuple(d.camera_up), fov=float(d.camera_fov), width=width, height=height,
+        cam_origin=(tuple(o0), tuple(o1)), cam_target=(tuple(t), tuple(t + np.array([0.05 * unit, 0.0, 0.0]))),
+        light=(tuple(l0), tuple(l1)), object_id=obj, object_translation=trs, object_angle_deg=angs,
+        up=tuple(d.camera_up), fov=float(d.camera_fov), width=width, height=height, others=others,
     )
