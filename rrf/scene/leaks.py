@@ -3,9 +3,10 @@
 A built-in room is the box ``ROOM_BOX`` closed on every side but its open face (the Cornell box is
 open at the front by design). A primary ray that is inside the room (its camera is inside, or it
 enters through the open face) must hit a surface inside the room; one that misses, or hits a point
-outside the room (farther than ``tol`` from the box, e.g. a wall overhang or the far side of a
+outside the room (farther than ``tol`` times the box's half side from the box, e.g. a wall overhang or the far side of a
 neighbouring wall), slipped through a seam: the path tracer renders it black. Rays that never enter
-the room (they pass beside the open box) are not counted.
+the room (they pass beside the open box) are not counted. Tolerances are fractions of the box's half
+side (half its largest side: 1 for ``ROOM_BOX``, so they read as world units there).
 """
 from __future__ import annotations
 
@@ -23,8 +24,9 @@ OPEN_FACE = (2, +1)  # axis z, the +z side: the built-in rooms are open toward t
 def rays_inside_room(origins: np.ndarray, dirs: np.ndarray, box=ROOM_BOX, open_face=OPEN_FACE,
                      margin: float = 1e-4) -> np.ndarray:
     """(N,) bool: the ray starts inside ``box`` or enters it through the open face (its crossing
-    of that face lies at least ``margin`` inside the face's edges)."""
+    of that face lies at least ``margin`` times the box's half side inside the face's edges)."""
     box = np.asarray(box, np.float64)
+    margin = margin * half_side(box)
     axis, side = open_face
     plane = box[1 if side > 0 else 0, axis]
     start_in = np.all((origins > box[0]) & (origins < box[1]), axis=1)
@@ -36,6 +38,12 @@ def rays_inside_room(origins: np.ndarray, dirs: np.ndarray, box=ROOM_BOX, open_f
     within = np.all([(p[:, a] > box[0, a] + margin) & (p[:, a] < box[1, a] - margin) for a in others], axis=0)
     enters = (toward > 0) & np.isfinite(t) & (t > 0) & within
     return start_in | enters
+
+
+def half_side(box) -> float:
+    """Half the largest side of a box (2, 3): the length the tolerances here are fractions of."""
+    box = np.asarray(box, np.float64)
+    return 0.5 * float(np.max(box[1] - box[0]))
 
 
 def _mi_scene(scene):
@@ -58,6 +66,7 @@ def leak_mask(scene, cam: Camera, box=ROOM_BOX, open_face=OPEN_FACE, tol: float 
         pos = np.array([np.array(si.p, np.float64).ravel() for si in sis]).reshape(-1, 3)
     box = np.asarray(box, np.float64)
     inside = rays_inside_room(o, d, box, open_face)
+    tol = tol * half_side(box)
     outside = np.any((pos < box[0] - tol) | (pos > box[1] + tol), axis=-1)
     leak = inside & (~hit | outside)
     shape = (cam.height, cam.width)

@@ -39,8 +39,10 @@ def rgb(v):
     return {"type": "rgb", "value": list(v)}
 
 
-SNAP = 1e-6  # wall corners are rounded to this grid, so walls that meet share bit-identical corners
-STRIP = 2e-4  # width (world units) of the strip that closes each seam: >> float32 ray error, << a pixel
+SNAP = 1e-6  # world units: wall corners are rounded to this grid, so walls that meet share bit-identical corners
+# Width of the strip that closes each seam, as a fraction of the room's half side (half the largest side of
+# its walls' box: 1 in the built-in [-1, 1]^3 rooms, so 2e-4 world units there): >> float32 ray error, << a pixel.
+STRIP = 2e-4
 _LOCAL_CORNERS = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))  # a rectangle's corners, counter-clockwise
 
 
@@ -57,7 +59,7 @@ def _seam_strips(walls: dict) -> dict:
     close its seams from inside.
 
     Where two walls share an edge (two identical snapped corners) the first of them (dict order) gets
-    a chamfer strip STRIP wide across the inside corner: one long edge lies on each wall's inside
+    a chamfer strip STRIP (times the room's half side) wide across the inside corner: one long edge lies on each wall's inside
     face, so the seam line lies behind the strip for every ray from inside the room, and a ray that
     slips past a strip's edge meets a wall's interior there (STRIP from that wall's own edge), never
     the seam. The strips of a three-wall corner cross each other, so no gap opens there. Where a
@@ -66,6 +68,8 @@ def _seam_strips(walls: dict) -> dict:
     """
     tris = {k: [] for k in walls}
     names = list(walls)
+    every = np.concatenate([c for c, _ in walls.values()]) if walls else np.zeros((1, 3))
+    strip = STRIP * 0.5 * float(np.max(every.max(0) - every.min(0)))
     key = lambda p: tuple(np.round(p / SNAP).astype(np.int64))  # noqa: E731
     for i, ka in enumerate(names):
         ca, na = walls[ka]
@@ -77,7 +81,7 @@ def _seam_strips(walls: dict) -> dict:
             p0, p1 = shared
             inward = lambda c: c.mean(0) - (p0 + p1) / 2  # noqa: E731  (in the wall's plane, away from the seam)
             ua, ub = (v / np.linalg.norm(v) for v in (inward(ca), inward(cb)))
-            quad = [p0 + STRIP * ua, p1 + STRIP * ua, p1 + STRIP * ub, p0 + STRIP * ub]
+            quad = [p0 + strip * ua, p1 + strip * ua, p1 + strip * ub, p0 + strip * ub]
             room = na + nb  # both walls face into the room
             if np.dot(np.cross(quad[1] - quad[0], quad[2] - quad[0]), room) < 0:
                 quad = quad[::-1]
@@ -85,7 +89,7 @@ def _seam_strips(walls: dict) -> dict:
             for p, other in ((p0, p1), (p1, p0)):  # an end no third wall meets: the room's open side
                 if sum(any(key(p) == key(q) for q in walls[k][0]) for k in names) > 2:
                     continue
-                cap = np.array([p, p + STRIP * ua, p + STRIP * ub])
+                cap = np.array([p, p + strip * ua, p + strip * ub])
                 if np.dot(np.cross(cap[1] - cap[0], cap[2] - cap[0]), p - other) < 0:
                     cap = cap[::-1]  # faces out of the room, toward the cameras at its open side
                 tris[ka].append(cap)

@@ -26,7 +26,26 @@ def _motion(**kw):
     ({"object_id": None}, {**ALL_MOVE, "object": None}),
 ])
 def test_moving_parts_reads_the_motion(kw, expect):
-    assert moving_parts(_motion(**kw)) == expect
+    assert moving_parts(_motion(**kw)) == {**expect, "objects": [expect["object"]] if expect["object"] else []}
+
+
+def test_every_moving_object_is_listed_and_its_pixels_reported():
+    """Two declared objects move (``others``); the sentence names both with their measured pixel
+    motion, the camera's and the light's, and claims nothing about the indirect light."""
+    m = _motion(others=(("crate", ((0, 0, 0), (0.1, 0, 0)), (0.0, 0.0), (0.0, 0.0, 0.0)),
+                        ("still", ((0, 0, 0), (0, 0, 0)), (5.0, 5.0), (0.0, 0.0, 0.0))))
+    moving = moving_parts(m)
+    assert moving["objects"] == ["small-box", "crate"] and moving["object"] == "small-box"
+    pm = {"camera_px": 4.06, "objects": {"small-box": {"px": 12.34, "pixels": 900}, "crate": {"px": 2.0, "pixels": 40}},
+          "light_world": 300.0, "light_scene_units": 0.3}
+    text = motion_sentence({"moving": moving, "attributes": POSED, "pixel_motion": pm})
+    assert text.startswith("In this sequence the camera, the light, object small-box and object crate move.")
+    for words in ("static surfaces by 4.1 px", "small-box moves by 12.3 px with the camera held (over 900 of its pixels)",
+                  "crate moves by 2.0 px", "light moves 300 world units (0.3 scene units)",
+                  "takes the moving object's pose as an input (pose_small-box)",
+                  "trained with crate at rest, without its pose as an input"):
+        assert words in text, (words, text)
+    assert "follows" not in text
 
 
 def test_a_run_trained_with_the_pose_says_the_pose_is_an_input():
