@@ -27,6 +27,8 @@ from rrf.scene.row_products import matmul
 
 PREFIX = "pose_"
 WIDTH = 4
+# Zero-width and range tests: TOL degrees, and TOL world units times the largest |coordinate| of the declared
+# offset box, at least 1 (so 1e-6 in the built-in rooms, whose offsets stay below 1; relative in a scene in mm).
 TOL = 1e-6
 
 
@@ -43,19 +45,25 @@ class MovableRange:
     def attribute(self) -> str:
         return PREFIX + self.object_id
 
+    @property
+    def length_tol(self) -> float:
+        """World units below which an offset axis is zero-width or a pose counts as in range."""
+        return TOL * max(1.0, float(np.max(np.abs(self.translation))))
+
     def normalized(self, translation, angle: float) -> np.ndarray:
         """(4,) the pose mapped from the declared range to [-1, 1] (0 on a zero-width axis)."""
         lo = np.concatenate([self.translation[0], self.angle[:1]])
         hi = np.concatenate([self.translation[1], self.angle[1:]])
         v = np.concatenate([np.asarray(translation, np.float64).reshape(3), [float(angle)]])
         half = 0.5 * (hi - lo)
-        return np.where(half > TOL, (v - 0.5 * (lo + hi)) / np.maximum(half, TOL), 0.0).astype(np.float32)
+        tol = np.array([self.length_tol] * 3 + [TOL])
+        return np.where(half > tol, (v - 0.5 * (lo + hi)) / np.maximum(half, tol), 0.0).astype(np.float32)
 
     def check(self, translation, angle: float) -> None:
         """ValueError (one line) for a pose outside the declared range."""
         t = np.asarray(translation, np.float64).reshape(3)
         a = float(angle)
-        eps = 1e-6
+        eps = self.length_tol
         if (t < self.translation[0] - eps).any() or (t > self.translation[1] + eps).any() or \
                 not (self.angle[0] - 1e-4 <= a <= self.angle[1] + 1e-4):
             raise ValueError(
