@@ -2,7 +2,7 @@
 
 A built-in room is modelled in ``[-1, 1]^3`` and its defaults (boxes, sweeps, movable ranges) were
 set in those units, so its unit is exactly 1 (its motions stay bit-identical). A user's scene (XML)
-may be modelled in any unit: its length unit is half the largest side of its bounding box (all
+may be modelled in any unit: its length unit is half the largest side of its bounding box, to 6 significant digits (all
 shapes, at the first call: right after loading, all at rest; kept on the scene so that moving an object
 later does not change it), so the same room in metres, centimetres or millimetres gets units in the ratio
 1 : 100 : 1000 and a default motion covers the same share of it. Declared lengths (boxes, movable
@@ -31,5 +31,6 @@ def length_unit(scene) -> float:
     half = 0.5 * float(np.max(bb[1] - bb[0]))
     if not (np.isfinite(half) and half > 0.0):
         raise ValueError(f"scene {scene.name}: its bounding box {bb.tolist()} gives no length unit")
+    half = float(f"{half:.6g}")  # Mitsuba's box is float32: 6 digits make 1.01 m and 1010 mm exactly 1:1000
     scene._length_unit = half
     return half

@@ -21,6 +21,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from rrf.scene.extent import length_unit
 from rrf.scene.load import LoadedScene
 from rrf.scene.motion import rigid_about
 from rrf.scene.row_products import matmul
@@ -197,11 +198,15 @@ def set_poses(scene: LoadedScene, poses: Mapping) -> None:
         scene.set_pose(oid, m[oid].transform(t, a))
 
 
-def view_rng(view) -> np.random.Generator:
+def view_rng(view, unit: float = 1.0) -> np.random.Generator:
     """The pose stream of one training view: a function of its light and camera, so both traces of a
-    view (target and its second estimate) see the same pose."""
+    view (target and its second estimate) see the same pose. With a scene unit other than 1
+    (rrf.scene.extent.length_unit: a user's scene) they are hashed in scene units rounded to 1e-9, so
+    the same room at any scale draws the same poses; a built-in room hashes its world units as they are."""
     v = np.concatenate([np.asarray(view.light, np.float64).ravel(), np.asarray(view.camera.origin, np.float64).ravel(),
                         np.asarray(view.camera.target, np.float64).ravel()])
+    if unit != 1.0:
+        v = np.round(v / unit, 9) + 0.0  # + 0.0: -0.0 and 0.0 hash alike
     h = hashlib.sha256(v.tobytes()).digest()
     return np.random.default_rng(np.frombuffer(h, np.uint32))
 
@@ -212,7 +217,7 @@ def apply_view_pose(scene: LoadedScene, view) -> dict:
     m = movable(scene)
     if not m:
         return {}
-    rng = view_rng(view)
+    rng = view_rng(view, length_unit(scene))
     out = {}
     for r in m.values():
         t, a = r.sample(rng)

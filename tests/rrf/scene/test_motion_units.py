@@ -67,9 +67,9 @@ def test_xml_unit_follows_the_scene_and_the_motion_scales_with_it(mi):
         sc = _room(s)
         units[s] = length_unit(sc)
         motions[s] = default_motion(sc, 16, 16, 0.35, 0.3, 0.3)
-    assert units[1] == pytest.approx(1.01, rel=1e-6)  # the room's walls are grown 1 %
+    assert units[1] == 1.01  # the room's walls are grown 1 %
     for s in SCALES:
-        assert units[s] == pytest.approx(s * units[1], rel=1e-6)
+        assert units[s] == s * 1.01
         m, m1 = motions[s], motions[1]
         for a, b in ((m.cam_origin, m1.cam_origin), (m.cam_target, m1.cam_target), (m.light, m1.light),
                      (m.object_translation, m1.object_translation)):
@@ -191,3 +191,29 @@ def test_the_same_room_trains_alike_at_every_scale(tmp_path):
         assert m["attributes"] == base["attributes"] and m["num_partitions"] == base["num_partitions"]
         for k in ("val_relmse_indirect", "test_relmse_indirect"):
             assert m[k] == pytest.approx(base[k], rel=0.10), (s, k, m[k], base[k])
+
+
+def test_training_poses_are_the_same_at_every_scale_and_unchanged_in_builtin_rooms(mi):
+    """A view's pose stream (rrf.scene.poses.view_rng) is hashed in scene units: the same view of the
+    room at scales 1, 100 and 1000 draws the same normalized pose; a built-in room (unit 1) hashes its
+    world coordinates as they are (the old stream)."""
+    import hashlib
+    from types import SimpleNamespace
+
+    from rrf.scene.poses import apply_view_pose, rest, view_rng
+
+    def view(s):
+        cam = SimpleNamespace(origin=np.array([0.1, -0.05, 3.3]) * s, target=np.array([-0.05, -0.3, -0.1]) * s)
+        return SimpleNamespace(light=np.array([0.2, 0.6, 0.05]) * s, camera=cam)
+
+    poses = {}
+    for s in SCALES:
+        sc = _room(s)
+        poses[s] = apply_view_pose(sc, view(s))["pose_crate"]
+        rest(sc)
+    for s in SCALES[1:]:
+        np.testing.assert_array_equal(poses[s], poses[1])
+    v = view(1)
+    raw = np.concatenate([v.light, v.camera.origin, v.camera.target]).astype(np.float64)
+    old = np.random.default_rng(np.frombuffer(hashlib.sha256(raw.tobytes()).digest(), np.uint32))
+    np.testing.assert_array_equal(view_rng(v).random(4), old.random(4))
