@@ -379,7 +379,7 @@ def blend_of(render_cfg) -> float:
     return w
 
 
-MOTION_SWEEPS = (0.35, 0.3, 0.3)  # camera, light, object sweeps (world units): the animate command's defaults (experiments.config)
+MOTION_SWEEPS = (0.35, 0.3, 0.3)  # camera, light, object sweeps (scene units, rrf.scene.extent): the animate command's defaults (experiments.config)
 
 
 def render_moving(scene: LoadedScene, model, frames: int, width: int, height: int,

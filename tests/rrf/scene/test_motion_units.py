@@ -167,9 +167,9 @@ def _movable_override(s: int) -> str:
 def test_the_same_room_trains_alike_at_every_scale(tmp_path):
     """The issue's scale test: preset=debug training of the room at scales 1, 100 and 1000 (its crate
     declared movable) gets the same attributes and leaf count and validation and test (unseen views)
-    indirect relMSE within 10 % of scale 1's. Measured (2 loaded cores, about 50 s a scale): val 0.0885,
-    0.0844; test 0.0740, 0.0735 at scales 1 and 100 (float32 rounding of the scaled inputs is the
-    only difference, and the fit's noise amplifies it)."""
+    indirect relMSE within 10 % of scale 1's. Measured (2 loaded cores, about 45 s a scale): val 0.0861
+    at all three, test 0.0773, 0.0772, 0.0772 (float32 rounding of the scaled inputs is the only
+    difference; the poses are drawn alike at every scale, rrf.scene.poses.view_rng)."""
     import subprocess
     import sys
 
