@@ -54,3 +54,42 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     for f in range(9):
         img = np.asarray(Image.open(out / "frames" / f"frame_{f:04d}.png"), np.float32)
         assert img.mean() > 5.0, f"frame {f} is (nearly) black"
+
+
+MM_ROOM = "tests/data/scenes/scaled/room_s1000.xml"
+MM_CRATE = "scene.movable=[{object:crate,translation:[[-250,0,-100],[150,0,300]],angle:[0,40]}]"
+
+
+def _animate_mm(tmp_path, *extra):
+    from tests.paths import REPO
+
+    out = tmp_path / "anim"
+    argv = [sys.executable, "-m", "experiments.animate", "scene=xml", f"scene.path={REPO / MM_ROOM}", MM_CRATE,
+            "preset=debug", f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}",
+            f"hydra.run.dir={tmp_path / 'hydra'}", "camera.width=24", "camera.height=24", "animate.frames=4",
+            "animate.n=4", "animate.reference_every=4", *extra]
+    return out, subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=900)
+
+
+def test_main_job_on_a_scene_in_millimetres_moves_its_declared_object(tmp_path):
+    """The declared crate of the millimetre room moves (its pose a model input), the camera and light
+    move by the default sweeps in scene units (1,010 mm), and metrics.json and the report say by how
+    many pixels: the same figures rrf.scene.motion.pixel_motion gives for the run's motion."""
+    out, proc = _animate_mm(tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["moving"] == {"camera": True, "light": True, "object": "crate", "objects": ["crate"]}
+    assert "pose_crate" in m["attributes"] and m["length_unit"] == 1010.0
+    pm = m["pixel_motion"]
+    assert pm["objects"]["crate"]["px"] > 2.0 and pm["objects"]["crate"]["pixels"] > 0 and pm["camera_px"] > 0.2
+    assert abs(pm["light_scene_units"] - 0.3 * np.hypot(0.5, 1.0)) < 1e-6  # (sweep/2, 0, sweep/4) each way
+    text = (out / "report.md").read_text()
+    assert f"object crate moves by {pm['objects']['crate']['px']:.1f} px" in text and "follows" not in text
+
+
+def test_main_job_refuses_a_span_outside_the_declared_range_in_one_line(tmp_path):
+    out, proc = _animate_mm(tmp_path, "animate.object_span=1.5")
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "animate.object_span must be in (0, 1]" in lines[0], proc.stderr[-2000:]
+    assert not out.exists()
