@@ -197,10 +197,11 @@ class AnimateSection:
     camera_sweep: float = key(0.35, "scene units the camera moves sideways over the sequence (clipped to its box)")
     light_sweep: float = key(0.3, "scene units the light moves over the sequence (clipped to its box)")
     # The main job declares the scene's movable object (configs/animate.yaml: scene.movable_builtin), so
-    # the motion must stay inside the declared range (built-in: slides up to 0.32).
-    object_sweep: float = key(0.3, "a built-in scene's own movable object: its slide, scene units (it turns 120 deg per unit)")
-    object_span: float = key(0.8, "every other object of scene.movable crosses this middle share of its declared "
-                                  "range (translation box and angle), in (0, 1]")
+    # the motion must stay inside the declared range (Cornell rooms: slides up to 0.32; rrf.scene.motion).
+    object_sweep: float = key(0.3, "a Cornell room's own movable object: its slide along z, scene units (it turns "
+                                   "120 deg per unit)")
+    object_span: float = key(0.8, "every other object of scene.movable (the generated rooms' own included) crosses this "
+                                  "middle share of its declared range (translation box and angle), in (0, 1]")
     # The fast mode re-renders only unconverged pixels; its silhouettes rule is fast_silhouettes.
     compare_fast: bool = key(True, "with a rejection rule on, also time and score the B-frames with the rules off")
     fast_silhouettes: str = key("mix", "the fast mode's reproject.silhouettes rule: nearer or mix")

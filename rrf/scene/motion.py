@@ -183,13 +183,33 @@ def span_of(r, span: float) -> tuple:
     return (tuple(c_t - h_t), tuple(c_t + h_t)), (float(c_a - h_a), float(c_a + h_a))
 
 
+SLIDE_SIZED = 0.3  # scene units: the slide the Cornell rooms' built-in ranges were sized for (animate.object_sweep)
+
+
+def _slides(scene: LoadedScene, oid: str | None) -> bool:
+    """Whether a built-in scene's own movable object takes the slide rule: undeclared (a static model),
+    or declared with a range that holds the slide of SLIDE_SIZED (the Cornell rooms; the generated
+    rooms' ranges are sized to their furniture and take the span rule instead)."""
+    if oid is None:
+        return False
+    r = (getattr(scene, "movable", None) or {}).get(oid)
+    if r is None:
+        return True
+    try:
+        r.check((0.0, 0.0, SLIDE_SIZED * length_unit(scene)), 120.0 * SLIDE_SIZED)
+    except ValueError:
+        return False
+    return True
+
+
 def _object_motions(scene: LoadedScene, object_sweep: float, object_span: float) -> tuple:
-    """(object id, translations, angles, others): a built-in scene's own movable object slides
-    ``object_sweep`` scene units along z and turns 120 degrees per unit (SceneDefaults.movable); every
-    other declared movable object (``scene.movable``) crosses the middle ``object_span`` of its range."""
+    """(object id, translations, angles, others): a built-in scene's own movable object
+    (SceneDefaults.movable) slides ``object_sweep`` scene units along z and turns 120 degrees per unit
+    where its range was sized for that (:func:`_slides`); every other declared movable object
+    (``scene.movable``) crosses the middle ``object_span`` of its range."""
     d, unit = scene.defaults, length_unit(scene)
     declared = getattr(scene, "movable", None) or {}
-    own = d.movable[0] if d.movable else None
+    own = d.movable[0] if d.movable and _slides(scene, d.movable[0]) else None
     spans = [(oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64))) for oid, r in declared.items() if oid != own]
     if own is not None:
         return own, ((0.0, 0.0, 0.0), (0.0, 0.0, object_sweep * unit)), (0.0, 30.0 * object_sweep / 0.25), tuple(spans)

@@ -217,3 +217,22 @@ def test_training_poses_are_the_same_at_every_scale_and_unchanged_in_builtin_roo
     raw = np.concatenate([v.light, v.camera.origin, v.camera.target]).astype(np.float64)
     old = np.random.default_rng(np.frombuffer(hashlib.sha256(raw.tobytes()).digest(), np.uint32))
     np.testing.assert_array_equal(view_rng(v).random(4), old.random(4))
+
+
+@pytest.mark.parametrize("name, oid", [("plant", "book"), ("kitchen", "toaster")])
+def test_generated_rooms_own_objects_cross_their_ranges(mi, name, oid):
+    """The generated rooms' built-in ranges are sized to their furniture (the book slides 0.08, the
+    toaster 0.12 along x), not to the Cornell rooms' slide: with ``scene.movable_builtin`` the main job
+    moves them across the middle object_span of those ranges, inside them, and they move on screen."""
+    from rrf.scene.load import load_scene
+    from rrf.scene.motion import default_motion, pixel_motion, span_of
+    from rrf.scene.poses import declare_from_config
+    from sequence.main_job import check_motion_range
+
+    sc = declare_from_config(load_scene(name), {"movable_builtin": True})
+    m = default_motion(sc, 32, 32, 0.35, 0.3, 0.3)
+    assert m.object_id == oid and (m.object_translation, m.object_angle_deg) == span_of(sc.movable[oid], 0.8)
+    check_motion_range(sc, {"animate": {"camera_sweep": 0.35, "light_sweep": 0.3, "object_sweep": 0.3},
+                            "camera": {"width": 32, "height": 32}})
+    moved = pixel_motion(sc, m)["objects"][oid]
+    assert moved["pixels"] > 0 and moved["px"] > 0.1
