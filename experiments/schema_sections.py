@@ -200,8 +200,9 @@ class AnimateSection:
     # the motion must stay inside the declared range (Cornell rooms: slides up to 0.32; rrf.scene.motion).
     object_sweep: float = key(0.3, "a Cornell room's own movable object: its slide along z, scene units (it turns "
                                    "120 deg per unit)")
-    object_span: float = key(0.8, "every other object of scene.movable (the generated rooms' own included) crosses this "
-                                  "middle share of its declared range (translation box and angle), in (0, 1]")
+    # Every object of scene.movable but a Cornell room's own, the generated rooms' own included, crosses the
+    # middle object_span of its declared range (rrf.scene.motion.span_of).
+    object_span: float = key(0.8, "share of its declared range (offset box, angle) each other movable object crosses, in (0, 1]")
     # The fast mode re-renders only unconverged pixels; its silhouettes rule is fast_silhouettes.
     compare_fast: bool = key(True, "with a rejection rule on, also time and score the B-frames with the rules off")
     fast_silhouettes: str = key("mix", "the fast mode's reproject.silhouettes rule: nearer or mix")
