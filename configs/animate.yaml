@@ -23,8 +23,9 @@ hydra:
   job:
     chdir: false
 
-# The main job moves the scene's movable object: declare it (its built-in range, rrf.scene.library
-# SceneDefaults.movable_ranges) so the RRF is trained with its pose as an input.
+# The main job moves the scene's movable objects: a built-in scene's own is declared here (its built-in
+# range, SceneDefaults.movable_ranges), a scene of your own declares its in scene.movable; the RRF is
+# trained with their poses as inputs. Sweeps are in the scene's own units (experiments.schema_sections).
 scene:
   movable_builtin: true
 
