@@ -192,11 +192,17 @@ class AnimateSection:
     n: int = key(4, "an I-frame every n frames, n - 1 B-frames between")
     reference_every: int = key(8, "a path-traced reference for every k-th frame")
     reference_spp: int = key(256, "samples per pixel of those references")
-    camera_sweep: float = key(0.35, "world units the camera moves sideways over the sequence")
-    light_sweep: float = key(0.3, "world units the light moves over the sequence")
+    # Sweeps are in scene units (rrf.scene.extent.length_unit): a world unit in a built-in room, half the
+    # largest side of the bounding box of an XML scene, so a scene in millimetres moves as much as in metres.
+    camera_sweep: float = key(0.35, "scene units the camera moves sideways over the sequence (clipped to its box)")
+    light_sweep: float = key(0.3, "scene units the light moves over the sequence (clipped to its box)")
     # The main job declares the scene's movable object (configs/animate.yaml: scene.movable_builtin), so
-    # the motion must stay inside the declared range (built-in: slides up to 0.32).
-    object_sweep: float = key(0.3, "the box's slide, world units (it turns 120 deg per unit)")
+    # the motion must stay inside the declared range (Cornell rooms: slides up to 0.32; rrf.scene.motion).
+    object_sweep: float = key(0.3, "a Cornell room's own movable object: its slide along z, scene units (it turns "
+                                   "120 deg per unit)")
+    # Every object of scene.movable but a Cornell room's own, the generated rooms' own included, crosses the
+    # middle object_span of its declared range (rrf.scene.motion.span_of).
+    object_span: float = key(0.8, "share of its declared range (offset box, angle) each other movable object crosses, in (0, 1]")
     # The fast mode re-renders only unconverged pixels; its silhouettes rule is fast_silhouettes.
     compare_fast: bool = key(True, "with a rejection rule on, also time and score the B-frames with the rules off")
     fast_silhouettes: str = key("mix", "the fast mode's reproject.silhouettes rule: nearer or mix")
