@@ -81,6 +81,12 @@ class SearchFields:
         converged and agree and yet another seed converged on a nearer surface or to a lower residual).
     nearest_iterations: the first this many fixed-point iterations use nearest flow lookups (one texel
         instead of four); the last iteration is always bilinear (the number is capped at iterations - 1).
+    latest_first: B-frames after an interval's first: the latest seed (the previous B-frame's converged
+        displacement, scaled) is the first seed, run at every pixel with ``latest_iterations`` iterations;
+        plain and dual run (``iterations`` each) only where its two searches did not both converge on the
+        same surface (needs ``latest`` and ``extra_seeds="where_needed"``). Off by default.
+    latest_iterations: fixed-point iterations of that first latest-seeded search (default 1: it starts
+        next to the fixed point, the previous frame's solution moved by the alpha ratio).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
         searches converged on the same surface but whose two colours disagree by more than this
         (relative, with the relMSE metric's + 0.01 regulariser) is marked failed, so a re-render
@@ -108,6 +114,8 @@ class SearchFields:
     fill: Fill = Fill.residual
     extra_seeds: ExtraSeeds = ExtraSeeds.where_needed
     nearest_iterations: int = 0
+    latest_first: bool = False
+    latest_iterations: int = 1
     color_tol: float = 0.0
     silhouettes: Silhouettes = Silhouettes.nearer
 
@@ -127,6 +135,13 @@ class SearchFields:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         if not isinstance(near, int) or isinstance(near, bool) or near < 0:
             raise ValueError(f"nearest_iterations must be an integer >= 0, got {near!r}")
+        li = self.latest_iterations
+        if not isinstance(li, int) or isinstance(li, bool) or li < 0:
+            raise ValueError(f"latest_iterations must be an integer >= 0, got {li!r}")
+        if not isinstance(self.latest_first, bool):
+            raise ValueError(f"latest_first must be true or false, got {self.latest_first!r}")
+        if self.latest_first and not (self.latest and self.extra_seeds == "where_needed"):
+            raise ValueError("latest_first needs init_latest=true and extra_seeds=where_needed")
         eps1, eps2, color_tol = self.eps1, self.eps2, self.color_tol
         if isinstance(eps1, (int, float)) and not (math.isfinite(eps1) and eps1 > 0):
             raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")

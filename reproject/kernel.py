@@ -146,10 +146,46 @@ def iterate(fr: Frame, h, w, p, s, q, n_nearest: int, n_bilinear: int):
     return jax.lax.fori_loop(0, n_bilinear, lambda _, q: p - s * window_lerp(fr.flow, window(h, w, q)), q)
 
 
-def _search(kind, fr: Frame, buf: Buffers, h, w, idx, s, disp, scale, params: SearchParams) -> Hit:
-    """Search of seed ``kind`` in the I-frame ``fr`` at pixels ``idx`` (None: all)."""
-    pp = buf.p if idx is None else buf.p[idx]
+class Latest(NamedTuple):
+    """The latest seed's inputs: the previous B-frame's displacements p - q (N, 2) and their scales
+    (alpha / alpha' forward, (1 - alpha) / (1 - alpha') backward; 0 for an interval's first frame)."""
+
+    disp_f: jnp.ndarray
+    disp_b: jnp.ndarray
+    sf: jnp.ndarray
+    sb: jnp.ndarray
+
+
+class SeedPlan(NamedTuple):
+    """Which seeds run where (static): ``first`` at every pixel (``first_iterations`` iterations for a
+    latest seed run first), ``rest`` only where the first pass's searches did not both converge on one
+    surface (``extra_seeds="where_needed"``; empty with "everywhere", where ``first`` holds them all)."""
+
+    first: tuple
+    rest: tuple
+    first_iterations: int
+
+
+def seed_plan(params: SearchParams, chained: bool) -> SeedPlan:
+    """The seeds of a B-frame. Without a previous B-frame (``chained`` False) the latest seed is p itself,
+    the plain seed's duplicate (its hit equals plain's and loses every tie), so it is left out where plain
+    runs: the same frame, one search fewer. ``params.latest_first`` with a previous B-frame: the
+    latest seed first, with ``params.latest_iterations`` iterations, plain and dual where needed."""
+    kinds = [k for k in SEED_KINDS if getattr(params, k)]
+    if not chained and "plain" in kinds and "latest" in kinds:
+        kinds.remove("latest")
     m = params.iterations
+    if chained and params.latest_first:
+        kinds = ["latest"] + [k for k in kinds if k != "latest"]
+        m = params.latest_iterations
+    if params.extra_seeds != "where_needed":
+        return SeedPlan(tuple(kinds), (), params.iterations)
+    return SeedPlan(tuple(kinds[:1]), tuple(kinds[1:]), m)
+
+
+def _search(kind, fr: Frame, buf: Buffers, h, w, idx, s, disp, scale, params: SearchParams, m: int) -> Hit:
+    """Search of seed ``kind`` with ``m`` iterations in the I-frame ``fr`` at pixels ``idx`` (None: all)."""
+    pp = buf.p if idx is None else buf.p[idx]
     n_near = min(params.nearest_iterations, max(m - 1, 0))
     at = (lambda a: a) if idx is None else (lambda a: a[idx])
     if kind == "plain" and m >= 1:  # q_1 = p - s V[p]: the texel at the pixel centre, no interpolation
@@ -179,16 +215,12 @@ def _best(hits: list[Hit], params: SearchParams) -> Hit:
     return out
 
 
-def first_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, params: SearchParams) -> tuple[Hit, Hit]:
-    """Forward and backward hits of the first enabled seed (or of every seed with extra_seeds="everywhere")."""
-    kinds = [k for k in SEED_KINDS if getattr(params, k)]
-    if params.extra_seeds != "where_needed":
-        run = kinds
-    else:
-        run = kinds[:1]
+def first_pass(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, plan: SeedPlan) -> tuple[Hit, Hit]:
+    """Forward and backward hits of the plan's first seeds (every seed with extra_seeds="everywhere")."""
     ff, fb = sides(buf)
-    fwd = _best([_search(k, ff, buf, h, w, None, a, disp_f, sf, params) for k in run], params)
-    bwd = _best([_search(k, fb, buf, h, w, None, 1.0 - a, disp_b, sb, params) for k in run], params)
+    m = plan.first_iterations
+    fwd = _best([_search(k, ff, buf, h, w, None, a, lat.disp_f, lat.sf, params, m) for k in plan.first], params)
+    bwd = _best([_search(k, fb, buf, h, w, None, 1.0 - a, lat.disp_b, lat.sb, params, m) for k in plan.first], params)
     return fwd, bwd
 
 
@@ -244,14 +276,13 @@ class Merged(NamedTuple):
     pos_b: jnp.ndarray  # (N, 2) q^b
 
 
-def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit, out: Merged,
-               params: SearchParams) -> tuple[Merged, jnp.ndarray]:
-    """(out, count): the other enabled seeds at the pixels ``needs_extra`` selects, each such pixel
-    re-shaded with its best hits (``shade_rows``) and written over ``out`` (the first seed's shading)."""
-    kinds = [k for k in SEED_KINDS if getattr(params, k)]
-    if params.extra_seeds != "where_needed" or len(kinds) == 1:
+def extra_pass(buf: Buffers, h, w, a, lat: Latest, fwd: Hit, bwd: Hit, out: Merged, params: SearchParams,
+               plan: SeedPlan) -> tuple[Merged, jnp.ndarray]:
+    """(out, count): the plan's other seeds at the pixels ``needs_extra`` selects, each such pixel
+    re-shaded with its best hits (``shade_rows``) and written over ``out`` (the first seeds' shading)."""
+    if not plan.rest:
         return out, jnp.zeros((), jnp.int32)
-    rest = kinds[1:]
+    rest = plan.rest
     n = h * w
     c = extra_chunk(n)
     need = needs_extra(fwd, bwd, params)
@@ -264,8 +295,9 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
         idx = jax.lax.dynamic_slice(order, (t * c,), (c,))
         ti = jnp.minimum(idx, n - 1)
         best = []
-        for h0, fr, s, disp, scale in zip((fwd, bwd), sides(buf), (a, 1.0 - a), (disp_f, disp_b), (sf, sb)):
-            cands = [Hit(*(x[ti] for x in h0))] + [_search(k, fr, buf, h, w, ti, s, disp, scale, params) for k in rest]
+        for h0, fr, s, disp, scale in zip((fwd, bwd), sides(buf), (a, 1.0 - a), (lat.disp_f, lat.disp_b), (lat.sf, lat.sb)):
+            cands = [Hit(*(x[ti] for x in h0))] + [_search(k, fr, buf, h, w, ti, s, disp, scale, params, params.iterations)
+                                                   for k in rest]
             best.append(materialize(_best(cands, params), s))  # else XLA fuses the seed choice into each consumer
         sh = shade_rows(buf, h, w, a, best[0], best[1], params)
         # written back by a scatter of the compacted rows (the unused slots' index n is dropped)
@@ -276,13 +308,14 @@ def extra_pass(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, fwd: Hit, bwd: Hit
     return jax.lax.fori_loop(0, (count + c - 1) // c, trip, out), count
 
 
-def frame(buf: Buffers, h, w, a, disp_f, disp_b, sf, sb, params: SearchParams) -> FrameOut:
-    """One B-frame at alpha ``a`` with latest-seed displacements ``disp_*`` (N, 2) scaled by sf, sb."""
+def frame(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, chained: bool = True) -> FrameOut:
+    """One B-frame at alpha ``a`` with latest-seed inputs ``lat``; ``chained``: a previous B-frame's
+    displacements are in ``lat`` (``seed_plan``)."""
     a = jnp.asarray(a, buf.p.dtype)
-    fwd, bwd = first_pass(buf, h, w, a, disp_f, disp_b, sf, sb, params)
+    plan = seed_plan(params, chained)
+    fwd, bwd = first_pass(buf, h, w, a, lat, params, plan)
     sh = shade_rows(buf, h, w, a, fwd, bwd, params)
-    out, count = extra_pass(buf, h, w, a, disp_f, disp_b, sf, sb, fwd, bwd,
-                            Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos), params)
+    out, count = extra_pass(buf, h, w, a, lat, fwd, bwd, Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos), params, plan)
     return FrameOut(out.rgb.reshape(h, w, 3), out.fail.reshape(h, w), out.source.reshape(h, w),
                     jnp.mean(out.fail.astype(jnp.float32)), count, buf.p - out.pos_f, buf.p - out.pos_b)
 
@@ -300,16 +333,17 @@ def _pack(rgb0, z0, vf, rgb1, z1, vb) -> Buffers:
     return buffers(rgb0, z0, vf, rgb1, z1, vb)
 
 
-def _frame(buf: Buffers, a, disp_f, disp_b, sf, sb, h: int, w: int, params: SearchParams) -> FrameOut:
+def _frame(buf: Buffers, a, disp_f, disp_b, sf, sb, h: int, w: int, params: SearchParams, chained: bool) -> FrameOut:
     TRACES["interval"] += 1
-    return frame(buf, h, w, a, disp_f, disp_b, sf, sb, params)
+    return frame(buf, h, w, a, Latest(disp_f, disp_b, sf, sb), params, chained)
 
 
 #: An interval's packed buffers: (rgb0, z0, vf, rgb1, z1, vb) -> Buffers, one program per frame size.
 pack_fn = jax.jit(_pack)
-#: One B-frame from packed buffers: (buf, alpha, disp_f, disp_b, scale_f, scale_b, h, w, params) -> FrameOut;
-#: one program per frame size and static params, whatever alpha, n or the content.
-frame_fn = jax.jit(_frame, static_argnames=("h", "w"))
+#: One B-frame from packed buffers: (buf, alpha, disp_f, disp_b, scale_f, scale_b, h, w, params, chained) ->
+#: FrameOut; one program per frame size, static params and ``chained`` (an interval's first frame, the
+#: others), whatever alpha, n or the content.
+frame_fn = jax.jit(_frame, static_argnames=("h", "w", "chained"))
 
 
 @functools.lru_cache(maxsize=4)
@@ -334,9 +368,9 @@ class _IntervalCall:
         buf = pack_fn(rgb0, z0, vf, rgb1, z1, vb)
         disp_f = disp_b = _no_displacement(int(h * w), jnp.result_type(rgb0).name)
         outs = []
-        for a, sf, sb in zip(np.asarray(alphas, np.float32), np.asarray(scales_f, np.float32),
-                             np.asarray(scales_b, np.float32)):
-            o = frame_fn(buf, a, disp_f, disp_b, sf, sb, h=int(h), w=int(w), params=params)
+        for i, (a, sf, sb) in enumerate(zip(np.asarray(alphas, np.float32), np.asarray(scales_f, np.float32),
+                                            np.asarray(scales_b, np.float32))):
+            o = frame_fn(buf, a, disp_f, disp_b, sf, sb, h=int(h), w=int(w), params=params, chained=i > 0)
             disp_f, disp_b = o.disp_f, o.disp_b
             outs.append((o.rgb, o.fail, o.source, o.fail_fraction, o.extra_count))
         host = jax.device_get(outs)

@@ -73,12 +73,14 @@ def stage_times(arrs, alpha: float, params: SearchParams, repeats: int = 5) -> d
     disp = jnp.zeros((h * w, 2), jnp.float32)
     pack = kernel.pack_fn
     buf = pack(*dev)
-    first = jax.jit(lambda b, a, d: kernel.first_pass(b, h, w, a, d, d, zero, zero, params))
+    plan = kernel.seed_plan(params, chained=False)
+    lat = lambda d: kernel.Latest(d, d, zero, zero)
+    first = jax.jit(lambda b, a, d: kernel.first_pass(b, h, w, a, lat(d), params, plan))
     fwd, bwd = first(buf, a, disp)
     shade = jax.jit(lambda b, a, f, g: kernel.shade_rows(b, h, w, a, f, g, params))
     sh = shade(buf, a, fwd, bwd)
     merged = kernel.Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos)
-    extra = jax.jit(lambda b, a, d, f, g, m: kernel.extra_pass(b, h, w, a, d, d, zero, zero, f, g, m, params))
+    extra = jax.jit(lambda b, a, d, f, g, m: kernel.extra_pass(b, h, w, a, lat(d), f, g, m, params, plan))
     out, _ = extra(buf, a, disp, fwd, bwd, merged)
     return _rounds({
         "pack": lambda: jax.block_until_ready(pack(*dev)),

@@ -194,8 +194,9 @@ def test_nearest_iterations_bounded_against_the_exact_path(nearest, max_db):
 
 def test_no_recompilation_across_frame_pairs_of_one_size():
     # Different content, motion and fail counts (none, some, all pixels; no, one and every extra-seed trip), one size:
-    # the B-frame program and the packing program are traced once each. A new n (more frames per interval, other
-    # alphas and latest-seed scales) traces neither again: they are arguments of the one per-frame program.
+    # the packing program is traced once and the B-frame program twice (an interval's first frame, without a
+    # latest seed, and the frames after it). A new n (more frames per interval, other alphas and latest-seed
+    # scales) traces neither again: they are arguments of the per-frame programs.
     rng = np.random.default_rng(1)
     rgb = lambda: rng.random((H, W, 3)).astype(np.float32)
     z = np.full((H, W), 3.0, np.float32)
@@ -211,8 +212,8 @@ def test_no_recompilation_across_frame_pairs_of_one_size():
     fails = set()
     for prev, nxt in pairs * 2:
         fails |= {round(f.fail_fraction, 4) for f in interpolate(prev, nxt, 3, params, warmup=False)}
-    assert traced()["interval"] == 1 and traced()["pack"] <= 1
+    assert traced()["interval"] == 2 and traced()["pack"] <= 1
     assert len(fails) >= 3  # the pairs did differ in their fail counts
     interpolate(*pairs[0], 5, params, warmup=False)
     interpolate(*pairs[1], 2, params, warmup=False)
-    assert traced()["interval"] == 1 and traced()["pack"] <= 1
+    assert traced()["interval"] == 2 and traced()["pack"] <= 1
