@@ -39,7 +39,8 @@ falls on all alike. The reference is cached under ``<first directory>/_eval/``, 
 The figures (also drawn by ``experiments/analysis.py``, the notebook): per scene, error (relMSE, FLIP)
 against time per frame with the Pareto front of the RRF settings and the path tracer's curve; model
 size and training time against error; B-frame PSNR against ms with the baselines; the cost scaling
-curves with their fitted exponents.
+curves with their fitted exponents; B-frame settings as time per displayed frame against error beside
+the RRF and path tracing (``bench.reproject.trade``: ``bframe_trade.png`` and ``.md``).
 
 The library behind it: ``bench.results`` (records, table), ``bench.results_plots`` (figures),
 ``bench.sweeps`` (sweep command line, evaluation).
@@ -53,6 +54,7 @@ import textwrap
 from pathlib import Path
 from typing import Sequence
 
+from bench.reproject.trade import draw_trade
 from bench.results import find_records, gather, write_table
 from bench.results_plots import draw_figures
 from bench.sweeps import ROOT, evaluate_runs, parse_int_list, sweep_command
@@ -146,6 +148,7 @@ def run(argv: Sequence[str], log=print) -> dict:
     files = {}
     if opts["figures"] is None or str(opts["figures"]).lower() != "none":
         files = draw_figures(rows, opts["figures"] or table.parent / "figures")
+        files.update(draw_trade(rows, opts["figures"] or table.parent / "figures"))
     kinds = {k: sum(r.get("kind") == k for r in rows) for k in dict.fromkeys(r.get("kind") for r in rows)}
     log(f"[gather] {len(rows)} rows ({', '.join(f'{v} {k}' for k, v in kinds.items())}) -> {table}; "
         f"{len(files)} figures" + (f" in {Path(next(iter(files.values()))).parent}" if files else ""))

@@ -13,7 +13,8 @@ truth share the renderer.
 - ``evaluation``: search settings, the methods and their rows for one case;
 - ``scenarios`` (the cases and the initialisation ablation), ``glossy`` (the moving-light
   limitation), ``timing`` (B-frame against an RRF I-frame, a path-traced reference and its memory floor);
-- ``report`` (summaries, targets, summary.md), ``plots`` (figures); ``run`` (the run and its files).
+- ``report`` (summaries, targets, summary.md), ``plots`` (figures); ``run`` (the run and its files);
+- ``trade``: time per displayed frame against error over runs (``experiments.gather``'s B-frame trade).
 """
 from bench.reproject.run import run_bench
 
