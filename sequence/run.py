@@ -250,12 +250,25 @@ def fast_bframe_fields(bf: BFrame, flow_ms: float) -> dict:
                 alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
 
 
-def interval_fallback(setup: SequenceSetup, a: int, b: int):
-    """A fresh fallback for one pass over the B-frames between I-frames a and b."""
+def interval_fallback(setup: SequenceSetup, a: int, b: int, calls: list | None = None):
+    """A fresh fallback for one pass over the B-frames between I-frames a and b (``calls``: its records)."""
     if not setup.bframes.rerender:
         return "residual"
     times = setup.plan.times
-    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]))
+    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]), calls)
+
+
+def fallback_stages(calls: list, alpha: float) -> dict:
+    """A B-frame's re-render stage times (ms) from its fallback's records (``RerenderFallback.calls``):
+    ``gbuffer``, ``direct``, ``inputs`` and ``trace_ms`` (its own Mitsuba launches and host work, the
+    scene moved to its state included), ``shared_rrf_ms`` (its share of the interval's one rrf run),
+    ``pixels``; {} where it re-rendered nothing."""
+    rec = next((c for c in calls if abs(c["alpha"] - alpha) < 1e-9), None)
+    if rec is None:
+        return {}
+    st = rec["stages_ms"]
+    return {"pixels": rec["pixels"], **{k: float(st[k]) for k in ("gbuffer", "direct", "inputs", "trace_ms", "shared_rrf_ms")
+                                        if k in st}}
 
 
 def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, kept: Collected, bar) -> tuple[IFrame, np.ndarray]:
@@ -271,9 +284,11 @@ def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, k
     prev_buf = FrameBuffers(cur.render.rgb, cur.render.gbuffer.depth, fwd, None)
     next_buf = FrameBuffers(nxt.render.rgb, nxt.render.gbuffer.depth, None, bwd)
     n = setup.plan.n
-    for bf in interpolate(prev_buf, next_buf, n, setup.bframes.search, fallback=interval_fallback(setup, a, b), warmup=first):
+    calls: list = []
+    for bf in interpolate(prev_buf, next_buf, n, setup.bframes.search, fallback=interval_fallback(setup, a, b, calls),
+                          warmup=first):
         f = a + bf.k
-        kept.record(f, bframe_fields(bf, flow_ms))
+        kept.record(f, dict(bframe_fields(bf, flow_ms), fallback_stages_ms=fallback_stages(calls, bf.alpha)))
         write_frame(setup.frames_dir / f"frame_{f:04d}.exr", bf.frame_channels())
         kept.show(setup.frames_dir, f, bf.rgb)
         bar.update(1)
