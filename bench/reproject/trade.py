@@ -8,6 +8,8 @@ renderer at t + alpha, so rendering every frame with the RRF has error 0 by cons
 ``bframe_timing`` row gives, in the same run and at ``timing_size``, the B-frame ms, the RRF I-frame ms and
 a path-traced frame's ms at ``reference_spp``. Per displayed frame, an interval of n frames shows one
 I-frame and n - 1 B-frames: time (I + (n - 1) B) / n ms, relMSE (n - 1) / n times the B-frames' mean.
+The figure's time axis divides by the same run's I-frame (``frame_vs_rrf``: 1 is rendering every frame
+with the RRF), so runs on a machine whose load changes between them stay comparable.
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ def trade_points(rows: Sequence[dict]) -> list[dict]:
         mean = lambda k: float(statistics.mean(num(r.get(k)) for r in sel))  # noqa: E731
         out.append({"scene": sel[0].get("scene"), "run": run, "n": n, "label": _label(sel[0]), "bframe_ms": b_ms,
                     "iframe_ms": i_ms, "frame_ms": (i_ms + (n - 1) * b_ms) / n,
+                    "frame_vs_rrf": (i_ms + (n - 1) * b_ms) / n / i_ms, "path_vs_rrf": num(t.get("reference_ms")) / i_ms,
                     "relmse": (n - 1) / n * mean("relmse"), "psnr": mean("psnr"), "psnr_inner": mean("psnr_inner"),
                     "timing_size": int(num(t.get("width")))})
     return out
@@ -57,13 +60,16 @@ def baselines(rows: Sequence[dict]) -> dict:
 
 def trade_table(rows: Sequence[dict]) -> str:
     """The points as a Markdown table (fastest first), with the RRF and path-tracing rows."""
-    pts = sorted(trade_points(rows), key=lambda p: p["frame_ms"])
+    pts = sorted(trade_points(rows), key=lambda p: p["frame_vs_rrf"])
     base = baselines(rows)
-    head = ["setting", "n", "ms / displayed frame", "B ms", "I ms", "relMSE / displayed frame", "B PSNR", "B PSNR inside"]
-    body = [[p["label"], p["n"], f"{p['frame_ms']:.1f}", f"{p['bframe_ms']:.1f}", f"{p['iframe_ms']:.1f}",
+    head = ["setting", "n", "time / displayed frame, / RRF", "ms / displayed frame", "B ms", "I ms", "relMSE / displayed frame",
+            "B PSNR", "B PSNR inside"]
+    body = [[p["label"], p["n"], f"{p['frame_vs_rrf']:.3f}", f"{p['frame_ms']:.1f}", f"{p['bframe_ms']:.1f}", f"{p['iframe_ms']:.1f}",
              f"{p['relmse']:.2e}", f"{p['psnr']:.2f}", f"{p['psnr_inner']:.2f}"] for p in pts]
-    body.append(["RRF every frame", 1, f"{base['rrf_ms']:.1f}", "", f"{base['rrf_ms']:.1f}", "0 (the ground truth)", "", ""])
-    body.append([f"path tracing {base['path_spp']:.0f} spp", 1, f"{base['path_ms']:.0f}", "", "", "(not against this truth)", "", ""])
+    body.append(["RRF every frame", 1, "1", f"{base['rrf_ms']:.1f}", "", f"{base['rrf_ms']:.1f}", "0 (the ground truth)", "", ""])
+    path = statistics.median(p["path_vs_rrf"] for p in pts)
+    body.append([f"path tracing {base['path_spp']:.0f} spp", 1, f"{path:.0f}", f"{base['path_ms']:.0f}", "", "", "(not against this truth)",
+                 "", ""])
     return markdown_table(head, body)
 
 
@@ -81,14 +87,15 @@ def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
     markers = "osD^vP*X"
     for i, lab in enumerate(labels):
         sel = sorted((p for p in pts if p["label"] == lab), key=lambda p: p["n"])
-        ax.plot([p["frame_ms"] for p in sel], [p["relmse"] for p in sel], marker=markers[i % len(markers)], lw=0.8, label=lab)
+        ax.plot([p["frame_vs_rrf"] for p in sel], [p["relmse"] for p in sel], marker=markers[i % len(markers)], lw=0.8, label=lab)
         for p in sel:
-            ax.annotate(f"n={p['n']}", (p["frame_ms"], p["relmse"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
+            ax.annotate(f"n={p['n']}", (p["frame_vs_rrf"], p["relmse"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
     base = baselines(rows)
-    ax.axvline(base["rrf_ms"], color="k", ls="--", lw=1, label="RRF every frame (error 0 here)")
-    ax.axvline(base["path_ms"], color="tab:gray", ls=":", lw=1, label=f"path tracing {base['path_spp']:.0f} spp")
+    ax.axvline(1.0, color="k", ls="--", lw=1, label="RRF every frame (error 0 here)")
+    ax.axvline(statistics.median(p["path_vs_rrf"] for p in pts), color="tab:gray", ls=":", lw=1,
+               label=f"path tracing {base['path_spp']:.0f} spp")
     log_axes(ax)
-    ax.set_xlabel(f"ms per displayed frame ({pts[0]['timing_size']}x{pts[0]['timing_size']})")
+    ax.set_xlabel(f"time per displayed frame / the run's RRF I-frame ({pts[0]['timing_size']}x{pts[0]['timing_size']})")
     ax.set_ylabel("relMSE per displayed frame vs the RRF at t + alpha")
     ax.set_title(f"{pts[0]['scene']}: B-frame settings, time vs error", fontsize=9)
     ax.grid(True, which="both", alpha=0.25)

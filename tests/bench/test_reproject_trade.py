@@ -26,6 +26,7 @@ def test_points_by_hand():
     assert set(pts) == {("r0", 2), ("r0", 4), ("r1", 2), ("r1", 4)}  # baselines and untimed runs left out
     p = pts[("r0", 4)]
     assert p["frame_ms"] == pytest.approx((40.0 + 3 * 10.0) / 4)
+    assert p["frame_vs_rrf"] == pytest.approx((40.0 + 3 * 10.0) / 4 / 40.0) and p["path_vs_rrf"] == pytest.approx(900.0 / 40.0)
     assert p["relmse"] == pytest.approx(3 / 4 * 0.02)  # mean of 0.01, 0.02, 0.03 over the B-frames, I-frames exact
     assert p["psnr"] == pytest.approx(32.0) and p["psnr_inner"] == pytest.approx(46.0)
     assert pts[("r1", 2)]["frame_ms"] == pytest.approx((44.0 + 8.0) / 2)
