@@ -46,7 +46,7 @@ def trade_points(rows: Sequence[dict]) -> list[dict]:
                     "iframe_ms": i_ms, "frame_ms": (i_ms + (n - 1) * b_ms) / n,
                     "frame_vs_rrf": (i_ms + (n - 1) * b_ms) / n / i_ms, "path_vs_rrf": num(t.get("reference_ms")) / i_ms,
                     "relmse": (n - 1) / n * mean("relmse"), "psnr": mean("psnr"), "psnr_inner": mean("psnr_inner"),
-                    "timing_size": int(num(t.get("width")))})
+                    "timing_size": t.get("width")})
     return out
 
 
@@ -68,14 +68,16 @@ def trade_table(rows: Sequence[dict]) -> str:
              f"{p['relmse']:.2e}", f"{p['psnr']:.2f}", f"{p['psnr_inner']:.2f}"] for p in pts]
     body.append(["RRF every frame", 1, "1", f"{base['rrf_ms']:.1f}", "", f"{base['rrf_ms']:.1f}", "0 (the ground truth)", "", ""])
     path = statistics.median(p["path_vs_rrf"] for p in pts)
-    body.append([f"path tracing {base['path_spp']:.0f} spp", 1, f"{path:.0f}", f"{base['path_ms']:.0f}", "", "", "(not against this truth)",
-                 "", ""])
+    if math.isfinite(path):
+        body.append([f"path tracing {base['path_spp']:.0f} spp", 1, f"{path:.0f}", f"{base['path_ms']:.0f}", "", "",
+                     "(not against this truth)", "", ""])
     return markdown_table(head, body)
 
 
 def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
     """``bframe_trade.png`` (time per displayed frame vs relMSE; RRF and path tracing as vertical lines)
-    and ``bframe_trade.md`` in ``out_dir``; {} without timed B-frame runs."""
+    and beside it ``bframe_trade.md`` (the table) in ``out_dir``; {"bframe_trade": the figure's path}, {}
+    without timed B-frame runs."""
     pts = trade_points(rows)
     if not pts:
         return {}
@@ -92,8 +94,9 @@ def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
             ax.annotate(f"n={p['n']}", (p["frame_vs_rrf"], p["relmse"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
     base = baselines(rows)
     ax.axvline(1.0, color="k", ls="--", lw=1, label="RRF every frame (error 0 here)")
-    ax.axvline(statistics.median(p["path_vs_rrf"] for p in pts), color="tab:gray", ls=":", lw=1,
-               label=f"path tracing {base['path_spp']:.0f} spp")
+    path = statistics.median(p["path_vs_rrf"] for p in pts)
+    if math.isfinite(path):
+        ax.axvline(path, color="tab:gray", ls=":", lw=1, label=f"path tracing {base['path_spp']:.0f} spp")
     log_axes(ax)
     ax.set_xlabel(f"time per displayed frame / the run's RRF I-frame ({pts[0]['timing_size']}x{pts[0]['timing_size']})")
     ax.set_ylabel("relMSE per displayed frame vs the RRF at t + alpha")
@@ -103,4 +106,4 @@ def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
     png = save_figure(fig, out / "bframe_trade.png", dpi=100)
     md = out / "bframe_trade.md"
     md.write_text(trade_table(rows) + "\n")
-    return {"bframe_trade": png, "bframe_trade_table": str(md)}
+    return {"bframe_trade": png}

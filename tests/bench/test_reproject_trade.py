@@ -39,5 +39,11 @@ def test_figure_and_table(tmp_path):
     assert (tmp_path / "bframe_trade.png").stat().st_size > 1000
     text = (tmp_path / "bframe_trade.md").read_text()
     assert text == trade_table(_rows()) + "\n"
-    assert "RRF every frame" in text and "path tracing 64 spp" in text and set(files) == {"bframe_trade", "bframe_trade_table"}
+    assert "RRF every frame" in text and "path tracing 64 spp" in text and set(files) == {"bframe_trade"}
     assert draw_trade([r for r in _rows() if r["kind"] != "bframe_timing"], tmp_path / "none") == {}
+
+
+def test_timing_rows_without_a_path_traced_frame(tmp_path):
+    rows = [{k: v for k, v in r.items() if k not in ("reference_ms", "reference_spp", "width")} for r in _rows()]
+    assert "path tracing" not in trade_table(rows) and "RRF every frame" in trade_table(rows)
+    assert set(draw_trade(rows, tmp_path)) == {"bframe_trade"}
