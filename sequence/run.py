@@ -73,9 +73,12 @@ class RerenderFallback:
         t0 = time.perf_counter()
         st = state_at(self.motion, float(self.u_prev + alpha * (self.u_next - self.u_prev)), self.pivot)
         apply_state(self.scene, st)
+        t1 = time.perf_counter()
         pixels = np.flatnonzero(np.asarray(mask).reshape(-1))
         tr = trace_subset(self.scene, self.model, st.camera, st.light[None], pixels=pixels)
-        return tr, 1e3 * (time.perf_counter() - t0)
+        t2 = time.perf_counter()
+        tr.times_ms.update(move_ms=1e3 * (t1 - t0), subset_ms=1e3 * (t2 - t1))
+        return tr, 1e3 * (t2 - t0)
 
     def __call__(self, mask: np.ndarray, alpha: float) -> np.ndarray:
         return self.many([mask], [alpha])[0][0]
@@ -260,14 +263,15 @@ def interval_fallback(setup: SequenceSetup, a: int, b: int, calls: list | None =
 
 def fallback_stages(calls: list, alpha: float) -> dict:
     """A B-frame's re-render stage times (ms) from its fallback's records (``RerenderFallback.calls``):
-    ``gbuffer``, ``direct``, ``inputs`` and ``trace_ms`` (its own Mitsuba launches and host work, the
-    scene moved to its state included), ``shared_rrf_ms`` (its share of the interval's one rrf run),
-    ``pixels``; {} where it re-rendered nothing."""
+    ``move_ms`` (the scene moved to its state), ``subset_ms`` (``renderer.trace_subset``: of it ``gbuffer``,
+    ``direct``, ``inputs``), ``trace_ms`` (the two), ``shared_rrf_ms`` (its share of the interval's one rrf
+    run), ``pixels``; {} where it re-rendered nothing."""
     rec = next((c for c in calls if abs(c["alpha"] - alpha) < 1e-9), None)
     if rec is None:
         return {}
     st = rec["stages_ms"]
-    return {"pixels": rec["pixels"], **{k: float(st[k]) for k in ("gbuffer", "direct", "inputs", "trace_ms", "shared_rrf_ms")
+    return {"pixels": rec["pixels"], **{k: float(st[k]) for k in ("move_ms", "subset_ms", "gbuffer", "direct", "inputs", "trace_ms",
+                                                                        "shared_rrf_ms")
                                         if k in st}}
 
 

@@ -8,8 +8,9 @@ def test_stages_of_the_frame_with_its_alpha():
               "stages_ms": {"gbuffer": 1.0, "direct": 0.5, "inputs": 0.2, "trace_ms": 2.0, "shared_rrf_ms": 3.0,
                             "batch_rrf": 6.0}},
              {"alpha": 0.75, "pixels": 30, "frames_in_call": 2,
-              "stages_ms": {"gbuffer": 4.0, "direct": 1.5, "inputs": 0.4, "trace_ms": 6.5, "shared_rrf_ms": 3.0}}]
-    assert fallback_stages(calls, 0.75) == {"pixels": 30, "gbuffer": 4.0, "direct": 1.5, "inputs": 0.4, "trace_ms": 6.5,
-                                            "shared_rrf_ms": 3.0}
+              "stages_ms": {"move_ms": 0.5, "subset_ms": 6.0, "gbuffer": 4.0, "direct": 1.5, "inputs": 0.4, "trace_ms": 6.5,
+                            "shared_rrf_ms": 3.0}}]
+    assert fallback_stages(calls, 0.75) == {"pixels": 30, "move_ms": 0.5, "subset_ms": 6.0, "gbuffer": 4.0, "direct": 1.5,
+                                            "inputs": 0.4, "trace_ms": 6.5, "shared_rrf_ms": 3.0}
     assert fallback_stages(calls, 0.25)["pixels"] == 10 and "batch_rrf" not in fallback_stages(calls, 0.25)
     assert fallback_stages(calls, 0.5) == {}  # nothing re-rendered in that frame
