@@ -20,9 +20,12 @@ fewer and cheaper texel fetches per pixel:
   need count of a frame changed.
 - optional nearest flow lookups for the first ``nearest_iterations`` iterations (the last one
   stays bilinear).
-- the interval's buffers are packed once (``pack_fn``); each B-frame is one call of one compiled program
-  (``frame_fn``), the latest-frame displacement passed on as device arrays (``interval_fn``; why not one
-  ``lax.scan``: ``_IntervalCall``).
+- the interval's buffers are packed once (``pack_fn``); each B-frame is one call of a compiled program
+  (``frame_fn``; one for an interval's first frame, one for the frames after it: ``seed_plan``), the
+  latest-frame displacement passed on as device arrays (``interval_fn``; why not one ``lax.scan``:
+  ``_IntervalCall``).
+- the seed plan (``seed_plan``): an interval's first frame leaves out the latest seed (there the plain
+  seed's duplicate); ``latest_first`` runs the latest seed first, with its own iteration count.
 
 The measured timings of this kernel and of the choices above: docs/results.
 
