@@ -74,14 +74,24 @@ def trade_table(rows: Sequence[dict]) -> str:
     return markdown_table(head, body)
 
 
+def _scene_rows(rows: Sequence[dict], scene) -> list[dict]:
+    """The rows of one scene's runs (a timing row and its run's B-frame rows share the run)."""
+    runs = {r.get("run") for r in rows if r.get("kind") == "bframe" and r.get("scene") == scene}
+    return [r for r in rows if r.get("run") in runs]
+
+
 def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
-    """``bframe_trade.png`` (time per displayed frame vs relMSE; RRF and path tracing as vertical lines)
-    and beside it ``bframe_trade.md`` (the table) in ``out_dir``; {"bframe_trade": the figure's path}, {}
-    without timed B-frame runs."""
+    """Per scene, ``bframe_trade_SCENE.png`` (time per displayed frame vs relMSE; RRF and path tracing as
+    vertical lines) and beside it ``bframe_trade_SCENE.md`` (the table) in ``out_dir``;
+    {"bframe_trade_SCENE": the figure's path}, {} without timed B-frame runs."""
+    files = {}
+    for scene in dict.fromkeys(p["scene"] for p in trade_points(rows)):
+        files.update(_draw_scene(_scene_rows(rows, scene), scene, Path(out_dir)))
+    return files
+
+
+def _draw_scene(rows: Sequence[dict], scene, out: Path) -> dict:
     pts = trade_points(rows)
-    if not pts:
-        return {}
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
@@ -100,10 +110,9 @@ def draw_trade(rows: Sequence[dict], out_dir: str | Path) -> dict:
     log_axes(ax)
     ax.set_xlabel(f"time per displayed frame / the run's RRF I-frame ({pts[0]['timing_size']}x{pts[0]['timing_size']})")
     ax.set_ylabel("relMSE per displayed frame vs the RRF at t + alpha")
-    ax.set_title(f"{pts[0]['scene']}: B-frame settings, time vs error", fontsize=9)
+    ax.set_title(f"{scene}: B-frame settings, time vs error", fontsize=9)
     ax.grid(True, which="both", alpha=0.25)
     ax.legend(fontsize=6)
-    png = save_figure(fig, out / "bframe_trade.png", dpi=100)
-    md = out / "bframe_trade.md"
-    md.write_text(trade_table(rows) + "\n")
-    return {"bframe_trade": png}
+    png = save_figure(fig, out / f"bframe_trade_{scene}.png", dpi=100)
+    (out / f"bframe_trade_{scene}.md").write_text(trade_table(rows) + "\n")
+    return {f"bframe_trade_{scene}": png}

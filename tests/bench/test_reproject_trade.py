@@ -36,14 +36,21 @@ def test_points_by_hand():
 
 def test_figure_and_table(tmp_path):
     files = draw_trade(_rows(), tmp_path)
-    assert (tmp_path / "bframe_trade.png").stat().st_size > 1000
-    text = (tmp_path / "bframe_trade.md").read_text()
+    assert (tmp_path / "bframe_trade_cornell_box.png").stat().st_size > 1000
+    text = (tmp_path / "bframe_trade_cornell_box.md").read_text()
     assert text == trade_table(_rows()) + "\n"
-    assert "RRF every frame" in text and "path tracing 64 spp" in text and set(files) == {"bframe_trade"}
+    assert "RRF every frame" in text and "path tracing 64 spp" in text and set(files) == {"bframe_trade_cornell_box"}
     assert draw_trade([r for r in _rows() if r["kind"] != "bframe_timing"], tmp_path / "none") == {}
 
 
 def test_timing_rows_without_a_path_traced_frame(tmp_path):
     rows = [{k: v for k, v in r.items() if k not in ("reference_ms", "reference_spp", "width")} for r in _rows()]
     assert "path tracing" not in trade_table(rows) and "RRF every frame" in trade_table(rows)
-    assert set(draw_trade(rows, tmp_path)) == {"bframe_trade"}
+    assert set(draw_trade(rows, tmp_path)) == {"bframe_trade_cornell_box"}
+
+
+def test_one_figure_per_scene(tmp_path):
+    other = [dict(r, run="o" + r["run"], scene="room") if r.get("scene") else dict(r, run="o" + r["run"]) for r in _rows()]
+    files = draw_trade(_rows() + other, tmp_path)
+    assert set(files) == {"bframe_trade_cornell_box", "bframe_trade_room"}
+    assert "n" in (tmp_path / "bframe_trade_room.md").read_text()

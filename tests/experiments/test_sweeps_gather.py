@@ -118,7 +118,7 @@ def test_gather_builds_one_table_with_config_columns(tmp_path):
     bf = R.select(rows, kind="bframe", method="bidirectional")
     assert {r["reproject.iterations"] for r in bf} == {1, 3} and {r["n"] for r in bf} == {2, 4}
     assert set(res["figures"]) == {"trade_cornell_box", "size_time_cornell_box", "trade_cornell_glossy",
-                                   "size_time_cornell_glossy", "bframes_cornell_box", "scaling", "bframe_trade"}
+                                   "size_time_cornell_glossy", "bframes_cornell_box", "scaling", "bframe_trade_cornell_box"}
     assert all(Path(f).stat().st_size > 1000 for f in res["figures"].values())
     # the JSON table holds the same rows
     res2 = G.run([str(tmp_path / "sweep"), f"out={tmp_path / 't.json'}", "figures=none"], log=lambda m: None)
