@@ -73,9 +73,12 @@ class RerenderFallback:
         t0 = time.perf_counter()
         st = state_at(self.motion, float(self.u_prev + alpha * (self.u_next - self.u_prev)), self.pivot)
         apply_state(self.scene, st)
+        t1 = time.perf_counter()
         pixels = np.flatnonzero(np.asarray(mask).reshape(-1))
         tr = trace_subset(self.scene, self.model, st.camera, st.light[None], pixels=pixels)
-        return tr, 1e3 * (time.perf_counter() - t0)
+        t2 = time.perf_counter()
+        tr.times_ms.update(move_ms=1e3 * (t1 - t0), subset_ms=1e3 * (t2 - t1))
+        return tr, 1e3 * (t2 - t0)
 
     def __call__(self, mask: np.ndarray, alpha: float) -> np.ndarray:
         return self.many([mask], [alpha])[0][0]
@@ -250,12 +253,26 @@ def fast_bframe_fields(bf: BFrame, flow_ms: float) -> dict:
                 alt_silhouette_mixed_fraction=float(np.mean(bf.source == SILHOUETTE_MIXED)))
 
 
-def interval_fallback(setup: SequenceSetup, a: int, b: int):
-    """A fresh fallback for one pass over the B-frames between I-frames a and b."""
+def interval_fallback(setup: SequenceSetup, a: int, b: int, calls: list | None = None):
+    """A fresh fallback for one pass over the B-frames between I-frames a and b (``calls``: its records)."""
     if not setup.bframes.rerender:
         return "residual"
     times = setup.plan.times
-    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]))
+    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]), calls)
+
+
+def fallback_stages(calls: list, alpha: float) -> dict:
+    """A B-frame's re-render stage times (ms) from its fallback's records (``RerenderFallback.calls``):
+    ``move_ms`` (the scene moved to its state), ``subset_ms`` (``renderer.trace_subset``: of it ``gbuffer``,
+    ``direct``, ``inputs``), ``trace_ms`` (the two), ``shared_rrf_ms`` (its share of the interval's one rrf
+    run), ``pixels``; {} where it re-rendered nothing."""
+    rec = next((c for c in calls if abs(c["alpha"] - alpha) < 1e-9), None)
+    if rec is None:
+        return {}
+    st = rec["stages_ms"]
+    return {"pixels": rec["pixels"], **{k: float(st[k]) for k in ("move_ms", "subset_ms", "gbuffer", "direct", "inputs", "trace_ms",
+                                                                        "shared_rrf_ms")
+                                        if k in st}}
 
 
 def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, kept: Collected, bar) -> tuple[IFrame, np.ndarray]:
@@ -271,9 +288,11 @@ def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, k
     prev_buf = FrameBuffers(cur.render.rgb, cur.render.gbuffer.depth, fwd, None)
     next_buf = FrameBuffers(nxt.render.rgb, nxt.render.gbuffer.depth, None, bwd)
     n = setup.plan.n
-    for bf in interpolate(prev_buf, next_buf, n, setup.bframes.search, fallback=interval_fallback(setup, a, b), warmup=first):
+    calls: list = []
+    for bf in interpolate(prev_buf, next_buf, n, setup.bframes.search, fallback=interval_fallback(setup, a, b, calls),
+                          warmup=first):
         f = a + bf.k
-        kept.record(f, bframe_fields(bf, flow_ms))
+        kept.record(f, dict(bframe_fields(bf, flow_ms), fallback_stages_ms=fallback_stages(calls, bf.alpha)))
         write_frame(setup.frames_dir / f"frame_{f:04d}.exr", bf.frame_channels())
         kept.show(setup.frames_dir, f, bf.rgb)
         bar.update(1)
