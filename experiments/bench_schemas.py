@@ -210,6 +210,28 @@ class BenchScalingConfig:
 
 
 @dataclass
+class StagesBenchSection:
+    """bench_stages' scenes, their training budgets and the targets beside the reference scene."""
+
+    scenes: List[str] = key(["cornell_box", "cornell_glossy", "textured_room", "plant", "kitchen"],
+                            "built-in scenes timed, all in one run (interleaved rounds)")
+    budgets: Dict[str, str] = key({}, "per scene: its training budget (default, or a key of budget_sections); absent: default")
+    # configs/bench_stages.yaml composes debug (the debug preset's sections) and defines reduced.
+    budget_sections: Dict[str, Any] = key({}, "training sections of the named budgets")
+    reference_scene: str = key("cornell_box", "the scene whose frame the others' frame times are divided by")
+    target_ratio: float = key(3.0, "target: a scene's frame time at most this many times the reference scene's")
+    target_model_mb: float = key(30.0, "target: model size, MB")
+
+
+@dataclass
+class BenchStagesConfig(TrainingSections):
+    camera: CameraConfig = section(CameraConfig)
+    render: RenderConfig = section(RenderConfig)
+    resume: bool = _resume("the cache's state (models trained on demand)")
+    bench: StagesBenchSection = section(StagesBenchSection)
+
+
+@dataclass
 class SceneLoadSection:
     """bench_scene_load's synthetic XML scenes and how often each is loaded."""
 

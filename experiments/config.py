@@ -25,7 +25,8 @@ from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 
-from experiments.bench_schemas import BenchReprojectConfig, BenchRrfConfig, BenchScalingConfig, BenchSceneLoadConfig
+from experiments.bench_schemas import (BenchReprojectConfig, BenchRrfConfig, BenchScalingConfig, BenchSceneLoadConfig,
+                                       BenchStagesConfig)
 from experiments.schema_keys import key, section
 from experiments.schema_sections import (AnimateSection, BackendConfig, CameraConfig, PoseConfig, RenderConfig,
                                          ReprojectConfig, SceneConfig, TrainingSections, _light, _out, _png, _progress,
@@ -150,6 +151,7 @@ SCHEMAS = {
     "compare": CompareConfig,
     "train_rrf_cluster": TrainRrfClusterConfig,
     "bench_scene_load": BenchSceneLoadConfig,
+    "bench_stages": BenchStagesConfig,
 }
 
 

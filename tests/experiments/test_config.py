@@ -10,7 +10,7 @@ from experiments.common import CONFIG_DIR, check_overrides
 from experiments.config import SCHEMAS
 
 COMMANDS = ["train_rrf", "render_rrf", "reference", "interpolate", "animate", "bench_rrf", "bench_reproject",
-            "bench_scaling", "train_rrf_cluster", "bench_scene_load"]
+            "bench_scaling", "train_rrf_cluster", "bench_scene_load", "bench_stages"]
 TRAINING = {"scene", "backend", "data", "model", "partition", "train", "seed"}
 #: The sections (and seed) each command reads: its schema holds these and no others.
 SECTIONS = {
@@ -24,6 +24,7 @@ SECTIONS = {
     "bench_scaling": {"scene", "backend", "render", "reproject", "seed"},
     "train_rrf_cluster": TRAINING | {"cluster"},
     "bench_scene_load": {"backend"},  # its scenes are generated; generation is deterministic
+    "bench_stages": TRAINING | {"camera", "render"},
 }
 JOB_KEYS = {
     "train_rrf": {"resume"},
@@ -37,6 +38,7 @@ JOB_KEYS = {
     "bench_scaling": {"scaling"},
     "train_rrf_cluster": {"resume"},
     "bench_scene_load": {"scene_load"},
+    "bench_stages": {"resume", "bench"},
 }
 
 
@@ -73,6 +75,7 @@ CACHE_DIRS = {
     ("animate", False): "cornell_box-c34f506ccb", ("animate", True): "cornell_box-ca30f314d3",
     ("bench_reproject", False): "cornell_box-44ec0cd536", ("bench_reproject", True): "cornell_box-40df024395",
     ("bench_rrf", False): "cornell_box-71794f7b2f", ("bench_rrf", True): "cornell_box-40df024395",
+    ("bench_stages", False): "cornell_box-71794f7b2f", ("bench_stages", True): "cornell_box-40df024395",
 }
 
 

@@ -16,7 +16,7 @@ from tests.paths import REPO
 
 REQUIRED = {"train_rrf": [], "render_rrf": ["run_dir", "out"], "reference": ["out"],
             "interpolate": ["prev", "next", "out_dir"], "animate": [], "bench_rrf": [], "bench_reproject": [],
-            "bench_scaling": [], "bench_scene_load": [], "compare": ["a", "ref"], "train_rrf_cluster": []}
+            "bench_scaling": [], "bench_scene_load": [], "bench_stages": [], "compare": ["a", "ref"], "train_rrf_cluster": []}
 
 
 def _run(*args, timeout=120):
