@@ -36,6 +36,8 @@ class BackendConfig:
     threads: int = key(0, "Dr.Jit worker threads; 0 = all cores")
     # Not part of the model cache key: the sharded fit trains the same model (rrf.model.sharding).
     devices: int = key(0, "JAX devices the leaf training is sharded over: 0 = one, unsharded; n = the first n; -1 = all")
+    # Not part of the model cache key either: a limit of the machine (rrf.model.ensemble.leaf_cap).
+    memory_gb: Optional[float] = key(None, "memory (GB) the leaf caps and the data and model estimates are held to; null: what the machine has available")
 
 
 @dataclass

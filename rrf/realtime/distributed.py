@@ -32,8 +32,8 @@ from frames.atomic import write_atomic, write_json_atomic
 
 from rrf.model import checkpoint
 from rrf.model.ensemble import subtrees
-from rrf.realtime.training import (MODEL_FILE, run_metrics, scene_meta, choose_attributes, design_matrix,
-                                   fit_options)
+from rrf.realtime.training import (MODEL_FILE, run_metrics, scene_meta, check_estimates, choose_attributes,
+                                   design_matrix, fit_options)
 from rrf.scene import training_data as td
 from rrf.scene.load import LoadedScene
 
@@ -240,6 +240,8 @@ def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=No
     if int(c.top_depth) < 0:
         raise ValueError(f"cluster.top_depth must be >= 0, got {c.top_depth}")
     subtrees._one_size(fit_options(cfg))  # model.grow is refused before any data is traced
+    check_estimates(td.spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range")),
+                    fit_options(cfg))  # so are data and models over the caps
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     out: dict = {"stage": stage, "job": job, "jobs": jobs}

@@ -77,6 +77,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         relative_channels=bool(cfg.train.get("relative_channels", False)),
         seed=int(cfg.seed),
         devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
+        memory_bytes=_memory_bytes(cfg.backend.get("memory_gb") if "backend" in cfg else None),
     )
 
 
@@ -98,6 +99,62 @@ def _time_budget(section):
     if not 0.0 < float(v) < float("inf"):
         raise ValueError(f"partition.time_budget_s must be > 0 seconds or null (no limit), got {v}")
     return float(v)
+
+
+def _memory_bytes(gb):
+    """backend.memory_gb as bytes, or None (the machine's available memory)."""
+    if gb is None:
+        return None
+    if not 0.0 < float(gb) < float("inf"):
+        raise ValueError(f"backend.memory_gb must be > 0 or null (the machine's), got {gb}")
+    return int(float(gb) * 1e9)
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+def check_estimates(spec, fit_cfg: ensemble.FitConfig) -> dict:
+    """Refuse a run whose estimated data or model exceeds the caps (ValueError, one line naming the
+    estimate and the cap), before any data is made; else the estimates. The data: every pixel of
+    every view a sample (an upper bound: background pixels hold none) at
+    ``leaf_cap.data_bytes_per_sample`` of the widest input, within the memory the leaves leave; the
+    model: ``max_leaves`` leaves (one where derived, the least a derived cap allows) of the largest
+    network size at their padded samples (``leaf_cap.bytes_per_leaf``), within
+    ``leaf_cap.MEMORY_FRACTION`` of it; the time: the first round (``leaf_cap.first_round_seconds``,
+    a lower bound) within ``partition.time_budget_s``."""
+    from rrf.model import mlp, train
+    from rrf.model.ensemble import leaf_cap
+
+    avail, source = leaf_cap.memory_of(fit_cfg)
+    frac = leaf_cap.MEMORY_FRACTION
+    of = f"of {_gb(avail)} ({source})"
+    D = features.total_width(features.ATTRIBUTES)
+    stored = sum(w for n, w in features.ATTRIBUTES if n not in features.DERIVED)
+    per_split = {s: int(spec.lights[s]) * int(spec.cameras[s]) * int(spec.width) * int(spec.height)
+                 for s in ("train", "val", "test")}
+    samples = sum(per_split.values())
+    data = samples * leaf_cap.data_bytes_per_sample(D, stored)
+    if data > (1.0 - frac) * avail:
+        raise ValueError(f"the training data is estimated at up to {_gb(data)} ({samples} samples: the views of "
+                         f"every split x {spec.width}x{spec.height} px), over its cap {_gb((1 - frac) * avail)} "
+                         f"({1 - frac:.0%} {of}): lower data.*_lights, data.*_cameras or data.width/height")
+    hidden = max(fit_cfg.candidates(), key=lambda h: mlp.num_params(D, h))
+    C = train.round_up(min(per_split["train"], fit_cfg.max_samples_per_leaf or per_split["train"]))
+    leaves = int(fit_cfg.max_leaves or leaf_cap.MIN_CAP)
+    model = leaves * leaf_cap.bytes_per_leaf(D, hidden, C, 0.0)["total"] + 8.0 * per_split["train"] * (1 + 2 * fit_cfg.overlap) ** 3
+    if model > frac * avail:
+        raise ValueError(f"the model's fit is estimated at {_gb(model)} ({leaves} leaves of {C} samples, network "
+                         f"{list(hidden)}), over its cap {_gb(frac * avail)} ({frac:.0%} {of}): lower "
+                         "partition.max_leaves or train.max_samples_per_leaf")
+    steps = fit_cfg.adam_steps if fit_cfg.optimizer == "adam" else fit_cfg.lm_iterations
+    first = leaf_cap.first_round_seconds(fit_cfg.optimizer, D, hidden, C, steps)
+    budget = fit_cfg.time_budget_s
+    if budget is not None and first > budget:
+        raise ValueError(f"the fit's first round is estimated at {first:.3g} s at least ({steps} {fit_cfg.optimizer} "
+                         f"steps on {C} samples), over the time cap partition.time_budget_s={budget:g} s")
+    return {"data_bytes": int(data), "model_bytes": int(model), "first_round_s": first, "memory_bytes": int(avail),
+            "memory_source": source}
 
 
 def _devices(n):
@@ -147,10 +204,11 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     scene. Returns the metrics dict (also written to ``run_dir/metrics.json``).
     """
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _remove_stale_temporaries(run_dir)
     spec = spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range"))
     fit_cfg = fit_options(cfg)
+    check_estimates(spec, fit_cfg)  # refused before any data, model or run file is made
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temporaries(run_dir)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
         features.select_attributes({n: np.zeros((0, w), np.float32) for n, w in features.ATTRIBUTES},
                                    cfg.model.attributes)

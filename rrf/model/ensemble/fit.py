@@ -94,6 +94,8 @@ class FitConfig:
     devices: None (one device), n (the first n JAX devices) or a list of devices: each round's
       leaf training is sharded over them along the leaf axis (rrf.model.sharding); the same fit up
       to float32 rounding, so not part of :meth:`fit_key`.
+    memory_bytes: the memory derived caps are computed from (None: what the machine has
+      available, rrf.model.ensemble.leaf_cap); a limit of the machine, not part of :meth:`fit_key`.
     """
 
     hidden: tuple = mlp.DEFAULT_HIDDEN
@@ -122,6 +124,7 @@ class FitConfig:
     min_val_samples: int = 16
     seed: int = 0
     devices: object = None
+    memory_bytes: int | None = None
 
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
@@ -142,13 +145,13 @@ class FitConfig:
         return [tuple(int(u) for u in c) for c in h]
 
     def fit_key(self) -> dict:
-        """The fields that decide the fitted model (all but ``devices``), for cache and resume keys;
+        """The fields that decide the fitted model (all but ``devices`` and ``memory_bytes``), for cache and resume keys;
         ``relative_floor``, ``relative_channels`` and ``time_budget_s`` only when set (keys of fits
         made before they existed stay valid)."""
         unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels,
                  "time_budget_s": self.time_budget_s is None}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "devices" and not unset.get(f.name, False)}
+                if f.name not in ("devices", "memory_bytes") and not unset.get(f.name, False)}
 
 
 def _take(params, i):

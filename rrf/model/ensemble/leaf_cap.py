@@ -16,6 +16,11 @@ as such; left unset (None) they are derived here:
 - time: with ``time_budget_s``, no round starts whose projected time (the leaves it would train
   times the fit's measured time per leaf-round) would end the fit past the budget; the leaves left
   stop with reason ``time_budget``.
+
+Before any data is made, :func:`data_bytes_per_sample` and :func:`first_round_seconds` give the
+estimates a run is refused on (``rrf.realtime.training.check_estimates``): the datasets must fit in
+the memory the leaves leave (1 - ``MEMORY_FRACTION``), the leaves' cap in ``MEMORY_FRACTION``, and the
+first round (one network on all its samples, which every fit trains) in the time budget.
 """
 from __future__ import annotations
 
@@ -29,6 +34,8 @@ MEMORY_FRACTION = 0.5
 DERIVED_MAX_DEPTH = 32
 #: Fewest leaves the memory cap allows (a machine too small for this fails elsewhere first).
 MIN_CAP = 1
+#: A float32 rate above any machine this runs on (FLOP/s): a fit time estimated at it is a lower bound.
+ASSUMED_PEAK_FLOPS = 1e12
 
 
 def available_memory_bytes() -> tuple[int, str]:
@@ -50,6 +57,13 @@ def available_memory_bytes() -> tuple[int, str]:
     raise RuntimeError("cannot tell the machine's memory (no /proc/meminfo, no os.sysconf pages)")
 
 
+def memory_of(cfg) -> tuple[int, str]:
+    """(bytes, source): the fit config's ``memory_bytes`` where set (backend.memory_gb), else
+    :func:`available_memory_bytes`."""
+    given = getattr(cfg, "memory_bytes", None)
+    return (int(given), "backend.memory_gb") if given is not None else available_memory_bytes()
+
+
 def bytes_per_leaf(in_dim: int, hidden, samples_per_leaf: int, members_per_leaf: float) -> dict:
     """The memory one leaf takes while a round trains it (module docstring), in bytes, by part."""
     hidden = tuple(int(h) for h in hidden)
@@ -65,6 +79,25 @@ def bytes_per_leaf(in_dim: int, hidden, samples_per_leaf: int, members_per_leaf:
     return parts
 
 
+def data_bytes_per_sample(in_dim: int, stored_width: int) -> int:
+    """Host bytes of one training sample, at most: its stored attributes (``stored_width`` float32),
+    the target and a second noise estimate (float32 x 3 each), its view, light and camera ids (int64)
+    and its row of the design matrix (``in_dim`` float32)."""
+    return 4 * (int(stored_width) + 6 + int(in_dim)) + 3 * 8
+
+
+def first_round_seconds(optimizer: str, in_dim: int, hidden, samples: int, steps: int) -> float:
+    """A lower bound on the first round's time (seconds): one network on ``samples`` samples for
+    ``steps`` Adam steps (forward and backward: 3x a forward pass's multiply-adds) or LM iterations
+    (the Jacobian products 2 C P^2 and a Cholesky P^3 / 3), at ``ASSUMED_PEAK_FLOPS``."""
+    hidden = tuple(int(h) for h in hidden)
+    sizes = [int(in_dim), *hidden, 3]
+    forward = 2 * sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
+    P = mlp.num_params(int(in_dim), hidden)
+    per_step = 3 * forward * samples if optimizer == "adam" else 2 * samples * P * P + P ** 3 / 3
+    return float(steps) * per_step / ASSUMED_PEAK_FLOPS
+
+
 def leaf_limits(cfg, in_dim: int, hidden, num_train: int, samples_per_leaf: int, overlap_share: float,
                 memory: tuple[int, str] | None = None) -> dict:
     """The fit's ``max_leaves`` and ``max_depth`` (explicit or derived) and how, for the record.
@@ -72,9 +105,9 @@ def leaf_limits(cfg, in_dim: int, hidden, num_train: int, samples_per_leaf: int,
     ``cfg``: a FitConfig (its max_leaves, max_depth, time_budget_s); ``samples_per_leaf``: the padded
     samples a leaf trains on; ``overlap_share``: the factor by which the leaves' training boxes
     together hold more samples than the data ((1 + 2 overlap)^3 at most); ``memory``: (bytes,
-    source), default :func:`available_memory_bytes`."""
+    source), default :func:`memory_of` the config."""
     per_leaf = bytes_per_leaf(in_dim, hidden, samples_per_leaf, 0.0)
-    avail, source = memory if memory is not None else available_memory_bytes()
+    avail, source = memory if memory is not None else memory_of(cfg)
     budget = MEMORY_FRACTION * avail
     # the index sets of all leaves hold about num_train * overlap_share indices in total
     shared = 8.0 * num_train * overlap_share
