@@ -10,6 +10,8 @@ Five sweeps, each a log-log fit ``ms ~ c x^p`` per series (the exponent p is the
   evaluations by linearity);
 - ``leaves``: the adaptive fit's time per leaf-round and memory, and the frame's traversal and rrf
   stages in motion with no recompiles, up to thousands of leaves (``bench.scaling_leaves``);
+- ``triangles``: the frame's stages at ``scaling.size`` against the scene's triangle count (a room
+  around one sphere of ``scaling.triangle_counts`` triangles; ``bench.scaling_triangles``);
 - ``bframes_n``: B-frames between one I-frame pair at ``scaling.bframe_size`` for n intervals (x: n):
   ``per_bframe`` (one B-frame), ``all_bframes`` (the n - 1 B-frames), and ``per_shown_frame`` =
   (one RRF I-frame + the n - 1 B-frames) / n, the cost per displayed frame of an I-frame every n frames.
@@ -41,13 +43,14 @@ import numpy as np
 from bench.reproject.evaluation import search_params
 from bench.rrf import default_camera
 from bench.scaling_leaves import FrameTools, sweep_leaves
+from bench.scaling_triangles import sweep_triangles
 from frames.atomic import write_atomic, write_json_atomic
 from report.provenance import machine, package_versions, resolved_config
 from report.summary import loglog_fit, summarize
 from report.tables import markdown_table
 from report.timing import interleaved
 
-COSTS = ("resolution", "partitions", "lights", "bframes_n", "leaves")
+COSTS = ("resolution", "partitions", "lights", "bframes_n", "leaves", "triangles")
 
 
 def synthetic_model(lo, hi, num_leaves: int, hidden, attributes, seed: int = 0):
@@ -201,7 +204,7 @@ def sweep_bframes(scene, sc, reproject_cfg, repeats, log) -> list[dict]:
 
 
 X_NAMES = {"resolution": "pixels", "partitions": "partitions (leaves)", "lights": "point lights",
-           "bframes_n": "n (frame intervals per I-frame pair)", "leaves": "leaves"}
+           "bframes_n": "n (frame intervals per I-frame pair)", "leaves": "leaves", "triangles": "triangles"}
 
 
 def check_section(sc, repeats: int) -> None:
@@ -209,7 +212,7 @@ def check_section(sc, repeats: int) -> None:
     bad = [c for c in sc.costs if c not in COSTS]
     if bad:
         raise ValueError(f"scaling.costs: unknown {bad}; choose from {', '.join(COSTS)}")
-    for key in ("resolutions", "partitions", "lights", "ns", "leaf_counts"):
+    for key in ("resolutions", "partitions", "lights", "ns", "leaf_counts", "triangle_counts"):
         vals = [int(v) for v in sc[key]]
         if not vals or min(vals) < (2 if key == "ns" else 1):
             raise ValueError(f"scaling.{key} must be a non-empty list of integers >= {2 if key == 'ns' else 1}, got {list(sc[key])}")
@@ -258,6 +261,8 @@ def run_scaling(cfg, run_dir: str) -> dict:
             rows = sweep_partitions(scene, sc, repeats, log)
         elif cost == "lights":
             rows = sweep_lights(scene, sc, repeats, int(cfg.seed), log)
+        elif cost == "triangles":
+            rows = sweep_triangles(out / "triangle_scenes", sc, repeats, log, synthetic_model, _frame_tasks, _frame_rows)
         elif cost == "leaves":
             rows, extra = sweep_leaves(scene, sc, repeats, int(cfg.seed), log,
                                        FrameTools(synthetic_model, _frame_tasks, _frame_rows))

@@ -23,7 +23,7 @@ ROOM_BOXES = {"light_box": [[-0.4, 0.45, -0.4], [0.4, 0.7, 0.4]],
               "camera_box": [[-0.3, -0.2, 2.9], [0.3, 0.3, 3.6]],
               "target_box": [[-0.3, -0.8, -0.3], [0.3, -0.4, 0.3]]}
 
-_BSDFS = """    <bsdf type="diffuse" id="matte"><rgb name="reflectance" value="0.6, 0.55, 0.5"/></bsdf>
+BSDFS_XML = """    <bsdf type="diffuse" id="matte"><rgb name="reflectance" value="0.6, 0.55, 0.5"/></bsdf>
     <bsdf type="roughplastic" id="plastic"><float name="alpha" value="0.2"/>
         <rgb name="diffuse_reflectance" value="0.3, 0.4, 0.6"/></bsdf>
     <bsdf type="roughconductor" id="metal"><float name="alpha" value="0.15"/></bsdf>
@@ -32,7 +32,7 @@ _BSDFS = """    <bsdf type="diffuse" id="matte"><rgb name="reflectance" value="0
 """
 BSDF_IDS = ("matte", "plastic", "metal", "paint")
 
-_ROOM = """    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.01" y="2.8" z="1"/><rotate x="1" angle="-90"/><translate y="-1" z="1.75"/></transform><ref id="matte"/></shape>
+ROOM_XML = """    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.01" y="2.8" z="1"/><rotate x="1" angle="-90"/><translate y="-1" z="1.75"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="ceiling"><transform name="to_world"><scale x="1.01" y="2.8" z="1"/><rotate x="1" angle="90"/><translate y="1" z="1.75"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="back"><transform name="to_world"><scale value="1.01"/><translate z="-1"/></transform><ref id="matte"/></shape>
     <shape type="rectangle" id="front"><transform name="to_world"><scale value="1.01"/><rotate y="1" angle="180"/><translate z="4.5"/></transform><ref id="matte"/></shape>
@@ -136,7 +136,7 @@ def write_synthetic_scene(folder, n: int) -> str:
     centres, half = _grid(n)
     pos, nrm, tri = box_mesh()
     write_ply(folder / mesh_dir / "group_box.ply", pos, tri, nrm)
-    parts = ['<?xml version="1.0" encoding="utf-8"?>\n<scene version="3.0.0">\n', _BSDFS, _ROOM, _groups_xml(mesh_dir)]
+    parts = ['<?xml version="1.0" encoding="utf-8"?>\n<scene version="3.0.0">\n', BSDFS_XML, ROOM_XML, _groups_xml(mesh_dir)]
     for i in range(n):
         if i % 4 == 0:
             write_ply(folder / mesh_dir / f"box_{i}.ply", pos * half + centres[i], tri, nrm)

@@ -44,6 +44,7 @@ class ScalingCost(enum.StrEnum):
     lights = "lights"
     bframes_n = "bframes_n"
     leaves = "leaves"
+    triangles = "triangles"
 
 
 @dataclass
@@ -196,6 +197,8 @@ class ScalingSection:
     leaf_samples: int = key(64, "leaves sweep: training samples per leaf of the synthetic fit")
     leaf_steps: int = key(20, "leaves sweep: Adam steps per round of the synthetic fit")
     leaf_frame_size: int = key(512, "leaves sweep: frame size of the traversal and rrf timings")
+    # The triangles sweep writes a room around one sphere of each count into the run directory.
+    triangle_counts: List[int] = key([1000, 10000, 100000, 1000000], "triangles sweep: the sphere's triangles (at least)")
 
 
 @dataclass

@@ -14,3 +14,4 @@ scaling:
   leaf_samples: 16
   leaf_steps: 2
   leaf_frame_size: 32
+  triangle_counts: [100, 1000]

@@ -55,7 +55,8 @@ def _cfg(overrides):
 
 TINY = ["preset=debug", "scaling.resolutions=[16,24]", "scaling.size=16", "scaling.partitions=[1,4]", "scaling.lights=[1,2]",
         "scaling.ns=[2,4]", "scaling.bframe_size=16", "scaling.bframe_repeats=2", "scaling.leaves=4", "scaling.hidden=[4]",
-        "scaling.leaf_counts=[2,4]", "scaling.leaf_samples=12", "scaling.leaf_steps=2", "scaling.leaf_frame_size=16"]
+        "scaling.leaf_counts=[2,4]", "scaling.leaf_samples=12", "scaling.leaf_steps=2", "scaling.leaf_frame_size=16",
+        "scaling.triangle_counts=[100,2000]"]
 
 
 def _check(res, out, costs):
@@ -97,6 +98,39 @@ def test_leaves_cost(tmp_path, mi):
     assert {x for x, _ in by} == {2, 4}
     assert c["compiles"]["count"] == 0 and c["compiles"]["frames"] == 2 * int(cfg.render.repeats)
     assert [m["x"] for m in c["memory"]] == [2, 4] and all(m["peak_rss_bytes"] > m["param_bytes"] > 0 for m in c["memory"])
+
+
+@pytest.mark.parametrize("T", [1, 100, 2000])
+def test_sphere_mesh_is_closed_outward_and_has_the_triangles(T):
+    from bench.scaling_triangles import SPHERE_CENTRE, SPHERE_RADIUS, sphere_mesh
+
+    pos, nrm, tri = sphere_mesh(T)
+    n = int(round((1 + np.sqrt(1 + len(tri))) / 2))
+    assert len(tri) >= T and len(tri) == 4 * n * n - 4 * n and (T < 24 or len(tri) < 1.2 * T + 50)
+    assert np.allclose(np.linalg.norm(pos - SPHERE_CENTRE, axis=1), SPHERE_RADIUS) and np.allclose(np.linalg.norm(nrm, axis=1), 1)
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    _, count = np.unique(edges, axis=0, return_counts=True)
+    assert (count == 2).all()  # closed: every edge between two triangles
+    a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+    out = ((np.cross(b - a, c - a)) * ((a + b + c) / 3 - SPHERE_CENTRE)).sum(1)
+    assert (out > 0).all()  # counter-clockwise seen from outside
+
+
+def test_triangles_cost(tmp_path, mi):
+    """The triangles sweep: every stage per count, x = the triangles Mitsuba holds (its mesh's face
+    count plus the room's 12), the scenes written inside the run directory."""
+    from rrf.scene.load import load_scene
+
+    cfg = _cfg(TINY + ["scaling.costs=[triangles]", "render.repeats=1"])
+    res = B.run_scaling(cfg, str(tmp_path))
+    _check(res, tmp_path, ["triangles"])
+    rows = res["costs"]["triangles"]["rows"]
+    assert {r["series"] for r in rows} == {"gbuffer", "direct", "traversal", "rrf", "total"}
+    xs = sorted({r["x"] for r in rows})
+    for T, x in zip((100, 2000), xs):
+        scene = load_scene("xml", str(tmp_path / "triangle_scenes" / f"triangles_{T}.xml"))
+        faces = [s.face_count() for s in scene.mi_scene.shapes() if s.id() == "sphere"]
+        assert faces and x == faces[0] + 12 and faces[0] >= T
 
 
 def test_leaf_fit_ends_at_the_leaf_count():
