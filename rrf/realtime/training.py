@@ -239,6 +239,12 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         fit_cfg, init_model=init_model, on_round=on_round, return_report=True,
         val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None,
     )
+    model, report, splits["train"], X["train"] = _fed_starving_leaves(
+        scene, cfg, spec, fit_cfg, model, report, splits, X, attributes,
+        lambda m, cfg_fit, X_train, Y_train: ensemble.fit_rrf(
+            X_train, Y_train, X["val"], splits["val"].target, attributes, cfg_fit, init_model=m, on_round=on_round,
+            return_report=True, val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None),
+        time.perf_counter() - t1)
     seconds = {"datagen_wall": datagen_wall, "train": time.perf_counter() - t1}
     metrics = run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
     if extra_meta:
@@ -251,6 +257,53 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     if state_path.exists():
         state_path.unlink()
     return metrics
+
+
+def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
+    """partition.starving_views views per starving leaf (``rrf.realtime.starving``), as many as the
+    data cap admits, appended to the training split, and the fit resumed from ``model`` with what
+    is left of the time budget. (model, report, train split, its design matrix); unchanged when the
+    option is off, no leaf starves or no view fits. The report's ``views_added`` records it."""
+    import dataclasses
+
+    from rrf.realtime import starving
+
+    per_leaf = int(cfg.partition.get("starving_views", 0) or 0)
+    ids = list((report.get("starving") or {}).get("leaf_ids") or [])
+    if per_leaf < 0:
+        raise ValueError(f"partition.starving_views must be >= 0 (0: off), got {per_leaf}")
+    if per_leaf == 0 or not ids:
+        return model, report, splits["train"], X["train"]
+    lo, hi = model.tree.leaf_boxes()
+    boxes = (np.asarray(lo)[ids], np.asarray(hi)[ids])
+    views_now = int(spec.lights["train"] * spec.cameras["train"])
+    n = per_leaf * len(ids)
+    while n > 0:  # as many added views as the data cap admits
+        grown = dataclasses.replace(spec, lights={**spec.lights, "train": views_now + n}, cameras={**spec.cameras, "train": 1})
+        try:
+            check_estimates(grown, fit_cfg)
+            break
+        except ValueError:
+            n //= 2
+    record = {"per_leaf": per_leaf, "leaves": ids, "views": n, "samples_in_leaves_before": starving.samples_in_boxes(
+        splits["train"].arrays["position"], boxes)}
+    if n == 0:
+        report["views_added"] = dict(record, reason="no added view fits the data cap")
+        return model, report, splits["train"], X["train"]
+    views = starving.aimed_views(scene, boxes, max(1, n // len(ids)), spec.width, spec.height, spec.fov_range,
+                                 int(cfg.seed), first_index=views_now)[:n]
+    extra = starving.views_dataset(scene, views, spec.spp, int(cfg.seed), first_view_id=views_now)
+    train_ds = starving.extended(splits["train"], extra)
+    X_train = design_matrix(train_ds, attributes)
+    budget = fit_cfg.time_budget_s
+    cfg_fit = fit_cfg if budget is None else dataclasses.replace(fit_cfg, time_budget_s=max(budget - fit_s, 1e-6))
+    model2, report2 = refit(model, cfg_fit, X_train, train_ds.target)
+    record.update(samples=int(extra.size), seconds=float(extra.seconds),
+                  samples_in_leaves_after=starving.samples_in_boxes(train_ds.arrays["position"], boxes),
+                  leaves_before=int(model.num_leaves), leaves_after=int(model2.num_leaves),
+                  starving_after=int((report2.get("starving") or {}).get("count", 0)))
+    report2["views_added"] = record
+    return model2, report2, train_ds, X_train
 
 
 def _remove_stale_temporaries(run_dir: Path) -> None:
@@ -317,7 +370,7 @@ def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: 
 def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarray, top: int = 8) -> dict:
     """The fit's starving leaves (above the error target, too few samples to split) with the training
     views that feed them: per leaf the ``top`` views with the most samples in it, and every such view
-    (``views``, ascending): views whose light and camera would add samples there are the ones to add."""
+    (``views``, ascending). ``partition.starving_views`` adds views aimed at them (``rrf.realtime.starving``)."""
     out = dict(starving)
     ids = np.asarray(starving.get("leaf_ids") or [], np.int64)
     leaf = np.asarray(partition.lookup(model.tree, X_train[:, :3])) if len(ids) else np.zeros(0, np.int64)
@@ -328,7 +381,6 @@ def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarr
         per_leaf.append({"leaf": int(l), "views": v[order].tolist(), "samples": n[order].tolist()})
     out["feeding_views"] = per_leaf
     out["views"] = sorted({int(v) for p in per_leaf for v in p["views"]})
-    out["views_added"] = "not built: the data's views are fixed before the fit"
     return out
 
 

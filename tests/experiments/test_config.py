@@ -71,11 +71,11 @@ def test_each_command_has_only_the_keys_it_reads(composed, command):
 # train on demand. They change only when a training section's keys or defaults change on purpose (the last
 # time: partition.time_budget_s and the nullable leaf caps); a change here retrains every cached model once.
 CACHE_DIRS = {
-    ("train_rrf", False): "cornell_box-71794f7b2f", ("train_rrf", True): "cornell_box-40df024395",
-    ("animate", False): "cornell_box-c34f506ccb", ("animate", True): "cornell_box-ca30f314d3",
-    ("bench_reproject", False): "cornell_box-44ec0cd536", ("bench_reproject", True): "cornell_box-40df024395",
-    ("bench_rrf", False): "cornell_box-71794f7b2f", ("bench_rrf", True): "cornell_box-40df024395",
-    ("bench_stages", False): "cornell_box-71794f7b2f", ("bench_stages", True): "cornell_box-40df024395",
+    ("train_rrf", False): "cornell_box-431c046a7c", ("train_rrf", True): "cornell_box-5d51de7d57",
+    ("animate", False): "cornell_box-369fb5e056", ("animate", True): "cornell_box-78fcaadab2",
+    ("bench_reproject", False): "cornell_box-8ecde3e82c", ("bench_reproject", True): "cornell_box-5d51de7d57",
+    ("bench_rrf", False): "cornell_box-431c046a7c", ("bench_rrf", True): "cornell_box-5d51de7d57",
+    ("bench_stages", False): "cornell_box-431c046a7c", ("bench_stages", True): "cornell_box-5d51de7d57",
 }
 
 

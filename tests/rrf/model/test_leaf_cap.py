@@ -117,7 +117,6 @@ def test_starving_views_name_the_views_with_samples_there():
     out = starving_views(m, rep["starving"], X, view, top=8)
     assert out["count"] == 1 and out["feeding_views"][0]["leaf"] == 0
     assert out["views"] == [0, 1, 2, 3, 4] and sum(out["feeding_views"][0]["samples"]) == len(X)
-    assert "not built" in out["views_added"]
 
 
 @pytest.mark.slow

@@ -1,0 +1,82 @@
+"""Training views added where leaves starve, then one more fit from the model (issue 35, item 3).
+
+A starving leaf is above the error target but cannot split: a child would hold fewer than
+``partition.min_samples`` training samples (``fit_report.starving``). With
+``partition.starving_views = k > 0``, ``rrf.realtime.training.train_scene`` adds k views per
+starving leaf, each aimed at that leaf (:func:`aimed_views`: the camera's origin uniform in the
+scene's camera box, its target uniform in the middle half of the leaf's box, the light uniform in
+the light box, the fov in the data's range; a stream of its own), traces them like training views
+(:func:`views_dataset`), appends them to the training split and resumes the fit from the model: the
+leaves it kept stay, the failing ones split where the new samples let them. The added views are
+bounded by the caps (``rrf.realtime.training.check_estimates``: fewer views where all of them would
+not fit) and the resumed fit by what is left of ``partition.time_budget_s``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from rrf.scene.camera import make_camera
+from rrf.scene.training_data import Dataset, View, fov_range_of, view_samples
+
+#: SeedSequence stream of the added views (apart from the splits' streams).
+STREAM = 35
+
+
+def aimed_views(scene, boxes, per_leaf: int, width: int, height: int, fov_range, seed: int,
+                first_index: int = 0) -> list[View]:
+    """``per_leaf`` views aimed at each box of ``boxes`` ((lo, hi), (L, 3) each; module doc), their
+    light and camera indices from ``first_index`` on."""
+    lo, hi = (np.asarray(b, np.float64).reshape(-1, 3) for b in boxes)
+    n = len(lo) * int(per_leaf)
+    rl, rc, rt, rf = (np.random.default_rng(s) for s in np.random.SeedSequence([int(seed), STREAM]).spawn(4))
+    lights = scene.light_box[0] + rl.random((n, 3)) * (scene.light_box[1] - scene.light_box[0])
+    origins = scene.camera_box[0] + rc.random((n, 3)) * (scene.camera_box[1] - scene.camera_box[0])
+    blo, bhi = np.repeat(lo, per_leaf, axis=0), np.repeat(hi, per_leaf, axis=0)
+    targets = blo + (0.25 + 0.5 * rt.random((n, 3))) * (bhi - blo)
+    flo, fhi = fov_range_of(scene, fov_range)
+    fovs = flo + rf.random(n) * (fhi - flo)
+    views = []
+    for i in range(n):
+        t = targets[i] if np.linalg.norm(targets[i] - origins[i]) > 1e-6 else targets[i] + np.array([0.0, 0.0, -1e-3])
+        cam = make_camera(origins[i], t, scene.defaults.camera_up, float(fovs[i]), int(width), int(height))
+        views.append(View(lights[i], cam, first_index + i, first_index + i))
+    return views
+
+
+def views_dataset(scene, views: list[View], spp: int, seed: int, first_view_id: int) -> Dataset:
+    """The training samples of ``views`` (``training_data.view_samples``; path-tracer seeds of their
+    own stream), view ids from ``first_view_id`` on."""
+    import time
+
+    t0 = time.perf_counter()
+    rows = []
+    for k, v in enumerate(views):
+        s = view_samples(scene, v, int(spp), seed=int(np.random.SeedSequence([int(seed), STREAM, k]).generate_state(1)[0]))
+        m = len(s["target"])
+        s.update(view_id=np.full(m, first_view_id + k, np.int32), light_id=np.full(m, v.light_index, np.int32),
+                 camera_id=np.full(m, v.camera_index, np.int32))
+        rows.append(s)
+    cat = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
+    names = [k for k in cat if k not in ("target", "pixel", "view_id", "light_id", "camera_id")]
+    seconds = time.perf_counter() - t0
+    return Dataset({n: cat[n] for n in names}, cat["target"], cat["view_id"], cat["light_id"], cat["camera_id"],
+                   seconds, seconds)
+
+
+def extended(train: Dataset, extra: Dataset) -> Dataset:
+    """The training split with the added views' samples after its own."""
+    missing = set(train.arrays) ^ set(extra.arrays)
+    if missing:
+        raise ValueError(f"the added views' attributes differ from the training split's: {sorted(missing)}")
+    cat = lambda a, b: np.concatenate([a, b])
+    return Dataset({n: cat(a, extra.arrays[n]) for n, a in train.arrays.items()}, cat(train.target, extra.target),
+                   cat(train.view_id, extra.view_id), cat(train.light_id, extra.light_id),
+                   cat(train.camera_id, extra.camera_id), train.seconds + extra.seconds,
+                   train.fresh_seconds + extra.fresh_seconds)
+
+
+def samples_in_boxes(positions: np.ndarray, boxes) -> list[int]:
+    """Samples whose position lies in each box [lo, hi] (closed), for the record."""
+    lo, hi = (np.asarray(b, np.float64).reshape(-1, 3) for b in boxes)
+    p = np.asarray(positions, np.float64)
+    return [int(np.all((p >= a) & (p <= b), axis=1).sum()) for a, b in zip(lo, hi)]
