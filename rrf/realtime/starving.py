@@ -3,9 +3,10 @@
 A starving leaf is above the error target but cannot split: a child would hold fewer than
 ``partition.min_samples`` training samples (``fit_report.starving``). With
 ``partition.starving_views = k > 0``, ``rrf.realtime.training.train_scene`` adds k views per
-starving leaf, each aimed at that leaf (:func:`aimed_views`: the camera's origin uniform in the
-scene's camera box, its target uniform in the middle half of the leaf's box, the light uniform in
-the light box, the fov in the data's range; a stream of its own), traces them like training views
+starving leaf, each aimed at the child that would hold fewer samples (:func:`starved_children`;
+:func:`aimed_views`: the camera's origin uniform in the scene's camera box, its target uniform in
+the middle half of that box, the light uniform in the light box, the fov in the data's range; a
+stream of its own), traces them like training views
 (:func:`views_dataset`), appends them to the training split and resumes the fit from the model: the
 leaves it kept stay, the failing ones split where the new samples let them. The added views are
 bounded by the caps (``rrf.realtime.training.check_estimates``: fewer views where all of them would
@@ -73,6 +74,22 @@ def extended(train: Dataset, extra: Dataset) -> Dataset:
                    cat(train.view_id, extra.view_id), cat(train.light_id, extra.light_id),
                    cat(train.camera_id, extra.camera_id), train.seconds + extra.seconds,
                    train.fresh_seconds + extra.fresh_seconds)
+
+
+def starved_children(tree, leaf_ids, positions: np.ndarray):
+    """(lo, hi), (L, 3) each: per leaf of ``leaf_ids`` the box of the child its split would give
+    (``partition.child_boxes``) with fewer of the samples ``positions`` in it. A child box without
+    surfaces in it stays empty whatever views are added."""
+    from rrf.model import partition
+
+    lo, hi = [], []
+    for l in leaf_ids:
+        kids = partition.child_boxes(tree, int(l))
+        counts = samples_in_boxes(positions, (np.stack([k[0] for k in kids]), np.stack([k[1] for k in kids])))
+        a, b = kids[int(np.argmin(counts))]
+        lo.append(a)
+        hi.append(b)
+    return np.asarray(lo, np.float64).reshape(-1, 3), np.asarray(hi, np.float64).reshape(-1, 3)
 
 
 def samples_in_boxes(positions: np.ndarray, boxes) -> list[int]:

@@ -260,9 +260,9 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
 
 
 def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
-    """partition.starving_views views per starving leaf (``rrf.realtime.starving``), as many as the
-    data cap admits, appended to the training split, and the fit resumed from ``model`` with what
-    is left of the time budget. (model, report, train split, its design matrix); unchanged when the
+    """partition.starving_views views per starving leaf, aimed at its smaller child
+    (``rrf.realtime.starving``), as many as the data cap admits, appended to the training split, and
+    the fit resumed from ``model`` with what is left of the time budget. (model, report, train split, its design matrix); unchanged when the
     option is off, no leaf starves or no view fits. The report's ``views_added`` records it."""
     import dataclasses
 
@@ -276,6 +276,7 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
         return model, report, splits["train"], X["train"]
     lo, hi = model.tree.leaf_boxes()
     boxes = (np.asarray(lo)[ids], np.asarray(hi)[ids])
+    aims = starving.starved_children(model.tree, ids, splits["train"].arrays["position"])
     views_now = int(spec.lights["train"] * spec.cameras["train"])
     n = per_leaf * len(ids)
     while n > 0:  # as many added views as the data cap admits
@@ -285,12 +286,13 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
             break
         except ValueError:
             n //= 2
-    record = {"per_leaf": per_leaf, "leaves": ids, "views": n, "samples_in_leaves_before": starving.samples_in_boxes(
-        splits["train"].arrays["position"], boxes)}
+    pos = splits["train"].arrays["position"]
+    record = {"per_leaf": per_leaf, "leaves": ids, "views": n, "samples_in_leaves_before": starving.samples_in_boxes(pos, boxes),
+              "samples_in_smaller_children_before": starving.samples_in_boxes(pos, aims)}
     if n == 0:
         report["views_added"] = dict(record, reason="no added view fits the data cap")
         return model, report, splits["train"], X["train"]
-    views = starving.aimed_views(scene, boxes, max(1, n // len(ids)), spec.width, spec.height, spec.fov_range,
+    views = starving.aimed_views(scene, aims, max(1, n // len(ids)), spec.width, spec.height, spec.fov_range,
                                  int(cfg.seed), first_index=views_now)[:n]
     extra = starving.views_dataset(scene, views, spec.spp, int(cfg.seed), first_view_id=views_now)
     train_ds = starving.extended(splits["train"], extra)
@@ -300,6 +302,7 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
     model2, report2 = refit(model, cfg_fit, X_train, train_ds.target)
     record.update(samples=int(extra.size), seconds=float(extra.seconds),
                   samples_in_leaves_after=starving.samples_in_boxes(train_ds.arrays["position"], boxes),
+                  samples_in_smaller_children_after=starving.samples_in_boxes(train_ds.arrays["position"], aims),
                   leaves_before=int(model.num_leaves), leaves_after=int(model2.num_leaves),
                   starving_after=int((report2.get("starving") or {}).get("count", 0)))
     report2["views_added"] = record

@@ -63,12 +63,24 @@ def test_starving_leaves_get_more_samples_and_refit(scenes, tmp_path):
     rec = fed["fit_report"]["views_added"]
     assert rec["leaves"] == ids and rec["views"] == 3 * len(ids) and rec["samples"] > 0
     before, after = np.array(rec["samples_in_leaves_before"]), np.array(rec["samples_in_leaves_after"])
-    assert np.all(after >= before) and np.all(after > before)  # every starving leaf got samples
+    assert np.all(after > before)  # every starving leaf got samples
+    kids_before, kids_after = np.array(rec["samples_in_smaller_children_before"]), np.array(rec["samples_in_smaller_children_after"])
+    assert np.all(kids_before <= before) and np.all(kids_after >= kids_before) and kids_after.sum() > kids_before.sum()
     assert fed["samples"]["train"] == base["samples"]["train"] + rec["samples"]
     assert rec["leaves_before"] == base["num_partitions"] and rec["leaves_after"] == fed["num_partitions"]
     assert fed["num_partitions"] >= base["num_partitions"]
     with pytest.raises(ValueError, match="starving_views must be >= 0"):
         train_scene(scene, _cfg(STARVING + [cache, "partition.starving_views=-1"]), tmp_path / "bad")
+
+
+def test_the_smaller_child_is_aimed_at():
+    from rrf.model import partition
+
+    tree = partition.root_tree([0, 0, 0], [2, 1, 1])  # the split halves x at 1
+    pos = np.array([[0.2, 0.5, 0.5]] * 5 + [[1.5, 0.5, 0.5]] * 2)
+    lo, hi = starving.starved_children(tree, [0], pos)
+    assert np.allclose(lo, [[1, 0, 0]]) and np.allclose(hi, [[2, 1, 1]])
+    assert starving.samples_in_boxes(pos, (lo, hi)) == [2]
 
 
 def test_added_views_are_bounded_by_the_data_cap(scenes, tmp_path):
