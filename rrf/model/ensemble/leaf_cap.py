@@ -34,8 +34,8 @@ MEMORY_FRACTION = 0.5
 DERIVED_MAX_DEPTH = 32
 #: Fewest leaves the memory cap allows (a machine too small for this fails elsewhere first).
 MIN_CAP = 1
-#: A float32 rate above any machine this runs on (FLOP/s): a fit time estimated at it is a lower bound.
-ASSUMED_PEAK_FLOPS = 1e12
+#: A float32 rate (FLOP/s) above one CPU's or GPU's: a fit time estimated at it is a lower bound.
+ASSUMED_PEAK_FLOPS = 1e14
 
 
 def available_memory_bytes() -> tuple[int, str]:

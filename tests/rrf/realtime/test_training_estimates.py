@@ -63,14 +63,14 @@ def test_derived_leaf_cap_needs_room_for_one_leaf():
 
 
 def test_first_round_over_the_time_budget_is_refused():
-    with pytest.raises(ValueError, match=r"first round is estimated at .* over the time cap partition.time_budget_s=0.001 s"):
-        check_estimates(_spec(), _cfg(time_budget_s=1e-3))
+    with pytest.raises(ValueError, match=r"first round is estimated at .* over the time cap partition.time_budget_s=1e-05 s"):
+        check_estimates(_spec(), _cfg(time_budget_s=1e-5))  # 2.5e10 FLOP: 2.5e-4 s at the assumed rate
     check_estimates(_spec(), _cfg(time_budget_s=None))  # no budget, no time cap
 
 
 @pytest.mark.parametrize("override, words", [
     ("backend.memory_gb=0.001", "training data is estimated at up to"),
-    ("partition.time_budget_s=1e-6", "first round is estimated at"),
+    ("partition.time_budget_s=1e-9", "first round is estimated at"),
 ])
 def test_train_rrf_refuses_before_any_output(tmp_path, override, words):
     run = tmp_path / "run"
