@@ -1,8 +1,8 @@
 # python -m experiments.bench_stages [preset=debug] [bench.scenes=[cornell_box,plant]] [bench.budgets={plant:reduced}]
 # Schema: experiments/bench_schemas.py BenchStagesConfig. Per scene its model (the model cache, trained now
 # when missing) at bench.budgets' budget, then every scene's 512x512 frame in motion in interleaved rounds.
-# bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training for the
-# complex scenes (fewer views, fewer samples per pixel, fewer Adam steps), stated in the table.
+# bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training (fewer
+# views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long.
 defaults:
   - bench_stages_schema
   - scene: cornell_box
@@ -27,9 +27,7 @@ camera:            # the paper's frame size
 render:
   repeats: 7       # timed rounds of every scene after a warm-up
 bench:
-  budgets:
-    plant: reduced
-    kitchen: reduced
+  budgets: {}      # every scene at the default training; e.g. bench.budgets={kitchen:reduced} on a small machine
   budget_sections:
     reduced:       # a third of the default views, a quarter of the spp, a third of the Adam steps
       data:
