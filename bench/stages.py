@@ -127,8 +127,6 @@ def run_stages(cfg, run_dir: str) -> dict:
         print(f"[stages {time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
 
     out = Path(run_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
     res = {"kind": "bench_stages", "machine": machine(), "backend": backend, "config": resolved_config(cfg),
            "versions": package_versions()}
     W, H = int(cfg.camera.width), int(cfg.camera.height)
@@ -147,6 +145,8 @@ def run_stages(cfg, run_dir: str) -> dict:
     res["machine"]["loadavg_end"] = list(os.getloadavg())
     res["runtime_s"] = time.perf_counter() - t_start
     table = format_table(rows, W, H, str(b.reference_scene))
+    # written at the end: a scene refused on the way (bad input, a run over the caps) leaves no run files
+    write_atomic(out / "config.yaml", lambda tmp: OmegaConf.save(cfg, tmp, resolve=True))
     write_json_atomic(out / "results.json", res)
     write_atomic(out / "stages.md", lambda tmp: Path(tmp).write_text(table + "\n"))
     print(table)

@@ -69,6 +69,16 @@ def test_tiny_run(tmp_path, monkeypatch, mi):
     assert all(r["training"]["loaded_from_cache"] for r in res2["rows"])
 
 
+def test_a_scene_over_the_caps_is_refused_with_nothing_left(tmp_path):
+    run = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "experiments.bench_stages", "preset=debug", "backend.memory_gb=0.0001",
+                        f"data.cache_dir={tmp_path / 'data'}", f"hydra.run.dir={run}"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and "training data is estimated at up to" in lines[0], p.stderr[-2000:]
+    assert not run.exists() and not (tmp_path / "data").exists() and not (tmp_path / "runs").exists()
+
+
 def test_bad_scene_is_refused_with_nothing_left(tmp_path):
     run = tmp_path / "run"
     p = subprocess.run([sys.executable, "-m", "experiments.bench_stages", "bench.scenes=[cornell_box,nope]",
