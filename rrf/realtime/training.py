@@ -77,6 +77,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         relative_channels=bool(cfg.train.get("relative_channels", False)),
         seed=int(cfg.seed),
         devices=_devices(cfg.backend.get("devices", 0) if "backend" in cfg else 0),
+        memory_bytes=_memory_bytes(cfg.backend.get("memory_gb") if "backend" in cfg else None),
     )
 
 
@@ -98,6 +99,62 @@ def _time_budget(section):
     if not 0.0 < float(v) < float("inf"):
         raise ValueError(f"partition.time_budget_s must be > 0 seconds or null (no limit), got {v}")
     return float(v)
+
+
+def _memory_bytes(gb):
+    """backend.memory_gb as bytes, or None (the machine's available memory)."""
+    if gb is None:
+        return None
+    if not 0.0 < float(gb) < float("inf"):
+        raise ValueError(f"backend.memory_gb must be > 0 or null (the machine's), got {gb}")
+    return int(float(gb) * 1e9)
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+def check_estimates(spec, fit_cfg: ensemble.FitConfig) -> dict:
+    """Refuse a run whose estimated data or model exceeds the caps (ValueError, one line naming the
+    estimate and the cap), before any data is made; else the estimates. The data: every pixel of
+    every view a sample (an upper bound: background pixels hold none) at
+    ``leaf_cap.data_bytes_per_sample`` of the widest input, within the memory the leaves leave; the
+    model: ``max_leaves`` leaves (one where derived, the least a derived cap allows) of the largest
+    network size at their padded samples (``leaf_cap.bytes_per_leaf``), within
+    ``leaf_cap.MEMORY_FRACTION`` of it; the time: the first round (``leaf_cap.first_round_seconds``,
+    a lower bound) within ``partition.time_budget_s``."""
+    from rrf.model import mlp, train
+    from rrf.model.ensemble import leaf_cap
+
+    avail, source = leaf_cap.memory_of(fit_cfg)
+    frac = leaf_cap.MEMORY_FRACTION
+    of = f"of {_gb(avail)} ({source})"
+    D = features.total_width(features.ATTRIBUTES)
+    stored = sum(w for n, w in features.ATTRIBUTES if n not in features.DERIVED)
+    per_split = {s: int(spec.lights[s]) * int(spec.cameras[s]) * int(spec.width) * int(spec.height)
+                 for s in ("train", "val", "test")}
+    samples = sum(per_split.values())
+    data = samples * leaf_cap.data_bytes_per_sample(D, stored)
+    if data > (1.0 - frac) * avail:
+        raise ValueError(f"the training data is estimated at up to {_gb(data)} ({samples} samples: the views of "
+                         f"every split x {spec.width}x{spec.height} px), over its cap {_gb((1 - frac) * avail)} "
+                         f"({1 - frac:.0%} {of}): lower data.*_lights, data.*_cameras or data.width/height")
+    hidden = max(fit_cfg.candidates(), key=lambda h: mlp.num_params(D, h))
+    C = train.round_up(min(per_split["train"], fit_cfg.max_samples_per_leaf or per_split["train"]))
+    leaves = int(fit_cfg.max_leaves or leaf_cap.MIN_CAP)
+    model = leaves * leaf_cap.bytes_per_leaf(D, hidden, C, 0.0)["total"] + 8.0 * per_split["train"] * (1 + 2 * fit_cfg.overlap) ** 3
+    if model > frac * avail:
+        raise ValueError(f"the model's fit is estimated at {_gb(model)} ({leaves} leaves of {C} samples, network "
+                         f"{list(hidden)}), over its cap {_gb(frac * avail)} ({frac:.0%} {of}): lower "
+                         "partition.max_leaves or train.max_samples_per_leaf")
+    steps = fit_cfg.adam_steps if fit_cfg.optimizer == "adam" else fit_cfg.lm_iterations
+    first = leaf_cap.first_round_seconds(fit_cfg.optimizer, D, hidden, C, steps)
+    budget = fit_cfg.time_budget_s
+    if budget is not None and first > budget:
+        raise ValueError(f"the fit's first round is estimated at {first:.3g} s at least ({steps} {fit_cfg.optimizer} "
+                         f"steps on {C} samples), over the time cap partition.time_budget_s={budget:g} s")
+    return {"data_bytes": int(data), "model_bytes": int(model), "first_round_s": first, "memory_bytes": int(avail),
+            "memory_source": source}
 
 
 def _devices(n):
@@ -147,10 +204,11 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     scene. Returns the metrics dict (also written to ``run_dir/metrics.json``).
     """
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _remove_stale_temporaries(run_dir)
     spec = spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range"))
     fit_cfg = fit_options(cfg)
+    check_estimates(spec, fit_cfg)  # refused before any data, model or run file is made
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temporaries(run_dir)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
         features.select_attributes({n: np.zeros((0, w), np.float32) for n, w in features.ATTRIBUTES},
                                    cfg.model.attributes)
@@ -181,6 +239,12 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         fit_cfg, init_model=init_model, on_round=on_round, return_report=True,
         val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None,
     )
+    model, report, splits["train"], X["train"] = _fed_starving_leaves(
+        scene, cfg, spec, fit_cfg, model, report, splits, X, attributes,
+        lambda m, cfg_fit, X_train, Y_train: ensemble.fit_rrf(
+            X_train, Y_train, X["val"], splits["val"].target, attributes, cfg_fit, init_model=m, on_round=on_round,
+            return_report=True, val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None),
+        time.perf_counter() - t1)
     seconds = {"datagen_wall": datagen_wall, "train": time.perf_counter() - t1}
     metrics = run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
     if extra_meta:
@@ -193,6 +257,56 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     if state_path.exists():
         state_path.unlink()
     return metrics
+
+
+def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
+    """partition.starving_views views per starving leaf, aimed at its smaller child
+    (``rrf.realtime.starving``), as many as the data cap admits, appended to the training split, and
+    the fit resumed from ``model`` with what is left of the time budget. (model, report, train split, its design matrix); unchanged when the
+    option is off, no leaf starves or no view fits. The report's ``views_added`` records it."""
+    import dataclasses
+
+    from rrf.realtime import starving
+
+    per_leaf = int(cfg.partition.get("starving_views", 0) or 0)
+    ids = list((report.get("starving") or {}).get("leaf_ids") or [])
+    if per_leaf < 0:
+        raise ValueError(f"partition.starving_views must be >= 0 (0: off), got {per_leaf}")
+    if per_leaf == 0 or not ids:
+        return model, report, splits["train"], X["train"]
+    lo, hi = model.tree.leaf_boxes()
+    boxes = (np.asarray(lo)[ids], np.asarray(hi)[ids])
+    aims = starving.starved_children(model.tree, ids, splits["train"].arrays["position"])
+    views_now = int(spec.lights["train"] * spec.cameras["train"])
+    n = per_leaf * len(ids)
+    while n > 0:  # as many added views as the data cap admits
+        grown = dataclasses.replace(spec, lights={**spec.lights, "train": views_now + n}, cameras={**spec.cameras, "train": 1})
+        try:
+            check_estimates(grown, fit_cfg)
+            break
+        except ValueError:
+            n //= 2
+    pos = splits["train"].arrays["position"]
+    record = {"per_leaf": per_leaf, "leaves": ids, "views": n, "samples_in_leaves_before": starving.samples_in_boxes(pos, boxes),
+              "samples_in_smaller_children_before": starving.samples_in_boxes(pos, aims)}
+    if n == 0:
+        report["views_added"] = dict(record, reason="no added view fits the data cap")
+        return model, report, splits["train"], X["train"]
+    views = starving.aimed_views(scene, aims, max(1, n // len(ids)), spec.width, spec.height, spec.fov_range,
+                                 int(cfg.seed), first_index=views_now)[:n]
+    extra = starving.views_dataset(scene, views, spec.spp, int(cfg.seed), first_view_id=views_now)
+    train_ds = starving.extended(splits["train"], extra)
+    X_train = design_matrix(train_ds, attributes)
+    budget = fit_cfg.time_budget_s
+    cfg_fit = fit_cfg if budget is None else dataclasses.replace(fit_cfg, time_budget_s=max(budget - fit_s, 1e-6))
+    model2, report2 = refit(model, cfg_fit, X_train, train_ds.target)
+    record.update(samples=int(extra.size), seconds=float(extra.seconds),
+                  samples_in_leaves_after=starving.samples_in_boxes(train_ds.arrays["position"], boxes),
+                  samples_in_smaller_children_after=starving.samples_in_boxes(train_ds.arrays["position"], aims),
+                  leaves_before=int(model.num_leaves), leaves_after=int(model2.num_leaves),
+                  starving_after=int((report2.get("starving") or {}).get("count", 0)))
+    report2["views_added"] = record
+    return model2, report2, train_ds, X_train
 
 
 def _remove_stale_temporaries(run_dir: Path) -> None:
@@ -259,7 +373,7 @@ def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: 
 def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarray, top: int = 8) -> dict:
     """The fit's starving leaves (above the error target, too few samples to split) with the training
     views that feed them: per leaf the ``top`` views with the most samples in it, and every such view
-    (``views``, ascending): views whose light and camera would add samples there are the ones to add."""
+    (``views``, ascending). ``partition.starving_views`` adds views aimed at them (``rrf.realtime.starving``)."""
     out = dict(starving)
     ids = np.asarray(starving.get("leaf_ids") or [], np.int64)
     leaf = np.asarray(partition.lookup(model.tree, X_train[:, :3])) if len(ids) else np.zeros(0, np.int64)
@@ -270,7 +384,6 @@ def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarr
         per_leaf.append({"leaf": int(l), "views": v[order].tolist(), "samples": n[order].tolist()})
     out["feeding_views"] = per_leaf
     out["views"] = sorted({int(v) for p in per_leaf for v in p["views"]})
-    out["views_added"] = "not built: the data's views are fixed before the fit"
     return out
 
 
