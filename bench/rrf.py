@@ -313,6 +313,8 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> t
             "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
             "hit_fraction": float(fr.gbuffer.hit.mean()),
             "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
+            # the renderer's direct light (exact, or render.direct_spp samples of sampled lights) against the reference's
+            "rrf_direct_relmse": metrics.relmse(fr.direct, ref.direct),
             "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
             "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
             "reference_noise_est": reference_noise_estimate(metrics.relmse(pt.indirect, ref.indirect), pt.spp, ref.spp),
@@ -334,13 +336,17 @@ def user_split_summary(rows: list[dict], pt_spp: int, reference_spp: int) -> dic
     worst RRF relMSE <= worst PT relMSE (and per configuration), mean RRF FLIP <= 0.7 x PT's."""
     col = lambda k: np.array([r[k] for r in rows], np.float64)  # noqa: E731
     out = {"configs": len(rows), "pt_spp": pt_spp, "reference_spp": reference_spp, "per_config": rows}
-    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip", "rrf_flip_full", "pt_flip_full", "reference_noise_est"):
+    for k in ("rrf_relmse", "pt_relmse", "rrf_flip", "pt_flip", "rrf_flip_full", "pt_flip_full", "reference_noise_est",
+              "rrf_direct_relmse"):
         if k not in rows[0]:
             continue  # rows recorded before the field existed
         out[k] = {"mean": float(col(k).mean()), "worst": float(col(k).max()), "worst_config": int(col(k).argmax())}
     out["configs_rrf_relmse_le_pt"] = int((col("rrf_relmse") <= col("pt_relmse")).sum())
     out["configs_rrf_flip_le_0.7pt"] = int((col("rrf_flip") <= 0.7 * col("pt_flip")).sum())
     out["relmse_target_met"] = bool(out["rrf_relmse"]["worst"] <= out["pt_relmse"]["worst"])
+    out["worst_relmse_ratio"] = out["rrf_relmse"]["worst"] / max(out["pt_relmse"]["worst"], 1e-30)
+    if "rrf_direct_relmse" in out:  # the direct light's noise beside the RRF's indirect error, per configuration
+        out["configs_direct_le_rrf"] = int((col("rrf_direct_relmse") <= col("rrf_relmse")).sum())
     out["flip_ratio"] = out["rrf_flip"]["mean"] / max(out["pt_flip"]["mean"], 1e-30)
     out["flip_target_met"] = bool(out["flip_ratio"] <= 0.7)
     return out

@@ -301,7 +301,10 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
     models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
     entry = {"name": entry} if isinstance(entry, str) else entry
+    from rrf.realtime.renderer import set_direct_spp
+
     scene = entry_scene(entry)
+    set_direct_spp(scene, cfg.render)
     models = scene_models(cfg, entry, scene, log)
     model, main_cfg = models.model, models.main_cfg
     out = {"training": models.training, "model_dirs": models.model_dirs,

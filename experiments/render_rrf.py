@@ -12,6 +12,10 @@ Flows for ``interpolate``: ``next_camera.origin=.. next_camera.target=..`` (``.u
 frame's), ``prev_*`` likewise bwd.* (rrf.realtime.neighbours). A light or camera outside the run's
 training boxes is rendered all the same, with a warning on stderr and ``extrapolated`` flags in the JSON
 (rrf.realtime.extrapolation); a pose outside its declared range is an error.
+
+A scene whose lights are fixed (an XML scene trained without ``scene.light_box``) renders its own
+emitters: no ``light=`` (it is refused); area and environment lights take ``render.direct_spp``
+shadow samples per pixel.
 """
 from __future__ import annotations
 
@@ -34,7 +38,7 @@ def run_render(cfg) -> dict:
     from rrf.realtime.extrapolation import extrapolation, scene_boxes, trained_fov_range
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config
     from rrf.realtime.neighbours import describe, flow_to, neighbour_from_config
-    from rrf.realtime.renderer import blend_of, render_timed
+    from rrf.realtime.renderer import blend_of, render_timed, set_direct_spp
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
     from rrf.scene.poses import set_poses
@@ -44,6 +48,7 @@ def run_render(cfg) -> dict:
         raise ValueError("run_dir=DIR is required")
     info = init_backend(cfg)
     scene, model, meta = load_run(cfg.run_dir)
+    set_direct_spp(scene, cfg.render)
     cam = camera_from_config(cfg.camera, scene)
     pose = {str(p.object): ([float(v) for v in p.translation], float(p.angle)) for p in cfg.pose}
     set_poses(scene, pose)  # checked against the run's declared ranges before anything is rendered

@@ -181,6 +181,8 @@ class RenderConfig:
     motion_frames: int = key(12, "benchmarks: frames of a moving camera, light and object timed after one warm-up")
     blend_leaves: bool = key(True, "blend neighbouring kd-tree leaves near their boundaries (no seams)")
     blend_width: float = key(1.0, "blend ramps as a fraction of the training overlap, in (0, 1]")
+    # Fixed area, constant and environment lights (rrf.scene.lights); point and spot lights are exact.
+    direct_spp: int = key(4, "shadow samples per pixel of each sampled light (area, environment), the same pattern every frame")
 
 
 @dataclass

@@ -141,6 +141,10 @@ def _direct_over_lights(scene: LoadedScene, view, L: np.ndarray, C: np.ndarray, 
     """Direct light (float32, ``shape``) of a traced view summed over lights at L (K, 3) with colours C
     (K, 3) times the scene's intensity (``direct_fn(scene, view)``: gbuffer.direct_light or
     direct_rows); the scene's own light is put back afterwards."""
+    if scene.fixed_lights:  # the scene's own lights, as placed: the colour scales them all
+        if len(L) != 1 or not np.array_equal(L[0], scene.light_position):
+            raise ValueError(f"scene {scene.name} has fixed lights (no light box): render it without light= or lights=")
+        return (direct_fn(scene, view) * C[0].astype(np.float32)).astype(np.float32)
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     direct = np.zeros(shape, np.float32)
@@ -367,6 +371,17 @@ def warm_up(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, c
     for b in subset_buckets(total):
         spread = np.linspace(0, total - 1, b).astype(np.int64)  # across the frame: some pixels hit
         render_frame(scene, model, cam, lights, colors, pixels=spread)
+
+
+def set_direct_spp(scene: LoadedScene, render_cfg) -> None:
+    """Give ``scene`` the shadow samples per pixel of its sampled lights from a config's render
+    section (``render.direct_spp``; rrf.scene.lights). ValueError (one line) below 1."""
+    from rrf.scene.lights import DEFAULT_DIRECT_SPP
+
+    n = render_cfg.get("direct_spp", DEFAULT_DIRECT_SPP)
+    if isinstance(n, bool) or int(n) != n or int(n) < 1:
+        raise ValueError(f"render.direct_spp must be an integer >= 1, got {n}")
+    scene.direct_spp = int(n)
 
 
 def blend_of(render_cfg) -> float:

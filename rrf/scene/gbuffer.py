@@ -189,16 +189,30 @@ def _trace_attributes_in(scene: LoadedScene, origins, dirs, dtype):
              diffuse, oid), (si, ray))
 
 
-def _direct_from_state(scene: LoadedScene, state, dtype=np.float64) -> np.ndarray:
+def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.ndarray | None = None) -> np.ndarray:
     """Direct light (N, 3) ``dtype`` at traced hits: one deterministic shadow ray to the point light
-    times BSDF * cosine (exact for a point light)."""
+    times BSDF * cosine (exact for a point light). A fixed-lights scene: every emitter's, with what
+    each ray sees of them (rrf.scene.lights.fixed_direct; ``pixels`` (N,) the rays' flat pixel
+    indices pick each pixel's sample pattern, None: 0..N-1)."""
     mi = mitsuba_module()
     si, ray = state
+    if scene.fixed_lights:
+        from rrf.scene.lights import fixed_direct
+
+        ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
+        with _shape_calls(scene):
+            return fixed_direct(scene.mi_scene, si, ids, scene.direct_spp).astype(dtype)
     with _shape_calls(scene):
         bsdf = si.bsdf(ray)
         ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
         f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
         return vector_rows(f * em, dtype)
+
+
+def dr_width(value) -> int:
+    import drjit as dr
+
+    return int(dr.width(value))
 
 
 def _surface_attributes(scene: LoadedScene, origins, dirs):
@@ -210,6 +224,8 @@ def _surface_attributes(scene: LoadedScene, origins, dirs):
 def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
     """Scalar-variant fallback: the same quantities, one ray at a time (slow; small images only)."""
     mi = mitsuba_module()
+    if scene.fixed_lights:
+        raise SceneError(f"scene {scene.name}: its fixed lights need a vectorised Mitsuba variant (llvm_ad_rgb)")
     n = len(origins)
     valid = np.zeros(n, bool)
     pos, nrm, diffuse, direct = (np.zeros((n, 3)) for _ in range(4))
@@ -336,11 +352,17 @@ def trace_rows(scene: LoadedScene, cam: Camera, pixels: np.ndarray) -> TracedVie
 
 
 def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """Direct light (n, 3) float32 of the view's traced rays with hit flags (n,) and positions (n, 3)."""
+    """Direct light (n, 3) float32 of the view's traced rays with hit flags (n,) and positions (n, 3)
+    (a fixed-lights scene: a miss keeps the environment it sees)."""
     if view.state is not None:
-        direct = _direct_from_state(scene, view.state, np.float32)
+        direct = _direct_from_state(scene, view.state, np.float32, view.pixels)
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1].astype(np.float32)
+    if scene.fixed_lights:
+        if not np.isfinite(direct).all():
+            raise SceneError(f"scene {scene.name}: direct light is not finite at {int((~np.isfinite(direct)).any(1).sum())} "
+                             "pixel(s) (a surface point on a light?)")
+        return direct
     direct[~hit] = 0.0  # a fresh array either way: written in place
     if scene.light_position is not None and np.isnan(direct).any():
         # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba

@@ -1,8 +1,10 @@
-"""Loaded scenes: per-object identity, rigid object motion, and the one point light.
+"""Loaded scenes: per-object identity, rigid object motion, and the scene's lights.
 
 Scenes load with ``optimize=False`` so meshes sharing a BSDF keep their own ids. Objects move by a
-rigid 4x4 world transform applied on top of their rest pose (``pose`` = identity at load); the light
-moves by setting its position. Neither reloads the scene.
+rigid 4x4 world transform applied on top of their rest pose (``pose`` = identity at load); the one
+movable point light moves by setting its position. Neither reloads the scene. A scene with a light
+box has one movable point light and no other emitter; an XML scene without one keeps all its
+emitters fixed (rrf.scene.lights).
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import numpy as np
 from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
+from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, SceneLight, describe_lights
 from rrf.scene.row_products import matmul
 from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
                                   validate_box)
@@ -64,6 +67,15 @@ class LoadedScene:
     _objects: list = field(default=None, repr=False)  # SceneObject per object
     _handles: dict = field(default=None, repr=False)  # movable unit (shape or instance id) -> object indices
     movable: dict = None  # declared movable objects: object id -> rrf.scene.poses.MovableRange (None/{}: static)
+    # every emitter (rrf.scene.lights.SceneLight); fixed lights: the light box is the single point
+    # FIXED_LIGHTS_POSITION, the light position stays there and the model gets no light input
+    lights: tuple = ()
+    direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
+
+    @property
+    def fixed_lights(self) -> bool:
+        """True when no light of the scene moves (no light box: the XML's own emitters, as placed)."""
+        return not any(light.movable for light in self.lights)
 
     @property
     def bbox(self) -> np.ndarray:
@@ -101,6 +113,10 @@ class LoadedScene:
         if np.array_equal(pos, self.light_position) and (
                 intensity is None or np.array_equal(np.asarray(intensity, np.float64).reshape(3), self.light_intensity)):
             return  # already there: no scene update (a renderer sets the light per frame and puts it back)
+        if self.fixed_lights:
+            raise SceneError(f"scene {self.name} has no movable light (its lights stay as the file places them; "
+                             f"give scene.light_box for a scene whose one emitter is a point light): "
+                             f"it cannot be lit from {pos.tolist()}")
         key = self._light_key
         vec = mi.variant().startswith("llvm")
         p = mi.Point3f(*[float(v) for v in pos])
@@ -292,25 +308,29 @@ def xml_fingerprint(path: str) -> str:
 
 
 def _find_point_light(scene, source: str):
-    """The scene's one point emitter; SceneError when it has none, several, or other emitters."""
+    """The one point emitter of a scene with a movable light (a light box); SceneError when it has
+    none, several, or other emitters (without a light box all of them render, fixed)."""
     emitters = list(scene.emitters())
     points = [e for e in emitters if e.class_name() == "PointLight"]
+    fixed = "; without scene.light_box the scene's own lights render, fixed"
     if not points:
-        raise SceneError(f"{source}: the scene has no point emitter (the RRF needs exactly one)")
+        raise SceneError(f"{source}: the scene has no point emitter (a movable light needs exactly one){fixed}")
     if len(points) > 1:
-        raise SceneError(f"{source}: the scene has {len(points)} point emitters (the RRF needs exactly one)")
+        raise SceneError(f"{source}: the scene has {len(points)} point emitters (a movable light needs exactly one; "
+                         f"several movable lights are not built){fixed}")
     others = [e.class_name() for e in emitters if e.class_name() != "PointLight"]
     if others:
-        raise SceneError(f"{source}: besides its point light the scene has emitters {others}; only one point light is supported")
+        raise SceneError(f"{source}: besides its point light the scene has emitters {others}; a movable light needs "
+                         f"the point light alone (a movable area light is not built){fixed}")
     return points[0]
 
 
-def _keep_written(params, light_key: str, rest: dict) -> None:
+def _keep_written(params, light_key: str | None, rest: dict) -> None:
     """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
     position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
     ``SceneParameters.update`` schedules every parameter it holds on each call, and every I-frame and
     every re-rendered B-frame calls it."""
-    keys = [f"{light_key}.position", f"{light_key}.intensity.value"]
+    keys = [] if light_key is None else [f"{light_key}.position", f"{light_key}.intensity.value"]
     for entry in rest.values():
         prefix = entry[-1]
         if entry[0] == "mesh":
@@ -342,7 +362,7 @@ def boxes_sidecar(path: str) -> str:
 def read_boxes_sidecar(path: str) -> dict | None:
     """The boxes of XML scene ``path`` from its sidecar (:func:`boxes_sidecar`): ``{"light_box",
     "camera_box", "target_box": [[x0,y0,z0],[x1,y1,z1]], "fov_range": [lo, hi] deg or None}``, world
-    units; None when there is no sidecar. SceneError (one line) for a sidecar that is not JSON, lacks
+    units (``light_box`` absent or null: None, the scene's lights are fixed); None when there is no sidecar. SceneError (one line) for a sidecar that is not JSON, lacks
     a box or holds a malformed box or fov range."""
     side = boxes_sidecar(path)
     if not os.path.isfile(side):
@@ -353,10 +373,11 @@ def read_boxes_sidecar(path: str) -> dict | None:
         raise SceneError(f"{side} is not JSON: {exc}") from None
     if not isinstance(boxes, dict):
         raise SceneError(f"{side} must hold an object with {', '.join(BOX_KEYS)}")
-    missing = [k for k in BOX_KEYS if k not in boxes]
+    missing = [k for k in BOX_KEYS if k not in boxes and k != "light_box"]
     if missing:
         raise SceneError(f"{side} lacks {', '.join(missing)}")
-    out = {k: validate_box(f"{side}: {k}", boxes[k]).tolist() for k in BOX_KEYS}
+    out = {k: None if k == "light_box" and boxes.get(k) is None else validate_box(f"{side}: {k}", boxes[k]).tolist()
+           for k in BOX_KEYS}
     out["fov_range"] = boxes.get("fov_range")
     if out["fov_range"] is not None:
         try:
@@ -391,18 +412,22 @@ class _Source(NamedTuple):
     defaults: SceneDefaults
     fingerprint: str
     source: str
+    lights: tuple = ()
 
 
 def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
-    """The three boxes of an XML scene: those given, the others from its sidecar (all three needed)."""
+    """The three boxes of an XML scene: those given, the others from its sidecar (the camera and
+    target boxes needed; no light box: the scene's lights are fixed)."""
     given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
     if any(b is None for b in given.values()):
         side = read_boxes_sidecar(path)
         if side is None:
-            missing = next(k for k, b in given.items() if b is None)
-            raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
-                             f"(or all three boxes in {boxes_sidecar(path)})")
-        given = {k: side[k] if b is None else b for k, b in given.items()}
+            missing = next((k for k, b in given.items() if b is None and k != "light_box"), None)
+            if missing is not None:
+                raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
+                                 f"(or the boxes in {boxes_sidecar(path)})")
+            side = {}
+        given = {k: side.get(k) if b is None else b for k, b in given.items()}
     return tuple(given[k] for k in BOX_KEYS)
 
 
@@ -423,8 +448,13 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
             _refuse_bad_mesh_file(mi, path)
         raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg[:300]}") from None
     clock.mark("mitsuba_load")
-    lb, cb, tb = (validate_box(n, b) for n, b in (("scene.light_box", light_box), ("scene.camera_box", camera_box), ("scene.target_box", target_box)))
-    _find_point_light(scene, path)
+    cb, tb = (validate_box(n, b) for n, b in (("scene.camera_box", camera_box), ("scene.target_box", target_box)))
+    if light_box is None:  # the scene's own lights, fixed
+        lights = describe_lights(scene, path)
+        lb = np.tile(np.asarray(FIXED_LIGHTS_POSITION, np.float64), (2, 1))
+    else:
+        lb = validate_box("scene.light_box", light_box)
+        lights = (_movable_point(_find_point_light(scene, path), "light"),)
     defaults = SceneDefaults(
         light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
         light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
@@ -432,7 +462,11 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
     )
     fingerprint = xml_fingerprint(path)
     clock.mark("fingerprint")
-    return _Source(scene, lb, cb, tb, defaults, fingerprint, path)
+    return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights)
+
+
+def _movable_point(emitter, fallback: str) -> SceneLight:
+    return SceneLight("point", emitter.id() or fallback, None, movable=True)
 
 
 def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
@@ -442,12 +476,12 @@ def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _S
     d, defaults = BUILDERS[name](mi)
     scene = mi.load_dict(d, optimize=False)
     clock.mark("mitsuba_load")
-    _find_point_light(scene, name)
+    lights = (_movable_point(_find_point_light(scene, name), "light"),)
     lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
     cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
     tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
     fingerprint = f"builtin:{name}:{defaults.version}"  # v3, or a generated scene's hash (library.SceneDefaults)
-    return _Source(scene, lb, cb, tb, defaults, fingerprint, name)
+    return _Source(scene, lb, cb, tb, defaults, fingerprint, name, lights)
 
 
 def _rest_poses(params, objects: list) -> tuple[dict, dict]:
@@ -524,9 +558,11 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
-    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs all three. Raises SceneError
-    with a one-line message for an unknown name, a missing or malformed file, a scene without exactly
-    one point emitter, bad boxes, or a mesh whose G-buffer would be undefined (:func:`_check_meshes`).
+    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs the camera and target boxes;
+    without a light box its emitters stay fixed (rrf.scene.lights). Raises SceneError with a one-line
+    message for an unknown name, a missing or malformed file, a light box in a scene whose only emitter
+    is not one point light, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
+    would be undefined (:func:`_check_meshes`).
     ``stages``: a dict that gets the seconds of each stage (mitsuba_load, fingerprint, object_table,
     attributes, meshes, parameters).
     """
@@ -538,7 +574,8 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
     params = mi.traverse(scene)
-    light_key = _light_param_key(params)
+    fixed = not any(light.movable for light in src.lights)
+    light_key = None if fixed else _light_param_key(params)
     table = _object_table(scene, params, src.source)
     clock.mark("object_table")
     objects = _scene_objects(table, src.source)
@@ -550,8 +587,11 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         dup = sorted(i for i, c in Counter(object_ids).items() if c > 1)
         raise SceneError(f"{src.source}: object ids {dup} occur more than once")
     rest, handles = _rest_poses(params, objects)
-    intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
-    position = np.array(params[light_key + ".position"], np.float64).ravel()
+    if fixed:
+        intensity, position = np.ones(3), np.asarray(FIXED_LIGHTS_POSITION, np.float64)
+    else:
+        intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
+        position = np.array(params[light_key + ".position"], np.float64).ravel()
     _keep_written(params, light_key, rest)
     ls = LoadedScene(
         name=name if name != "xml" else os.path.splitext(os.path.basename(path))[0],
@@ -576,6 +616,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         one_sided=np.asarray([o.one_sided for o in objects], bool),
         _objects=objects,
         _handles=handles,
+        lights=src.lights,
     )
     ls._light_key = light_key
     clock.mark("parameters")

@@ -1,0 +1,19 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- The Cornell box as its measured data gives it: millimetres, OBJ meshes, one area luminaire
+     (written by make_light_scenes.py). No sensor: the camera comes from cornell_mm.boxes.json. -->
+<scene version="3.0.0">
+    <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.725, 0.71, 0.68"/></bsdf>
+    <bsdf type="diffuse" id="red"><rgb name="reflectance" value="0.63, 0.065, 0.05"/></bsdf>
+    <bsdf type="diffuse" id="green"><rgb name="reflectance" value="0.14, 0.45, 0.091"/></bsdf>
+    <shape type="obj" id="floor"><string name="filename" value="cornell_mm_meshes/floor.obj"/><ref id="white"/></shape>
+    <shape type="obj" id="ceiling"><string name="filename" value="cornell_mm_meshes/ceiling.obj"/><ref id="white"/></shape>
+    <shape type="obj" id="back"><string name="filename" value="cornell_mm_meshes/back.obj"/><ref id="white"/></shape>
+    <shape type="obj" id="green_wall"><string name="filename" value="cornell_mm_meshes/green_wall.obj"/><ref id="green"/></shape>
+    <shape type="obj" id="red_wall"><string name="filename" value="cornell_mm_meshes/red_wall.obj"/><ref id="red"/></shape>
+    <shape type="obj" id="short_block"><string name="filename" value="cornell_mm_meshes/short_block.obj"/><ref id="white"/></shape>
+    <shape type="obj" id="tall_block"><string name="filename" value="cornell_mm_meshes/tall_block.obj"/><ref id="white"/></shape>
+    <shape type="obj" id="luminaire"><string name="filename" value="cornell_mm_meshes/luminaire.obj"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.78, 0.78, 0.78"/></bsdf>
+        <emitter type="area"><rgb name="radiance" value="17, 12, 4"/></emitter>
+    </shape>
+</scene>
