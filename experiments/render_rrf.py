@@ -41,6 +41,7 @@ def run_render(cfg) -> dict:
     from rrf.realtime.renderer import blend_of, render_timed, set_direct_spp
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
+    from rrf.scene.lights import with_movable_shapes
     from rrf.scene.poses import set_poses
 
     out = require_output_path(cfg.out)
@@ -74,7 +75,8 @@ def run_render(cfg) -> dict:
         "backend": info.variant, "jax_backend": jax.default_backend(),
         "versions": package_versions(),
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
-        "extrapolated": flags, **{k: describe(v) for k, v in near.items() if v is not None},
+        "extrapolated": flags,
+        "lights": [lt.describe() for lt in with_movable_shapes(scene.lights, scene.movable)], "direct_spp": int(scene.direct_spp), **{k: describe(v) for k, v in near.items() if v is not None},
     })
     write_json_atomic(str(out) + ".json", record)
     for line in warnings:

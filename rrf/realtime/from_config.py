@@ -14,6 +14,7 @@ from report.provenance import package_versions, resolved_config
 from rrf.realtime import runs
 from rrf.scene.backend import init_mitsuba
 from rrf.scene.camera import make_camera
+from rrf.scene.lights import with_movable_shapes
 from rrf.scene.load import BOX_KEYS, load_scene, read_boxes_sidecar
 from rrf.scene.poses import declare_from_config
 
@@ -41,9 +42,12 @@ def complete_scene_section(scfg) -> None:
 
 def load_scene_from_config(scfg):
     """The scene of a ``scene`` config section (an XML scene's boxes completed first:
-    :func:`complete_scene_section`), with its movable objects declared."""
+    :func:`complete_scene_section`), with its movable objects declared (an area light's shape among
+    them: that light is movable, rrf.scene.lights.with_movable_shapes)."""
     complete_scene_section(scfg)
-    return declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box), scfg)
+    scene = declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box), scfg)
+    scene.lights = with_movable_shapes(scene.lights, scene.movable)  # an area light on a movable shape moves with it
+    return scene
 
 
 def camera_from_config(ccfg, scene):

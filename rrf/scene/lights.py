@@ -37,7 +37,8 @@ DEFAULT_DIRECT_SPP = 4
 class SceneLight:
     """One emitter: ``kind`` (KINDS' values), ``name`` (its id, or for an area emitter its shape's
     id), ``shape`` (an area emitter's shape class, lower case: rectangle, disk, sphere, ..., mesh
-    kinds as ``mesh``; None otherwise) and whether the RRF takes its position as input."""
+    kinds as ``mesh``; None otherwise) and whether it moves: the one point light of a light box (its
+    position is the model's light input) or an area light on a declared movable shape (its pose is)."""
 
     kind: str
     name: str
@@ -73,6 +74,15 @@ def describe_lights(mi_scene, source: str) -> tuple[SceneLight, ...]:
     if not out:
         raise SceneError(f"{source}: the scene has no emitter (no point emitter, no light at all): it would render black")
     return tuple(out)
+
+
+def with_movable_shapes(lights: tuple, movable_ids) -> tuple:
+    """``lights`` with each area light whose shape is among ``movable_ids`` (the declared movable
+    objects, rrf.scene.poses) marked movable: it moves with its shape's pose, which the model takes
+    as input; its direct light is sampled where the pose puts it."""
+    ids = set(movable_ids or ())
+    return tuple(SceneLight(lt.kind, lt.name, lt.shape, True) if lt.kind == "area" and lt.name in ids else lt
+                 for lt in lights)
 
 
 def _hash_unit(ids: np.ndarray, salt: int) -> np.ndarray:

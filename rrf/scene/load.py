@@ -74,8 +74,9 @@ class LoadedScene:
 
     @property
     def fixed_lights(self) -> bool:
-        """True when no light of the scene moves (no light box: the XML's own emitters, as placed)."""
-        return not any(light.movable for light in self.lights)
+        """True when no light moves by a light position (no light box): the file's emitters render
+        as placed (an area light on a declared movable shape moves with that shape's pose)."""
+        return not any(light.movable and light.kind == "point" for light in self.lights)
 
     @property
     def bbox(self) -> np.ndarray:
@@ -574,7 +575,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
     params = mi.traverse(scene)
-    fixed = not any(light.movable for light in src.lights)
+    fixed = not any(light.movable and light.kind == "point" for light in src.lights)
     light_key = None if fixed else _light_param_key(params)
     table = _object_table(scene, params, src.source)
     clock.mark("object_table")

@@ -165,3 +165,32 @@ def test_a_light_box_still_needs_the_one_point_light(mi, light_dir):
         _load(mi, light_dir / "cornell_mm.xml", light_box=[[250, 400, 250], [300, 450, 300]])
     msg = _one_line(e)
     assert "no point emitter" in msg and "without scene.light_box" in msg
+
+
+def test_a_movable_area_light_moves_with_its_shape(mi, light_dir):
+    """An area light on a declared movable shape: its pose is a model input (pose attribute) and its
+    direct light is sampled where the pose puts it, matching Mitsuba's direct-only render there
+    (512 spp; measured relMSE 9.6e-4 at 4 shadow samples)."""
+    from frames.metrics import relmse
+    from rrf.scene.gbuffer import render_gbuffer
+    from rrf.scene.lights import with_movable_shapes
+    from rrf.scene.poses import attribute_names, declare, set_poses
+    from rrf.scene.reference import render_reference
+
+    sc = _load(mi, light_dir / "two_area.xml")
+    declare(sc, [{"object": "wall_panel", "translation": [[0, -0.5, -0.5], [0, 0.5, 1.0]], "angle": [0, 0]}])
+    assert attribute_names(sc) == ["pose_wall_panel"]
+    assert [lt.movable for lt in with_movable_shapes(sc.lights, sc.movable)] == [False, True]
+    assert sc.fixed_lights  # no light position input: the pose is
+    cam = make_camera((0, 1.2, 2.0), (0, 0.7, -1.0), (0, 1, 0), 60, 24, 24)
+    _, before = render_gbuffer(sc, cam)
+    set_poses(sc, {"wall_panel": ([0, 0.3, 0.9], 0.0)})
+    try:
+        g, moved = render_gbuffer(sc, cam)
+        ref = render_reference(sc, cam, 512, seed=2).direct
+    finally:
+        sc.reset_poses()
+    hit = g.hit
+    assert np.abs(moved - before).mean() > 1e-3
+    assert relmse(moved[hit], ref[hit]) < 4e-3
+    np.testing.assert_allclose(moved[hit].mean(0), ref[hit].mean(0), rtol=0.01)

@@ -204,7 +204,7 @@ def test_xml_boxes_from_the_sidecar(mi, data_dir, tmp_path):
 
     xml = tmp_path / "room.xml"
     shutil.copy(data_dir / "two_boxes.xml", xml)
-    with pytest.raises(SceneError, match=r"needs scene.light_box.*room.boxes.json") as e:
+    with pytest.raises(SceneError, match=r"needs scene.camera_box.*room.boxes.json") as e:  # no light box: fixed lights
         load_scene("xml", str(xml))
     _one_line(e)
     side = tmp_path / "room.boxes.json"

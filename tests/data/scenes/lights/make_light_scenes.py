@@ -7,7 +7,9 @@ randomness): ``python tests/data/scenes/lights/make_light_scenes.py``.
 - ``window_env``: a closed room (metres) with a window in its left wall, lit only by an environment
   map (a sky gradient with a bright sun patch, ``sky.exr``) seen through it.
 - ``two_area``: a room (metres) with two rectangular area lights of different colours.
-Boxes beside each scene (``FILE.boxes.json``) hold no light box: its lights stay fixed.
+- ``cornell_mm_point``: ``cornell_mm`` with its luminaire replaced by one point light (a light box in
+  its sidecar: the light moves), the point-lit peer of the benchmarks' timings.
+Boxes beside the other scenes (``FILE.boxes.json``) hold no light box: their lights stay fixed.
 """
 from __future__ import annotations
 
@@ -94,6 +96,13 @@ def cornell_mm() -> None:
 """
     _write(os.path.join(HERE, "cornell_mm.xml"), xml)
     _boxes("cornell_mm", [[220, 230, -820], [336, 316, -700]], [[238, 233, 240], [318, 313, 320]], [34, 44])
+    lum = xml[xml.index('    <shape type="obj" id="luminaire">'):xml.index("</scene>")]
+    point = ('    <emitter type="point" id="light"><point name="position" x="278" y="450" z="279.5"/>'
+             '<rgb name="intensity" value="116000, 82000, 27000"/></emitter>\n')
+    _write(os.path.join(HERE, "cornell_mm_point.xml"), xml.replace(lum, point).replace(
+        "one area luminaire\n     (written", "its luminaire replaced by\n     one point light (written"))
+    _boxes("cornell_mm_point", [[220, 230, -820], [336, 316, -700]], [[238, 233, 240], [318, 313, 320]], [34, 44],
+           light_box=[[200, 400, 200], [356, 480, 360]])
 
 
 def _sky(path: str) -> None:
@@ -168,9 +177,10 @@ def two_area() -> None:
     _boxes("two_area", [[-0.8, 1.0, 1.6], [0.8, 1.6, 2.2]], [[-0.8, 0.2, -1.8], [0.8, 1.2, -0.6]], [50, 70])
 
 
-def _boxes(name: str, camera_box, target_box, fov_range) -> None:
+def _boxes(name: str, camera_box, target_box, fov_range, light_box=None) -> None:
+    boxes = {"camera_box": camera_box, "target_box": target_box, "fov_range": fov_range}
     _write(os.path.join(HERE, f"{name}.boxes.json"),
-           json.dumps({"camera_box": camera_box, "target_box": target_box, "fov_range": fov_range}, indent=1) + "\n")
+           json.dumps(boxes if light_box is None else {"light_box": light_box, **boxes}, indent=1) + "\n")
 
 
 def _write(path: str, text: str) -> None:
