@@ -145,6 +145,9 @@ def _direct_over_lights(scene: LoadedScene, view, L: np.ndarray, C: np.ndarray, 
         if len(L) != 1 or not np.array_equal(L[0], scene.light_position):
             raise ValueError(f"scene {scene.name} has fixed lights (no light box): render it without light= or lights=")
         return (direct_fn(scene, view) * C[0].astype(np.float32)).astype(np.float32)
+    if scene.lit_beside and (len(L) != 1 or not np.array_equal(C[0], np.ones(3))):
+        raise ValueError(f"scene {scene.name} has fixed lights beside its movable one: render one light position "
+                         "at its own colour (the model's indirect light holds the fixed lights' too)")
     base_intensity = np.array(scene.light_intensity, np.float64)
     base_position = np.array(scene.light_position, np.float64)
     direct = np.zeros(shape, np.float32)

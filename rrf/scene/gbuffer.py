@@ -196,7 +196,7 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.n
     indices pick each pixel's sample pattern, None: 0..N-1)."""
     mi = mitsuba_module()
     si, ray = state
-    if scene.fixed_lights:
+    if scene.fixed_lights or scene.lit_beside:
         from rrf.scene.lights import fixed_direct
 
         ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
@@ -224,7 +224,7 @@ def _surface_attributes(scene: LoadedScene, origins, dirs):
 def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
     """Scalar-variant fallback: the same quantities, one ray at a time (slow; small images only)."""
     mi = mitsuba_module()
-    if scene.fixed_lights:
+    if scene.fixed_lights or scene.lit_beside:
         raise SceneError(f"scene {scene.name}: its fixed lights need a vectorised Mitsuba variant (llvm_ad_rgb)")
     n = len(origins)
     valid = np.zeros(n, bool)
@@ -358,7 +358,7 @@ def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, posit
         direct = _direct_from_state(scene, view.state, np.float32, view.pixels)
     else:
         direct = _surface_attributes_scalar(scene, view.origins, view.dirs)[-1].astype(np.float32)
-    if scene.fixed_lights:
+    if scene.fixed_lights or scene.lit_beside:
         if not np.isfinite(direct).all():
             raise SceneError(f"scene {scene.name}: direct light is not finite at {int((~np.isfinite(direct)).any(1).sum())} "
                              "pixel(s) (a surface point on a light?)")

@@ -73,6 +73,12 @@ class LoadedScene:
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
 
     @property
+    def lit_beside(self) -> bool:
+        """True when fixed emitters light the scene beside its movable point light: its direct
+        light is every emitter's (rrf.scene.lights.fixed_direct), and it renders one light position."""
+        return not self.fixed_lights and len(self.lights) > 1
+
+    @property
     def fixed_lights(self) -> bool:
         """True when no light moves by a light position (no light box): the file's emitters render
         as placed (an area light on a declared movable shape moves with that shape's pose)."""
@@ -310,20 +316,27 @@ def xml_fingerprint(path: str) -> str:
 
 def _find_point_light(scene, source: str):
     """The one point emitter of a scene with a movable light (a light box); SceneError when it has
-    none, several, or other emitters (without a light box all of them render, fixed)."""
+    none or several (other emitters stay fixed beside it, rrf.scene.lights)."""
     emitters = list(scene.emitters())
     points = [e for e in emitters if e.class_name() == "PointLight"]
     fixed = "; without scene.light_box the scene's own lights render, fixed"
     if not points:
-        raise SceneError(f"{source}: the scene has no point emitter (a movable light needs exactly one){fixed}")
+        others = sorted({e.class_name() for e in emitters})
+        raise SceneError(f"{source}: the scene has no point emitter (a movable light needs exactly one; emitters "
+                         f"{others}; a movable area light moves by declaring its shape in scene.movable){fixed}")
     if len(points) > 1:
-        raise SceneError(f"{source}: the scene has {len(points)} point emitters (a movable light needs exactly one; "
+        raise SceneError(f"{source}: the scene has {len(points)} point emitters (a light box moves exactly one; "
                          f"several movable lights are not built){fixed}")
-    others = [e.class_name() for e in emitters if e.class_name() != "PointLight"]
-    if others:
-        raise SceneError(f"{source}: besides its point light the scene has emitters {others}; a movable light needs "
-                         f"the point light alone (a movable area light is not built){fixed}")
     return points[0]
+
+
+def _with_movable_point(scene, source: str) -> tuple:
+    """The lights of a scene with a light box: every emitter (rrf.scene.lights.describe_lights), its
+    one point light marked movable."""
+    point = _find_point_light(scene, source)
+    lights = describe_lights(scene, source)
+    k = [e for e in scene.emitters()].index(point)
+    return tuple(SceneLight("point", lt.name, None, True) if i == k else lt for i, lt in enumerate(lights))
 
 
 def _keep_written(params, light_key: str | None, rest: dict) -> None:
@@ -455,7 +468,7 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
         lb = np.tile(np.asarray(FIXED_LIGHTS_POSITION, np.float64), (2, 1))
     else:
         lb = validate_box("scene.light_box", light_box)
-        lights = (_movable_point(_find_point_light(scene, path), "light"),)
+        lights = _with_movable_point(scene, path)
     defaults = SceneDefaults(
         light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
         light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
@@ -466,9 +479,6 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
     return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights)
 
 
-def _movable_point(emitter, fallback: str) -> SceneLight:
-    return SceneLight("point", emitter.id() or fallback, None, movable=True)
-
 
 def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
     """A built-in scene (rrf.scene.library); boxes not given are its own."""
@@ -477,7 +487,7 @@ def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _S
     d, defaults = BUILDERS[name](mi)
     scene = mi.load_dict(d, optimize=False)
     clock.mark("mitsuba_load")
-    lights = (_movable_point(_find_point_light(scene, name), "light"),)
+    lights = _with_movable_point(scene, name)
     lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
     cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
     tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)

@@ -194,3 +194,32 @@ def test_a_movable_area_light_moves_with_its_shape(mi, light_dir):
     assert np.abs(moved - before).mean() > 1e-3
     assert relmse(moved[hit], ref[hit]) < 4e-3
     np.testing.assert_allclose(moved[hit].mean(0), ref[hit].mean(0), rtol=0.01)
+
+
+@pytest.mark.parametrize("fname, kind", [("point_beside_area.xml", "area"), ("point_beside_constant.xml", "constant")])
+def test_a_movable_point_light_beside_fixed_emitters(mi, data_dir, fname, kind):
+    """With a light box the one point light moves (the model's light input) and the other emitters
+    stay: the direct light is all of them, and follows the point light, matching Mitsuba's
+    direct-only render at each light position (the point light exact, the fixed one sampled)."""
+    from frames.metrics import relmse
+    from rrf.scene.gbuffer import render_gbuffer
+    from rrf.scene.reference import render_reference
+
+    boxes = dict(light_box=[[-0.5, 1.2, 0.3], [0.5, 1.8, 1.2]], camera_box=[[-0.5, 1.0, 1.4], [0.5, 1.4, 3.0]],
+                 target_box=[[-0.3, 0.0, -0.3], [0.3, 0.5, 0.3]])
+    sc = _load(mi, data_dir / "scenes" / fname, **boxes)
+    assert [(lt.kind, lt.movable) for lt in sc.lights] == [(kind, False), ("point", True)] or \
+        [(lt.kind, lt.movable) for lt in sc.lights] == [("point", True), (kind, False)]
+    assert not sc.fixed_lights and sc.lit_beside
+    sc.direct_spp = 16
+    cam = make_camera((0.0, 1.2, 2.2), (0.0, 0.2, 0.0), (0.0, 1.0, 0.0), 50.0, 20, 20)
+    images = []
+    for light in ([-0.4, 1.3, 0.4], [0.4, 1.7, 1.1]):
+        sc.set_light(light)
+        g, ours = render_gbuffer(sc, cam)
+        ref = render_reference(sc, cam, 1024, seed=4).direct
+        hit = g.hit
+        assert relmse(ours[hit], ref[hit]) < 5e-3
+        np.testing.assert_allclose(ours[hit].mean(0), ref[hit].mean(0), rtol=0.01)
+        images.append(ours)
+    assert np.abs(images[0] - images[1]).mean() > 1e-3

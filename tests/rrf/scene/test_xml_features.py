@@ -236,8 +236,6 @@ def test_hit_that_maps_to_no_object_is_an_error(mi, scene_dir):
     ("refused_textured_roughness.xml", "shape 'thing' has BSDF roughconductor with a textured alpha"),
     ("refused_nested_instance.xml", "Nested instancing is not permitted"),
     ("refused_spot.xml", "no point emitter"),
-    ("refused_area.xml", "emitters ['AreaLight']"),
-    ("refused_constant_env.xml", "emitters ['ConstantBackgroundEmitter']"),
 ])
 def test_refused_feature_one_line_error(mi, scene_dir, fname, words):
     with pytest.raises(SceneError) as e:
