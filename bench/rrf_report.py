@@ -369,7 +369,7 @@ def target_summary(res: dict, b) -> list[str]:
             f"{f['rrf_true_relmse']:.4g} after removing the reference's noise {f['reference_noise']:.2g}); path tracing needs "
             f"{f['spp']:.0f} spp = {f['seconds']:.2f} s at {1e3 * f['seconds_per_spp']:.1f} ms/spp: {q['speedup']:.1f}x "
             f"(aim {b.target_speedup:g}x; log-log interpolation on the raw ladder: {q['speedup_interpolated']:.1f}x, "
-            f"{q['pt_at_rrf_error_interpolated']['how']}). The top 0.1 % of pixels carry "
+            f"{q['pt_at_rrf_error_interpolated']['how']}){_ladder_reach(f)}. The top 0.1 % of pixels carry "
             f"{100 * q['rrf_error_share_top_0.1pct_pixels']:.0f} % of the RRF's error; without the "
             f"{q['unlit_surface_pixels']} surface pixels the reference leaves black (seams, edges; "
             f"{q.get('unlit_surface_pixels_black_in_rrf', 0)} of them black in the RRF frame too): RRF relMSE "
@@ -394,6 +394,15 @@ def blend_cost_line(name: str, c: dict) -> str:
             f"{'met' if c['target_met'] else 'NOT met'}.")
 
 
+def _ladder_reach(fit: dict) -> str:
+    """How far the equal-error fit reaches past the path tracer's ladder (absent in older records)."""
+    if "ladder_top_spp" not in fit:
+        return ""
+    how = "brackets the RRF's error" if fit["bracketed"] else f"tops out at {fit['ladder_top_spp']} spp above the RRF's error"
+    trust = "" if fit["trusted"] else f"; the fit reaches {fit['extrapolation_factor']:.1f}x past it, beyond 4x: not trusted"
+    return f"; the ladder {how}{trust}"
+
+
 def user_split_line(name: str, u: dict) -> str:
     """The user-like split's target sentence of one scene."""
     r, p = u["rrf_relmse"], u["pt_relmse"]
@@ -407,4 +416,7 @@ def user_split_line(name: str, u: dict) -> str:
             f"{'met' if u['flip_target_met'] else 'NOT met'} ({u['configs_rrf_flip_le_0.7pt']} of {u['configs']} "
             f"configurations at <= 0.7x); full-frame FLIP RRF {u['rrf_flip_full']['mean']:.4g}, PT {u['pt_flip_full']['mean']:.4g}"
             + (f"; the reference's own noise ~{u['reference_noise_est']['mean']:.2g} of the relMSE figures"
-               if "reference_noise_est" in u else "") + ".")
+               if "reference_noise_est" in u else "")
+            + (f"; direct light against the reference's direct: relMSE mean {u['rrf_direct_relmse']['mean']:.4g} / worst "
+               f"{u['rrf_direct_relmse']['worst']:.4g} (<= the RRF's indirect relMSE in {u['configs_direct_le_rrf']} of "
+               f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "") + ".")

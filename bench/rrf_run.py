@@ -257,6 +257,29 @@ def lit_surface_mask(hit: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return ~(hit & (lum < 1e-3 * (float(np.median(lum[hit])) if hit.any() else 0.0)))
 
 
+#: The equal-error fit is trusted up to this factor past the ladder's top rung (relMSE ~ 1/spp beyond it).
+MAX_EXTRAPOLATION = 4.0
+
+
+def extended_ladder(spps: list[int], reference_spp: int) -> list[int]:
+    """``bench.spp_ladder`` below the reference's spp, then doubled past its top while the reference
+    keeps at least 4x the rung's spp: the ladder (which stops once below the RRF's error) can run until
+    it brackets the error instead of extrapolating to it."""
+    out = [s for s in spps if s < reference_spp] or [1]
+    while 2 * out[-1] * 4 <= reference_spp:
+        out.append(2 * out[-1])
+    return out
+
+
+def _bounded(fit: dict, ladder: list[dict], error: float, key: str) -> dict:
+    """``fit`` with whether the ladder brackets ``error`` and how far past its top rung the fit
+    reaches; beyond MAX_EXTRAPOLATION its spp and seconds are not trusted (``trusted`` False)."""
+    top = max(r["spp"] for r in ladder)
+    factor = float(fit["spp"]) / top if np.isfinite(fit["spp"]) else float("inf")
+    return {**fit, "bracketed": bool(min(r[key] for r in ladder) <= error), "ladder_top_spp": int(top),
+            "extrapolation_factor": factor, "trusted": bool(factor <= MAX_EXTRAPOLATION)}
+
+
 def equal_quality(cfg, scene, timing: StageTiming, log) -> dict:
     """The ``equal_quality`` record: the RRF frame against Mitsuba's path tracer at the same scene,
     size and view (high-spp reference with its own seed; every ``bench.eq_stride``-th pixel): the
@@ -275,11 +298,11 @@ def equal_quality(cfg, scene, timing: StageTiming, log) -> dict:
     rrf_err = float(bench.metrics.relmse(rrf_img, ref))
     keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
     rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
-    ladder_spps = [int(s) for s in b.spp_ladder if int(s) < ref_spp] or [1]
+    ladder_spps = extended_ladder([int(s) for s in b.spp_ladder], ref_spp)
     ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
                                               stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
-    fit = equal_error_fit(ladder, rrf_err, ref_spp)
-    fit_kept = equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept")
+    fit = _bounded(equal_error_fit(ladder, rrf_err, ref_spp), ladder, rrf_err, "relmse")
+    fit_kept = _bounded(equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept"), ladder, rrf_kept, "relmse_kept")
     interp = time_at_error(ladder, rrf_err)
     pm = bench.metrics.relmse_map(rrf_img, ref).ravel()
     top = max(1, int(0.001 * pm.size))

@@ -1,5 +1,6 @@
-# Any Mitsuba 3 XML scene whose light is its one point emitter:
-#   scene=xml scene.path=FILE.xml scene.light_box=[[..],[..]] scene.camera_box=[[..],[..]] scene.target_box=[[..],[..]]
+# Any Mitsuba 3 XML scene (docs/scenes.md). Its own lights, fixed: scene=xml scene.path=FILE.xml
+#   scene.camera_box=[[..],[..]] scene.target_box=[[..],[..]] (or FILE.boxes.json beside it);
+# with scene.light_box=[[..],[..]] too, its one point light moves inside that box.
 name: xml
 path: ???
 # fov range (degrees) of the training views and bench_rrf's user-like split; null: 40 -+ 20 % (32-48 deg)

@@ -189,3 +189,21 @@ def test_a_scene_without_a_test_target_says_so():
     assert met_word(0.004, nan, "met", "NOT met") == "no target"
     assert met_word(0.004, 0.01, "met", "NOT met") == "met"
     assert met_word(0.02, 0.01, "met", "NOT met") == "NOT met"
+
+
+def test_the_ladder_extends_until_it_brackets_and_the_fit_is_bounded():
+    """The spp ladder doubles past its top while the reference keeps 4x its spp; a fit more than 4x
+    past the top rung run is marked untrusted; an XML scene with fixed lights is an entry without a
+    light box."""
+    from bench.rrf_run import _bounded, extended_ladder, xml_entry
+
+    assert extended_ladder([1, 2, 4, 8, 16, 32, 64], 4096) == [1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024]
+    assert extended_ladder([1, 2, 4], 16) == [1, 2, 4]
+    rows = [{"spp": s, "relmse": 0.1 / s} for s in (1, 2, 4)]
+    near = _bounded({"spp": 12.0}, rows, 0.1 / 12, "relmse")
+    assert not near["bracketed"] and near["trusted"] and near["extrapolation_factor"] == 3.0
+    far = _bounded({"spp": 20.0}, rows, 0.1 / 20, "relmse")
+    assert not far["trusted"]
+    assert _bounded({"spp": 3.0}, rows, 0.03, "relmse")["bracketed"]
+    e = xml_entry(str(DATA_DIR / "scenes" / "lights" / "cornell_mm.xml"))
+    assert e["light_box"] is None and e["camera_box"] is not None
