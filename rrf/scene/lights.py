@@ -85,6 +85,40 @@ def with_movable_shapes(lights: tuple, movable_ids) -> tuple:
                  for lt in lights)
 
 
+def _find_point_light(scene, source: str):
+    """The one point emitter of a scene with a movable light (a light box); SceneError when it has
+    none or several (other emitters stay fixed beside it, rrf.scene.lights)."""
+    emitters = list(scene.emitters())
+    points = [e for e in emitters if e.class_name() == "PointLight"]
+    fixed = "; without scene.light_box the scene's own lights render, fixed"
+    if not points:
+        others = sorted({e.class_name() for e in emitters})
+        raise SceneError(f"{source}: the scene has no point emitter (a movable light needs exactly one; emitters "
+                         f"{others}; a movable area light moves by declaring its shape in scene.movable){fixed}")
+    if len(points) > 1:
+        raise SceneError(f"{source}: the scene has {len(points)} point emitters (a light box moves exactly one; "
+                         f"several movable lights are not built){fixed}")
+    return points[0]
+
+
+def with_movable_point(scene, source: str) -> tuple:
+    """The lights of a scene with a light box: every emitter (rrf.scene.lights.describe_lights), its
+    one point light marked movable."""
+    point = _find_point_light(scene, source)
+    lights = describe_lights(scene, source)
+    k = [e for e in scene.emitters()].index(point)
+    return tuple(SceneLight("point", lt.name, None, True) if i == k else lt for i, lt in enumerate(lights))
+
+
+def point_light_key(params) -> str:
+    """The scene-parameter prefix of the movable point light (its ``.position`` and ``.intensity.value``)."""
+    keys = [k[: -len(".position")] for k in params.keys() if k.endswith(".position") and not k.startswith("sensor")]
+    for k in keys:
+        if k + ".intensity.value" in params.keys():
+            return k
+    raise SceneError("could not find the point light's parameters in the scene")
+
+
 def _hash_unit(ids: np.ndarray, salt: int) -> np.ndarray:
     """(N, 2) float64 in [0, 1): two splitmix64 hashes of each integer id and ``salt``."""
     x = ids.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15) + np.uint64((salt * 0x632BE59BD9B4E019 + 1) % (1 << 64))

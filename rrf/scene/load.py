@@ -2,9 +2,8 @@
 
 Scenes load with ``optimize=False`` so meshes sharing a BSDF keep their own ids. Objects move by a
 rigid 4x4 world transform applied on top of their rest pose (``pose`` = identity at load); the one
-movable point light moves by setting its position. Neither reloads the scene. A scene with a light
-box has one movable point light and no other emitter; an XML scene without one keeps all its
-emitters fixed (rrf.scene.lights).
+movable point light (a light box; other emitters stay fixed) moves by setting its position. Neither
+reloads the scene. Without a light box every emitter stays fixed (rrf.scene.lights).
 """
 from __future__ import annotations
 
@@ -23,7 +22,7 @@ import numpy as np
 from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
-from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, SceneLight, describe_lights
+from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
 from rrf.scene.row_products import matmul
 from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
                                   validate_box)
@@ -314,31 +313,6 @@ def xml_fingerprint(path: str) -> str:
     return "xml:" + h.hexdigest()[:16]
 
 
-def _find_point_light(scene, source: str):
-    """The one point emitter of a scene with a movable light (a light box); SceneError when it has
-    none or several (other emitters stay fixed beside it, rrf.scene.lights)."""
-    emitters = list(scene.emitters())
-    points = [e for e in emitters if e.class_name() == "PointLight"]
-    fixed = "; without scene.light_box the scene's own lights render, fixed"
-    if not points:
-        others = sorted({e.class_name() for e in emitters})
-        raise SceneError(f"{source}: the scene has no point emitter (a movable light needs exactly one; emitters "
-                         f"{others}; a movable area light moves by declaring its shape in scene.movable){fixed}")
-    if len(points) > 1:
-        raise SceneError(f"{source}: the scene has {len(points)} point emitters (a light box moves exactly one; "
-                         f"several movable lights are not built){fixed}")
-    return points[0]
-
-
-def _with_movable_point(scene, source: str) -> tuple:
-    """The lights of a scene with a light box: every emitter (rrf.scene.lights.describe_lights), its
-    one point light marked movable."""
-    point = _find_point_light(scene, source)
-    lights = describe_lights(scene, source)
-    k = [e for e in scene.emitters()].index(point)
-    return tuple(SceneLight("point", lt.name, None, True) if i == k else lt for i, lt in enumerate(lights))
-
-
 def _keep_written(params, light_key: str | None, rest: dict) -> None:
     """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
     position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
@@ -354,14 +328,6 @@ def _keep_written(params, light_key: str | None, rest: dict) -> None:
     params.update()  # settles the reads made while loading (each read registers its key for the next update)
     wanted = set(keys)  # what SceneParameters.keep([re.escape(k) + "$", ...]) keeps, without a regex per key per parameter
     params.properties = {k: v for k, v in params.properties.items() if k in wanted}
-
-
-def _light_param_key(params) -> str:
-    keys = [k[: -len(".position")] for k in params.keys() if k.endswith(".position") and not k.startswith("sensor")]
-    for k in keys:
-        if k + ".intensity.value" in params.keys():
-            return k
-    raise SceneError("could not find the point light's parameters in the scene")
 
 
 BOX_KEYS = ("light_box", "camera_box", "target_box")
@@ -468,7 +434,7 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
         lb = np.tile(np.asarray(FIXED_LIGHTS_POSITION, np.float64), (2, 1))
     else:
         lb = validate_box("scene.light_box", light_box)
-        lights = _with_movable_point(scene, path)
+        lights = with_movable_point(scene, path)
     defaults = SceneDefaults(
         light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
         light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
@@ -479,7 +445,6 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
     return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights)
 
 
-
 def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
     """A built-in scene (rrf.scene.library); boxes not given are its own."""
     if name not in BUILDERS:
@@ -487,7 +452,7 @@ def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _S
     d, defaults = BUILDERS[name](mi)
     scene = mi.load_dict(d, optimize=False)
     clock.mark("mitsuba_load")
-    lights = _with_movable_point(scene, name)
+    lights = with_movable_point(scene, name)
     lb = validate_box("scene.light_box", light_box if light_box is not None else defaults.light_box)
     cb = validate_box("scene.camera_box", camera_box if camera_box is not None else defaults.camera_box)
     tb = validate_box("scene.target_box", target_box if target_box is not None else defaults.target_box)
@@ -586,7 +551,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     scene = src.scene
     params = mi.traverse(scene)
     fixed = not any(light.movable and light.kind == "point" for light in src.lights)
-    light_key = None if fixed else _light_param_key(params)
+    light_key = None if fixed else point_light_key(params)
     table = _object_table(scene, params, src.source)
     clock.mark("object_table")
     objects = _scene_objects(table, src.source)
