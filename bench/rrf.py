@@ -324,6 +324,31 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> t
     return user_split_summary(rows, int(frames[0][0].spp), int(frames[0][1].spp)), images
 
 
+def direct_noise(scene, views, frames: list, spps) -> list[dict]:
+    """Per ``render.direct_spp`` value: the renderer's direct light (G-buffer and direct stages) of
+    each user-like configuration against its reference's direct, relMSE mean and worst, and the
+    direct stage's median ms (at the configurations' size). The scene's own direct_spp is put back."""
+    from rrf.scene.gbuffer import direct_light, trace_gbuffer
+
+    keep, out = scene.direct_spp, []
+    try:
+        for spp in spps:
+            scene.direct_spp = int(spp)
+            err, ms = [], []
+            for v, (_, ref) in zip(views, frames):
+                view = trace_gbuffer(scene, v.camera)
+                direct_light(scene, view)  # its launch sizes compiled
+                t0 = time.perf_counter()
+                d = direct_light(scene, view)
+                ms.append(1e3 * (time.perf_counter() - t0))
+                err.append(metrics.relmse(d, ref.direct))
+            out.append({"direct_spp": int(spp), "relmse_mean": float(np.mean(err)), "relmse_worst": float(np.max(err)),
+                        "direct_ms": summarize(ms)})
+    finally:
+        scene.direct_spp = keep
+    return out
+
+
 def reference_noise_estimate(pt_relmse: float, pt_spp: int, reference_spp: int) -> float:
     """The reference's own share of the relMSE measured against it: both are unbiased path tracers of
     one scene, so pt_relmse ~ k / pt_spp + k / reference_spp and the reference's share is

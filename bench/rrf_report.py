@@ -419,4 +419,7 @@ def user_split_line(name: str, u: dict) -> str:
                if "reference_noise_est" in u else "")
             + (f"; direct light against the reference's direct: relMSE mean {u['rrf_direct_relmse']['mean']:.4g} / worst "
                f"{u['rrf_direct_relmse']['worst']:.4g} (<= the RRF's indirect relMSE in {u['configs_direct_le_rrf']} of "
-               f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "") + ".")
+               f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "")
+            + ("; direct light by render.direct_spp: " + ", ".join(
+                f"{r['direct_spp']}: relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
+                for r in u["direct_noise"]) if u.get("direct_noise") else "") + ".")

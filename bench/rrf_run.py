@@ -362,6 +362,8 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919),
                                      cache_dir=u.cache_dir or None)
     rec, images = bench.user_split_errors(scene, model, views, frames)
+    if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
+        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps])
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
     if out_dir is not None and int(u.worst_shown) > 0:

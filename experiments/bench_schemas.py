@@ -76,6 +76,8 @@ class UserSplitConfig:
     # Keyed by scene, state, camera, spp, seed and Mitsuba (rrf.scene.reference_cache).
     cache_dir: str = key(".cache/references", "where its path-traced frames are kept between runs; \"\": trace every run")
     worst_shown: int = key(4, "configurations in the error-map contact sheet (the worst by RRF relMSE)")
+    # Scenes with sampled lights only (area, constant, environment; rrf.scene.lights).
+    direct_spps: List[int] = key([1, 2, 4, 8, 16], "render.direct_spp values whose direct-light noise and cost are measured on these configurations")
 
 
 @dataclass

@@ -207,3 +207,24 @@ def test_the_ladder_extends_until_it_brackets_and_the_fit_is_bounded():
     assert _bounded({"spp": 3.0}, rows, 0.03, "relmse")["bracketed"]
     e = xml_entry(str(DATA_DIR / "scenes" / "lights" / "cornell_mm.xml"))
     assert e["light_box"] is None and e["camera_box"] is not None
+
+
+def test_direct_noise_falls_with_direct_spp():
+    """bench_rrf's direct-light noise of a scene with an area light: more shadow samples per pixel,
+    less relMSE against Mitsuba's direct (64x64-pixel averages: 1 spp ~0.01, 16 spp ~2e-4), the
+    scene's own direct_spp put back."""
+    from rrf.scene.backend import init_mitsuba, mitsuba_module
+    from rrf.scene.camera import make_camera
+    from rrf.scene.load import load_scene
+    from rrf.scene.reference import render_reference
+    from rrf.scene.training_data import View
+
+    init_mitsuba()
+    if not mitsuba_module().variant().startswith("llvm"):
+        pytest.skip("fixed lights need a vectorised Mitsuba variant")
+    sc = load_scene("xml", str(DATA_DIR / "scenes" / "lights" / "cornell_mm.xml"))
+    cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 39.0, 24, 24)
+    ref = render_reference(sc, cam, 512, seed=9)
+    rows = bench.direct_noise(sc, [View(sc.light_position, cam, 0, 0)], [(None, ref)], [1, 16])
+    assert [r["direct_spp"] for r in rows] == [1, 16] and sc.direct_spp == 4
+    assert rows[1]["relmse_mean"] < 0.3 * rows[0]["relmse_mean"] and rows[1]["direct_ms"]["median"] > 0
