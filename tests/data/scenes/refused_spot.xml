@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- Refused: a spot light. -->
+<!-- A spot light: refused with a light box (no point light to move), rendered exactly without one. -->
 <scene version="3.0.0">
     <shape type="rectangle" id="floor">
         <transform name="to_world"><rotate x="1" angle="-90"/><scale value="2"/></transform>

@@ -223,3 +223,22 @@ def test_a_movable_point_light_beside_fixed_emitters(mi, data_dir, fname, kind):
         np.testing.assert_allclose(ours[hit].mean(0), ref[hit].mean(0), rtol=0.01)
         images.append(ours)
     assert np.abs(images[0] - images[1]).mean() > 1e-3
+
+
+def test_a_fixed_spot_light_is_exact(mi, data_dir):
+    """Without a light box a spot light renders as placed: one shadow ray per pixel, equal to Mitsuba's
+    direct-only render up to that render's own noise (a delta light: nothing to sample), the cone's
+    edge included."""
+    from frames.metrics import relmse
+    from rrf.scene.gbuffer import render_gbuffer
+    from rrf.scene.reference import render_reference
+
+    sc = _load(mi, data_dir / "scenes" / "refused_spot.xml", camera_box=[[-0.5, 1.0, 1.4], [0.5, 1.4, 3.0]],
+               target_box=[[-0.3, 0.0, -0.3], [0.3, 0.5, 0.3]])
+    assert [(lt.kind, lt.movable) for lt in sc.lights] == [("spot", False)]
+    cam = make_camera((0.0, 1.2, 2.2), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 60.0, 24, 24)
+    g, ours = render_gbuffer(sc, cam)
+    ref = render_reference(sc, cam, 256, seed=2).direct
+    hit = g.hit
+    assert (ours[hit].max(1) == 0).any() and (ours[hit].max(1) > 0).any()  # inside and outside the cone
+    assert relmse(ours[hit], ref[hit]) < 1e-6
