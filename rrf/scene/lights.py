@@ -155,8 +155,6 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int) -> np.ndarray:
     few sky directions a window lets through into fireflies). ``pixel_ids`` (N,) flat pixel indices
     pick each pixel's pattern. One kernel evaluates all emitters."""
     mi = mitsuba_module()
-    import drjit as dr
-
     from rrf.scene.gbuffer import vector_rows
 
     spp = max(1, int(spp))
@@ -165,7 +163,7 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int) -> np.ndarray:
         if mi.has_flag(e.flags(), mi.EmitterFlags.Delta):
             total += _delta_light(mi, mi_scene, e, si)
         else:
-            total += dr.block_sum(_sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k), spp) / spp
+            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k)
     return vector_rows(total)
 
 
@@ -206,26 +204,39 @@ def _power(a, b):
 
 
 def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int):
-    """(N * spp) samples, pixel-major, of one sampled emitter's reflected light. An environment or
-    constant emitter: an emitter sample and a BSDF sample each, weighted by the power heuristic. An
-    area emitter: the same at glossy hits, the emitter's sample alone at the others (for a diffuse
+    """The mean of ``spp`` samples per ray of one sampled emitter's reflected light (:func:`_one_sample`),
+    sample after sample in one kernel: each sample reads the hits as they are (no copy of them per
+    sample) and its pattern's entries of every pixel (pixel-major, :func:`_patterns`)."""
+    import drjit as dr
+
+    ue, ub, lobe = _patterns(mi, pixel_ids, spp, salt)
+    row = dr.arange(mi.UInt32, len(pixel_ids)) * spp
+    bsdf = si.bsdf()
+    both = si.is_valid()
+    if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
+        both &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
+    total = mi.Color3f(0.0)
+    for j in range(spp):
+        at = row + j
+        total += _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
+                             dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at))
+    return total / spp
+
+
+def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe):
+    """One sample per ray of one sampled emitter's reflected light. An environment or constant
+    emitter: an emitter sample and a BSDF sample, weighted by the power heuristic. An area emitter:
+    the same at glossy hits (``both``), the emitter's sample alone at the others (for a diffuse
     surface it is already the better strategy, and it saves the BSDF sample's ray)."""
     import drjit as dr
 
-    n, ctx = len(pixel_ids), mi.BSDFContext()
-    s = dr.gather(type(si), si, dr.arange(mi.UInt32, n * spp) // spp)
-    bsdf = s.bsdf()
-    ue, ub, lobe = _patterns(mi, pixel_ids, spp, salt)
+    ctx = mi.BSDFContext()
     active = s.is_valid()
-    both = active
-    if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
-        both = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
     # the emitter's sample
     ds, weight = emitter.sample_direction(s, ue, active)
     on = active & (ds.pdf > 0)
     on &= ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
-    wo = s.to_local(ds.d)
-    f, pdf_b = bsdf.eval_pdf(ctx, s, wo, on)
+    f, pdf_b = bsdf.eval_pdf(ctx, s, s.to_local(ds.d), on)
     light = dr.select(on, f * weight * dr.select(both, _power(ds.pdf, pdf_b), 1.0), 0.0)
     # the BSDF's sample, where its ray reaches this emitter
     bs, bw = bsdf.sample(ctx, s, lobe, ub, both)
