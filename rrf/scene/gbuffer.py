@@ -201,7 +201,7 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.n
 
         ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
         with _shape_calls(scene):
-            return fixed_direct(scene.mi_scene, si, ids, scene.direct_spp).astype(dtype)
+            return vector_rows(fixed_direct(scene.mi_scene, si, ids, scene.direct_spp), dtype)
     with _shape_calls(scene):
         bsdf = si.bsdf(ray)
         ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())

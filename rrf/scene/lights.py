@@ -145,8 +145,8 @@ def stratified_samples(pixel_ids: np.ndarray, spp: int, salt: int) -> np.ndarray
     return np.minimum(u, np.nextafter(1.0, 0.0)).astype(np.float32)
 
 
-def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int) -> np.ndarray:
-    """Direct light (N, 3) float64 at traced hits ``si`` (N rays; misses get only what they see) of
+def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
+    """Direct light (a Dr.Jit Color3f of N rays, unevaluated) at traced hits ``si`` (N rays; misses get only what they see) of
     every emitter of a fixed-lights scene: the emission seen along the ray (an area emitter's
     surface, the environment at a miss) plus each emitter's reflected light. A delta light: BSDF *
     cosine * its radiance over one shadow ray (exact). A sampled light: ``spp`` stratified samples
@@ -155,8 +155,6 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int) -> np.ndarray:
     few sky directions a window lets through into fireflies). ``pixel_ids`` (N,) flat pixel indices
     pick each pixel's pattern. One kernel evaluates all emitters."""
     mi = mitsuba_module()
-    from rrf.scene.gbuffer import vector_rows
-
     spp = max(1, int(spp))
     total = si.emitter(mi_scene).eval(si, True)
     for k, e in enumerate(mi_scene.emitters()):
@@ -164,7 +162,7 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int) -> np.ndarray:
             total += _delta_light(mi, mi_scene, e, si)
         else:
             total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k)
-    return vector_rows(total)
+    return total
 
 
 _PATTERNS: dict = {}  # (pixel count, spp, salt) -> the patterns of pixels 0..n-1 (a whole frame's), as Dr.Jit arrays
