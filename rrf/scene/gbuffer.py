@@ -395,7 +395,8 @@ def render_gbuffer(scene: LoadedScene, cam: Camera, with_direct: bool = True) ->
     """The pixel-centre G-buffer of ``cam`` and, if asked, the direct-only image (H, W, 3).
 
     Direct light: the point light's radiance through one shadow ray per pixel (exact for a point
-    light at the pixel centre; no Monte Carlo noise).
+    light at the pixel centre; no Monte Carlo noise); with fixed lights every emitter's
+    (rrf.scene.lights.fixed_direct: delta lights exact, the others ``scene.direct_spp`` samples).
     """
     view = trace_gbuffer(scene, cam)
     return view.gbuffer, (direct_light(scene, view) if with_direct else None)
