@@ -87,6 +87,13 @@ class SearchFields:
         same surface (needs ``latest`` and ``extra_seeds="where_needed"``). Off by default.
     latest_iterations: fixed-point iterations of that first latest-seeded search (default 1: it starts
         next to the fixed point, the previous frame's solution moved by the alpha ratio).
+    coarse_levels: coarse-to-fine start of the first seed (reproject.coarse): k > 0 solves the plain-seeded
+        fixed point (``iterations`` iterations) on the flows downsampled by 2^k, and the first seed's
+        full-resolution search starts at that solution, upsampled, with ``coarse_finish_iterations``
+        iterations; the other seeds run where needed as usual (on an interval's first frame the latest
+        seed, there the pixel itself, stays in). 0 (default): off. Needs extra_seeds=where_needed and
+        latest_first=false.
+    coarse_finish_iterations: full-resolution iterations of the coarse-started first seed (default 1).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
         searches converged on the same surface but whose two colours disagree by more than this
         (relative, with the relMSE metric's + 0.01 regulariser) is marked failed, so a re-render
@@ -116,6 +123,8 @@ class SearchFields:
     nearest_iterations: int = 0
     latest_first: bool = False
     latest_iterations: int = 1
+    coarse_levels: int = 0
+    coarse_finish_iterations: int = 1
     color_tol: float = 0.0
     silhouettes: Silhouettes = Silhouettes.nearer
 
@@ -142,6 +151,12 @@ class SearchFields:
             raise ValueError(f"latest_first must be true or false, got {self.latest_first!r}")
         if self.latest_first and not (self.latest and self.extra_seeds == "where_needed"):
             raise ValueError("latest_first needs init_latest=true and extra_seeds=where_needed")
+        for name in ("coarse_levels", "coarse_finish_iterations"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 10:
+                raise ValueError(f"{name} must be an integer in 0..10, got {v!r}")
+        if self.coarse_levels and (self.latest_first or self.extra_seeds != "where_needed"):
+            raise ValueError("coarse_levels > 0 needs latest_first=false and extra_seeds=where_needed")
         eps1, eps2, color_tol = self.eps1, self.eps2, self.color_tol
         if isinstance(eps1, (int, float)) and not (math.isfinite(eps1) and eps1 > 0):
             raise ValueError(f"eps1 must be a finite number > 0 (pixels), got {eps1!r}")

@@ -26,6 +26,8 @@ fewer and cheaper texel fetches per pixel:
   ``_IntervalCall``).
 - the seed plan (``seed_plan``): an interval's first frame leaves out the latest seed (there the plain
   seed's duplicate); ``latest_first`` runs the latest seed first, with its own iteration count.
+- optional coarse-to-fine start (``coarse_levels`` > 0, ``reproject.coarse``): the first seed starts at
+  the fixed point solved on the flows downsampled by 2^k and finishes in ``coarse_finish_iterations``.
 
 The measured timings of this kernel and of the choices above: docs/results.
 
@@ -45,6 +47,7 @@ import numpy as np
 from frames.compaction import compaction
 from frames.fusion import materialize
 
+from . import coarse
 from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
 from .params import SearchParams
 from .sample import nearest_flat, pixel_centers, window, window_image, window_lerp, window_nearest_index
@@ -175,12 +178,14 @@ def seed_plan(params: SearchParams, chained: bool) -> SeedPlan:
     runs: the same frame, one search fewer. ``params.latest_first`` with a previous B-frame: the
     latest seed first, with ``params.latest_iterations`` iterations, plain and dual where needed."""
     kinds = [k for k in SEED_KINDS if getattr(params, k)]
-    if not chained and "plain" in kinds and "latest" in kinds:
+    if not chained and "plain" in kinds and "latest" in kinds and not params.coarse_levels:
         kinds.remove("latest")
     m = params.iterations
     if chained and params.latest_first:
         kinds = ["latest"] + [k for k in kinds if k != "latest"]
         m = params.latest_iterations
+    if params.coarse_levels:  # the first seed's start replaced by the coarse solution: the pixel itself is latest's
+        m = params.coarse_finish_iterations
     if params.extra_seeds != "where_needed":
         return SeedPlan(tuple(kinds), (), params.iterations)
     return SeedPlan(tuple(kinds[:1]), tuple(kinds[1:]), m)
@@ -198,7 +203,7 @@ def _search(kind, fr: Frame, buf: Buffers, h, w, idx, s, disp, scale, params: Se
             q0 = pp
         elif kind == "dual":  # p + s * V_other[p].xy (other direction's flow at the pixel centre)
             q0 = pp + s * at(fr.other_flat)
-        else:  # latest: p - scale * d'
+        else:  # latest: p - scale * d'; coarse: the same with the coarse solution's p - q_0, scale 1
             q0 = pp - scale * at(disp)
         q = iterate(fr, h, w, pp, s, q0, n_near, m - n_near)
     return final_lookup(fr, buf, h, w, pp, q, s, params.color_filter)
@@ -222,9 +227,18 @@ def first_pass(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, plan: S
     """Forward and backward hits of the plan's first seeds (every seed with extra_seeds="everywhere")."""
     ff, fb = sides(buf)
     m = plan.first_iterations
+    if params.coarse_levels:  # one first seed, started at the coarse solution
+        return tuple(_search("coarse", fr, buf, h, w, None, s, _coarse_start(fr, h, w, s, params), 1.0, params, m)
+                     for fr, s in ((ff, a), (fb, 1.0 - a)))
     fwd = _best([_search(k, ff, buf, h, w, None, a, lat.disp_f, lat.sf, params, m) for k in plan.first], params)
     bwd = _best([_search(k, fb, buf, h, w, None, 1.0 - a, lat.disp_b, lat.sb, params, m) for k in plan.first], params)
     return fwd, bwd
+
+
+def _coarse_start(fr: Frame, h, w, s, params: SearchParams) -> jnp.ndarray:
+    """(N, 2) p - q_0 of the coarse-level fixed point in the I-frame ``fr`` (``reproject.coarse``)."""
+    return coarse.start_displacement(fr.flat.reshape(h, w, 2), fr.near[:, 0].reshape(h, w), s, params.coarse_levels,
+                                     params.iterations, params.eps2)
 
 
 def needs_extra(fwd: Hit, bwd: Hit, params: SearchParams) -> jnp.ndarray:
