@@ -87,12 +87,11 @@ class SearchFields:
         same surface (needs ``latest`` and ``extra_seeds="where_needed"``). Off by default.
     latest_iterations: fixed-point iterations of that first latest-seeded search (default 1: it starts
         next to the fixed point, the previous frame's solution moved by the alpha ratio).
-    coarse_levels: coarse-to-fine start of the first seed (reproject.coarse): k > 0 solves the plain-seeded
-        fixed point (``iterations`` iterations) on the flows downsampled by 2^k, and the first seed's
-        full-resolution search starts at that solution, upsampled, with ``coarse_finish_iterations``
-        iterations; the other seeds run where needed as usual (on an interval's first frame the latest
-        seed, there the pixel itself, stays in). 0 (default): off. Needs extra_seeds=where_needed and
-        latest_first=false.
+    coarse_levels: k > 0 starts the first seed from the fixed point solved at 1/2^k resolution, 0 (default)
+        off (reproject.coarse). The plain-seeded fixed point (``iterations`` iterations) is solved on the
+        flows downsampled by 2^k, and the first seed's full-resolution search starts at that solution,
+        upsampled, with ``coarse_finish_iterations`` iterations; the other seeds run where needed as usual (on an interval's first frame the latest
+        seed, there the pixel itself, stays in). Needs extra_seeds=where_needed and latest_first=false.
     coarse_finish_iterations: full-resolution iterations of the coarse-started first seed (default 1).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
         searches converged on the same surface but whose two colours disagree by more than this

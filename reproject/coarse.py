@@ -7,15 +7,22 @@ downsampled by f = 2^k, and its displacement p - q, upsampled, is where the full
 Conventions (``reproject.sample``): positions (x, y) in pixels, pixel centres at (j + 0.5, i + 0.5). Coarse
 texel (ic, jc) covers the full-resolution block of rows f ic .. f ic + f - 1 and columns f jc .. f jc + f - 1,
 so a full-resolution position x sits at coarse position x / f (block centres map to coarse pixel centres).
-Frames whose size is not a multiple of f are padded; padded texels never contribute.
+Frames whose size is not a multiple of f are padded by edge replication (clamp-to-edge).
 
-Downsampling rule (conservative at depth edges): a block's depth is its nearest texel's (the minimum;
-+inf only where every texel is background), and its flow xy is the mean over the block's texels on that
-nearest surface (depth within eps2 * |z_min| of it; all texels where z_min = +inf), divided by f (pixels
-shrink by f). A block straddling an edge thus moves with its foreground, the surface a B-frame shows
-there; averaging the flows of two surfaces would invent a motion neither has.
+Downsampling rule (conservative at depth edges): a coarse texel is read from the 2 x 2 full-resolution
+texels around its block's centre (the whole block at k = 1; their mean is the bilinear value at the centre,
+i.e. at the coarse pixel centre; edge-clamped where a block is cut off by the frame's border). Its depth
+is the nearest of the four (the minimum; +inf only where all four are background), its flow xy the mean
+of those on that nearest surface (depth within eps2 * |z_min|; all four where z_min = +inf), divided by
+f (pixels shrink by f). A block straddling an edge thus moves with its foreground, the surface a
+B-frame shows there; averaging two surfaces' flows would invent a motion neither has. Four texels per
+block and not the whole block: on XLA's CPU backend a full block reduction costs about a full-resolution
+bilinear iteration, which is what the coarse start is meant to save; the flows are smooth, the residual
+test at full resolution decides, and pixels that fail it run the other seeds.
 """
 from __future__ import annotations
+
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -32,24 +39,22 @@ def coarse_shape(height: int, width: int, levels: int) -> tuple[int, int]:
 
 def downsample(flow_xy: jnp.ndarray, depth: jnp.ndarray, levels: int, eps2) -> tuple[jnp.ndarray, jnp.ndarray]:
     """(flow (Hc, Wc, 2) in coarse pixels, depth (Hc, Wc)) of flow_xy (H, W, 2) px and depth (H, W)
-    (+inf allowed) by the module's rule; finite flow for finite input."""
+    (+inf allowed) by the module's rule, from the 2 x 2 texels around each block's centre (edge clamped);
+    finite flow for finite input."""
     f = 2 ** int(levels)
     h, w = depth.shape
     hc, wc = coarse_shape(h, w, levels)
     pad = ((0, hc * f - h), (0, wc * f - w))
-    block = lambda a: a.reshape((hc, f, wc, f) + a.shape[2:])
-    valid = block(jnp.pad(jnp.ones((h, w), bool), pad))
-    z = block(jnp.pad(depth, pad, constant_values=jnp.inf))
-    v = block(jnp.pad(flow_xy, pad + ((0, 0),)))
-    zmin = jnp.min(z, axis=(1, 3))
+    z = jnp.pad(depth, pad, mode="edge")
+    v = jnp.pad(flow_xy, pad + ((0, 0),), mode="edge")
+    taps = [(i, j) for i in (f // 2 - 1, f // 2) for j in (f // 2 - 1, f // 2)]
+    zs = [z[i::f, j::f] for i, j in taps]
+    zmin = functools.reduce(jnp.minimum, zs)
     finite = jnp.isfinite(zmin)
-    tol = jnp.where(finite, eps2 * jnp.abs(jnp.where(finite, zmin, 0.0)), 0.0)
-    limit = jnp.where(finite, zmin + tol, jnp.inf)[:, None, :, None]
-    on_near = valid & ((z <= limit) | ~finite[:, None, :, None])
-    wgt = on_near.astype(flow_xy.dtype)
-    count = jnp.sum(wgt, axis=(1, 3))  # >= 1: every block holds a valid texel at its nearest depth
-    mean = jnp.sum(v * wgt[..., None], axis=(1, 3)) / count[..., None]
-    return mean / f, zmin
+    limit = jnp.where(finite, zmin + eps2 * jnp.abs(jnp.where(finite, zmin, 0.0)), jnp.inf)
+    wgt = [((zk <= limit) | ~finite).astype(flow_xy.dtype) for zk in zs]  # the nearest texel always counts
+    total = sum(wk[..., None] * v[i::f, j::f] for wk, (i, j) in zip(wgt, taps))
+    return total / (f * sum(wgt))[..., None], zmin
 
 
 def _shifted(d: jnp.ndarray, axis: int, step: int) -> jnp.ndarray:

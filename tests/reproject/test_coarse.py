@@ -17,14 +17,16 @@ from reproject.synthetic import LayeredScene, demo_scene
 
 
 def _numpy_downsample(flow, depth, f, eps2):
-    """Block by block, with Python loops: nearest depth, mean flow of the texels on that surface, / f."""
+    """Block by block, with Python loops: the 2 x 2 texels around the block centre (indices clamped to the
+    frame), their nearest depth, the mean flow of those on that surface, / f."""
     h, w = depth.shape
     hc, wc = -(-h // f), -(-w // f)
     vc, zc = np.zeros((hc, wc, 2)), np.zeros((hc, wc))
     for i in range(hc):
         for j in range(wc):
-            z = depth[i * f:(i + 1) * f, j * f:(j + 1) * f].ravel()
-            v = flow[i * f:(i + 1) * f, j * f:(j + 1) * f].reshape(-1, 2)
+            taps = [(min(f * i + a, h - 1), min(f * j + b, w - 1)) for a in (f // 2 - 1, f // 2) for b in (f // 2 - 1, f // 2)]
+            z = np.array([depth[t] for t in taps])
+            v = np.array([flow[t] for t in taps])
             zmin = z.min()
             sel = z <= zmin + eps2 * abs(zmin) if np.isfinite(zmin) else np.ones(z.shape, bool)
             vc[i, j], zc[i, j] = v[sel].mean(0) / f, zmin
