@@ -16,6 +16,10 @@ training boxes is rendered all the same, with a warning on stderr and ``extrapol
 A scene whose lights are fixed (an XML scene trained without ``scene.light_box``) renders its own
 emitters: no ``light=`` (it is refused); area and environment lights take ``render.direct_spp``
 shadow samples per pixel.
+
+A scene with several point lights under its light box (``scene.movable_lights``) renders all of them
+at their XML positions and colours; ``light=[x,y,z]`` (one movable light) or ``lights=[[x,y,z],..]``
+(one position per movable light, in the file's order) moves the movable ones.
 """
 from __future__ import annotations
 
@@ -38,7 +42,7 @@ def run_render(cfg) -> dict:
     from rrf.realtime.extrapolation import extrapolation, scene_boxes, trained_fov_range
     from rrf.realtime.from_config import camera_from_config, init_backend, light_from_config
     from rrf.realtime.neighbours import describe, flow_to, neighbour_from_config
-    from rrf.realtime.renderer import blend_of, render_timed, set_direct_spp
+    from rrf.realtime.renderer import blend_of, render_timed, scene_light_set, set_direct_spp
     from rrf.realtime.runs import load_run
     from rrf.scene.frame_channels import split_channels
     from rrf.scene.lights import with_movable_shapes
@@ -53,7 +57,9 @@ def run_render(cfg) -> dict:
     cam = camera_from_config(cfg.camera, scene)
     pose = {str(p.object): ([float(v) for v in p.translation], float(p.angle)) for p in cfg.pose}
     set_poses(scene, pose)  # checked against the run's declared ranges before anything is rendered
-    if cfg.lights is not None:
+    if scene.point_lights:  # several point lights: each at its XML position and colour, the movable ones moved
+        lights, colors = scene_light_set(scene, cfg.light, cfg.lights, cfg.light_colors)
+    elif cfg.lights is not None:
         lights = np.asarray(cfg.lights, np.float64).reshape(-1, 3)
         colors = None if cfg.light_colors is None else np.asarray(cfg.light_colors, np.float64).reshape(-1, 3)
     else:

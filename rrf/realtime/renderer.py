@@ -376,6 +376,21 @@ def warm_up(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, lights, c
         render_frame(scene, model, cam, lights, colors, pixels=spread)
 
 
+def scene_light_set(scene: LoadedScene, light=None, lights=None, colors=None) -> tuple[np.ndarray, np.ndarray]:
+    """(L, C) for :func:`render_frame` of a scene with several point lights under its light box
+    (rrf.scene.point_lights): every point light at its XML position and intensity, the movable ones at
+    ``lights`` (M, 3), or at ``light`` (3,) when there is one. ValueError (one line) for colours (the
+    file's are used), both ``light`` and ``lights``, or a count that is not the movable lights'."""
+    from rrf.scene.point_lights import light_set
+
+    if colors is not None:
+        raise ValueError(f"scene {scene.name} has several point lights: their colours are the file's (no light_colors=)")
+    if light is not None and lights is not None:
+        raise ValueError("give light= or lights=, not both")
+    positions = lights if lights is not None else (None if light is None else [light])
+    return light_set(scene.point_lights, positions, f"scene {scene.name}")
+
+
 def set_direct_spp(scene: LoadedScene, render_cfg) -> None:
     """Give ``scene`` the shadow samples per pixel of its sampled lights from a config's render
     section (``render.direct_spp``; rrf.scene.lights). ValueError (one line) below 1."""

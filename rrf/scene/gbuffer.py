@@ -191,7 +191,8 @@ def _trace_attributes_in(scene: LoadedScene, origins, dirs, dtype):
 
 def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.ndarray | None = None) -> np.ndarray:
     """Direct light (N, 3) ``dtype`` at traced hits: one deterministic shadow ray to the point light
-    times BSDF * cosine (exact for a point light). A fixed-lights scene: every emitter's, with what
+    times BSDF * cosine (exact for a point light; with several point lights, the carrier's,
+    rrf.scene.point_lights). A fixed-lights scene: every emitter's, with what
     each ray sees of them (rrf.scene.lights.fixed_direct; ``pixels`` (N,) the rays' flat pixel
     indices pick each pixel's sample pattern, None: 0..N-1)."""
     mi = mitsuba_module()
@@ -202,6 +203,11 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.n
         ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
         with _shape_calls(scene):
             return vector_rows(fixed_direct(scene.mi_scene, si, ids, scene.direct_spp), dtype)
+    if scene.point_lights:  # the carrier alone (its emitter, not a pick among the switched-off ones)
+        from rrf.scene.point_lights import carrier_direct
+
+        with _shape_calls(scene):
+            return vector_rows(carrier_direct(scene.mi_scene, si), dtype)
     with _shape_calls(scene):
         bsdf = si.bsdf(ray)
         ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())

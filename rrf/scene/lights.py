@@ -160,7 +160,7 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
     total = si.emitter(mi_scene).eval(si, True)
     for k, e in enumerate(mi_scene.emitters()):
         if mi.has_flag(e.flags(), mi.EmitterFlags.Delta):
-            total += _delta_light(mi, mi_scene, e, si)
+            total += delta_light(mi, mi_scene, e, si)
         else:
             total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k)
     return total
@@ -187,7 +187,7 @@ def _patterns(mi, pixel_ids: np.ndarray, spp: int, salt: int):
     return out
 
 
-def _delta_light(mi, mi_scene, emitter, si):
+def delta_light(mi, mi_scene, emitter, si):
     """BSDF * cosine * radiance of a delta light over one shadow ray, per ray of ``si``."""
     import drjit as dr
 

@@ -7,7 +7,6 @@ reloads the scene. Without a light box every emitter stays fixed (rrf.scene.ligh
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -23,7 +22,9 @@ from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
+from rrf.scene.point_lights import several_points, switch_to_carrier
 from rrf.scene.row_products import matmul
+from rrf.scene.xml_files import referenced_files, xml_fingerprint  # noqa: F401  (referenced_files re-exported)
 from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
                                   validate_box)
 
@@ -70,18 +71,19 @@ class LoadedScene:
     # FIXED_LIGHTS_POSITION, the light position stays there and the model gets no light input
     lights: tuple = ()
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
+    point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
 
     @property
     def lit_beside(self) -> bool:
         """True when fixed emitters light the scene beside its movable point light: its direct
         light is every emitter's (rrf.scene.lights.fixed_direct), and it renders one light position."""
-        return not self.fixed_lights and len(self.lights) > 1
+        return not self.fixed_lights and any(light.kind != "point" for light in self.lights)
 
     @property
     def fixed_lights(self) -> bool:
         """True when no light moves by a light position (no light box): the file's emitters render
         as placed (an area light on a declared movable shape moves with that shape's pose)."""
-        return not any(light.movable and light.kind == "point" for light in self.lights)
+        return not self.point_lights and not any(light.movable and light.kind == "point" for light in self.lights)
 
     @property
     def bbox(self) -> np.ndarray:
@@ -269,50 +271,6 @@ def _scene_objects(table: list, source: str) -> list:
     return out
 
 
-def referenced_files(path: str) -> list[tuple[str, str]]:
-    """Every file an XML scene reads besides itself, as (name, resolved path), in file order:
-    included XML files and every ``filename`` property (meshes, textures, ...), resolved as Mitsuba
-    resolves them (the scene file's folder first, then Mitsuba's file resolver)."""
-    mi = mitsuba_module()
-    root = os.path.dirname(os.path.abspath(path))
-    if not hasattr(mi, "parser"):
-        raise SceneError(f"scene.path {path}: finding the files an XML scene references needs mitsuba.parser, "
-                         f"which Mitsuba {mi.__version__} lacks (3.9.1 has it)")
-    state = mi.parser.parse_file(mi.parser.ParserConfig(mi.variant()), str(path))
-    out = [(os.path.relpath(str(f), root), str(f)) for f in list(state.files)[1:]]
-    resolver = mi.FileResolver(mi.file_resolver())
-    resolver.prepend(root)
-    for node in state.nodes:
-        if "filename" in node.props:
-            name = str(node.props["filename"])
-            out.append((name, str(resolver.resolve(name))))
-    seen, unique = set(), []
-    for item in out:
-        if item not in seen:
-            seen.add(item)
-            unique.append(item)
-    return unique
-
-
-def xml_fingerprint(path: str) -> str:
-    """``xml:`` + a hash of the XML file and of every file it references (``referenced_files``):
-    their names as written and their contents. An XML file that references no other file keeps the
-    hash of its own bytes."""
-    with open(path, "rb") as fh:
-        h = hashlib.sha256(fh.read())
-    files = referenced_files(path)
-    if files:
-        h = hashlib.sha256(h.digest())
-        for name, resolved in files:
-            h.update(b"\0" + name.encode() + b"\0")
-            if os.path.isfile(resolved):
-                with open(resolved, "rb") as fh:
-                    h.update(hashlib.sha256(fh.read()).digest())
-            else:
-                h.update(b"<missing>")
-    return "xml:" + h.hexdigest()[:16]
-
-
 def _keep_written(params, light_key: str | None, rest: dict) -> None:
     """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
     position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
@@ -393,6 +351,7 @@ class _Source(NamedTuple):
     fingerprint: str
     source: str
     lights: tuple = ()
+    several_points: bool = False  # several point emitters under the light box (rrf.scene.point_lights)
 
 
 def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
@@ -411,7 +370,7 @@ def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
     return tuple(given[k] for k in BOX_KEYS)
 
 
-def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) -> _Source:
+def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, movable_lights=None) -> _Source:
     """A Mitsuba 3 XML file with its boxes; its defaults put the light and camera at their boxes'
     centres looking at the target box's centre. ``clock`` (:class:`_Stages`) times Mitsuba's load
     and the fingerprint."""
@@ -434,7 +393,7 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
         lb = np.tile(np.asarray(FIXED_LIGHTS_POSITION, np.float64), (2, 1))
     else:
         lb = validate_box("scene.light_box", light_box)
-        lights = with_movable_point(scene, path)
+        lights = several_points(scene, path, movable_lights) or with_movable_point(scene, path)
     defaults = SceneDefaults(
         light_box=lb.tolist(), camera_box=cb.tolist(), target_box=tb.tolist(),
         light=lb.mean(0).tolist(), light_intensity=[1.0, 1.0, 1.0],
@@ -442,7 +401,8 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock) ->
     )
     fingerprint = xml_fingerprint(path)
     clock.mark("fingerprint")
-    return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights)
+    return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights, light_box is not None and len(lights) > 1
+                   and all(lt.kind == "point" for lt in lights))
 
 
 def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
@@ -530,7 +490,7 @@ class _Stages:
 
 
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None,
-               stages: dict | None = None) -> LoadedScene:
+               stages: dict | None = None, movable_lights=None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
@@ -545,13 +505,17 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     mi = mitsuba_module()
     clock = _Stages(stages)
     if name == "xml":
-        src = _load_xml(mi, path, light_box, camera_box, target_box, clock)
+        src = _load_xml(mi, path, light_box, camera_box, target_box, clock, movable_lights)
     else:
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
     params = mi.traverse(scene)
-    fixed = not any(light.movable and light.kind == "point" for light in src.lights)
-    light_key = None if fixed else point_light_key(params)
+    fixed = not src.several_points and not any(light.movable and light.kind == "point" for light in src.lights)
+    points = ()
+    if src.several_points:  # the first point light carries the unit light, the others off (rrf.scene.point_lights)
+        light_key, points = switch_to_carrier(mi, params, scene, src.lights, src.light_box, src.source)
+    else:
+        light_key = None if fixed else point_light_key(params)
     table = _object_table(scene, params, src.source)
     clock.mark("object_table")
     objects = _scene_objects(table, src.source)
@@ -593,6 +557,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         _objects=objects,
         _handles=handles,
         lights=src.lights,
+        point_lights=points,
     )
     ls._light_key = light_key
     clock.mark("parameters")

@@ -125,7 +125,7 @@ def _cases(t: Path, f: Path) -> dict:
         "train_no_lights": ("train_rrf", [*train, "data.train_lights=0"], "train needs at least one light"),
         "train_malformed_xml": ("train_rrf", [*train, *xml("malformed.xml")], "not a loadable Mitsuba scene"),
         "train_missing_xml": ("train_rrf", [*train, "scene=xml", "scene.path={cwd}/nope.xml", *XML_BOXES], "no such file"),
-        "train_two_emitters": ("train_rrf", [*train, *xml("two_point_lights.xml")], "2 point emitters"),
+        "train_two_emitters": ("train_rrf", [*train, *xml("two_point_lights.xml")], "lies outside scene.light_box"),
         "train_no_emitter": ("train_rrf", [*train, *xml("no_emitter.xml")], "no point emitter"),
         "train_empty_box": ("train_rrf", [*train, "scene.light_box=[]"], "scene.light_box must be [[x0,y0,z0],[x1,y1,z1]]"),
         "train_inverted_box": ("train_rrf", [*train, "scene.target_box=[[1,0,0],[0,1,1]]"], "scene.target_box is inverted along x"),

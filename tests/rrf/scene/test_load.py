@@ -141,7 +141,7 @@ def _one_line(exc) -> str:
         ("does_not_exist.xml", "no such file"),
         ("malformed.xml", "not a loadable Mitsuba scene"),
         ("no_emitter.xml", "no point emitter"),
-        ("two_point_lights.xml", "2 point emitters"),
+        ("two_point_lights.xml", "point light 'light-a' at [0.0, 1.0, 0.0] lies outside scene.light_box"),
     ],
 )
 def test_xml_scene_errors(mi, data_dir, fixture, words):

@@ -9,6 +9,8 @@ randomness): ``python tests/data/scenes/lights/make_light_scenes.py``.
 - ``two_area``: a room (metres) with two rectangular area lights of different colours.
 - ``cornell_mm_point``: ``cornell_mm`` with its luminaire replaced by one point light (a light box in
   its sidecar: the light moves), the point-lit peer of the benchmarks' timings.
+- ``cornell_mm_two_point``: ``cornell_mm`` lit by two point lights of different colours (``warm``,
+  ``cool``) inside the same light box: one RRF of a unit point light gives both lights' indirect light.
 Boxes beside the other scenes (``FILE.boxes.json``) hold no light box: their lights stay fixed.
 """
 from __future__ import annotations
@@ -102,6 +104,14 @@ def cornell_mm() -> None:
     _write(os.path.join(HERE, "cornell_mm_point.xml"), xml.replace(lum, point).replace(
         "one area luminaire\n     (written", "its luminaire replaced by\n     one point light (written"))
     _boxes("cornell_mm_point", [[220, 230, -820], [336, 316, -700]], [[238, 233, 240], [318, 313, 320]], [34, 44],
+           light_box=[[200, 400, 200], [356, 480, 360]])
+    two = ('    <emitter type="point" id="warm"><point name="position" x="230" y="450" z="250"/>'
+           '<rgb name="intensity" value="80000, 55000, 18000"/></emitter>\n'
+           '    <emitter type="point" id="cool"><point name="position" x="330" y="440" z="320"/>'
+           '<rgb name="intensity" value="25000, 35000, 60000"/></emitter>\n')
+    _write(os.path.join(HERE, "cornell_mm_two_point.xml"), xml.replace(lum, two).replace(
+        "one area luminaire\n     (written", "its luminaire replaced by\n     two point lights (written"))
+    _boxes("cornell_mm_two_point", [[220, 230, -820], [336, 316, -700]], [[238, 233, 240], [318, 313, 320]], [34, 44],
            light_box=[[200, 400, 200], [356, 480, 360]])
 
 
