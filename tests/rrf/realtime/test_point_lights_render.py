@@ -1,0 +1,83 @@
+"""Two point lights end to end (rrf.scene.point_lights): ``train_rrf`` of the millimetre Cornell box
+lit by two point lights (its sidecar's light box, ``scene.movable_lights=[cool]``) trains one RRF of a
+unit point light; a frame's indirect light is the sum of the model at each light times its intensity
+and its direct light the sum of each light's; ``render_rrf`` renders both lights by default, moves the
+movable one with ``light=``, and refuses a wrong count in one line (exit 2, no output)."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[3]
+TWO_POINT = REPO / "tests" / "data" / "scenes" / "lights" / "cornell_mm_two_point.xml"
+TINY = ["preset=debug", "data.width=16", "data.height=16", "data.spp=8", "data.train_lights=3",
+        "data.train_cameras=1", "data.val_lights=1", "data.val_cameras=1", "data.test_lights=1",
+        "data.test_cameras=1", "model.hidden=[4]", "train.iterations=5", "partition.max_leaves=2",
+        "partition.max_depth=1"]
+
+
+def _run(module: str, *args, cwd):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.run([sys.executable, "-m", f"experiments.{module}", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("two_point")
+    proc = _run("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", "scene.movable_lights=[cool]", *TINY,
+                f"data.cache_dir={d / 'cache'}", f"hydra.run.dir={d / 'run'}", cwd=d)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return d / "run"
+
+
+def test_trains_one_unit_light_model(run_dir):
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert "light" in m["attributes"] and np.isfinite(m["test_relmse_indirect"])
+
+
+def test_frame_is_the_sum_over_lights(run_dir, mi):
+    """Indirect: the model at each light times its intensity, summed (against one render per light,
+    to 1e-6 relative of the frame's largest value: the two renders add the same terms in another
+    order); direct: each light's exact direct light, summed."""
+    if not mi.variant().startswith("llvm"):
+        pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
+    from rrf.realtime.renderer import render_frame, scene_light_set
+    from rrf.realtime.runs import load_run
+    from rrf.scene.camera import make_camera
+
+    scene, model, _ = load_run(str(run_dir))
+    assert [s.movable for s in scene.point_lights] == [False, True]
+    cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 16, 16)
+    L, C = scene_light_set(scene, light=[300.0, 420.0, 300.0])
+    both = render_frame(scene, model, cam, L, C, blend=0.0)
+    each = [render_frame(scene, model, cam, L[k:k + 1], C[k:k + 1], blend=0.0) for k in range(2)]
+    for part in ("indirect", "direct"):
+        total = getattr(each[0], part) + getattr(each[1], part)
+        scale = float(np.abs(total).max())
+        assert scale > 0
+        np.testing.assert_allclose(getattr(both, part), total, rtol=1e-6, atol=1e-6 * scale)
+    # the model's own output at the moved light, scaled by that light's intensity
+    unit = render_frame(scene, model, cam, L[1:2], blend=0.0).indirect
+    np.testing.assert_allclose(each[1].indirect, unit * C[1].astype(np.float32), rtol=1e-6, atol=1e-6 * scale)
+
+
+def test_render_rrf_renders_both_lights_and_refuses_a_wrong_count(run_dir, tmp_path):
+    out = tmp_path / "f.exr"
+    cam = ["camera.width=12", "camera.height=12", "render.repeats=1"]
+    proc = _run("render_rrf", f"run_dir={run_dir}", *cam, "light=[300,420,300]", f"out={out}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(Path(str(out) + ".json").read_text())["num_lights"] == 2
+    for arg, words in (("lights=[[300,420,300],[250,420,300]]", "1 movable point light(s) ['cool']"),
+                       ("light_colors=[[1,1,1]]", "colours are the file's")):
+        bad = tmp_path / "g.exr"
+        proc = _run("render_rrf", f"run_dir={run_dir}", *cam, arg, f"out={bad}", cwd=tmp_path)
+        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
+        assert not bad.exists() and not Path(str(bad) + ".json").exists()
