@@ -3,7 +3,8 @@
 A scene has one movable point light (the built-in rooms, or an XML scene given a ``light_box``: the
 RRF takes its position as input; any other emitters stay fixed beside it), or only fixed lights:
 every emitter stays where the file puts it and the network learns the scene under them, with no
-light input at all (an area light on a declared movable shape moves with its pose). Fixed lights
+light input at all (an area light on a declared movable shape moves with its pose). Several point
+lights under one light box share one RRF by linearity (rrf.scene.point_lights). Fixed lights
 may be point, spot and directional lights (delta lights: their direct light is exact, one shadow
 ray per pixel and light), area emitters on any shape (rectangle, disk, sphere, mesh, ...), a
 ``constant`` background and an ``envmap`` (sampled lights: ``spp`` shadow rays per pixel and light

@@ -2,7 +2,8 @@
 
 Scenes load with ``optimize=False`` so meshes sharing a BSDF keep their own ids. Objects move by a
 rigid 4x4 world transform applied on top of their rest pose (``pose`` = identity at load); the one
-movable point light (a light box; other emitters stay fixed) moves by setting its position. Neither
+movable point light (a light box; other emitters stay fixed; several point lights: the first carries
+a unit light, rrf.scene.point_lights) moves by setting its position. Neither
 reloads the scene. Without a light box every emitter stays fixed (rrf.scene.lights).
 """
 from __future__ import annotations
@@ -388,6 +389,9 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, mo
         raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg[:300]}") from None
     clock.mark("mitsuba_load")
     cb, tb = (validate_box(n, b) for n, b in (("scene.camera_box", camera_box), ("scene.target_box", target_box)))
+    if light_box is None and movable_lights:
+        raise SceneError(f"{path}: scene.movable_lights={list(movable_lights)} needs scene.light_box (the box the "
+                         f"RRF's point light is trained in)")
     if light_box is None:  # the scene's own lights, fixed
         lights = describe_lights(scene, path)
         lb = np.tile(np.asarray(FIXED_LIGHTS_POSITION, np.float64), (2, 1))
@@ -496,9 +500,10 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
     sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs the camera and target boxes;
     without a light box its emitters stay fixed (rrf.scene.lights). Raises SceneError with a one-line
-    message for an unknown name, a missing or malformed file, a light box in a scene whose only emitter
-    is not one point light, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
-    would be undefined (:func:`_check_meshes`).
+    message for an unknown name, a missing or malformed file, a light box in a scene without a point
+    emitter or with several beside other emitters or outside the box, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
+    would be undefined (:func:`_check_meshes`). ``movable_lights``: ids of the point lights a frame
+    moves (rrf.scene.point_lights).
     ``stages``: a dict that gets the seconds of each stage (mitsuba_load, fingerprint, object_table,
     attributes, meshes, parameters).
     """
@@ -506,6 +511,8 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     clock = _Stages(stages)
     if name == "xml":
         src = _load_xml(mi, path, light_box, camera_box, target_box, clock, movable_lights)
+    elif movable_lights:
+        raise SceneError(f"scene.movable_lights is for XML scenes with several point lights; {name} has one")
     else:
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene

@@ -81,3 +81,47 @@ def test_render_rrf_renders_both_lights_and_refuses_a_wrong_count(run_dir, tmp_p
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
         assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
         assert not bad.exists() and not Path(str(bad) + ".json").exists()
+
+
+MEASURE = ["preset=debug", "data.width=32", "data.height=32", "data.spp=128", "data.train_lights=12",
+           "data.train_cameras=2", "data.val_lights=2", "data.val_cameras=1", "data.test_lights=2",
+           "data.test_cameras=1", "partition.max_leaves=8", "partition.max_depth=3", "train.iterations=300"]
+
+
+@pytest.mark.slow
+def test_two_light_indirect_against_mitsuba(mi, tmp_path):
+    """The two-light frame's indirect light (the sum of one unit-light RRF at both lights times their
+    intensities) against Mitsuba's path-traced indirect light of the file with both lights on (512 spp,
+    32x32), beside the one-light scene's (``cornell_mm_point``, the same budget, its light where the
+    file puts it): the combination adds no error of its own beyond the model's (measured: docs/results/lights.md)."""
+    if not mi.variant().startswith("llvm"):
+        pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
+    from frames.metrics import relmse
+    from rrf.realtime.renderer import render_frame, scene_light_set
+    from rrf.realtime.runs import load_run
+    from rrf.scene.camera import make_camera
+    from rrf.scene.load import load_scene
+    from rrf.scene.reference import render_reference
+
+    cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 32, 32)
+    errors = {}
+    for name in ("cornell_mm_two_point", "cornell_mm_point"):
+        xml = TWO_POINT.parent / f"{name}.xml"
+        proc = _run("train_rrf", "scene=xml", f"scene.path={xml}", *MEASURE, f"data.cache_dir={tmp_path / 'cache'}",
+                    f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        scene, model, _ = load_run(str(tmp_path / name))
+        if scene.point_lights:
+            L, C = scene_light_set(scene)
+            (tmp_path / "meshes").symlink_to(xml.parent / "cornell_mm_meshes")
+            both_on = tmp_path / "both_on.xml"  # no sidecar: both lights fixed, as the file places them
+            both_on.write_text(xml.read_text().replace("cornell_mm_meshes/", "meshes/"))
+            ref_scene = load_scene("xml", str(both_on), camera_box=[cam.origin] * 2, target_box=[cam.target] * 2)
+        else:
+            L, C, ref_scene = np.asarray(scene.light_position)[None], None, scene
+        frame = render_frame(scene, model, cam, L, C, blend=0.0)
+        ref = render_reference(ref_scene, cam, 512, seed=7).indirect
+        hit = frame.gbuffer.hit
+        errors[name] = relmse(frame.indirect[hit], ref[hit])
+    print("indirect relMSE against Mitsuba:", errors)
+    assert errors["cornell_mm_two_point"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors

@@ -123,6 +123,18 @@ def test_refusals_in_one_line(mi, two_point, kw, words):
     assert words in _one_line(e)
 
 
+def test_movable_lights_need_a_light_box_and_an_xml_scene(mi, two_point, tmp_path, scenes):
+    from rrf.scene.load import load_scene
+
+    with pytest.raises(SceneError) as e:
+        _load(mi, _copy(tmp_path, two_point, "fixed.xml"), camera_box=[[278, 273, -760]] * 2,
+              target_box=[[278, 273, 280]] * 2, movable_lights=["cool"])
+    assert "scene.movable_lights=['cool'] needs scene.light_box" in _one_line(e)
+    with pytest.raises(SceneError) as e:
+        load_scene("cornell_box", movable_lights=["light"])
+    assert "scene.movable_lights is for XML scenes" in _one_line(e)
+
+
 def test_several_points_beside_an_area_light_are_refused(mi, tmp_path, two_point):
     text = two_point.read_text().replace("</scene>", '<shape type="rectangle" id="panel"><transform name="to_world">'
                                          '<translate x="278" y="540" z="280"/></transform><emitter type="area">'
