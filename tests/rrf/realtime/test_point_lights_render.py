@@ -91,7 +91,7 @@ MEASURE = ["preset=debug", "data.width=32", "data.height=32", "data.spp=128", "d
 @pytest.mark.slow
 def test_two_light_indirect_against_mitsuba(mi, tmp_path):
     """The two-light frame's indirect light (the sum of one unit-light RRF at both lights times their
-    intensities) against Mitsuba's path-traced indirect light of the file with both lights on (512 spp,
+    intensities) against Mitsuba's path-traced indirect light of the file with both lights on (2048 spp,
     32x32), beside the one-light scene's (``cornell_mm_point``, the same budget, its light where the
     file puts it): the combination adds no error of its own beyond the model's (measured: docs/results/lights.md)."""
     if not mi.variant().startswith("llvm"):
@@ -120,7 +120,7 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
         else:
             L, C, ref_scene = np.asarray(scene.light_position)[None], None, scene
         frame = render_frame(scene, model, cam, L, C, blend=0.0)
-        ref = render_reference(ref_scene, cam, 512, seed=7).indirect
+        ref = render_reference(ref_scene, cam, 2048, seed=7).indirect
         hit = frame.gbuffer.hit
         errors[name] = relmse(frame.indirect[hit], ref[hit])
     print("indirect relMSE against Mitsuba:", errors)
