@@ -123,5 +123,14 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
         ref = render_reference(ref_scene, cam, 2048, seed=7).indirect
         hit = frame.gbuffer.hit
         errors[name] = relmse(frame.indirect[hit], ref[hit])
+        if scene.point_lights:  # each light alone against its own unit-light reference, and the references' noise
+            lin = np.zeros_like(ref)
+            for k in range(len(L)):
+                scene.set_light(L[k])
+                one = render_reference(scene, cam, 2048, seed=11 + k).indirect * C[k].astype(np.float32)
+                lin += one
+                alone = render_frame(scene, model, cam, L[k:k + 1], C[k:k + 1], blend=0.0).indirect
+                errors[f"light {k} alone"] = relmse(alone[hit], one[hit])
+            errors["references' noise"] = relmse(lin[hit], ref[hit])
     print("indirect relMSE against Mitsuba:", errors)
     assert errors["cornell_mm_two_point"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors
