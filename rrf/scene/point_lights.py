@@ -87,8 +87,10 @@ def switch_to_carrier(mi, params, mi_scene, lights: tuple, light_box, source: st
             raise SceneError(f"{source}: point light {s.name!r} at {list(s.position)} lies outside scene.light_box "
                              f"{[lo.tolist(), hi.tolist()]} (its indirect light comes from the RRF trained in that box)")
     params[keys[0] + ".intensity.value"] = mi.Color3f(1.0, 1.0, 1.0)
-    for key in keys[1:]:
+    for key in keys[1:]:  # off, and never picked by Mitsuba's emitter sampling (no samples wasted on it)
         params[key + ".intensity.value"] = mi.Color3f(0.0, 0.0, 0.0)
+        if key + ".sampling_weight" in params.keys():
+            params[key + ".sampling_weight"] = 0.0
     params.update()
     return keys[0], tuple(specs)
 

@@ -54,21 +54,24 @@ def test_lights_are_read_and_only_the_unit_carrier_is_on(mi, two_point):
     assert not sc.fixed_lights and not sc.lit_beside
     np.testing.assert_array_equal(sc.light_intensity, [1, 1, 1])
     np.testing.assert_allclose(sc.light_position, [230, 450, 250])
-    # the scene as loaded holds one unit light: Mitsuba's direct render equals ours at that light
-    from frames.metrics import relmse
+    # the scene as loaded holds one unit light, the only one Mitsuba samples (the other's sampling
+    # weight is 0): its direct render, every sample exact, equals ours at that light (float rounding)
     from rrf.scene.gbuffer import render_gbuffer
     from rrf.scene.reference import render_reference
 
     g, ours = render_gbuffer(sc, _cam(16, 16))
-    ref = render_reference(sc, _cam(16, 16), 64, seed=1).direct
-    assert relmse(ours[g.hit], ref[g.hit]) < 1e-6
+    ref = render_reference(sc, _cam(16, 16), 16, seed=1)
+    scale = float(ref.direct[g.hit].max())
+    assert scale > 0
+    np.testing.assert_allclose(ours[g.hit], ref.direct[g.hit], rtol=1e-4, atol=1e-6 * scale)
+    assert ref.indirect[g.hit].mean() > 0.01 * ref.direct[g.hit].mean()  # the unit light's indirect: the training target
 
 
 def test_direct_of_two_lights_is_mitsubas_and_the_sum_of_each(mi, two_point, tmp_path):
     """Our direct light of the frame (one shadow ray per light, summed over the light set) against
     Mitsuba's direct-only render of the file with both lights on (no light box: fixed lights, 256
-    spp of its emitter sampling; tolerance relMSE 2e-3 from that render's noise over which light it
-    picks), and equal to the sum of each light alone to 1e-6 relative."""
+    spp of its emitter sampling; relMSE at the image's scale 2e-3, measured 9.6e-4: that render's noise
+    over which light it picks), and equal to the sum of each light alone to 1e-6 relative."""
     from frames.metrics import relmse
     from rrf.realtime.renderer import _direct_over_lights, scene_light_set
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
@@ -86,7 +89,8 @@ def test_direct_of_two_lights_is_mitsubas_and_the_sum_of_each(mi, two_point, tmp
     ref = render_reference(fixed, cam, 256, seed=3).direct
     hit = view.gbuffer.hit
     assert hit.mean() > 0.9
-    err = relmse(both[hit], ref[hit])
+    s = 1.0 / float(ref[hit].mean())  # relMSE at the image's own scale (its eps is absolute)
+    err = relmse(s * both[hit], s * ref[hit])
     assert err < 2e-3, err
     np.testing.assert_allclose(both[hit].mean(0), ref[hit].mean(0), rtol=0.01)
 
