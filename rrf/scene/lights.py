@@ -3,7 +3,8 @@
 A scene has one movable point light (the built-in rooms, or an XML scene given a ``light_box``: the
 RRF takes its position as input; any other emitters stay fixed beside it), or only fixed lights:
 every emitter stays where the file puts it and the network learns the scene under them, with no
-light input at all (an area light on a declared movable shape moves with its pose). Fixed lights
+light input at all (an area light on a declared movable shape moves with its pose). Several point
+lights under one light box share one RRF by linearity (rrf.scene.point_lights). Fixed lights
 may be point, spot and directional lights (delta lights: their direct light is exact, one shadow
 ray per pixel and light), area emitters on any shape (rectangle, disk, sphere, mesh, ...), a
 ``constant`` background and an ``envmap`` (sampled lights: ``spp`` shadow rays per pixel and light
@@ -160,7 +161,7 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
     total = si.emitter(mi_scene).eval(si, True)
     for k, e in enumerate(mi_scene.emitters()):
         if mi.has_flag(e.flags(), mi.EmitterFlags.Delta):
-            total += _delta_light(mi, mi_scene, e, si)
+            total += delta_light(mi, mi_scene, e, si)
         else:
             total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k)
     return total
@@ -187,7 +188,7 @@ def _patterns(mi, pixel_ids: np.ndarray, spp: int, salt: int):
     return out
 
 
-def _delta_light(mi, mi_scene, emitter, si):
+def delta_light(mi, mi_scene, emitter, si):
     """BSDF * cosine * radiance of a delta light over one shadow ray, per ray of ``si``."""
     import drjit as dr
 
