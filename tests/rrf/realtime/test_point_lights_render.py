@@ -134,3 +134,15 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
             errors["references' noise"] = relmse(lin[hit], ref[hit])
     print("indirect relMSE against Mitsuba:", errors)
     assert errors["cornell_mm_two_point"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors
+
+
+def test_main_job_refuses_several_point_lights(tmp_path):
+    """The main job moves one light: on a scene with several point lights it would render the training
+    carrier alone, so it stops before any training with one line and writes nothing."""
+    out = tmp_path / "anim"
+    proc = _run("animate", "scene=xml", f"scene.path={TWO_POINT}", *TINY, f"animate.out_dir={out}",
+                f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
+    assert "2 point lights" in lines[0] and "render_rrf" in lines[0], lines
+    assert not out.exists() and not (tmp_path / "cache").exists()
