@@ -272,12 +272,14 @@ def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: t
 
 
 def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tuple[int, int],
-                      cache_dir: str | None = None) -> list:
-    """Per user-like configuration (light, camera, fov): a ``pt_spp`` path-traced frame and a
-    ``reference_spp`` pixel-centre reference (``render_reference``, independent seeds ``seeds[0] + k``,
-    ``seeds[1] + k``), as [(pt, reference), ...]; they do not depend on the model, so several models
-    can be scored on the same frames, and with ``cache_dir`` they are read from an earlier run's
-    files (``rrf.scene.reference_cache``)."""
+                      cache_dir: str | None = None, poses: list | None = None) -> list:
+    """Per user-like configuration (light, camera, fov, and ``poses[k]`` of the declared movable
+    objects: bench.user_poses): a ``pt_spp`` path-traced frame and a ``reference_spp`` pixel-centre
+    reference (``render_reference``, independent seeds ``seeds[0] + k``, ``seeds[1] + k``), as
+    [(pt, reference), ...]; they do not depend on the model, so several models can be scored on the
+    same frames, and with ``cache_dir`` they are read from an earlier run's files
+    (``rrf.scene.reference_cache``, keyed by the poses too)."""
+    from bench.user_poses import posed
     from rrf.scene.reference_cache import cached_reference
 
     if reference_spp <= pt_spp:
@@ -287,23 +289,29 @@ def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tupl
     try:
         for k, v in enumerate(views):
             scene.set_light(v.light)
-            out.append((cached_reference(scene, v.camera, int(pt_spp), int(seeds[0]) + k, cache_dir)[0],
-                        cached_reference(scene, v.camera, int(reference_spp), int(seeds[1]) + k, cache_dir)[0]))
+            with posed(scene, poses[k] if poses else None):
+                out.append((cached_reference(scene, v.camera, int(pt_spp), int(seeds[0]) + k, cache_dir)[0],
+                            cached_reference(scene, v.camera, int(reference_spp), int(seeds[1]) + k, cache_dir)[0]))
     finally:
         scene.set_light(before)
     return out
 
 
-def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> tuple[dict, list]:
-    """The user-like split: per configuration the RRF frame (``render_frame``) and the path-traced frame
-    of ``frames`` (:func:`user_split_frames`), both scored against its reference: indirect relMSE and
-    HDR-FLIP of the indirect channel (the targets), FLIP of the full frame beside them. Returns
-    (record, images): images[k] = (rrf, pt, reference) indirect (H, W, 3) of configuration k."""
+def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
+                      poses: list | None = None) -> tuple[dict, list]:
+    """The user-like split: per configuration the RRF frame (``render_frame``, at the configuration's
+    ``poses[k]``, the frames' own) and the path-traced frame of ``frames`` (:func:`user_split_frames`),
+    both scored against its reference: indirect relMSE and HDR-FLIP of the indirect channel (the
+    targets), FLIP of the full frame beside them. Returns (record, images): images[k] = (rrf, pt,
+    reference) indirect (H, W, 3) of configuration k."""
+    from bench.user_poses import pose_record, posed
     from rrf.realtime.renderer import render_frame
 
     rows, images = [], []
     for k, (v, (pt, ref)) in enumerate(zip(views, frames)):
-        fr = render_frame(scene, model, v.camera, v.light[None])
+        pose = poses[k] if poses else None
+        with posed(scene, pose):
+            fr = render_frame(scene, model, v.camera, v.light[None])
         rrf_full = fr.direct + fr.indirect
         for name, img in (("rrf", fr.indirect), ("pt", pt.indirect), ("reference", ref.indirect)):
             if not np.isfinite(img).all():
@@ -311,6 +319,7 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> t
         rows.append({
             "config": k, "light": v.light.tolist(), "origin": np.asarray(v.camera.origin).tolist(),
             "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
+            **({"poses": pose_record(pose)} if pose else {}),
             "hit_fraction": float(fr.gbuffer.hit.mean()),
             "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
             # the renderer's direct light (exact, or render.direct_spp samples of sampled lights) against the reference's
@@ -324,10 +333,12 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list) -> t
     return user_split_summary(rows, int(frames[0][0].spp), int(frames[0][1].spp)), images
 
 
-def direct_noise(scene, views, frames: list, spps) -> list[dict]:
+def direct_noise(scene, views, frames: list, spps, poses: list | None = None) -> list[dict]:
     """Per ``render.direct_spp`` value: the renderer's direct light (G-buffer and direct stages) of
-    each user-like configuration against its reference's direct, relMSE mean and worst, and the
-    direct stage's median ms (at the configurations' size). The scene's own direct_spp is put back."""
+    each user-like configuration (at its ``poses[k]``) against its reference's direct, relMSE mean and
+    worst, and the direct stage's median ms (at the configurations' size). The scene's own direct_spp
+    is put back."""
+    from bench.user_poses import posed
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
 
     keep, out = scene.direct_spp, []
@@ -335,12 +346,13 @@ def direct_noise(scene, views, frames: list, spps) -> list[dict]:
         for spp in spps:
             scene.direct_spp = int(spp)
             err, ms = [], []
-            for v, (_, ref) in zip(views, frames):
-                view = trace_gbuffer(scene, v.camera)
-                direct_light(scene, view)  # its launch sizes compiled
-                t0 = time.perf_counter()
-                d = direct_light(scene, view)
-                ms.append(1e3 * (time.perf_counter() - t0))
+            for k, (v, (_, ref)) in enumerate(zip(views, frames)):
+                with posed(scene, poses[k] if poses else None):
+                    view = trace_gbuffer(scene, v.camera)
+                    direct_light(scene, view)  # its launch sizes compiled
+                    t0 = time.perf_counter()
+                    d = direct_light(scene, view)
+                    ms.append(1e3 * (time.perf_counter() - t0))
                 err.append(metrics.relmse(d, ref.direct))
             out.append({"direct_spp": int(spp), "relmse_mean": float(np.mean(err)), "relmse_worst": float(np.max(err)),
                         "direct_ms": summarize(ms)})

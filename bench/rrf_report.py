@@ -422,4 +422,15 @@ def user_split_line(name: str, u: dict) -> str:
                f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "")
             + ("; direct light by render.direct_spp: " + ", ".join(
                 f"{r['direct_spp']}: relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
-                for r in u["direct_noise"]) if u.get("direct_noise") else "") + ".")
+                for r in u["direct_noise"]) if u.get("direct_noise") else "")
+            + (f"; each configuration placed {pose_words(u)}" if u.get("poses") else "") + ".")
+
+
+def pose_words(u: dict) -> str:
+    """The user-like split's movable objects, their declared ranges and the poses drawn (results.json's
+    ``user_split.movable`` and ``poses``), in words."""
+    out = []
+    for oid, r in u["movable"].items():
+        drawn = "; ".join(f"{[round(v, 3) for v in p[oid]['translation']]} {p[oid]['angle']:.3g} deg" for p in u["poses"])
+        out.append(f"{oid} uniformly in translation {r['translation']}, angle {r['angle']} deg (drawn: {drawn})")
+    return ", ".join(out)

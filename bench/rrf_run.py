@@ -55,6 +55,19 @@ def scene_entries(b) -> list[dict]:
     return [{"name": s} for s in b.scenes] + [xml_entry(p) for p in (b.get("xml_scenes") or [])]
 
 
+def with_movable(entry: dict, scene_movable, per_scene) -> dict:
+    """An XML entry with its movable declarations (``movable``): ``per_scene[<file stem>]``
+    (bench.xml_movable) when given, else the command line's ``scene.movable``; a built-in entry as it is."""
+    if entry.get("name") != "xml":
+        return entry
+    from omegaconf import OmegaConf
+
+    stem = Path(entry["path"]).stem
+    decls = (per_scene or {}).get(stem, scene_movable)
+    decls = OmegaConf.to_container(decls) if OmegaConf.is_config(decls) else decls
+    return {**entry, "movable": [dict(d) for d in (decls or [])]}
+
+
 def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     """A copy of cfg for one scene and training budget: ``default`` keeps the run's own training
     sections; another budget merges its data, model, partition and train sections from
@@ -72,6 +85,8 @@ def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
             c.scene[k] = entry[k]
         if entry.get("fov_range") is not None:
             c.scene.fov_range = entry["fov_range"]
+        if entry.get("movable") is not None:
+            c.scene = OmegaConf.merge(c.scene, {"movable": entry["movable"]})  # validated as scene.movable
     if budget != "default":
         sections = cfg.bench.get("budget_sections") or {}
         if budget not in sections:
@@ -113,11 +128,18 @@ def obtain(cfg_b, scene):
 
 
 def entry_scene(entry: dict):
-    """The scene of a ``scene_entries`` entry, loaded as it is (no movable objects declared)."""
+    """The scene of a ``scene_entries`` entry; an XML one with the entry's movable objects declared
+    (``with_movable``; an area light on a movable shape moves with it), a built-in one as it is."""
+    from rrf.scene.lights import with_movable_shapes
     from rrf.scene.load import load_scene
+    from rrf.scene.poses import declare
 
     if entry["name"] == "xml":
-        return load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+        scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+        if entry.get("movable"):
+            declare(scene, entry["movable"])
+            scene.lights = with_movable_shapes(scene.lights, scene.movable)
+        return scene
     return load_scene(entry["name"])
 
 
@@ -221,14 +243,19 @@ def stage_timing(cfg, scene, model, log) -> StageTiming:
     return StageTiming(cam, light, frame, moving, stats_view, cost, record)
 
 
-def evaluation_rates(b, model, timing: StageTiming, log, name: str) -> dict:
+def evaluation_rates(b, model, timing: StageTiming, log, name: str, scene=None) -> dict:
     """The ``rates`` record: GFLOP/s of the RRF stage (grouped, gather), a dense MLP of the same
     shapes and jnp.dot, measured next to each other, and their ratios (also per CPU second, less
-    sensitive to other jobs on the machine)."""
+    sensitive to other jobs on the machine). ``scene``: the G-buffer of a scene with declared movable
+    objects enters in the model's frame with its pose columns (as the renderer builds it)."""
     from bench import rrf as bench
+    from rrf.scene import poses as posing
 
     log(f"[{name}] FLOP rates")
-    inputs = bench.frame_inputs(model, timing.frame.gbuffer, timing.light[None])
+    g = timing.frame.gbuffer
+    if scene is not None and posing.movable(scene):
+        g = posing.model_inputs(scene, g, posing.pose_columns(scene, [n for n, _ in model.attributes]))
+    inputs = bench.frame_inputs(model, g, timing.light[None])
     stage = bench.rrf_stage_rates(model, inputs, int(b.rate_repeats), int(b.gather_repeats))
     dense = bench.dense_mlp_rate(model, inputs["num_hits"], int(b.rate_repeats), len(inputs["lights"]))
     mm = bench.matmul_rate(int(b.matmul_size), int(b.rate_repeats))
@@ -324,6 +351,7 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
     models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
     entry = {"name": entry} if isinstance(entry, str) else entry
+    entry = with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable"))
     from rrf.realtime.renderer import set_direct_spp
 
     scene = entry_scene(entry)
@@ -341,7 +369,7 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     if timing.blend_cost is not None:
         out["blend_cost"] = timing.blend_cost
     out["stages"] = timing.record
-    out["rates"] = evaluation_rates(cfg.bench, model, timing, log, scene.name)
+    out["rates"] = evaluation_rates(cfg.bench, model, timing, log, scene.name, scene)
     out["equal_quality"] = equal_quality(cfg, scene, timing, log)
     return out
 
@@ -352,6 +380,8 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     error-map contact sheet of the worst ``u.worst_shown`` (bench.rrf_report.user_split_sheet)."""
     from bench import rrf as bench
     from bench import rrf_report
+    from bench.user_poses import draw_poses, pose_record
+    from rrf.scene.poses import movable
     from rrf.scene.training_data import coverage, user_views
 
     views = user_views(scene, int(u.configs), int(u.width), int(u.height), int(main_cfg.seed),
@@ -359,11 +389,18 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     log(f"[{name}] user-like split: {len(views)} configurations at {u.width}x{u.height}, path tracing at "
         f"{u.pt_spp} spp, reference at {u.reference_spp} spp" + (f" (kept in {u.cache_dir})" if u.cache_dir else ""))
     t0 = time.perf_counter()
+    poses = draw_poses(scene, len(views), seed) if movable(scene) else None
+    if poses:
+        log(f"[{name}] each configuration also places {', '.join(movable(scene))} inside its declared range")
     frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919),
-                                     cache_dir=u.cache_dir or None)
-    rec, images = bench.user_split_errors(scene, model, views, frames)
+                                     cache_dir=u.cache_dir or None, poses=poses)
+    rec, images = bench.user_split_errors(scene, model, views, frames, poses)
     if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
-        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps])
+        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses)
+    if poses:
+        rec["poses"] = [pose_record(p) for p in poses]
+        rec["movable"] = {oid: {"translation": r.translation.tolist(), "angle": r.angle.tolist()}
+                          for oid, r in movable(scene).items()}
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
     if out_dir is not None and int(u.worst_shown) > 0:

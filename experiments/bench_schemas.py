@@ -87,6 +87,9 @@ class RrfBenchSection:
 
     scenes: List[str] = key(["cornell_box", "cornell_glossy", "textured_room"], "built-in scenes benchmarked")
     xml_scenes: List[str] = key([], "Mitsuba XML scenes benchmarked after scenes, each with FILE.boxes.json beside it")
+    # Without an entry, an XML scene declares the command line's scene.movable (bench.rrf_run.with_movable).
+    xml_movable: Dict[str, Any] = key({}, "per XML scene (its file stem): its movable objects, as scene.movable; "
+                                          "the user-like split draws their poses too")
     # debug: the debug preset's data/model/partition/train sections; default: this run's own sections.
     budgets: List[str] = key(["debug", "default"], "training budgets (default or a key of budget_sections); the last is the main model")
     targets: Dict[str, float] = key({"cornell_box": 0.01, "cornell_glossy": 0.03, "textured_room": 0.03},

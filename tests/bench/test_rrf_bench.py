@@ -228,3 +228,129 @@ def test_direct_noise_falls_with_direct_spp():
     rows = bench.direct_noise(sc, [View(sc.light_position, cam, 0, 0)], [(None, ref)], [1, 16])
     assert [r["direct_spp"] for r in rows] == [1, 16] and sc.direct_spp == 4
     assert rows[1]["relmse_mean"] < 0.3 * rows[0]["relmse_mean"] and rows[1]["direct_ms"]["median"] > 0
+
+
+def _ranges():
+    from rrf.scene.poses import MovableRange
+
+    return {"a": MovableRange("a", np.array([[0.0, -0.5, -0.5], [0.0, 0.5, 1.0]]), np.array([0.0, 0.0]), np.zeros(3)),
+            "b": MovableRange("b", np.array([[-1.0, 0.0, 2.0], [1.0, 0.0, 3.0]]), np.array([-30.0, 45.0]), np.ones(3))}
+
+
+def test_user_like_poses_are_inside_their_ranges_and_follow_the_seed():
+    """bench.user_poses.draw_poses on a synthetic declaration: every pose inside its range (a
+    zero-width axis stays at its value), spread over it, the same for the same seed, other for another,
+    none for a scene without movable objects."""
+    from types import SimpleNamespace
+
+    from bench.user_poses import draw_poses, pose_record
+
+    scene = SimpleNamespace(movable=_ranges())
+    poses = draw_poses(scene, 400, seed=3)
+    assert len(poses) == 400 and all(set(p) == {"a", "b"} for p in poses)
+    for oid, r in scene.movable.items():
+        t = np.array([p[oid][0] for p in poses])
+        a = np.array([p[oid][1] for p in poses])
+        assert (t >= r.translation[0]).all() and (t <= r.translation[1]).all()
+        assert (a >= r.angle[0]).all() and (a <= r.angle[1]).all()
+        width = r.translation[1] - r.translation[0]
+        spread = t.max(0) - t.min(0)
+        assert np.allclose(spread[width == 0], 0.0) and (spread[width > 0] > 0.9 * width[width > 0]).all()
+    again = draw_poses(scene, 400, seed=3)
+    assert all(np.array_equal(p[o][0], q[o][0]) and p[o][1] == q[o][1] for p, q in zip(poses, again) for o in p)
+    other = draw_poses(scene, 400, seed=4)
+    assert not np.array_equal(poses[0]["b"][0], other[0]["b"][0])
+    assert draw_poses(SimpleNamespace(movable={}), 3, seed=3) == [{}, {}, {}]
+    rec = pose_record(poses[0])
+    assert json.loads(json.dumps(rec)) == rec and set(rec["b"]) == {"translation", "angle"}
+
+
+MOVABLE_PANEL = [{"object": "wall_panel", "translation": [[0, -0.5, -0.5], [0, 0.5, 1.0]], "angle": [0, 0]}]
+
+
+def _two_area(movable):
+    from bench.rrf_run import entry_scene, with_movable, xml_entry
+
+    return entry_scene(with_movable(xml_entry(str(DATA_DIR / "scenes" / "lights" / "two_area.xml")), movable, {}))
+
+
+def test_reference_and_rrf_frame_of_a_configuration_see_its_pose(monkeypatch):
+    """Each user-like configuration's reference, path-traced and RRF frames are made with the scene
+    at that configuration's pose: the G-buffer traced inside each (object id and depth) is the same
+    for all three, it is the G-buffer of the object moved there directly, it differs between two
+    poses at pixels the wall panel covers, and the scene is at rest afterwards."""
+    from types import SimpleNamespace
+
+    import rrf.realtime.renderer as renderer
+    import rrf.scene.reference_cache as reference_cache
+    from rrf.scene import poses as posing
+    from rrf.scene.camera import make_camera
+    from rrf.scene.gbuffer import trace_gbuffer
+    from rrf.scene.training_data import View
+
+    scene = _two_area(MOVABLE_PANEL)
+    assert set(posing.movable(scene)) == {"wall_panel"}
+    cam = make_camera((0.0, 1.5, -1.2), (1.98, 1.5, -1.2), (0.0, 1.0, 0.0), 70.0, 16, 16)  # facing the panel
+    poses = [{"wall_panel": (np.array([0.0, 0.5, 1.0]), 0.0)}, {"wall_panel": (np.array([0.0, -0.5, -0.5]), 0.0)}]
+    seen = {"reference": [], "rrf": []}
+
+    def state():
+        g = trace_gbuffer(scene, cam).gbuffer
+        return np.asarray(g.object_id).copy(), np.asarray(g.depth).copy()
+
+    def fake_reference(sc, camera, spp, seed, cache_dir):
+        seen["reference"].append(state())
+        img = np.full((camera.height, camera.width, 3), 0.1, np.float32)
+        return SimpleNamespace(indirect=img, direct=img, full=2 * img, spp=spp, seconds=0.0), False
+
+    def fake_frame(sc, model, camera, lights):
+        seen["rrf"].append(state())
+        img = np.full((camera.height, camera.width, 3), 0.1, np.float32)
+        return SimpleNamespace(indirect=img, direct=img, gbuffer=SimpleNamespace(hit=np.ones(img.shape[:2], bool)),
+                               times_ms={"total": 1.0})
+
+    monkeypatch.setattr(reference_cache, "cached_reference", fake_reference)
+    monkeypatch.setattr(renderer, "render_frame", fake_frame)
+    views = [View(scene.light_position, cam, 0, 0)] * 2
+    frames = bench.user_split_frames(scene, views, 4, 16, (1, 2), poses=poses)
+    rec, _ = bench.user_split_errors(scene, None, views, frames, poses)
+    assert np.allclose(scene.poses, np.eye(4))  # put back
+    panel = scene.object_index("wall_panel")
+    direct = []
+    for p in poses:
+        posing.set_poses(scene, p)
+        direct.append(state())
+        posing.rest(scene)
+    for k in range(2):
+        pt_state, ref_state, rrf_state = seen["reference"][2 * k], seen["reference"][2 * k + 1], seen["rrf"][k]
+        for s in (pt_state, ref_state, rrf_state):
+            assert np.array_equal(s[0], direct[k][0]) and np.allclose(s[1], direct[k][1])
+        assert rec["per_config"][k]["poses"]["wall_panel"]["translation"] == poses[k]["wall_panel"][0].tolist()
+    covered = (direct[0][0] == panel) | (direct[1][0] == panel)
+    assert covered.any() and (direct[0][0][covered] != direct[1][0][covered]).any()
+
+
+def test_a_scene_without_movable_objects_keeps_its_configurations():
+    """Without movable objects the user-like split is what it was: no poses, no scene.movable beyond
+    the default, and its lights and cameras bit-identical to those of the same scene with a declared
+    movable object (the poses come from a stream of their own)."""
+    from omegaconf import OmegaConf
+
+    from bench.rrf_run import budget_config, with_movable, xml_entry
+    from bench.user_poses import draw_poses
+    from experiments.bench_schemas import BenchRrfConfig
+    from rrf.scene.training_data import user_views
+
+    static, moving = _two_area(None), _two_area(MOVABLE_PANEL)
+    assert not static.movable and draw_poses(static, 4, 5) == [{}] * 4
+    a = user_views(static, 4, 16, 16, 0, (50, 70))
+    b = user_views(moving, 4, 16, 16, 0, (50, 70))
+    for u, v in zip(a, b):
+        assert np.array_equal(u.light, v.light) and np.array_equal(u.camera.origin, v.camera.origin)
+        assert np.array_equal(u.camera.target, v.camera.target) and u.camera.fov == v.camera.fov
+    cfg = OmegaConf.structured(BenchRrfConfig)
+    e = xml_entry(str(DATA_DIR / "scenes" / "lights" / "two_area.xml"))
+    assert budget_config(cfg, "xml", "default", with_movable(e, None, {})).scene == budget_config(cfg, "xml", "default", e).scene
+    over = with_movable(e, None, {"two_area": MOVABLE_PANEL, "other": []})
+    assert over["movable"] == MOVABLE_PANEL and with_movable(e, MOVABLE_PANEL, {"two_area": []})["movable"] == []
+    assert budget_config(cfg, "xml", "default", over).scene.movable[0].object == "wall_panel"

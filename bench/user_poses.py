@@ -1,0 +1,53 @@
+"""Poses of declared movable objects for bench_rrf's user-like split.
+
+Each user-like configuration (light, camera, fov: ``training_data.user_views``) also places every
+declared movable object (``rrf.scene.poses``) at a pose drawn uniformly inside its declared range:
+translation (world units, the offset from the rest pose) and angle (degrees about the vertical axis
+through the rest pivot). The draws come from a stream of their own (the bench seed and
+``POSE_STREAM``), so the configurations' lights and cameras are those of a scene without movable
+objects. The reference, the path tracer and the RRF frame of a configuration are rendered inside
+:func:`posed`, which puts every object back where it was afterwards.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numpy as np
+
+from rrf.scene import poses as posing
+
+#: The user-like poses' seed stream (distinct from training_data's split and user streams).
+POSE_STREAM = 0x506F5345
+
+
+def draw_poses(scene, n: int, seed: int) -> list[dict]:
+    """``n`` configurations' poses {object id: (translation (3,), angle degrees)} of the scene's
+    declared movable objects (``[{}] * n`` for a static scene), uniform in each declared range, from
+    the explicit generator of ``seed`` and ``POSE_STREAM``: the same seed draws the same poses."""
+    ranges = posing.movable(scene)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), POSE_STREAM]))
+    out = []
+    for _ in range(int(n)):
+        out.append({oid: r.sample(rng) for oid, r in ranges.items()})
+    return out
+
+
+def pose_record(pose: dict) -> dict:
+    """A configuration's poses as results.json holds them: {object id: {translation, angle}}."""
+    return {oid: {"translation": np.asarray(t, np.float64).tolist(), "angle": float(a)} for oid, (t, a) in pose.items()}
+
+
+@contextmanager
+def posed(scene, pose: dict | None):
+    """Move the declared objects to ``pose`` (checked against their ranges: one-line ValueError) for
+    the block, then put each moved object back at the transform it had before."""
+    if not pose:
+        yield
+        return
+    before = {oid: np.array(scene.poses[scene._handles[scene.handle_of(oid)][0]]) for oid in pose}
+    try:
+        posing.set_poses(scene, pose)
+        yield
+    finally:
+        for oid, M in before.items():
+            scene.set_pose(oid, M)
