@@ -132,10 +132,12 @@ def entry_scene(entry: dict):
     (``with_movable``; an area light on a movable shape moves with it), a built-in one as it is."""
     from rrf.scene.lights import with_movable_shapes
     from rrf.scene.load import load_scene
+    from rrf.scene.point_lights import refuse_several
     from rrf.scene.poses import declare
 
     if entry["name"] == "xml":
         scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+        refuse_several(scene, "bench_rrf")
         if entry.get("movable"):
             declare(scene, entry["movable"])
             scene.lights = with_movable_shapes(scene.lights, scene.movable)

@@ -36,22 +36,14 @@ def main_motion(scene, config: Mapping):
                           float(a["light_sweep"]), float(a["object_sweep"]), float(a.get("object_span", 0.8)))
 
 
-def check_lights(scene) -> None:
-    """ValueError (one line) for a scene the main job would light wrongly: with several point lights
-    under one light box (rrf.scene.point_lights) its sequence would render only the light that
-    carries the training data, so it is refused (``render_rrf`` renders such scenes)."""
-    if getattr(scene, "point_lights", ()):
-        names = [lt.name for lt in scene.point_lights]
-        raise ValueError(f"scene {scene.name} has {len(names)} point lights under its light box ({', '.join(names)}): "
-                         "the main job moves one light and is not built for several; render_rrf renders them")
-
-
 def check_motion_range(scene, config: Mapping):
-    """ValueError (one line) when the scene's lights are not the main job's (:func:`check_lights`)
-    or its motion of any object leaves its declared movable range (rrf.scene.poses); returns the motion."""
+    """SceneError (one line) when the scene's lights are not the main job's (several point lights,
+    rrf.scene.point_lights.refuse_several); ValueError (one line) when its motion of any object
+    leaves its declared movable range (rrf.scene.poses); returns the motion."""
+    from rrf.scene.point_lights import refuse_several
     from rrf.scene.poses import check_motion
 
-    check_lights(scene)
+    refuse_several(scene, "the main job")
     motion = main_motion(scene, config)
     check_motion(scene, motion.object_id, motion.object_translation, motion.object_angle_deg)
     for oid, trs, angs, _pivot in motion.others:

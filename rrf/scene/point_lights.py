@@ -121,3 +121,14 @@ def light_set(specs: tuple, positions=None, source: str = "scene") -> tuple[np.n
             raise ValueError(f"light positions must be finite, got {P.tolist()}")
         L[movable] = P
     return L, C
+
+
+def refuse_several(scene, command: str) -> None:
+    """SceneError (one line) when ``command`` would light ``scene`` wrongly: it moves one light, and a
+    scene with several point lights under its light box would render only the light that carries the
+    training data (``render_rrf`` renders all of them)."""
+    specs = getattr(scene, "point_lights", ())
+    if specs:
+        names = ", ".join(lt.name for lt in specs)
+        raise SceneError(f"scene {scene.name} has {len(specs)} point lights under its light box ({names}): "
+                         f"{command} moves one light and is not built for several; render_rrf renders them")

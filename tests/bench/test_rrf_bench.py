@@ -354,3 +354,17 @@ def test_a_scene_without_movable_objects_keeps_its_configurations():
     over = with_movable(e, None, {"two_area": MOVABLE_PANEL, "other": []})
     assert over["movable"] == MOVABLE_PANEL and with_movable(e, MOVABLE_PANEL, {"two_area": []})["movable"] == []
     assert budget_config(cfg, "xml", "default", over).scene.movable[0].object == "wall_panel"
+
+
+def test_bench_refuses_several_point_lights():
+    """bench_rrf moves one light: a scene with several point lights under its light box is refused at
+    load in one line (its frames would show the training carrier light alone)."""
+    from bench.rrf_run import entry_scene
+    from rrf.scene.validation import SceneError
+    from tests.paths import DATA_DIR
+
+    path = DATA_DIR / "scenes" / "lights" / "cornell_mm_two_point.xml"
+    boxes = json.loads(path.with_suffix(".boxes.json").read_text())
+    entry = {"name": "xml", "path": str(path), **{k: boxes[k] for k in ("light_box", "camera_box", "target_box")}}
+    with pytest.raises(SceneError, match=r"2 point lights under its light box .*bench_rrf moves one light"):
+        entry_scene(entry)
