@@ -5,33 +5,22 @@ and ``light=`` is refused in one line (exit 2, no output)."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[3]
+from tests.paths import REPO
+from tests.rrf.realtime.tiny_runs import TINY, run_command
+
 CORNELL_MM = REPO / "tests" / "data" / "scenes" / "lights" / "cornell_mm.xml"
-TINY = ["preset=debug", "data.width=16", "data.height=16", "data.spp=8", "data.train_lights=3",
-        "data.train_cameras=1", "data.val_lights=1", "data.val_cameras=1", "data.test_lights=1",
-        "data.test_cameras=1", "model.hidden=[4]", "train.iterations=5", "partition.max_leaves=2",
-        "partition.max_depth=1"]
-
-
-def _run(module: str, *args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", f"experiments.{module}", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("fixed_lights")
-    proc = _run("train_rrf", "scene=xml", f"scene.path={CORNELL_MM}", *TINY, f"data.cache_dir={d / 'cache'}",
-                f"hydra.run.dir={d / 'run'}", cwd=d)
+    proc = run_command("train_rrf", "scene=xml", f"scene.path={CORNELL_MM}", *TINY, f"data.cache_dir={d / 'cache'}",
+                       f"hydra.run.dir={d / 'run'}", cwd=d)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return d / "run"
 
@@ -44,18 +33,18 @@ def test_trains_without_a_light_box_and_without_light_input(run_dir):
 
 def test_render_rrf_renders_the_scenes_own_lights(run_dir, tmp_path):
     out = tmp_path / "f.exr"
-    proc = _run("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "render.repeats=1",
-                "render.direct_spp=2", f"out={out}", cwd=tmp_path)
+    proc = run_command("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "render.repeats=1",
+                       "render.direct_spp=2", f"out={out}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     rec = json.loads(Path(str(out) + ".json").read_text())
     assert rec["num_lights"] == 1 and "light" not in rec["attributes"]
     bad = tmp_path / "g.exr"
-    proc = _run("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "light=[278,400,279]",
-                f"out={bad}", cwd=tmp_path)
+    proc = run_command("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "light=[278,400,279]",
+                       f"out={bad}", cwd=tmp_path)
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and "fixed lights" in lines[0]
     assert not bad.exists() and not Path(str(bad) + ".json").exists()
-    proc = _run("render_rrf", f"run_dir={run_dir}", "render.direct_spp=0", f"out={bad}", cwd=tmp_path)
+    proc = run_command("render_rrf", f"run_dir={run_dir}", "render.direct_spp=0", f"out={bad}", cwd=tmp_path)
     assert proc.returncode == 2 and "render.direct_spp must be an integer >= 1" in proc.stderr
 
 

@@ -6,33 +6,22 @@ movable one with ``light=``, and refuses a wrong count in one line (exit 2, no o
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[3]
+from tests.paths import REPO
+from tests.rrf.realtime.tiny_runs import TINY, run_command
+
 TWO_POINT = REPO / "tests" / "data" / "scenes" / "lights" / "cornell_mm_two_point.xml"
-TINY = ["preset=debug", "data.width=16", "data.height=16", "data.spp=8", "data.train_lights=3",
-        "data.train_cameras=1", "data.val_lights=1", "data.val_cameras=1", "data.test_lights=1",
-        "data.test_cameras=1", "model.hidden=[4]", "train.iterations=5", "partition.max_leaves=2",
-        "partition.max_depth=1"]
-
-
-def _run(module: str, *args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", f"experiments.{module}", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("two_point")
-    proc = _run("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", "scene.movable_lights=[cool]", *TINY,
-                f"data.cache_dir={d / 'cache'}", f"hydra.run.dir={d / 'run'}", cwd=d)
+    proc = run_command("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", "scene.movable_lights=[cool]", *TINY,
+                       f"data.cache_dir={d / 'cache'}", f"hydra.run.dir={d / 'run'}", cwd=d)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return d / "run"
 
@@ -71,13 +60,13 @@ def test_frame_is_the_sum_over_lights(run_dir, mi):
 def test_render_rrf_renders_both_lights_and_refuses_a_wrong_count(run_dir, tmp_path):
     out = tmp_path / "f.exr"
     cam = ["camera.width=12", "camera.height=12", "render.repeats=1"]
-    proc = _run("render_rrf", f"run_dir={run_dir}", *cam, "light=[300,420,300]", f"out={out}", cwd=tmp_path)
+    proc = run_command("render_rrf", f"run_dir={run_dir}", *cam, "light=[300,420,300]", f"out={out}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads(Path(str(out) + ".json").read_text())["num_lights"] == 2
     for arg, words in (("lights=[[300,420,300],[250,420,300]]", "1 movable point light(s) ['cool']"),
                        ("light_colors=[[1,1,1]]", "colours are the file's")):
         bad = tmp_path / "g.exr"
-        proc = _run("render_rrf", f"run_dir={run_dir}", *cam, arg, f"out={bad}", cwd=tmp_path)
+        proc = run_command("render_rrf", f"run_dir={run_dir}", *cam, arg, f"out={bad}", cwd=tmp_path)
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
         assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
         assert not bad.exists() and not Path(str(bad) + ".json").exists()
@@ -107,8 +96,8 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
     errors = {}
     for name in ("cornell_mm_two_point", "cornell_mm_point"):
         xml = TWO_POINT.parent / f"{name}.xml"
-        proc = _run("train_rrf", "scene=xml", f"scene.path={xml}", *MEASURE, f"data.cache_dir={tmp_path / 'cache'}",
-                    f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)
+        proc = run_command("train_rrf", "scene=xml", f"scene.path={xml}", *MEASURE, f"data.cache_dir={tmp_path / 'cache'}",
+                           f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)
         assert proc.returncode == 0, proc.stderr[-3000:]
         scene, model, _ = load_run(str(tmp_path / name))
         if scene.point_lights:
@@ -140,8 +129,8 @@ def test_main_job_refuses_several_point_lights(tmp_path):
     """The main job moves one light: on a scene with several point lights it would render the training
     carrier alone, so it stops before any training with one line and writes nothing."""
     out = tmp_path / "anim"
-    proc = _run("animate", "scene=xml", f"scene.path={TWO_POINT}", *TINY, f"animate.out_dir={out}",
-                f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    proc = run_command("animate", "scene=xml", f"scene.path={TWO_POINT}", *TINY, f"animate.out_dir={out}",
+                       f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
     assert "2 point lights" in lines[0] and "render_rrf" in lines[0], lines
