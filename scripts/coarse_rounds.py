@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import sys
-import time
 
 LEVELS, FINISH = (1, 2, 3), (1, 2)
 
@@ -52,16 +51,16 @@ def _kernel_task(arrs, n: int, params):
     import jax
     import numpy as np
 
+    from frames.timing import time_calls
     from reproject import kernel
 
     alphas = [k / n for k in range(1, n)]
     sf, sb = kernel.latest_scales(alphas)
     al = np.asarray(alphas, np.float32)
 
-    def run(_round):
-        c0, t0 = time.process_time(), time.perf_counter()
-        jax.device_get(kernel.interval_fn(*arrs, al, sf, sb, params))
-        return 1e3 * (time.perf_counter() - t0) / (n - 1), 1e3 * (time.process_time() - c0) / (n - 1)
+    def run(_round):  # one timed call per round (the rounds' warm-up is report.timing.interleaved's)
+        s, _ = time_calls(lambda: jax.device_get(kernel.interval_fn(*arrs, al, sf, sb, params)), repeats=1, warmup=0)
+        return 1e3 * s["median"] / (n - 1), 1e3 * s["cpu"]["median"] / (n - 1)
 
     return run
 
