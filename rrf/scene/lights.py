@@ -171,16 +171,18 @@ _PATTERNS: dict = {}  # (pixel count, spp, salt) -> the patterns of pixels 0..n-
 
 
 def _patterns(mi, pixel_ids: np.ndarray, spp: int, salt: int):
-    """(emitter sample, BSDF sample, lobe sample) Dr.Jit arrays of :func:`stratified_samples`; a
+    """(emitter sample, BSDF sample, lobe sample) Dr.Jit arrays of :func:`stratified_samples`, each a
+    function of the pixel alone (a subset of pixels gets the whole frame's patterns); a
     whole frame's (pixels 0..n-1) are kept, so a still or moving view does not rebuild them."""
     ids = np.asarray(pixel_ids, np.int64)
     whole = len(ids) > 0 and ids[0] == 0 and ids[-1] == len(ids) - 1 and bool(np.all(np.diff(ids) == 1))
     key = (len(ids), spp, salt)
     if whole and key in _PATTERNS:
         return _PATTERNS[key]
-    ue, ub = stratified_samples(ids, spp, 2 * salt), stratified_samples(ids, spp, 2 * salt + 1)
+    ue, ub = stratified_samples(ids, spp, 3 * salt), stratified_samples(ids, spp, 3 * salt + 1)
+    lobe = stratified_samples(ids, spp, 3 * salt + 2)[:, 0]  # the BSDF lobe's pick: the pixel's own too
     out = (mi.Point2f(mi.Float(ue[:, 0]), mi.Float(ue[:, 1])), mi.Point2f(mi.Float(ub[:, 0]), mi.Float(ub[:, 1])),
-           mi.Float(np.ascontiguousarray(ue[::-1, 0])))  # the lobe: another pixel's emitter coordinate
+           mi.Float(np.ascontiguousarray(lobe)))
     if whole:
         if len(_PATTERNS) > 8:
             _PATTERNS.clear()

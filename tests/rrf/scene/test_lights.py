@@ -80,6 +80,40 @@ def test_still_view_renders_identically_and_pattern_is_stratified(mi, light_dir)
     assert not np.array_equal(u[0], u[1])
 
 
+def _glossy_window(light_dir, tmp_path):
+    """window_env with its floor and plaster a two-lobe rough plastic (the BSDF sample picks a lobe)."""
+    import shutil
+
+    for f in ("window_env.boxes.json", "sky.exr"):
+        shutil.copy(light_dir / f, tmp_path / f)
+    xml = (light_dir / "window_env.xml").read_text()
+    for old, value in (('<bsdf type="diffuse" id="plaster">', "0.7, 0.68, 0.65"), ('<bsdf type="diffuse">', "0.45, 0.35, 0.25")):
+        tag = old.replace("diffuse", "roughplastic", 1)
+        xml = xml.replace(f'{old}<rgb name="reflectance" value="{value}"/>',
+                          f'{tag}<float name="alpha" value="0.2"/><rgb name="diffuse_reflectance" value="{value}"/>', 1)
+    assert xml.count("roughplastic") == 2
+    path = tmp_path / "window_env.xml"
+    path.write_text(xml)
+    return path
+
+
+@pytest.mark.parametrize("name", ["glossy_window", "two_area"])
+def test_a_subset_of_pixels_gets_the_whole_frames_direct_light(mi, light_dir, tmp_path, name):
+    """A pixel's samples (emitter, BSDF, lobe pick) depend on the pixel alone, so a B-frame's re-render
+    of some pixels gives them the whole frame's values: an area light on diffuse walls, and an
+    environment through a window onto two-lobe rough plastic (emitter and BSDF samples by MIS)."""
+    from rrf.scene.gbuffer import direct_light, trace_gbuffer
+
+    path = _glossy_window(light_dir, tmp_path) if name == "glossy_window" else light_dir / f"{name}.xml"
+    sc = _load(mi, path)
+    cam = _view(sc, 16, 16)
+    whole = direct_light(sc, trace_gbuffer(sc, cam)).reshape(-1, 3)
+    pixels = np.arange(5, 256, 9)
+    sub = direct_light(sc, trace_gbuffer(sc, cam, pixels=pixels)).reshape(-1, 3)
+    assert np.abs(whole[pixels]).max() > 0
+    np.testing.assert_allclose(sub[pixels], whole[pixels], rtol=1e-5, atol=1e-6)
+
+
 @pytest.mark.parametrize("name, spp, tol", [("cornell_mm", 16, 0.004), ("two_area", 16, 0.004), ("window_env", 64, 0.02)])
 def test_sampled_direct_converges_to_mitsubas(mi, light_dir, name, spp, tol):
     """Against Mitsuba's direct-only render (path tracer max_depth=2, 1024 spp): the per-pixel
