@@ -22,7 +22,7 @@ depends on a model only through its size and how the pixels fall into its leaves
 training. B-frames use the procedural two-layer scene of ``reproject.synthetic`` (exact flows; the
 search runs a fixed number of iterations, so its cost does not depend on the content).
 
-RRF frames are timed in motion (``_frame_tasks``): each round renders a new state of a moving camera,
+RRF frames are timed in motion (``frame_tasks``): each round renders a new state of a moving camera,
 light and object, so the numbers include whatever a frame of new content costs (with the renderer's
 static shapes: no recompiles). Every point: one warm-up (compiles), then ``render.repeats`` rounds
 (``scaling.bframe_repeats`` for B-frames) in which every point of the sweep runs once, in an order
@@ -80,7 +80,7 @@ def synthetic_model(lo, hi, num_leaves: int, hidden, attributes, seed: int = 0):
     return ensemble.RRFModel(tree, params, c, s, om, os_, att, tuple(int(h) for h in hidden), normalize.DEFAULT_CLIP)
 
 
-def _frame_tasks(scene, points, repeats: int) -> dict:
+def frame_tasks(scene, points, repeats: int) -> dict:
     """{key: run(r) -> stage ms dict} rendering one frame per call (rrf.realtime.renderer.render_frame) in
     motion: round r (-1 = the warm-up) shows time u = (r + 1) / repeats of ``motion.default_motion``
     (sweeps ``renderer.MOTION_SWEEPS``) at the point's frame size: the camera slides, the movable
@@ -109,7 +109,7 @@ def _frame_tasks(scene, points, repeats: int) -> dict:
     return {k: task(*v) for k, v in points.items()}
 
 
-def _frame_rows(results: dict, extras: dict, series) -> list[dict]:
+def frame_rows(results: dict, extras: dict, series) -> list[dict]:
     """Rows {series, ms: {median, min, max}, **extra} from interleaved stage times."""
     return [dict(extras[k], series=s, ms=summarize([t[s] for t in times])) for k, times in results.items() for s in series]
 
@@ -117,7 +117,7 @@ def _frame_rows(results: dict, extras: dict, series) -> list[dict]:
 def _frame_sweep(scene, points: dict, extras: dict, series, repeats: int, log, log_series: str, label) -> list[dict]:
     """Interleaved rounds of one frame per point (``points``: key -> (model, camera, lights)); rows of
     the ``series`` stages with ``extras[key]``; logs ``label(row)`` for each ``log_series`` row."""
-    rows = _frame_rows(interleaved(_frame_tasks(scene, points, repeats), repeats), extras, series)
+    rows = frame_rows(interleaved(frame_tasks(scene, points, repeats), repeats), extras, series)
     for r in rows:
         if r["series"] == log_series:
             log(label(r))
@@ -185,7 +185,7 @@ def sweep_bframes(scene, sc, reproject_cfg, repeats, log) -> list[dict]:
         return run
 
     rounds = max(int(sc.bframe_repeats), repeats)
-    iframe = _frame_tasks(scene, {"iframe": (model, cam, light)}, rounds)["iframe"]  # I-frames in motion
+    iframe = frame_tasks(scene, {"iframe": (model, cam, light)}, rounds)["iframe"]  # I-frames in motion
     tasks = {"iframe": lambda r: iframe(r)["total"]}
     tasks.update({int(n): bframes(int(n)) for n in sc.ns})
     res = interleaved(tasks, rounds)
@@ -262,10 +262,10 @@ def run_scaling(cfg, run_dir: str) -> dict:
         elif cost == "lights":
             rows = sweep_lights(scene, sc, repeats, int(cfg.seed), log)
         elif cost == "triangles":
-            rows = sweep_triangles(out / "triangle_scenes", sc, repeats, log, synthetic_model, _frame_tasks, _frame_rows)
+            rows = sweep_triangles(out / "triangle_scenes", sc, repeats, log, synthetic_model, frame_tasks, frame_rows)
         elif cost == "leaves":
             rows, extra = sweep_leaves(scene, sc, repeats, int(cfg.seed), log,
-                                       FrameTools(synthetic_model, _frame_tasks, _frame_rows))
+                                       FrameTools(synthetic_model, frame_tasks, frame_rows))
         else:
             rows = sweep_bframes(scene, sc, cfg.reproject, repeats, log)
         res["costs"][cost] = {"x_name": X_NAMES[cost], "rows": rows, "fits": fits(rows), "seconds": time.perf_counter() - t0,

@@ -112,7 +112,7 @@ def run_stages(cfg, run_dir: str) -> dict:
     from omegaconf import OmegaConf
 
     from bench.rrf import default_camera
-    from bench.scaling import _frame_tasks
+    from bench.scaling import frame_tasks
     from rrf.realtime.from_config import init_backend
 
     b = cfg.bench
@@ -134,7 +134,7 @@ def run_stages(cfg, run_dir: str) -> dict:
     for name in b.scenes:
         scene, model, models[name] = _scene_and_model(cfg, name, log)
         light = np.asarray(scene.defaults.light, np.float64)[None]
-        tasks.update(_frame_tasks(scene, {name: (model, default_camera(scene, W, H), light)}, repeats))
+        tasks.update(frame_tasks(scene, {name: (model, default_camera(scene, W, H), light)}, repeats))
     log(f"timing {len(tasks)} scenes at {W}x{H}: a warm-up, then {repeats} interleaved rounds")
     rows = stage_rows(interleaved(tasks, repeats), models, str(b.reference_scene))
     for r in rows:

@@ -178,7 +178,7 @@ def test_frames_are_timed_in_motion(monkeypatch, mi):
     model = S.synthetic_model(*scene.bbox, 4, [4], ["position", "light", "normal", "diffuse"])
     cam = S.default_camera(scene, 12, 12)
     light0 = np.array(scene.light_position)
-    task = S._frame_tasks(scene, {"a": (model, cam, light0[None])}, 3)["a"]
+    task = S.frame_tasks(scene, {"a": (model, cam, light0[None])}, 3)["a"]
     for r in (-1, 0, 1, 2):
         assert set(task(r)) >= {"gbuffer", "rrf", "total"}
     assert len({o for o, _, _ in seen}) == 4 and len({l for _, l, _ in seen}) == 4
