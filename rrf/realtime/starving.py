@@ -1,4 +1,4 @@
-"""Training views added where leaves starve, then one more fit from the model (issue 35, item 3).
+"""Training views added where leaves starve, then one more fit from the model.
 
 A starving leaf is above the error target but cannot split: a child would hold fewer than
 ``partition.min_samples`` training samples (``fit_report.starving``). With

@@ -1,5 +1,5 @@
-"""A run whose estimated data or model exceeds the caps is refused before any work (issue 35, item
-6): the estimates against an independent count, each refusal's one line naming its estimate and cap,
+"""A run whose estimated data or model exceeds the caps is refused before any work: the
+estimates against an independent count, each refusal's one line naming its estimate and cap,
 and through the train_rrf command line: exit 2, one ``error:`` line, nothing written (no dataset
 shard, no run directory)."""
 from __future__ import annotations
