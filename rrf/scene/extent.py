@@ -3,8 +3,8 @@
 A built-in room is modelled in ``[-1, 1]^3`` and its defaults (boxes, sweeps, movable ranges) were
 set in those units, so its unit is exactly 1 (its motions stay bit-identical). A user's scene (XML)
 may be modelled in any unit: its length unit is half the largest side of its bounding box, to 6 significant digits (all
-shapes, at the first call: right after loading, all at rest; kept on the scene so that moving an object
-later does not change it), so the same room in metres, centimetres or millimetres gets units in the ratio
+shapes, measured by ``rrf.scene.load.load_scene`` with every object at rest and kept on the scene, so
+that moving an object later does not change it), so the same room in metres, centimetres or millimetres gets units in the ratio
 1 : 100 : 1000 and a default motion covers the same share of it. Declared lengths (boxes, movable
 ranges) are in world units and need no unit.
 """

@@ -22,6 +22,7 @@ import numpy as np
 from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
+from rrf.scene.extent import length_unit
 from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
 from rrf.scene.point_lights import several_points, switch_to_carrier
 from rrf.scene.row_products import matmul
@@ -567,5 +568,6 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         point_lights=points,
     )
     ls._light_key = light_key
+    length_unit(ls)  # measured here, with every object at rest (rrf.scene.extent); later poses keep it
     clock.mark("parameters")
     return ls
