@@ -21,6 +21,13 @@ class Variant(enum.StrEnum):
     scalar_rgb = "scalar_rgb"
 
 
+class SplitRule(enum.StrEnum):
+    """Where a kd-tree leaf splits (rrf.model.partition.SPLIT_RULES)."""
+
+    box = "box"
+    samples = "samples"
+
+
 class Optimizer(enum.StrEnum):
     """Leaf network fitting: Adam (full batch) or Levenberg-Marquardt (the paper's)."""
 
@@ -140,6 +147,8 @@ class PartitionConfig:
     max_leaves: Optional[int] = key(64, "most leaves; null: what half the available memory holds")
     time_budget_s: Optional[float] = key(3600.0, "no partition round starts that the measured time per leaf projects past this many fit seconds; null: no limit")
     overlap: float = key(0.1, "a leaf's training box grows by this fraction of its extent per side")
+    # rrf.model.partition.SPLIT_RULES; docs/results/training.md measures both.
+    split_rule: SplitRule = key(SplitRule.box, "where a leaf splits: box (its box's middle) or samples (the middle of its samples' bounding box)")
     # rrf.realtime.starving: views aimed at each starving leaf, bounded by the data cap and the time budget.
     starving_views: int = key(0, "training views added per starving leaf (too few samples to split), then the fit resumed; 0: off")
 

@@ -1,7 +1,7 @@
 """kd-tree over surface position (world units) for the per-leaf RRFs.
 
 Arrays-based: node m has a box ``lo[m], hi[m]`` (3,), a split ``axis[m]`` (-1 for a leaf) and
-``split[m]`` (the midpoint of the node box's longest axis, float32), children ``left[m]``,
+``split[m]`` (float32; where a leaf splits is chosen by :data:`SPLIT_RULES`), children ``left[m]``,
 ``right[m]``, and ``leaf[m]`` (leaf id, -1 for internal nodes). ``leaf_node[l]`` is the node of leaf l.
 
 Tie rule: a point whose coordinate is < split goes left, otherwise right, so a leaf covers
@@ -76,6 +76,13 @@ def root_tree(lo, hi) -> KDTree:
     return KDTree(lo, hi, i(-1), np.zeros(1, np.float32), i(-1), i(-1), i(0), i(0), i(0), 0)
 
 
+#: Where a leaf splits. ``box``: the middle of its box's longest side. ``samples``: the middle of the
+#: longest side of the bounding box of the training samples inside it, so that both children hold
+#: surfaces however far the box reaches past them (a box-middle plane can leave every sample of a
+#: leaf on one side, and the empty child then blocks the split).
+SPLIT_RULES = ("box", "samples")
+
+
 def split_plane(lo: np.ndarray, hi: np.ndarray) -> tuple[int, np.float32]:
     """(axis, value): midpoint of the longest axis of the box (first axis on ties), float32."""
     lo = np.asarray(lo, np.float32)
@@ -84,19 +91,39 @@ def split_plane(lo: np.ndarray, hi: np.ndarray) -> tuple[int, np.float32]:
     return ax, np.float32(lo[ax] + (hi[ax] - lo[ax]) * np.float32(0.5))
 
 
-def child_boxes(tree: KDTree, leaf_id: int):
-    """((lo_l, hi_l), (lo_r, hi_r)) the two children of a leaf would get."""
+def sample_split_plane(lo: np.ndarray, hi: np.ndarray, points: np.ndarray) -> tuple[int, np.float32]:
+    """(axis, value): the middle of the longest side (first on ties) of the bounding box of the
+    ``points`` (K, 3) that lie in the box [lo, hi]; the box's :func:`split_plane` where they span no
+    length. The value lies in [lo, hi] on its axis, float32."""
+    lo32, hi32 = np.asarray(lo, np.float32), np.asarray(hi, np.float32)
+    p = np.asarray(points, np.float32).reshape(-1, 3)
+    p = p[in_box(p, lo32, hi32)]
+    if len(p) < 2:
+        return split_plane(lo32, hi32)
+    plo, phi = p.min(0), p.max(0)
+    ext = phi - plo
+    if not np.max(ext) > 0:
+        return split_plane(lo32, hi32)
+    ax = int(np.argmax(ext))
+    return ax, np.float32(plo[ax] + ext[ax] * np.float32(0.5))
+
+
+def child_boxes(tree: KDTree, leaf_id: int, plane: tuple[int, float] | None = None):
+    """((lo_l, hi_l), (lo_r, hi_r)) the two children of a leaf would get when split at ``plane``
+    ((axis, value); None: the box's middle, :func:`split_plane`)."""
     n = int(tree.leaf_node[leaf_id])
     lo, hi = np.asarray(tree.lo[n]), np.asarray(tree.hi[n])
-    ax, s = split_plane(lo, hi)
+    ax, s = split_plane(lo, hi) if plane is None else (int(plane[0]), np.float32(plane[1]))
     hl, lr = hi.copy(), lo.copy()
     hl[ax] = s
     lr[ax] = s
     return (lo.copy(), hl), (lr, hi.copy())
 
 
-def split_leaves(tree: KDTree, leaf_ids) -> tuple[KDTree, np.ndarray]:
-    """Split the given leaves at their midpoints (:func:`split_plane`), all at once (array ops).
+def split_leaves(tree: KDTree, leaf_ids, planes=None) -> tuple[KDTree, np.ndarray]:
+    """Split the given leaves, all at once (array ops): at ``planes`` = (axes (k,), values (k,)), one
+    per leaf, each value inside its leaf's box on its axis, or (None) at their midpoints
+    (:func:`split_plane`).
 
     Returns (new tree, origin) with origin[l_new] = the old leaf whose box contains leaf l_new.
     Leaf l keeps id l (as its left child); right children get ids L, L+1, ... in the given order;
@@ -113,9 +140,15 @@ def split_leaves(tree: KDTree, leaf_ids) -> tuple[KDTree, np.ndarray]:
                                                    "leaf_node")}
     n = f["leaf_node"][ids].astype(np.int64)
     lo, hi = f["lo"][n].astype(np.float32), f["hi"][n].astype(np.float32)
-    ax = np.argmax(hi - lo, axis=1)
     r = np.arange(k)
-    s = (lo[r, ax] + (hi[r, ax] - lo[r, ax]) * np.float32(0.5)).astype(np.float32)
+    if planes is None:
+        ax = np.argmax(hi - lo, axis=1)
+        s = (lo[r, ax] + (hi[r, ax] - lo[r, ax]) * np.float32(0.5)).astype(np.float32)
+    else:
+        ax = np.asarray(planes[0], np.int64).reshape(k)
+        s = np.asarray(planes[1], np.float32).reshape(k)
+        if np.any((ax < 0) | (ax > 2)) or np.any((s < lo[r, ax]) | (s > hi[r, ax])):
+            raise ValueError("split_leaves: a split plane lies outside its leaf's box")
     hl, lr = hi.copy(), lo.copy()
     hl[r, ax] = s
     lr[r, ax] = s

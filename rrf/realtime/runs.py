@@ -45,6 +45,9 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     key = {k: resolved[k] for k in TRAINING_SECTIONS}
     # which point lights a frame moves does not change the model (one unit point light in the light box)
     key["scene"] = {k: v for k, v in key["scene"].items() if k != "movable_lights"}
+    # the box split rule keys as models made before the rule was a choice
+    if key.get("partition", {}).get("split_rule") == "box":
+        key["partition"] = {k: v for k, v in key["partition"].items() if k != "split_rule"}
     key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"{root}/{resolved['scene']['name']}-{h}"

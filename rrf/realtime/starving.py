@@ -76,15 +76,19 @@ def extended(train: Dataset, extra: Dataset) -> Dataset:
                    train.fresh_seconds + extra.fresh_seconds)
 
 
-def starved_children(tree, leaf_ids, positions: np.ndarray):
+def starved_children(tree, leaf_ids, positions: np.ndarray, split_rule: str = "box"):
     """(lo, hi), (L, 3) each: per leaf of ``leaf_ids`` the box of the child its split would give
-    (``partition.child_boxes``) with fewer of the samples ``positions`` in it. A child box without
-    surfaces in it stays empty whatever views are added."""
+    (``partition.child_boxes`` at the fit's ``split_rule``) with fewer of the samples ``positions``
+    in it. A child box without surfaces in it stays empty whatever views are added."""
     from rrf.model import partition
 
     lo, hi = [], []
     for l in leaf_ids:
-        kids = partition.child_boxes(tree, int(l))
+        plane = None
+        if split_rule == "samples":
+            n = int(tree.leaf_node[int(l)])
+            plane = partition.sample_split_plane(np.asarray(tree.lo[n]), np.asarray(tree.hi[n]), positions)
+        kids = partition.child_boxes(tree, int(l), plane)
         counts = samples_in_boxes(positions, (np.stack([k[0] for k in kids]), np.stack([k[1] for k in kids])))
         a, b = kids[int(np.argmin(counts))]
         lo.append(a)

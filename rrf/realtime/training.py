@@ -69,6 +69,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         max_leaves=_optional_int(cfg.partition, "max_leaves", 1),
         time_budget_s=_time_budget(cfg.partition),
         overlap=float(cfg.partition.overlap),
+        split_rule=str(getattr(cfg.partition.split_rule, "value", cfg.partition.split_rule)),
         max_samples_per_leaf=int(cfg.train.max_samples_per_leaf),
         lm_iterations=int(cfg.train.iterations),
         adam_steps=int(cfg.train.iterations),
@@ -276,7 +277,7 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
         return model, report, splits["train"], X["train"]
     lo, hi = model.tree.leaf_boxes()
     boxes = (np.asarray(lo)[ids], np.asarray(hi)[ids])
-    aims = starving.starved_children(model.tree, ids, splits["train"].arrays["position"])
+    aims = starving.starved_children(model.tree, ids, splits["train"].arrays["position"], fit_cfg.split_rule)
     views_now = int(spec.lights["train"] * spec.cameras["train"])
     n = per_leaf * len(ids)
     while n > 0:  # as many added views as the data cap admits
