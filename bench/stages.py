@@ -1,11 +1,12 @@
 """The paper's stage table for the built-in scenes, the library body of ``python -m experiments.bench_stages``.
 
-Per scene of ``bench.scenes`` its trained model (the model cache, trained now when missing) at the
-scene's budget (``bench.budgets``: ``default`` = the run's own training sections, another name merges
-``bench.budget_sections.<name>``, as in bench_rrf), then every scene's frame at ``camera.width x
-camera.height`` in motion (``bench.scaling``'s frame tasks: camera, light and movable object move every
-round, so every timed frame has new hit pixels) in interleaved rounds over all scenes, so one run's
-load falls on every scene alike: ``render.repeats`` rounds after a warm-up, median with min and max
+Per scene of ``bench.scenes``, then of ``bench.xml_scenes`` (Mitsuba XML files with their boxes
+sidecars, rows named by their file stems, ``scene.movable`` declared on them), its trained model (the
+model cache, trained now when missing) at the scene's budget (``bench.budgets``: ``default`` = the
+run's own training sections, another name merges ``bench.budget_sections.<name>``, as in bench_rrf),
+then every scene's frame at ``camera.width x camera.height`` in motion (``bench.scaling``'s frame
+tasks: camera, light and movable object move every round, so every timed frame has new hit pixels)
+in interleaved rounds over all scenes, so one run's load falls on every scene alike: ``render.repeats`` rounds after a warm-up, median with min and max
 per stage (G-buffer, direct, traversal, rrf, total ms), fps = 1000 / total, model MB (10^6 bytes),
 leaves, and each scene's frame time over the reference scene's. The paper's rows (an NVIDIA GPU of
 2013) are printed beside them. Writes ``results.json`` and ``stages.md`` into the run directory.
@@ -36,8 +37,17 @@ def scene_budget(b, name: str) -> str:
     return str((b.get("budgets") or {}).get(name, "default"))
 
 
-def check_section(b) -> None:
-    """One-line errors for a ``bench`` section that cannot run, before any model is trained."""
+def xml_entries(b, scene_movable) -> list[dict]:
+    """The ``bench.xml_scenes`` entries (bench.rrf_run.xml_entry: path and sidecar boxes), each with
+    the command line's ``scene.movable`` declared and its file stem as its row's name."""
+    from bench.rrf_run import with_movable, xml_entry
+
+    return [{**with_movable(xml_entry(p), scene_movable, None), "row": Path(p).stem} for p in (b.get("xml_scenes") or [])]
+
+
+def check_section(b, xml_rows=()) -> None:
+    """One-line errors for a ``bench`` section that cannot run, before any model is trained
+    (``xml_rows``: the row names of its XML scenes, their file stems)."""
     from rrf.scene.library import BUILTIN_SCENES, COMPLEX_SCENES
 
     known = BUILTIN_SCENES + COMPLEX_SCENES
@@ -47,8 +57,11 @@ def check_section(b) -> None:
         raise ValueError(f"bench.scenes: unknown or no scene(s) {bad}; choose from {', '.join(known)}")
     if b.reference_scene not in scenes:
         raise ValueError(f"bench.reference_scene {b.reference_scene!r} must be one of bench.scenes {scenes}")
+    clash = [r for r in xml_rows if r in scenes or list(xml_rows).count(r) > 1]
+    if clash:
+        raise ValueError(f"bench.xml_scenes: file stems {sorted(set(clash))} repeat a scene's name; rename the files")
     sections = b.get("budget_sections") or {}
-    for name in scenes:
+    for name in [*scenes, *xml_rows]:
         budget = scene_budget(b, name)
         if budget != "default" and budget not in sections:
             raise ValueError(f"bench.budgets.{name}: unknown budget {budget!r}; choose from default, {', '.join(sections)}")
@@ -90,16 +103,20 @@ def training_record(metrics: dict, loaded: bool) -> dict:
     return {**{k: metrics.get(k) for k in keys}, "loaded_from_cache": bool(loaded)}
 
 
-def _scene_and_model(cfg, name: str, log) -> tuple:
-    """(scene, model, record) of one scene at its budget (bench.rrf_run.budget_config and obtain)."""
-    from bench.rrf_run import budget_config, obtain
-    from rrf.scene.load import load_scene
+def _scene_and_model(cfg, entry: dict, log) -> tuple:
+    """(scene, model, record) of one scene entry (``{"name": built-in}`` or an ``xml_entries`` one)
+    at its budget (bench.rrf_run.budget_config and obtain)."""
+    from bench.rrf_run import budget_config, entry_scene, obtain
 
-    scene = load_scene(name)
-    budget = scene_budget(cfg.bench, name)
+    scene = entry_scene(entry)
+    row = entry.get("row", entry["name"])
+    budget = scene_budget(cfg.bench, row)
     t0 = time.perf_counter()
-    model, metrics, run_dir, loaded = obtain(budget_config(cfg, name, budget), scene)
-    log(f"[{name}] model ({budget}): {model.num_leaves} leaves, {model.model_bytes / 1e6:.3f} MB, "
+    cfg_b = budget_config(cfg, entry["name"], budget, entry)
+    if entry["name"] != "xml":
+        cfg_b.scene.movable = []  # the command line's scene.movable is the XML scenes' declaration
+    model, metrics, run_dir, loaded = obtain(cfg_b, scene)
+    log(f"[{row}] model ({budget}): {model.num_leaves} leaves, {model.model_bytes / 1e6:.3f} MB, "
         f"{'from the cache' if loaded else 'trained'} in {time.perf_counter() - t0:.1f} s ({run_dir})")
     rec = {"budget": budget, "run_dir": run_dir, "num_partitions": int(model.num_leaves),
            "model_bytes": int(model.model_bytes), "training": training_record(metrics, loaded)}
@@ -116,7 +133,8 @@ def run_stages(cfg, run_dir: str) -> dict:
     from rrf.realtime.from_config import init_backend
 
     b = cfg.bench
-    check_section(b)
+    xml = xml_entries(b, cfg.scene.get("movable"))
+    check_section(b, [e["row"] for e in xml])
     backend = init_backend(cfg).variant
     repeats = int(cfg.render.repeats)
     if repeats < 1:
@@ -131,8 +149,9 @@ def run_stages(cfg, run_dir: str) -> dict:
            "versions": package_versions()}
     W, H = int(cfg.camera.width), int(cfg.camera.height)
     tasks, models = {}, {}
-    for name in b.scenes:
-        scene, model, models[name] = _scene_and_model(cfg, name, log)
+    for entry in [{"name": s} for s in b.scenes] + xml:
+        name = entry.get("row", entry["name"])
+        scene, model, models[name] = _scene_and_model(cfg, entry, log)
         light = np.asarray(scene.defaults.light, np.float64)[None]
         tasks.update(frame_tasks(scene, {name: (model, default_camera(scene, W, H), light)}, repeats))
     log(f"timing {len(tasks)} scenes at {W}x{H}: a warm-up, then {repeats} interleaved rounds")

@@ -223,6 +223,8 @@ class StagesBenchSection:
 
     scenes: List[str] = key(["cornell_box", "cornell_glossy", "textured_room", "plant", "kitchen"],
                             "built-in scenes timed, all in one run (interleaved rounds)")
+    # Rows named by their file stems; scene.movable declares their movable objects (bench.rrf_run.with_movable).
+    xml_scenes: List[str] = key([], "Mitsuba XML scenes timed after scenes, each with FILE.boxes.json beside it")
     budgets: Dict[str, str] = key({}, "per scene: its training budget (default, or a key of budget_sections); absent: default")
     # configs/bench_stages.yaml composes debug (the debug preset's sections) and defines reduced.
     budget_sections: Dict[str, Any] = key({}, "training sections of the named budgets")

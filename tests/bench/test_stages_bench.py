@@ -29,6 +29,15 @@ def test_section_checks():
     assert S.scene_budget(_section(), "plant") == "reduced" and S.scene_budget(_section(), "cornell_box") == "default"
 
 
+def test_xml_rows_are_checked():
+    S.check_section(_section(), ["study"])
+    for rows, words in [(["plant"], "repeat a scene's name"), (["a", "a"], "repeat a scene's name")]:
+        with pytest.raises(ValueError, match=words):
+            S.check_section(_section(), rows)
+    with pytest.raises(ValueError, match="bench.budgets.study: unknown budget 'huge'"):
+        S.check_section(_section(budgets={"study": "huge"}), ["study"])
+
+
 def test_rows_and_table():
     def frames(total):
         return [{"gbuffer": 1.0, "direct": 2.0, "traversal": 3.0, "rrf": 4.0, "total": t} for t in total]
@@ -67,6 +76,29 @@ def test_tiny_run(tmp_path, monkeypatch, mi):
     # the second run finds both models in the cache
     res2 = S.run_stages(cfg, str(tmp_path / "out2"))
     assert all(r["training"]["loaded_from_cache"] for r in res2["rows"])
+
+
+def test_tiny_run_with_an_xml_scene(tmp_path, monkeypatch, mi):
+    """An XML scene's row (named by its file stem) beside the reference scene, its movable object
+    declared by scene.movable; the built-in scene's model stays without it."""
+    from hydra import compose, initialize_config_dir
+
+    from experiments import config as _schema  # noqa: F401
+
+    xml = REPO / "tests" / "data" / "scenes" / "scaled" / "room_s1.xml"
+    monkeypatch.chdir(tmp_path)
+    with initialize_config_dir(config_dir=str(REPO / "configs"), version_base=None):
+        cfg = compose(config_name="bench_stages", overrides=[
+            "preset=debug", "bench.scenes=[cornell_box]", f"bench.xml_scenes=[{xml}]",
+            "scene.movable=[{object:crate,translation:[[-0.25,0,-0.1],[0.15,0,0.3]],angle:[0,40]}]",
+            "camera.width=16", "camera.height=12", "render.repeats=2", f"data.cache_dir={tmp_path / 'data'}"])
+    res = S.run_stages(cfg, str(tmp_path / "out"))
+    by = {r["scene"]: r for r in res["rows"]}
+    assert list(by) == ["cornell_box", "room_s1"] and all(r["leaves"] >= 1 for r in by.values())
+    assert "| room_s1 | default |" in (tmp_path / "out" / "stages.md").read_text()
+    attrs = {d.name.split("-")[0]: json.loads((d / "metrics.json").read_text())["attributes"]
+             for d in (tmp_path / "runs" / "models").iterdir()}
+    assert "pose_crate" in attrs["xml"] and not any(a.startswith("pose") for a in attrs["cornell_box"])
 
 
 def test_a_scene_over_the_caps_is_refused_with_nothing_left(tmp_path):
