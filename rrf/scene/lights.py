@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrf.scene.backend import mitsuba_module
+from rrf.scene.portals import light_pdf, portal_sample
 from rrf.scene.validation import SceneError
 
 #: Mitsuba emitter classes this code models, by kind; delta kinds are exact, the others sampled.
@@ -147,7 +148,7 @@ def stratified_samples(pixel_ids: np.ndarray, spp: int, salt: int) -> np.ndarray
     return np.minimum(u, np.nextafter(1.0, 0.0)).astype(np.float32)
 
 
-def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
+def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple = ()):
     """Direct light (a Dr.Jit Color3f of N rays, unevaluated) at traced hits ``si`` (N rays; misses get only what they see) of
     every emitter of a fixed-lights scene: the emission seen along the ray (an area emitter's
     surface, the environment at a miss) plus each emitter's reflected light. A delta light: BSDF *
@@ -155,7 +156,8 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
     (:func:`stratified_samples`) of both the emitter and the BSDF, combined by the power heuristic
     (multiple importance sampling, as Mitsuba's path tracer does: light sampling alone turns the
     few sky directions a window lets through into fireflies). ``pixel_ids`` (N,) flat pixel indices
-    pick each pixel's pattern. One kernel evaluates all emitters."""
+    pick each pixel's pattern. ``portals`` (rrf.scene.portals.Portal each): an environment emitter's
+    light sample is a point on them instead of the whole sphere. One kernel evaluates all emitters."""
     mi = mitsuba_module()
     spp = max(1, int(spp))
     total = si.emitter(mi_scene).eval(si, True)
@@ -163,7 +165,8 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int):
         if mi.has_flag(e.flags(), mi.EmitterFlags.Delta):
             total += delta_light(mi, mi_scene, e, si)
         else:
-            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k)
+            infinite = mi.has_flag(e.flags(), mi.EmitterFlags.Infinite)
+            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k, portals if infinite else ())
     return total
 
 
@@ -205,7 +208,7 @@ def _power(a, b):
     return a * a / (a * a + b * b)
 
 
-def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int):
+def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int, portals: tuple = ()):
     """The mean of ``spp`` samples per ray of one sampled emitter's reflected light (:func:`_one_sample`),
     sample after sample in one kernel: each sample reads the hits as they are (no copy of them per
     sample) and its pattern's entries of every pixel (pixel-major, :func:`_patterns`)."""
@@ -221,30 +224,38 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int):
     for j in range(spp):
         at = row + j
         total += _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
-                             dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at))
+                             dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at), portals)
     return total / spp
 
 
-def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe):
+def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=()):
     """One sample per ray of one sampled emitter's reflected light. An environment or constant
-    emitter: an emitter sample and a BSDF sample, weighted by the power heuristic. An area emitter:
-    the same at glossy hits (``both``), the emitter's sample alone at the others (for a diffuse
-    surface it is already the better strategy, and it saves the BSDF sample's ray)."""
+    emitter: an emitter sample (a point on the ``portals`` where there are any,
+    rrf.scene.portals.portal_sample) and a BSDF sample, weighted by the power heuristic. An area
+    emitter: the same at glossy hits (``both``), the emitter's sample alone at the others (for a
+    diffuse surface it is already the better strategy, and it saves the BSDF sample's ray)."""
     import drjit as dr
 
     ctx = mi.BSDFContext()
     active = s.is_valid()
     # the emitter's sample
-    ds, weight = emitter.sample_direction(s, ue, active)
-    on = active & (ds.pdf > 0)
-    on &= ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
-    f, pdf_b = bsdf.eval_pdf(ctx, s, s.to_local(ds.d), on)
-    light = dr.select(on, f * weight * dr.select(both, _power(ds.pdf, pdf_b), 1.0), 0.0)
+    if portals:
+        value, pdf_e, pdf_b = portal_sample(mi, mi_scene, emitter, s, bsdf, portals, ue, active)
+        light = dr.select(pdf_e > 0, value * _power(pdf_e, pdf_b), 0.0)
+    else:
+        ds, weight = emitter.sample_direction(s, ue, active)
+        on = active & (ds.pdf > 0)
+        on &= ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
+        f, pdf_b = bsdf.eval_pdf(ctx, s, s.to_local(ds.d), on)
+        light = dr.select(on, f * weight * dr.select(both, _power(ds.pdf, pdf_b), 1.0), 0.0)
     # the BSDF's sample, where its ray reaches this emitter
     bs, bw = bsdf.sample(ctx, s, lobe, ub, both)
     on = both & (bs.pdf > 0)
     hit = mi_scene.ray_intersect(s.spawn_ray(s.to_world(bs.wo)), on)
     on &= hit.emitter(mi_scene, on) == mi.EmitterPtr(emitter)
-    pdf_e = emitter.pdf_direction(s, mi.DirectionSample3f(mi_scene, hit, s), on)
+    if portals:  # the portals' density of the direction (0 where it passes through none)
+        pdf_e = light_pdf(mi, emitter, portals, s, s.to_world(bs.wo))
+    else:
+        pdf_e = emitter.pdf_direction(s, mi.DirectionSample3f(mi_scene, hit, s), on)
     mis = dr.select(mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta), 1.0, _power(bs.pdf, pdf_e))
     return light + dr.select(on, bw * emitter.eval(hit, on) * mis, 0.0)

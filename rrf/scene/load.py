@@ -25,6 +25,7 @@ from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.extent import length_unit
 from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
 from rrf.scene.point_lights import several_points, switch_to_carrier
+from rrf.scene.portals import declare_portals
 from rrf.scene.row_products import matmul
 from rrf.scene.xml_files import referenced_files, xml_fingerprint  # noqa: F401  (referenced_files re-exported)
 from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
@@ -74,6 +75,7 @@ class LoadedScene:
     lights: tuple = ()
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
+    portals: tuple = ()  # the openings an environment light is sampled through: rrf.scene.portals.Portal each
 
     @property
     def lit_beside(self) -> bool:
@@ -495,7 +497,7 @@ class _Stages:
 
 
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None,
-               stages: dict | None = None, movable_lights=None) -> LoadedScene:
+               stages: dict | None = None, movable_lights=None, portals=None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
@@ -504,7 +506,8 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     message for an unknown name, a missing or malformed file, a light box in a scene without a point
     emitter or with several beside other emitters or outside the box, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
     would be undefined (:func:`_check_meshes`). ``movable_lights``: ids of the point lights a frame
-    moves (rrf.scene.point_lights).
+    moves (rrf.scene.point_lights). ``portals``: rectangles an environment light is sampled through
+    (rrf.scene.portals.declare_portals; None: an XML scene's sidecar's, []: none).
     ``stages``: a dict that gets the seconds of each stage (mitsuba_load, fingerprint, object_table,
     attributes, meshes, parameters).
     """
@@ -569,5 +572,6 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     )
     ls._light_key = light_key
     length_unit(ls)  # measured here, with every object at rest (rrf.scene.extent); later poses keep it
+    ls.portals = declare_portals(ls, portals, path if name == "xml" else None)
     clock.mark("parameters")
     return ls
