@@ -336,28 +336,36 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
 def direct_noise(scene, views, frames: list, spps, poses: list | None = None) -> list[dict]:
     """Per ``render.direct_spp`` value: the renderer's direct light (G-buffer and direct stages) of
     each user-like configuration (at its ``poses[k]``) against its reference's direct, relMSE mean and
-    worst, and the direct stage's median ms (at the configurations' size). The scene's own direct_spp
-    is put back."""
+    worst, and the direct stage's median ms (at the configurations' size). A scene with portals
+    (rrf.scene.portals) is measured without them too, configuration by configuration in the same
+    run (the same keys ending ``_no_portals``). The scene's own direct_spp and portals are put back."""
     from bench.user_poses import posed
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
 
-    keep, out = scene.direct_spp, []
+    keep, portals, out = scene.direct_spp, scene.portals, []
+    ways = {"": portals, **({"_no_portals": ()} if portals else {})}
     try:
         for spp in spps:
             scene.direct_spp = int(spp)
-            err, ms = [], []
+            err, ms = {w: [] for w in ways}, {w: [] for w in ways}
             for k, (v, (_, ref)) in enumerate(zip(views, frames)):
                 with posed(scene, poses[k] if poses else None):
                     view = trace_gbuffer(scene, v.camera)
-                    direct_light(scene, view)  # its launch sizes compiled
-                    t0 = time.perf_counter()
-                    d = direct_light(scene, view)
-                    ms.append(1e3 * (time.perf_counter() - t0))
-                err.append(metrics.relmse(d, ref.direct))
-            out.append({"direct_spp": int(spp), "relmse_mean": float(np.mean(err)), "relmse_worst": float(np.max(err)),
-                        "direct_ms": summarize(ms)})
+                    for w, way in ways.items():
+                        scene.portals = way
+                        direct_light(scene, view)  # its launch sizes compiled
+                        t0 = time.perf_counter()
+                        d = direct_light(scene, view)
+                        ms[w].append(1e3 * (time.perf_counter() - t0))
+                        err[w].append(metrics.relmse(d, ref.direct))
+                    scene.portals = portals
+            row = {"direct_spp": int(spp)}
+            for w in ways:
+                row.update({f"relmse_mean{w}": float(np.mean(err[w])), f"relmse_worst{w}": float(np.max(err[w])),
+                            f"direct_ms{w}": summarize(ms[w])})
+            out.append(row)
     finally:
-        scene.direct_spp = keep
+        scene.direct_spp, scene.portals = keep, portals
     return out
 
 

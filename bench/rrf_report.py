@@ -422,6 +422,8 @@ def user_split_line(name: str, u: dict) -> str:
                f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "")
             + ("; direct light by render.direct_spp: " + ", ".join(
                 f"{r['direct_spp']}: relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
+                + (f" (without portals {r['relmse_mean_no_portals']:.3g} in {r['direct_ms_no_portals']['median']:.1f} ms)"
+                   if "relmse_mean_no_portals" in r else "")
                 for r in u["direct_noise"]) if u.get("direct_noise") else "")
             + (f"; each configuration placed {pose_words(u)}" if u.get("poses") else "") + ".")
 

@@ -69,6 +69,8 @@ class SceneConfig:
     light_box: Optional[List[List[Any]]] = key(None, "[[x0,y0,z0],[x1,y1,z1]] of the trained lights; null: the scene's")
     camera_box: Optional[List[List[Any]]] = key(None, "box of the trained camera origins; null: the scene's")
     target_box: Optional[List[List[Any]]] = key(None, "box of the trained camera targets; null: the scene's")
+    # Not part of the model cache key: portals change how the direct light is sampled, not the model.
+    portals: Optional[List[Any]] = key(None, "window rectangles an environment light is sampled through, each four corners [[x,y,z] x 4] in order; null: the sidecar's; []: none")
     movable_lights: Optional[List[str]] = key(None, "ids of the XML scene's point lights a frame moves (several under scene.light_box; the others stay as placed)")
     # Only a scene that declares movable objects gets pose attributes.
     movable: List[MovableConfig] = key([], "movable objects: [{object: ID, translation: [[..],[..]], angle: [a0,a1]}, ..]")

@@ -46,7 +46,7 @@ def load_scene_from_config(scfg):
     them: that light is movable, rrf.scene.lights.with_movable_shapes)."""
     complete_scene_section(scfg)
     scene = declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box,
-                                            movable_lights=scfg.get("movable_lights")), scfg)
+                                            movable_lights=scfg.get("movable_lights"), portals=scfg.get("portals")), scfg)
     scene.lights = with_movable_shapes(scene.lights, scene.movable)  # an area light on a movable shape moves with it
     return scene
 

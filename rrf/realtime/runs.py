@@ -32,7 +32,8 @@ def load_run(run_dir: str | Path):
     meta = ck.meta.get("extra") or {}
     sc = meta.get("scene_config") or {}
     scene = load_scene(sc.get("name", ck.meta.get("scene_name")), sc.get("path"), sc.get("light_box"),
-                       sc.get("camera_box"), sc.get("target_box"), movable_lights=sc.get("movable_lights"))
+                       sc.get("camera_box"), sc.get("target_box"), movable_lights=sc.get("movable_lights"),
+                       portals=sc.get("portals"))
     declare_from_config(scene, sc)  # the run's declared movable objects (none: a static model)
     if scene.fingerprint != ck.meta.get("scene_fingerprint"):
         raise ValueError(f"run_dir {run_dir}: the model was trained on another version of scene {scene.name}")
@@ -43,8 +44,9 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     """Cache folder of the model a resolved config (plain dict) trains: the scene name plus a hash of
     the training sections and the scene's fingerprint."""
     key = {k: resolved[k] for k in TRAINING_SECTIONS}
-    # which point lights a frame moves does not change the model (one unit point light in the light box)
-    key["scene"] = {k: v for k, v in key["scene"].items() if k != "movable_lights"}
+    # which point lights a frame moves, and the portals the direct light is sampled through, do not
+    # change the model (one unit point light in the light box; the targets are Mitsuba's)
+    key["scene"] = {k: v for k, v in key["scene"].items() if k not in ("movable_lights", "portals")}
     key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"{root}/{resolved['scene']['name']}-{h}"

@@ -204,7 +204,7 @@ def _portal_table(mi, emitter, portal: Portal, n: int) -> np.ndarray:
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     sky = dr.zeros(mi.SurfaceInteraction3f, d.shape[0] * d.shape[1])
     sky.wi = -mi.Vector3f(*(mi.Float(np.ascontiguousarray(d[..., c].ravel(), np.float32)) for c in range(3)))
-    rgb = np.array(emitter.eval(sky, True), np.float64).reshape(3, -1).T
+    rgb = np.broadcast_to(np.array(emitter.eval(sky, True), np.float64).reshape(3, -1), (3, a.size)).T  # constant: width 1
     lum = np.maximum(rgb @ np.array([0.2126, 0.7152, 0.0722]), 0.0).reshape(2 * n, 2 * n)
     jac = _jacobian(d @ eu, d @ ev, d @ out)
     lum += TABLE_FLOOR * float((lum * jac).sum() / jac.sum())

@@ -5,7 +5,9 @@ randomness): ``python tests/data/scenes/lights/make_light_scenes.py``.
   0-548.8 high), every part an OBJ mesh, lit by its one area luminaire (130 x 105 mm, 0.5 mm below
   the ceiling), open at the front; the camera outside looking in.
 - ``window_env``: a closed room (metres) with a window in its left wall, lit only by an environment
-  map (a sky gradient with a bright sun patch, ``sky.exr``) seen through it.
+  map (a sky gradient with a bright sun patch, ``sky.exr``) seen through it; its sidecar declares
+  the window's opening as a portal (rrf.scene.portals), which the environment's direct light is
+  sampled through.
 - ``two_area``: a room (metres) with two rectangular area lights of different colours.
 - ``cornell_mm_point``: ``cornell_mm`` with its luminaire replaced by one point light (a light box in
   its sidecar: the light moves), the point-lit peer of the benchmarks' timings.
@@ -131,6 +133,10 @@ def _sky(path: str) -> None:
     mi.Bitmap(img.astype(np.float32)).write(path)
 
 
+# window_env's window: the opening of its left wall (x = -2, z -0.6..0.6, y 1..2), corners in order
+WINDOW = [[-2.0, 1.0, -0.6], [-2.0, 1.0, 0.6], [-2.0, 2.0, 0.6], [-2.0, 2.0, -0.6]]
+
+
 def window_env() -> None:
     _sky(os.path.join(HERE, "sky.exr"))
     grey = '<ref id="plaster"/>'
@@ -157,7 +163,8 @@ def window_env() -> None:
 </scene>
 """
     _write(os.path.join(HERE, "window_env.xml"), xml)
-    _boxes("window_env", [[-0.8, 1.0, 1.6], [0.8, 1.6, 2.2]], [[-0.8, 0.2, -1.6], [0.8, 1.2, -0.4]], [50, 70])
+    _boxes("window_env", [[-0.8, 1.0, 1.6], [0.8, 1.6, 2.2]], [[-0.8, 0.2, -1.6], [0.8, 1.2, -0.4]], [50, 70],
+           portals=[WINDOW])
 
 
 def two_area() -> None:
@@ -187,8 +194,9 @@ def two_area() -> None:
     _boxes("two_area", [[-0.8, 1.0, 1.6], [0.8, 1.6, 2.2]], [[-0.8, 0.2, -1.8], [0.8, 1.2, -0.6]], [50, 70])
 
 
-def _boxes(name: str, camera_box, target_box, fov_range, light_box=None) -> None:
-    boxes = {"camera_box": camera_box, "target_box": target_box, "fov_range": fov_range}
+def _boxes(name: str, camera_box, target_box, fov_range, light_box=None, portals=None) -> None:
+    boxes = {"camera_box": camera_box, "target_box": target_box, "fov_range": fov_range,
+             **({"portals": portals} if portals else {})}
     _write(os.path.join(HERE, f"{name}.boxes.json"),
            json.dumps(boxes if light_box is None else {"light_box": light_box, **boxes}, indent=1) + "\n")
 
