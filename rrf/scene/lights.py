@@ -8,7 +8,8 @@ lights under one light box share one RRF by linearity (rrf.scene.point_lights). 
 may be point, spot and directional lights (delta lights: their direct light is exact, one shadow
 ray per pixel and light), area emitters on any shape (rectangle, disk, sphere, mesh, ...), a
 ``constant`` background and an ``envmap`` (sampled lights: ``spp`` shadow rays per pixel and light
-by Mitsuba's emitter sampling, :func:`fixed_direct`). Any other emitter type is refused by name.
+by Mitsuba's emitter sampling, :func:`fixed_direct`; an environment seen through declared windows is
+sampled through them instead, rrf.scene.portals). Any other emitter type is refused by name.
 
 Sampled direct light uses a stratified pattern (a Fibonacci lattice of ``spp`` points) shifted per
 pixel and emitter by a hash of the pixel's flat index (a Cranley-Patterson rotation): the pattern

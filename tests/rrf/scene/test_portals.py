@@ -201,3 +201,32 @@ def test_a_bad_portal_on_the_command_line_is_refused(tmp_path, window):
                        cwd=tmp_path)
     assert proc.returncode == 2 and "zero area" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not list(tmp_path.rglob("model.npz"))
+
+
+@pytest.mark.slow
+def test_the_direct_stage_at_192_with_and_without_portals(mi, window):
+    """The direct stage of a 192x192 frame of window_env's default view, with its portal and without,
+    at direct_spp 1, 4 and 16: interleaved rounds (report.timing), medians of 7 printed for
+    docs/results/lights.md (a loaded machine); portals cost at most 3x sphere sampling."""
+    import time
+
+    from report.timing import interleaved
+    from rrf.scene.gbuffer import direct_light, trace_gbuffer
+
+    scenes = {"portals": _load(mi, window), "sphere": _load(mi, window, portals=[])}
+    views = {k: trace_gbuffer(sc, _view(sc, 192, 192)) for k, sc in scenes.items()}
+
+    def task(name, spp):
+        def run(_round):
+            scenes[name].direct_spp = spp
+            t0 = time.perf_counter()
+            direct_light(scenes[name], views[name])
+            return 1e3 * (time.perf_counter() - t0)
+        return run
+
+    for spp in (1, 4, 16):
+        ms = interleaved({k: task(k, spp) for k in scenes}, 7)
+        med = {k: float(np.median(v)) for k, v in ms.items()}
+        print(f"direct_spp={spp}: direct stage at 192x192 with portals {med['portals']:.1f} ms, "
+              f"without {med['sphere']:.1f} ms ({med['portals'] / med['sphere']:.2f}x)")
+        assert med["portals"] < 3.0 * med["sphere"]
