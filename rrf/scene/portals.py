@@ -232,20 +232,39 @@ def portal_tables(mi, emitter, portals) -> PortalTables:
 
 
 class _Local:
-    """A portal seen from points ``x``: their height above its plane ``h`` (inside: > 0) and the
-    rectified-angle rectangle [a0, a1] x [b0, b1] of the directions out through it."""
+    """A portal seen from points ``x`` with (viewer-side, unit) normals ``n``: their height above its
+    plane ``h`` (inside: > 0) and the rectified-angle rectangle [a0, a1] x [b0, b1] of the directions
+    out through it, clipped to the bounding rectangle of those above the points' horizon (a surface
+    that only reflects gets nothing from below it; an axis-aligned wall's horizon clips exactly)."""
 
-    def __init__(self, mi, p: Portal, x):
+    def __init__(self, mi, p: Portal, x, n):
         import drjit as dr
 
-        eu, ev, _ = _frame(p)
+        eu, ev, out = _frame(p)
         r = x - mi.Point3f(*[float(c) for c in p.corner])
         self.h = dr.dot(r, _vec(mi, p.normal))
         hs = dr.maximum(self.h, 1e-12)
         xu, xv = dr.dot(r, _vec(mi, eu)), dr.dot(r, _vec(mi, ev))
         w, ht = float(np.linalg.norm(p.edge_u)), float(np.linalg.norm(p.edge_v))
-        self.a0, self.a1 = dr.atan(-xu / hs), dr.atan((w - xu) / hs)
-        self.b0, self.b1 = dr.atan(-xv / hs), dr.atan((ht - xv) / hs)
+        s0, s1, t0, t1 = -xu / hs, (w - xu) / hs, -xv / hs, (ht - xv) / hs
+        # above the horizon: nu s + nv t + nm > 0 for the direction (s, t, 1) in (eu, ev, out)
+        nu, nv, nm = dr.dot(n, _vec(mi, eu)), dr.dot(n, _vec(mi, ev)), dr.dot(n, _vec(mi, out))
+        s0, s1 = _clip_range(s0, s1, nu, -nm - dr.maximum(nv * t0, nv * t1))
+        t0, t1 = _clip_range(t0, t1, nv, -nm - dr.maximum(nu * s0, nu * s1))
+        self.a0, self.a1 = dr.atan(s0), dr.atan(s1)
+        self.b0, self.b1 = dr.atan(t0), dr.atan(t1)
+
+
+def _clip_range(lo, hi, coef, rhs):
+    """[lo, hi] cut to where ``coef * s > rhs``; an empty cut as lo = hi."""
+    import drjit as dr
+
+    bound = rhs / dr.select(coef == 0, 1.0, coef)
+    lo2 = dr.select(coef > 0, dr.maximum(lo, bound), lo)
+    hi2 = dr.select(coef < 0, dr.minimum(hi, bound), hi)
+    lo2 = dr.select((coef == 0) & (rhs >= 0), hi, lo2)  # no s of the range is above the horizon
+    lo2 = dr.minimum(lo2, hi2)
+    return lo2, dr.maximum(hi2, lo2)
 
 
 def _vec(mi, v):
@@ -336,14 +355,15 @@ def _sample_one(mi, tab, k: int, loc: _Local, u, total):
     return a, b
 
 
-def sample_direction(mi, tab: PortalTables, portals, x, u):
-    """Unit directions (Vector3f) from points ``x`` out through the portals, picked by ``u`` (Point2f
+def sample_direction(mi, tab: PortalTables, portals, x, n, u):
+    """Unit directions (Vector3f) from points ``x`` (viewer-side normals ``n``, :class:`_Local`) out
+    through the portals, picked by ``u`` (Point2f
     in [0, 1)^2, the pixel's stratified sample): a portal in proportion to the environment's light
     through it (its table's integral over what ``x`` sees of it), then a direction through it in
     proportion to the environment's luminance (its table; ``u.x`` along alpha, ``u.y`` along beta)."""
     import drjit as dr
 
-    locs = [_Local(mi, p, x) for p in portals]
+    locs = [_Local(mi, p, x, n) for p in portals]
     weights = [dr.select(loc.h > 0, _rect_integral(mi, tab, k, loc), 0.0)
                for k, loc in enumerate(locs)]
     total = sum(weights[1:], weights[0])
@@ -359,25 +379,26 @@ def sample_direction(mi, tab: PortalTables, portals, x, u):
     return d
 
 
-def direction_pdf(mi, tab: PortalTables, portals, x, d):
+def direction_pdf(mi, tab: PortalTables, portals, x, n, d):
     """Solid-angle density (Float, 1/sr) at which :func:`sample_direction` picks unit directions
-    ``d`` from points ``x``: the sum over the portals ``d`` leaves the room through of the table's
-    cell value / (the tables' total integral over what ``x`` sees * the Jacobian at ``d``); 0 for
-    directions through no portal and for points outside every portal's plane."""
+    ``d`` from points ``x`` with normals ``n``: the sum over the portals ``d`` leaves the room
+    through of the table's cell value / (the tables' total integral over what ``x`` sees * the
+    Jacobian at ``d``); 0 for directions through no portal, below the horizon's clip
+    (:class:`_Local`) and for points outside every portal's plane."""
     import drjit as dr
 
-    n = tab.cells
+    cells = tab.cells
     num, total = mi.Float(0.0), mi.Float(0.0)
     for k, p in enumerate(portals):
-        loc = _Local(mi, p, x)
+        loc = _Local(mi, p, x, n)
         eu, ev, out = _frame(p)
         du, dv, dm = dr.dot(d, _vec(mi, eu)), dr.dot(d, _vec(mi, ev)), dr.dot(d, _vec(mi, out))
         inside = loc.h > 0
         total += dr.select(inside, _rect_integral(mi, tab, k, loc), 0.0)
         a, b = dr.atan2(du, dm), dr.atan2(dv, dm)
         through = inside & (dm > 0) & (a >= loc.a0) & (a <= loc.a1) & (b >= loc.b0) & (b <= loc.b1)
-        i, j = _grid(mi, a, n)[0], _grid(mi, b, n)[0]
-        f = dr.gather(mi.Float, tab.f, k * n * n + i * n + j, through)
+        i, j = _grid(mi, a, cells)[0], _grid(mi, b, cells)[0]
+        f = dr.gather(mi.Float, tab.f, k * cells * cells + i * cells + j, through)
         num += dr.select(through, f / _jacobian(du, dv, dr.maximum(dm, 1e-12)), 0.0)
     return dr.select(total > 0, num / dr.maximum(total, 1e-30), 0.0)
 
@@ -391,8 +412,9 @@ def portal_sample(mi, mi_scene, emitter, si, bsdf, portals, u, active):
     import drjit as dr
 
     tab = portal_tables(mi, emitter, portals)
-    d = sample_direction(mi, tab, portals, si.p, u)
-    pdf = direction_pdf(mi, tab, portals, si.p, d)
+    n = _viewer_normal(mi, si)
+    d = sample_direction(mi, tab, portals, si.p, n, u)
+    pdf = direction_pdf(mi, tab, portals, si.p, n, d)
     on = active & (pdf > 0)
     on &= ~mi_scene.ray_test(si.spawn_ray(d), on)
     sky = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
@@ -407,4 +429,12 @@ def portal_sample(mi, mi_scene, emitter, si, bsdf, portals, u, active):
 def light_pdf(mi, emitter, portals, si, d):
     """The portal strategy's solid-angle density of directions ``d`` at hits ``si`` (for the BSDF
     sample's multiple importance sampling weight)."""
-    return direction_pdf(mi, portal_tables(mi, emitter, portals), portals, si.p, d)
+    return direction_pdf(mi, portal_tables(mi, emitter, portals), portals, si.p, _viewer_normal(mi, si), d)
+
+
+def _viewer_normal(mi, si):
+    """The shading normal on the viewer's side of hits ``si`` (a two-sided BSDF seen from its back
+    reflects on that side)."""
+    import drjit as dr
+
+    return si.sh_frame.n * dr.select(si.wi.z < 0, -1.0, 1.0)

@@ -165,7 +165,7 @@ def test_constant_sky_through_a_square_matches_the_analytic_integral(mi, tmp_pat
     emitter = sc.mi_scene.emitters()[0]
     n = len(a)
     pdf = direction_pdf(mi, portal_tables(mi, emitter, sc.portals), sc.portals,
-                        mi.Point3f(dr.zeros(mi.Float, n), dr.zeros(mi.Float, n), dr.zeros(mi.Float, n)),
+                        mi.Point3f(dr.zeros(mi.Float, n), dr.zeros(mi.Float, n), dr.zeros(mi.Float, n)), mi.Vector3f(0, 1, 0),
                         mi.Vector3f(*(mi.Float(np.ascontiguousarray(d[:, c], np.float32)) for c in range(3))))
     cell = (2 * np.arctan(x) / 512) ** 2
     assert float(np.sum(np.array(pdf, np.float64) * jac) * cell) == pytest.approx(1.0, rel=2e-3)
