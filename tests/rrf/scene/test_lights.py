@@ -117,8 +117,9 @@ def test_a_subset_of_pixels_gets_the_whole_frames_direct_light(mi, light_dir, tm
 @pytest.mark.parametrize("name, spp, tol", [("cornell_mm", 16, 0.004), ("two_area", 16, 0.004), ("window_env", 64, 0.02)])
 def test_sampled_direct_converges_to_mitsubas(mi, light_dir, name, spp, tol):
     """Against Mitsuba's direct-only render (path tracer max_depth=2, 1024 spp): the per-pixel
-    relMSE at ``spp`` shadow samples stays under ``tol`` (measured: 1.5e-4, 1.6e-4 at 16 spp, 0.016
-    at 16 spp for the window, which more samples shrink), and the mean over pixels agrees within 1 %."""
+    relMSE at ``spp`` shadow samples stays under ``tol`` (measured: 1.5e-4, 1.6e-4 at 16 spp; the
+    window through its sidecar's portal 0.0009 at 64 spp, most of it the reference's own noise;
+    tests/rrf/scene/test_portals.py has it without), and the mean over pixels agrees within 1 %."""
     from frames.metrics import relmse
     from rrf.scene.gbuffer import trace_gbuffer, direct_light
     from rrf.scene.reference import render_reference
