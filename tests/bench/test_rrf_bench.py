@@ -230,6 +230,32 @@ def test_direct_noise_falls_with_direct_spp():
     assert rows[1]["relmse_mean"] < 0.3 * rows[0]["relmse_mean"] and rows[1]["direct_ms"]["median"] > 0
 
 
+def test_direct_noise_measures_a_portal_scene_both_ways():
+    """A scene with portals (window_env's sidecar): each row holds the portal estimator's figures and
+    the same keys ending ``_no_portals`` (sphere sampling on the same configurations), the portals
+    put back; at 4 samples through the window the noise is well below sphere sampling's (measured
+    0.02x-0.05x on the user-like split)."""
+    from rrf.scene.backend import init_mitsuba, mitsuba_module
+    from rrf.scene.camera import make_camera
+    from rrf.scene.load import load_scene
+    from rrf.scene.reference import render_reference
+    from rrf.scene.training_data import View
+
+    init_mitsuba()
+    if not mitsuba_module().variant().startswith("llvm"):
+        pytest.skip("fixed lights need a vectorised Mitsuba variant")
+    sc = load_scene("xml", str(DATA_DIR / "scenes" / "lights" / "window_env.xml"))
+    portals = sc.portals
+    assert portals
+    d = sc.defaults
+    cam = make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, 24, 24)
+    ref = render_reference(sc, cam, 512, seed=9)
+    rows = bench.direct_noise(sc, [View(sc.light_position, cam, 0, 0)], [(None, ref)], [4])
+    assert sc.portals is portals and sc.direct_spp == 4
+    r = rows[0]
+    assert r["relmse_mean"] < 0.25 * r["relmse_mean_no_portals"] and r["direct_ms_no_portals"]["median"] > 0
+
+
 def _ranges():
     from rrf.scene.poses import MovableRange
 
