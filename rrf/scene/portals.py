@@ -160,7 +160,7 @@ def declare_portals(scene, declared, path: str | None = None) -> tuple[Portal, .
 
 
 #: Cells per axis of a portal's table of the environment over its rectified directions.
-TABLE_CELLS = 128
+TABLE_CELLS = 512
 #: The tables' floor, as a share of the environment's mean luminance: every direction through a
 #: portal keeps a positive density, wherever the environment is dark.
 TABLE_FLOOR = 0.01
