@@ -63,10 +63,10 @@ def window_reference(mi, window):
 
 
 def test_portal_direct_converges_to_mitsubas(window_reference):
-    """At 64 samples the mean over hit pixels agrees with Mitsuba's direct light within 1 % (its
-    1024-spp noise over ~1000 pixels is ~0.1 %; measured 0.05 %) and the per-pixel relMSE is under
-    0.003 (measured 0.0009 at 64, most of it the reference's own noise); two portals splitting the
-    window give the same mean."""
+    """At 64 samples the mean over hit pixels agrees with Mitsuba's direct light within 1 % (measured
+    0.5 %, about the 1024-spp reference's own offset: against a 4096-spp one 0.07 %) and the
+    per-pixel relMSE is under 0.003 (measured 0.0009, most of it the reference's own noise); two
+    portals splitting the window give the same."""
     from frames.metrics import relmse
     from rrf.scene.gbuffer import direct_light
     from rrf.scene.portals import declare_portals
@@ -90,7 +90,7 @@ def test_portal_direct_converges_to_mitsubas(window_reference):
 
 def test_portals_cut_the_noise_at_4_samples(window_reference):
     """At the default 4 samples the portal estimator's relMSE against Mitsuba's direct is well under
-    a quarter of the sphere-sampled one's (measured 0.011 against 0.19, 0.06x), and a still view
+    a quarter of the sphere-sampled one's (measured 0.0048 against 0.195, 0.024x), and a still view
     renders the same direct image twice."""
     from frames.metrics import relmse
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
