@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrf.scene.backend import mitsuba_module
-from rrf.scene.portals import light_pdf, portal_sample
+from rrf.scene.portal_sampling import light_pdf, portal_sample
 from rrf.scene.validation import SceneError
 
 #: Mitsuba emitter classes this code models, by kind; delta kinds are exact, the others sampled.
@@ -232,7 +232,7 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int, po
 def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=()):
     """One sample per ray of one sampled emitter's reflected light. An environment or constant
     emitter: an emitter sample (a point on the ``portals`` where there are any,
-    rrf.scene.portals.portal_sample) and a BSDF sample, weighted by the power heuristic. An area
+    rrf.scene.portal_sampling.portal_sample) and a BSDF sample, weighted by the power heuristic. An area
     emitter: the same at glossy hits (``both``), the emitter's sample alone at the others (for a
     diffuse surface it is already the better strategy, and it saves the BSDF sample's ray)."""
     import drjit as dr

@@ -142,7 +142,7 @@ def test_constant_sky_through_a_square_matches_the_analytic_integral(mi, tmp_pat
     0.5 % (only the cosine varies over the square; measured 0.01 %), and the table's density
     integrates to 1 over the directions through the square (a fine grid of rectified angles)."""
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
-    from rrf.scene.portals import direction_pdf, portal_tables
+    from rrf.scene.portal_sampling import direction_pdf, portal_tables
 
     sc = _load(mi, _skylight_room(tmp_path, 0.25))
     assert len(sc.portals) == 1
