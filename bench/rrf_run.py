@@ -68,6 +68,16 @@ def with_movable(entry: dict, scene_movable, per_scene) -> dict:
     return {**entry, "movable": [dict(d) for d in (decls or [])]}
 
 
+def with_portals(entry: dict, scene_portals) -> dict:
+    """An XML entry with the command line's ``scene.portals`` (rrf.scene.portals) when given (None:
+    the scene's sidecar decides; []: none); a built-in entry as it is."""
+    if entry.get("name") != "xml" or scene_portals is None:
+        return entry
+    from omegaconf import OmegaConf
+
+    return {**entry, "portals": OmegaConf.to_container(scene_portals) if OmegaConf.is_config(scene_portals) else scene_portals}
+
+
 def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     """A copy of cfg for one scene and training budget: ``default`` keeps the run's own training
     sections; another budget merges its data, model, partition and train sections from
@@ -136,7 +146,8 @@ def entry_scene(entry: dict):
     from rrf.scene.poses import declare
 
     if entry["name"] == "xml":
-        scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"])
+        scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"],
+                           portals=entry.get("portals"))
         refuse_several(scene, "bench_rrf")
         if entry.get("movable"):
             declare(scene, entry["movable"])
@@ -353,7 +364,7 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
     models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
     entry = {"name": entry} if isinstance(entry, str) else entry
-    entry = with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable"))
+    entry = with_portals(with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable")), cfg.scene.get("portals"))
     from rrf.realtime.renderer import set_direct_spp
 
     scene = entry_scene(entry)

@@ -256,6 +256,20 @@ def test_direct_noise_measures_a_portal_scene_both_ways():
     assert r["relmse_mean"] < 0.25 * r["relmse_mean_no_portals"] and r["direct_ms_no_portals"]["median"] > 0
 
 
+def test_the_command_lines_portals_reach_an_xml_entry():
+    """bench_rrf's ``scene.portals``: [] turns an XML scene's sidecar portals off, None keeps them,
+    a built-in entry is left as it is."""
+    from bench.rrf_run import entry_scene, with_portals, xml_entry
+    from rrf.scene.backend import init_mitsuba, mitsuba_module
+
+    e = xml_entry(str(DATA_DIR / "scenes" / "lights" / "window_env.xml"))
+    assert with_portals(e, None) is e and with_portals({"name": "cornell_box"}, []) == {"name": "cornell_box"}
+    init_mitsuba()
+    if not mitsuba_module().variant().startswith("llvm"):
+        pytest.skip("fixed lights need a vectorised Mitsuba variant")
+    assert entry_scene(with_portals(e, [])).portals == () and len(entry_scene(e).portals) == 1
+
+
 def _ranges():
     from rrf.scene.poses import MovableRange
 
