@@ -213,6 +213,10 @@ class AnimateSection:
     # The fast mode re-renders only unconverged pixels; its silhouettes rule is fast_silhouettes.
     compare_fast: bool = key(True, "with a rejection rule on, also time and score the B-frames with the rules off")
     fast_silhouettes: str = key("mix", "the fast mode's reproject.silhouettes rule: nearer or mix")
+    # One launch per interval traces every B-frame's ray at its own state with nothing moved
+    # (rrf.scene.interval_trace); a scene it does not cover keeps one launch per B-frame.
+    one_launch: bool = key(True, "re-render an interval's B-frame pixels in one Mitsuba launch; false: move the "
+                                 "scene to each B-frame and trace it")
     out_dir: str = key("runs/animate", "where the report, video, frames and metrics.json go")
 
 

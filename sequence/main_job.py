@@ -251,7 +251,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     motion = check_motion_range(scene, config)
     search, _fallback = params_from_config(config["reproject"])
     alt = fast_mode_params(search, a, n)
-    seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, BFrameSettings(SearchParams(**search), alt=alt),
+    bframes = BFrameSettings(SearchParams(**search), alt=alt, one_launch=bool(a.get("one_launch", True)))
+    seq = render_sequence(scene, model, motion, int(a["frames"]), n, out, bframes,
                           ReferenceChecks(int(a["reference_every"]), int(a["reference_spp"]), seed))
     peers = measure_peers(scene, model, motion, seq, config)
     summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record, motion)

@@ -27,7 +27,8 @@ from rrf.scene.path_tracing import path_tracing_ladder
 from rrf.scene.motion import Motion, State, apply_state, flows_between, object_pivot, state_at
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import Reference, render_reference
-from rrf.realtime.renderer import RenderedFrame, render_frame, shade_subsets, subset_image, trace_subset, warm_up
+from rrf.realtime.renderer import (RenderedFrame, one_launch_refusal, render_frame, shade_subsets, subset_image, trace_subset,
+                                   trace_subsets_at, warm_up)
 
 if TYPE_CHECKING:
     from rrf.model.ensemble import RRFModel
@@ -57,21 +58,28 @@ def reference_frames(F: int, n: int, every: int) -> list[int]:
 class RerenderFallback:
     """The B-frames' re-render of failed pixels, for ``reproject.interpolate(..., fallback=...)``.
 
-    ``fallback(mask (H, W) bool, alpha) -> (H, W, 3)`` moves the scene to the B-frame's own state
-    (time u_prev + alpha * (u_next - u_prev) of ``motion``: camera, light and object) and renders
-    exactly the masked pixels with the RRF renderer, so a failed pixel is shaded as an I-frame would
-    shade it. ``many(masks, alphas)`` does so for several B-frames of an interval: each traced at its
-    own state, all their rows through the rrf stage in one jitted run (``renderer.shade_subsets``, one
-    fixed cost for all); a frame's cost is its own tracing plus the shared stage in proportion to its
-    rows. ``calls`` (optional) collects one record per frame: alpha, pixels, stage times (ms)."""
+    ``fallback(mask (H, W) bool, alpha) -> (H, W, 3)`` renders exactly the masked pixels with the RRF
+    renderer at the B-frame's own state (time u_prev + alpha * (u_next - u_prev) of ``motion``:
+    camera, light and object), so a failed pixel is shaded as an I-frame would shade it. ``many(masks,
+    alphas)`` does so for several B-frames of an interval, all their rows through the rrf stage in
+    one jitted run (``renderer.shade_subsets``, one fixed cost for all). Their rays: with
+    ``one_launch`` (where the scene allows it, ``renderer.one_launch_refusal``) every frame's in one
+    Mitsuba launch with nothing moved (``renderer.trace_subsets_at``), else per frame, the scene moved
+    to its state (``renderer.trace_subset``). A frame's cost is its own tracing (one launch: its share
+    by pixels) plus the shared stage in proportion to its rows. ``calls`` (optional) collects one
+    record per frame: alpha, pixels, stage times (ms)."""
 
-    def __init__(self, scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None):
+    def __init__(self, scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None,
+                 one_launch: bool = True):
         self.scene, self.model, self.motion, self.pivot = scene, model, motion, pivot
-        self.u_prev, self.u_next, self.calls = float(u_prev), float(u_next), calls
+        self.u_prev, self.u_next, self.calls, self.one_launch = float(u_prev), float(u_next), calls, bool(one_launch)
+
+    def _state(self, alpha: float) -> State:
+        return state_at(self.motion, float(self.u_prev + alpha * (self.u_next - self.u_prev)), self.pivot)
 
     def _trace(self, mask: np.ndarray, alpha: float):
         t0 = time.perf_counter()
-        st = state_at(self.motion, float(self.u_prev + alpha * (self.u_next - self.u_prev)), self.pivot)
+        st = self._state(alpha)
         apply_state(self.scene, st)
         t1 = time.perf_counter()
         pixels = np.flatnonzero(np.asarray(mask).reshape(-1))
@@ -80,11 +88,33 @@ class RerenderFallback:
         tr.times_ms.update(move_ms=1e3 * (t1 - t0), subset_ms=1e3 * (t2 - t1))
         return tr, 1e3 * (t2 - t0)
 
+    def _trace_together(self, masks: list, alphas: list) -> list | None:
+        """Every frame's pixels in one launch: [(trace, its share of the ms)], None where refused."""
+        t0 = time.perf_counter()
+        states = [(st.camera, st.light, st.poses) for st in map(self._state, alphas)]
+        if not self.one_launch or one_launch_refusal(self.scene, states) is not None:
+            return None
+        pixels = [np.flatnonzero(np.asarray(m).reshape(-1)) for m in masks]
+        traces, st = trace_subsets_at(self.scene, self.model, states, pixels)
+        total = 1e3 * (time.perf_counter() - t0)
+        n = np.array([p.size for p in pixels], np.float64)
+        share = n / n.sum() if n.sum() > 0 else np.full(len(n), 1.0 / len(n))
+        for tr, p in zip(traces, share):
+            tr.times_ms.update(launch_ms=st["launch"] * p, inputs=st["inputs"] * p, frames_in_launch=len(traces))
+        return [(tr, total * p) for tr, p in zip(traces, share)]
+
+    def warm_up(self) -> None:
+        """Compile the one launch's kernel (a spread of pixels at two of the interval's states), untimed."""
+        H, W = self.motion.height, self.motion.width
+        m = np.zeros(H * W, bool)
+        m[:: max(1, H * W // 64)] = True
+        self._trace_together([m, m], [0.25, 0.75])
+
     def __call__(self, mask: np.ndarray, alpha: float) -> np.ndarray:
         return self.many([mask], [alpha])[0][0]
 
     def many(self, masks: list, alphas: list) -> tuple[list, list]:
-        traced = [self._trace(m, a) for m, a in zip(masks, alphas)]
+        traced = self._trace_together(masks, alphas) or [self._trace(m, a) for m, a in zip(masks, alphas)]
         t0 = time.perf_counter()
         rows, st = shade_subsets(self.model, [t for t, _ in traced])
         shared = 1e3 * (time.perf_counter() - t0)
@@ -102,9 +132,9 @@ class RerenderFallback:
 
 
 def rerender_fallback(scene, model, motion: Motion, pivot, u_prev: float, u_next: float,
-                      calls: list | None = None) -> RerenderFallback:
+                      calls: list | None = None, one_launch: bool = True) -> RerenderFallback:
     """:class:`RerenderFallback` for the interval between I-frames at u_prev and u_next."""
-    return RerenderFallback(scene, model, motion, pivot, u_prev, u_next, calls)
+    return RerenderFallback(scene, model, motion, pivot, u_prev, u_next, calls, one_launch)
 
 
 class BFrameSettings(NamedTuple):
@@ -112,11 +142,14 @@ class BFrameSettings(NamedTuple):
     pixels are re-rendered by the RRF renderer at the B-frame's own state (:func:`rerender_fallback`;
     its time is part of the B-frame's ``ms``), else reprojection's built-in fill. ``alt`` (optional):
     every interval's B-frames are made a second time with these settings, right after the shown ones
-    and with the same fallback kind, timed and scored but not shown or written (the main job's fast mode)."""
+    and with the same fallback kind, timed and scored but not shown or written (the main job's fast mode).
+    ``one_launch``: an interval's re-rendered pixels traced in one Mitsuba launch where the scene
+    allows it (:class:`RerenderFallback`), else one per B-frame with the scene moved to it."""
 
     search: SearchParams
     rerender: bool = True
     alt: SearchParams | None = None
+    one_launch: bool = True
 
 
 class ReferenceChecks(NamedTuple):
@@ -258,21 +291,23 @@ def interval_fallback(setup: SequenceSetup, a: int, b: int, calls: list | None =
     if not setup.bframes.rerender:
         return "residual"
     times = setup.plan.times
-    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]), calls)
+    return rerender_fallback(setup.scene, setup.model, setup.motion, setup.pivot, float(times[a]), float(times[b]), calls,
+                             setup.bframes.one_launch)
 
 
 def fallback_stages(calls: list, alpha: float) -> dict:
     """A B-frame's re-render stage times (ms) from its fallback's records (``RerenderFallback.calls``):
     ``move_ms`` (the scene moved to its state), ``subset_ms`` (``renderer.trace_subset``: of it ``gbuffer``,
     ``direct``, ``inputs``), ``trace_ms`` (the two), ``shared_rrf_ms`` (its share of the interval's one rrf
-    run), ``pixels``; {} where it re-rendered nothing."""
+    run), ``pixels``; traced in one launch with the interval's other frames instead of moving the scene,
+    ``launch_ms`` (its share by pixels of that launch), ``inputs`` (of its model rows), ``trace_ms`` (its
+    share of both) and ``frames_in_launch``; {} where it re-rendered nothing."""
     rec = next((c for c in calls if abs(c["alpha"] - alpha) < 1e-9), None)
     if rec is None:
         return {}
     st = rec["stages_ms"]
-    return {"pixels": rec["pixels"], **{k: float(st[k]) for k in ("move_ms", "subset_ms", "gbuffer", "direct", "inputs", "trace_ms",
-                                                                        "shared_rrf_ms")
-                                        if k in st}}
+    keys = ("move_ms", "subset_ms", "gbuffer", "direct", "launch_ms", "inputs", "trace_ms", "shared_rrf_ms", "frames_in_launch")
+    return {"pixels": rec["pixels"], **{k: int(st[k]) if k == "frames_in_launch" else float(st[k]) for k in keys if k in st}}
 
 
 def render_interval(setup: SequenceSetup, a: int, b: int, cur: IFrame, bwd_in, kept: Collected, bar) -> tuple[IFrame, np.ndarray]:
@@ -315,6 +350,8 @@ def stream_frames(setup: SequenceSetup, kept: Collected, progress: bool) -> None
     warm_up(setup.scene, setup.model, s0.camera, s0.light[None])
     bar = progress_bar(setup.plan.num_frames, "frames", "frame", progress)
     i_idx = setup.plan.i_frames
+    if setup.bframes.rerender and len(i_idx) > 1:  # compile the re-render's one launch (rrf.scene.interval_trace)
+        interval_fallback(setup, i_idx[0], i_idx[1]).warm_up()
     cur, bwd_in = render_iframe(setup, i_idx[0], kept), None  # bwd_in: the current I-frame's backward flow
     if len(i_idx) > 1:  # compile the flow kernel (rrf.scene.flow) before the timed flows
         flows_between(cur.render.gbuffer, cur.state, cur.poses, cur.render.gbuffer, cur.state, cur.poses)

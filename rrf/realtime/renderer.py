@@ -184,8 +184,7 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     the rows hold everything the rrf stage needs)."""
     L, C = _check_lights(lights, colors)
     names = [n for n, _ in model.attributes]
-    uses_light = "light" in names
-    if not uses_light and len(L) != 1:
+    if "light" not in names and len(L) != 1:
         raise ValueError("this model was trained for a fixed light: render it with exactly one light")
     pose_cols = posing.pose_columns(scene, names)
     t0 = time.perf_counter()
@@ -194,26 +193,64 @@ def trace_subset(scene: LoadedScene, model: ensemble.RRFModel, cam: Camera, ligh
     t1 = time.perf_counter()
     direct = _direct_over_lights(scene, view, L, C, direct_rows, (g.depth.shape[0], 3))
     t2 = time.perf_counter()
-    # hit pixels facing away from a one-sided BSDF get no rows: their indirect light stays 0 (gbuffer.faces_away)
+    X, row, weight = _subset_rows(scene, model, g, L, C, pose_cols)
+    t3 = time.perf_counter()
+    return SubsetTrace((cam.height, cam.width), view.pixels, g, direct, X, row, weight,
+                       {"gbuffer": 1e3 * (t1 - t0), "direct": 1e3 * (t2 - t1), "inputs": 1e3 * (t3 - t2)})
+
+
+def _subset_rows(scene: LoadedScene, model: ensemble.RRFModel, g: GBuffer, L: np.ndarray, C: np.ndarray,
+                 pose_cols: dict, poses: np.ndarray | None = None):
+    """(X, row, weight) of :class:`SubsetTrace` from traced G-buffer rows ``g`` (fields (n, 1, ...)) at
+    the state whose object poses are ``poses`` (K, 4, 4; None: the scene's own) and pose columns
+    ``pose_cols``: one row block per light (hit pixels, light columns set), the output being
+    sum_k c_k * Phi(x, l_k); hit pixels facing away from a one-sided BSDF get no rows (their indirect
+    light stays 0, gbuffer.faces_away)."""
     hits = np.flatnonzero(g.hit.reshape(-1))
     away = faces_away(scene, g).reshape(-1)[hits]
     keep = None if not away.any() else ~away  # rows of pixel_matrix (the hits, in order) to keep
     hit_rows = (hits if keep is None else hits[keep]).astype(np.int32)
-    gm = posing.model_inputs(scene, g, pose_cols)  # g itself for a static scene
+    gm = posing.model_inputs(scene, g, pose_cols, poses)  # g itself for a static scene
 
     def rows_of(light=None):
         X = pixel_matrix(gm, model.attributes, light)
         return X if keep is None else X[keep]
 
-    if uses_light:  # one row block per light (hit pixels, light columns set): the output is sum_k c_k * Phi(x, l_k)
+    if "light" in [n for n, _ in model.attributes]:
         X = np.concatenate([rows_of(l) for l in L])
-        row = np.tile(hit_rows, len(L))
-        weight = np.repeat(C.astype(np.float32), hit_rows.size, axis=0)
-    else:
-        X, row, weight = rows_of(), hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
-    t3 = time.perf_counter()
-    return SubsetTrace((cam.height, cam.width), view.pixels, g, direct, X, row, weight,
-                       {"gbuffer": 1e3 * (t1 - t0), "direct": 1e3 * (t2 - t1), "inputs": 1e3 * (t3 - t2)})
+        return X, np.tile(hit_rows, len(L)), np.repeat(C.astype(np.float32), hit_rows.size, axis=0)
+    return rows_of(), hit_rows, np.broadcast_to(C[0].astype(np.float32), (hit_rows.size, 3))
+
+
+def one_launch_refusal(scene: LoadedScene, states) -> str | None:
+    """Why :func:`trace_subsets_at` cannot trace ``states`` ((camera, light (3,), poses) each) in one
+    launch (rrf.scene.interval_trace.unsupported), or None."""
+    from rrf.scene.interval_trace import moving_units, unsupported
+
+    return unsupported(scene, moving_units(scene, states))
+
+
+def trace_subsets_at(scene: LoadedScene, model: ensemble.RRFModel, states, pixels_list) -> tuple[list, dict]:
+    """:func:`trace_subset` of ``pixels_list[k]`` at ``states[k]`` = (camera, light position (3,),
+    {object id: pose (4, 4)}, the others at rest) for every k, all in one Mitsuba launch and without
+    moving the scene (rrf.scene.interval_trace; each state lit by the scene's point light at its own
+    position, colour 1). Equal to moving the scene to each state and calling :func:`trace_subset`
+    (hits on a moving object to float32 rounding). Returns the traces and the stage times in ms
+    {"launch": the one trace, "inputs": the model rows of all states}."""
+    from rrf.scene.interval_trace import state_poses, trace_states
+
+    names = [n for n, _ in model.attributes]
+    t0 = time.perf_counter()
+    rows = trace_states(scene, states, pixels_list)
+    t1 = time.perf_counter()
+    out = []
+    for (cam, light, poses), r in zip(states, rows):
+        L, C = _check_lights(np.asarray(light, np.float64)[None], None)
+        P = state_poses(scene, poses)
+        X, row, weight = _subset_rows(scene, model, r.gbuffer, L, C, posing.pose_columns(scene, names, P), P)
+        out.append(SubsetTrace((cam.height, cam.width), r.pixels, r.gbuffer, r.direct, X, row, weight, {}))
+    t2 = time.perf_counter()
+    return out, {"launch": 1e3 * (t1 - t0), "inputs": 1e3 * (t2 - t1)}
 
 
 def shade_subsets(model: ensemble.RRFModel, traces, blend: float = ensemble.BLEND_WIDTH) -> tuple[list, dict]:

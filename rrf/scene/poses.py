@@ -156,10 +156,11 @@ def key(scene: LoadedScene) -> list | None:
     return [[r.object_id, r.translation.tolist(), r.angle.tolist()] for r in m.values()]
 
 
-def pose_of(scene: LoadedScene, r: MovableRange) -> tuple[np.ndarray, float]:
-    """(translation (3,), angle degrees) of the object's current pose (a rotation about the vertical
-    axis through its pivot, then an offset); ValueError if the pose is not of that form."""
-    M = scene.poses[scene._handles[scene.handle_of(r.object_id)][0]]
+def pose_of(scene: LoadedScene, r: MovableRange, poses: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(translation (3,), angle degrees) of the object's current pose (``poses`` (K, 4, 4): every
+    object's, instead of the scene's own; a rotation about the vertical axis through its pivot, then
+    an offset); ValueError if the pose is not of that form."""
+    M = (scene.poses if poses is None else poses)[scene._handles[scene.handle_of(r.object_id)][0]]
     R = M[:3, :3]
     a = float(np.degrees(np.arctan2(R[0, 2], R[0, 0])))
     if not np.allclose(R, rigid_about(np.zeros(3), np.zeros(3), a)[:3, :3], atol=1e-6):
@@ -168,10 +169,10 @@ def pose_of(scene: LoadedScene, r: MovableRange) -> tuple[np.ndarray, float]:
     return t, a
 
 
-def pose_columns(scene: LoadedScene, names: Sequence[str]) -> dict:
-    """{pose attribute: (4,) normalized pose} of the scene's current poses, for the attributes
-    ``names`` a model uses; ValueError (one line) for a pose outside its declared range or a pose
-    attribute the scene does not declare."""
+def pose_columns(scene: LoadedScene, names: Sequence[str], poses: np.ndarray | None = None) -> dict:
+    """{pose attribute: (4,) normalized pose} of the scene's current poses (or ``poses``, :func:`pose_of`),
+    for the attributes ``names`` a model uses; ValueError (one line) for a pose outside its declared
+    range or a pose attribute the scene does not declare."""
     m = {r.attribute: r for r in movable(scene).values()}
     out = {}
     for name in names:
@@ -180,7 +181,7 @@ def pose_columns(scene: LoadedScene, names: Sequence[str]) -> dict:
         if name not in m:
             raise ValueError(f"the model takes {name} but the scene declares no movable object {name[len(PREFIX):]!r}")
         r = m[name]
-        t, a = pose_of(scene, r)
+        t, a = pose_of(scene, r, poses)
         r.check(t, a)
         out[name] = r.normalized(t, a)
     return out
@@ -234,9 +235,10 @@ def rest(scene: LoadedScene) -> None:
 _REST = np.eye(4)
 
 
-def localize(scene: LoadedScene, g):
+def localize(scene: LoadedScene, g, poses: np.ndarray | None = None):
     """The G-buffer with the position and normal of every declared object's pixels in its rest frame
-    (other pixels unchanged); the same G-buffer for a static scene."""
+    (other pixels unchanged); the same G-buffer for a static scene. ``poses`` (K, 4, 4): every
+    object's pose, instead of the scene's own."""
     m = movable(scene)
     if not m:
         return g
@@ -244,7 +246,7 @@ def localize(scene: LoadedScene, g):
     P, Nn, oid = pos.reshape(-1, 3), nrm.reshape(-1, 3), np.asarray(g.object_id).reshape(-1)
     for r in m.values():
         ks = scene._handles[scene.handle_of(r.object_id)]
-        M = scene.poses[ks[0]]
+        M = (scene.poses if poses is None else poses)[ks[0]]
         if np.array_equal(M, _REST):  # exactly at rest (as apply_state leaves it): nothing to undo
             continue
         rows = np.flatnonzero(oid == ks[0]) if len(ks) == 1 else np.flatnonzero(np.isin(oid, ks))  # integer rows: cheaper than a mask
@@ -272,12 +274,12 @@ class PosedGBuffer:
         return getattr(self._g, name)
 
 
-def model_inputs(scene: LoadedScene, g, pose_cols: Mapping):
+def model_inputs(scene: LoadedScene, g, pose_cols: Mapping, poses: np.ndarray | None = None):
     """What the renderer builds X from: ``g`` itself for a static scene, else the localized G-buffer
-    with the pose columns."""
+    (:func:`localize` with ``poses``) with the pose columns."""
     if not movable(scene):
         return g
-    return PosedGBuffer(localize(scene, g), pose_cols)
+    return PosedGBuffer(localize(scene, g, poses), pose_cols)
 
 
 def check_motion(scene: LoadedScene, object_id, translations, angles) -> None:
