@@ -55,6 +55,13 @@ def reference_frames(F: int, n: int, every: int) -> list[int]:
     return sorted(p for p in picks if 0 <= p < F)
 
 
+#: Above this many re-rendered pixels per B-frame (mean over the interval's frames) the per-frame path
+#: is the faster one: a ray of the one launch is traced against the static part and every moving
+#: object and shaded per part, so its per-ray cost is higher while its fixed cost is one launch's
+#: (crossover measured near 4,000 pixels a frame on the 2-core machine, docs/results/main-job.md).
+ONE_LAUNCH_MAX_PIXELS = 4000
+
+
 class RerenderFallback:
     """The B-frames' re-render of failed pixels, for ``reproject.interpolate(..., fallback=...)``.
 
@@ -63,9 +70,9 @@ class RerenderFallback:
     camera, light and object), so a failed pixel is shaded as an I-frame would shade it. ``many(masks,
     alphas)`` does so for several B-frames of an interval, all their rows through the rrf stage in
     one jitted run (``renderer.shade_subsets``, one fixed cost for all). Their rays: with
-    ``one_launch`` (where the scene allows it, ``renderer.one_launch_refusal``) every frame's in one
-    Mitsuba launch with nothing moved (``renderer.trace_subsets_at``), else per frame, the scene moved
-    to its state (``renderer.trace_subset``). A frame's cost is its own tracing (one launch: its share
+    ``one_launch`` (where the scene allows it, ``renderer.one_launch_refusal``, and the frames hold at most
+    :data:`ONE_LAUNCH_MAX_PIXELS` each on average) every frame's in one Mitsuba launch with nothing moved
+    (``renderer.trace_subsets_at``), else per frame, the scene moved to its state (``renderer.trace_subset``). A frame's cost is its own tracing (one launch: its share
     by pixels) plus the shared stage in proportion to its rows. ``calls`` (optional) collects one
     record per frame: alpha, pixels, stage times (ms)."""
 
@@ -91,10 +98,14 @@ class RerenderFallback:
     def _trace_together(self, masks: list, alphas: list) -> list | None:
         """Every frame's pixels in one launch: [(trace, its share of the ms)], None where refused."""
         t0 = time.perf_counter()
-        states = [(st.camera, st.light, st.poses) for st in map(self._state, alphas)]
-        if not self.one_launch or one_launch_refusal(self.scene, states) is not None:
+        if not self.one_launch:
             return None
         pixels = [np.flatnonzero(np.asarray(m).reshape(-1)) for m in masks]
+        if sum(p.size for p in pixels) > ONE_LAUNCH_MAX_PIXELS * len(pixels):
+            return None
+        states = [(st.camera, st.light, st.poses) for st in map(self._state, alphas)]
+        if one_launch_refusal(self.scene, states) is not None:
+            return None
         traces, st = trace_subsets_at(self.scene, self.model, states, pixels)
         total = 1e3 * (time.perf_counter() - t0)
         n = np.array([p.size for p in pixels], np.float64)

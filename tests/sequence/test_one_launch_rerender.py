@@ -100,3 +100,19 @@ def test_the_per_frame_path_where_the_one_launch_does_not_apply():
     ref = render_frame(scene, model, st.camera, st.light[None]).rgb
     np.testing.assert_allclose(img[mask], ref[mask], rtol=1e-5, atol=1e-6)
     apply_state(scene, state_at(motion, 0.0, pivot))
+
+
+def test_many_pixels_a_frame_take_the_per_frame_path(posed_room, monkeypatch):
+    """Above ONE_LAUNCH_MAX_PIXELS a frame on average the per-frame path runs (its per-ray cost is lower)."""
+    import sequence.run as seq_run
+
+    scene, model, motion, pivot = posed_room
+    masks = [(np.arange(W * H) % k == 0).reshape(H, W) for k in (2, 3)]
+    monkeypatch.setattr(seq_run, "ONE_LAUNCH_MAX_PIXELS", int(sum(m.sum() for m in masks)) // 2 - 1)
+    calls = []
+    rerender_fallback(scene, model, motion, pivot, 0.2, 0.6, calls, one_launch=True).many(masks, [0.25, 0.75])
+    assert all("move_ms" in c["stages_ms"] for c in calls)
+    monkeypatch.setattr(seq_run, "ONE_LAUNCH_MAX_PIXELS", -(-int(sum(m.sum() for m in masks)) // 2))
+    calls = []
+    rerender_fallback(scene, model, motion, pivot, 0.2, 0.6, calls, one_launch=True).many(masks, [0.25, 0.75])
+    assert all("launch_ms" in c["stages_ms"] for c in calls)
