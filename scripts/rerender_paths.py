@@ -8,8 +8,9 @@ and every B-frame file its re-rendered pixels (the ``fail`` and ``rejected`` cha
 B-frames are re-rendered as the sequence did (``sequence.run.RerenderFallback.many``, the scene left at
 the interval's next I-frame first), both ways in alternating order, R rounds. Prints per path the
 median ms per B-frame (whole call; of it the tracing and the shared rrf stage) and the largest image
-difference between the paths; then the fixed cost of one trace: ``renderer.trace_subset`` (moving the
-scene first) and three frames through ``renderer.trace_subsets_at`` for 1, 600 and 6000 pixels a frame.
+difference between the paths; then the cost of tracing three frames: ``renderer.trace_subset`` per frame
+(moving the scene first) and ``renderer.trace_subsets_at`` for 1, 600, 6000 and 12000 pixels a frame,
+back to back and each after a full frame rendered.
 Writes the raw numbers as JSON to ``--out``.
 """
 from __future__ import annotations
@@ -80,30 +81,35 @@ def _interval_rounds(run_dir, scene, model, motion, pivot, plan, rounds: int) ->
 
 
 def _fixed_cost(scene, model, motion, pivot, rounds: int) -> dict:
-    """ms of tracing three frames' subsets: per frame (scene moved, trace_subset) and in one launch."""
-    from rrf.realtime.renderer import trace_subset, trace_subsets_at
+    """ms of tracing three frames' subsets: per frame (scene moved, trace_subset) and in one launch,
+    each call right after the last (``back_to_back``) or after a full frame rendered (``after_render``,
+    as in the sequence, where the next I-frame is rendered before an interval's B-frames)."""
+    from rrf.realtime.renderer import render_frame, trace_subset, trace_subsets_at
     from rrf.scene.motion import apply_state, state_at
 
     rng = np.random.default_rng(0)
     total = motion.width * motion.height
     sts = [state_at(motion, u, pivot) for u in (0.3, 0.32, 0.34)]
     states = [(s.camera, s.light, s.poses) for s in sts]
+    after = state_at(motion, 0.36, pivot)
     out = {}
-    for npx in (1, 600, 6000):
-        px = [np.sort(rng.choice(total, npx, replace=False)) for _ in sts]
+    for npx in (1, 600, 6000, 12000):
+        px = [np.sort(rng.choice(total, min(npx, total), replace=False)) for _ in sts]
         trace_subsets_at(scene, model, states, px)
-        res = {"per_frame": [], "one_launch": []}
+        res = {f"{path}_{pre}": [] for pre in ("back_to_back", "after_render") for path in ("per_frame", "one_launch")}
         for r in range(rounds):
-            for path in (("per_frame", "one_launch") if r % 2 == 0 else ("one_launch", "per_frame")):
-                apply_state(scene, state_at(motion, 0.36, pivot))
+            for key in (list(res) if r % 2 == 0 else list(res)[::-1]):
+                apply_state(scene, after)
+                if key.endswith("after_render"):
+                    render_frame(scene, model, after.camera, after.light[None])
                 t0 = time.perf_counter()
-                if path == "per_frame":
+                if key.startswith("per_frame"):
                     for s, p in zip(sts, px):
                         apply_state(scene, s)
                         trace_subset(scene, model, s.camera, s.light[None], pixels=p)
                 else:
                     trace_subsets_at(scene, model, states, px)
-                res[path].append(1e3 * (time.perf_counter() - t0))
+                res[key].append(1e3 * (time.perf_counter() - t0))
         out[npx] = res
     return out
 
@@ -132,9 +138,11 @@ def main(argv=None) -> None:
         print(f"| {path} | {med([r['ms_per_bframe'] for r in rs]):.2f} | {med([r['trace_ms'] for r in rs]):.2f} | "
               f"{med([r['shared_rrf_ms'] for r in rs]):.2f} | {med([p for r in rs for p in r['pixels']]):.0f} |")
     print(f"largest image difference between the paths: {rounds['max_abs_image_difference']:.3g}")
-    print("\n| pixels a frame | 3 frames traced per frame, ms | in one launch, ms |\n|---:|---:|---:|")
+    print("\n| pixels a frame | back to back: 3 frames traced per frame, ms | in one launch | after a full render: per frame "
+          "| in one launch |\n|---:|---:|---:|---:|---:|")
     for npx, res in fixed.items():
-        print(f"| {npx} | {med(res['per_frame']):.2f} | {med(res['one_launch']):.2f} |")
+        print(f"| {npx} | " + " | ".join(f"{med(res[f'{p}_{pre}']):.2f}" for pre in ("back_to_back", "after_render")
+                                         for p in ("per_frame", "one_launch")) + " |")
     if args.out:
         Path(args.out).write_text(json.dumps({"intervals": rounds, "fixed_cost": {str(k): v for k, v in fixed.items()}}))
 

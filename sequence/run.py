@@ -58,7 +58,8 @@ def reference_frames(F: int, n: int, every: int) -> list[int]:
 #: Above this many re-rendered pixels per B-frame (mean over the interval's frames) the per-frame path
 #: is the faster one: a ray of the one launch is traced against the static part and every moving
 #: object and shaded per part, so its per-ray cost is higher while its fixed cost is one launch's
-#: (crossover measured near 4,000 pixels a frame on the 2-core machine, docs/results/main-job.md).
+#: (measured crossovers near 4,000 pixels a frame back to back and 6,000 after a full render, on the
+#: 2-core machine: docs/results/main-job.md).
 ONE_LAUNCH_MAX_PIXELS = 4000
 
 
