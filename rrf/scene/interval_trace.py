@@ -16,8 +16,9 @@ It equals moving the scene and tracing each state (tests/rrf/scene/test_interval
 the static part is the same Mitsuba computation on the same ray; a hit on a moving unit differs by
 float32 rounding (the moved scene's vertices are transformed, here the ray is).
 
-Built for what the main job moves: a scene whose one emitter is its movable point light, and moving
-units that are meshes (a built-in box, a mesh file, vertices set by ``LoadedScene.set_pose``).
+Built for what the main job moves: a scene whose one emitter is its movable point light, without
+instances (Mitsuba does not load a scene of shared shapes that holds one), and moving units that are
+meshes (a built-in box, a mesh file, vertices set by ``LoadedScene.set_pose``).
 :func:`unsupported` says why a scene or unit is not, and the caller keeps the per-state path.
 """
 from __future__ import annotations
@@ -62,6 +63,8 @@ def unsupported(scene: LoadedScene, units) -> str | None:
         return "its lights are not one movable point light alone"
     if len(scene.mi_scene.emitters()) != 1:
         return "it has emitters beside its point light"
+    if any(o.instance is not None for o in scene._objects):  # a scene dict of shared shapes cannot hold an instance
+        return "it has instances (a static part would not load them)"
     for h in units:
         rest = scene._rest.get(h)
         if rest is None or rest[0] != "mesh" or any(scene._objects[k].instance is not None for k in scene._handles[h]):

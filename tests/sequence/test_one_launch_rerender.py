@@ -91,7 +91,7 @@ def test_the_per_frame_path_where_the_one_launch_does_not_apply():
     pivot = object_pivot(scene, "crate-a")
     model = _model(seed=3)
     st = state_at(motion, 0.3, pivot)
-    assert "not a mesh" in one_launch_refusal(scene, [(st.camera, st.light, st.poses)])
+    assert "instances" in one_launch_refusal(scene, [(st.camera, st.light, st.poses)])
     calls = []
     mask = (np.arange(W * H) % 5 == 0).reshape(H, W)
     img = rerender_fallback(scene, model, motion, pivot, 0.2, 0.6, calls, one_launch=True)(mask, 0.25)

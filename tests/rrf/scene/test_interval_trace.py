@@ -134,7 +134,7 @@ def test_scenes_it_does_not_cover_are_named():
     room = load_scene("textured_room")
     assert "not a mesh" in it.unsupported(room, ["sphere"])  # a sphere moves by its to_world
     crates = load_scene("xml", str(DATA_DIR / "scenes" / "instances.xml"), **BOXES)
-    assert "not a mesh" in it.unsupported(crates, [crates.handle_of("crate-a")])  # an instance
+    assert "instances" in it.unsupported(crates, [crates.handle_of("crate-a")])
     beside = load_scene("xml", str(DATA_DIR / "scenes" / "point_beside_area.xml"), **BOXES)
     assert "point light" in it.unsupported(beside, [])
     st = state_at(default_motion(room, W, H, 0.35, 0.3, 0.3), 0.5)
