@@ -71,11 +71,12 @@ class RerenderFallback:
     camera, light and object), so a failed pixel is shaded as an I-frame would shade it. ``many(masks,
     alphas)`` does so for several B-frames of an interval, all their rows through the rrf stage in
     one jitted run (``renderer.shade_subsets``, one fixed cost for all). Their rays: with
-    ``one_launch`` (where the scene allows it, ``renderer.one_launch_refusal``, and the frames hold at most
-    :data:`ONE_LAUNCH_MAX_PIXELS` each on average) every frame's in one Mitsuba launch with nothing moved
-    (``renderer.trace_subsets_at``), else per frame, the scene moved to its state (``renderer.trace_subset``). A frame's cost is its own tracing (one launch: its share
-    by pixels) plus the shared stage in proportion to its rows. ``calls`` (optional) collects one
-    record per frame: alpha, pixels, stage times (ms)."""
+    ``one_launch`` (where the scene allows it, ``renderer.one_launch_refusal``, and the frames hold at
+    most :data:`ONE_LAUNCH_MAX_PIXELS` each on average) every frame's in one Mitsuba launch with
+    nothing moved (``renderer.trace_subsets_at``), else per frame, the scene moved to its state
+    (``renderer.trace_subset``). A frame's cost is its own tracing (one launch: its share by pixels)
+    plus the shared stage in proportion to its rows. ``calls`` (optional) collects one record per
+    frame: alpha, pixels, stage times (ms)."""
 
     def __init__(self, scene, model, motion: Motion, pivot, u_prev: float, u_next: float, calls: list | None = None,
                  one_launch: bool = True):

@@ -189,21 +189,28 @@ def _pack(states, pixels_list, parts: RigidParts) -> tuple[np.ndarray, np.ndarra
     """(C, N) float32 per-ray columns, the rays' state index (N,) and their world directions (N, 3)
     float64 (the G-buffer's depth and ray direction are made from these): world origin, direction and
     light (9), then per unit its rest-frame origin, direction and light (9, float64 transforms then
-    rounded) and its pose's rotation rows and translation (12)."""
-    blocks, which, dirs = [], [], []
-    for k, ((cam, light, poses), px) in enumerate(zip(states, pixels_list)):
-        o, d = primary_rays(cam, px)
-        L = np.broadcast_to(np.asarray(light, np.float64).reshape(1, 3), o.shape)
-        cols = [o, d, L]
-        for h in parts.units:
+    rounded) and its pose's rotation rows and translation (12). A state's rays share its camera's
+    origin, light and poses: those columns are one value per state, written across its rays."""
+    rays = [primary_rays(cam, px)[1] for (cam, _, _), px in zip(states, pixels_list)]
+    n = sum(len(d) for d in rays)
+    cols = np.empty((9 + 21 * len(parts.units), n), np.float32)
+    which = np.empty(n, np.int64)
+    lo = 0
+    for k, ((cam, light, poses), d) in enumerate(zip(states, rays)):
+        sl = slice(lo, lo + len(d))
+        o, L = np.asarray(cam.origin, np.float64).reshape(3), np.asarray(light, np.float64).reshape(3)
+        cols[0:3, sl], cols[3:6, sl], cols[6:9, sl] = o[:, None], d.T, L[:, None]
+        for u, h in enumerate(parts.units):
             M = np.asarray(poses.get(h, _REST), np.float64)
             R, t = M[:3, :3], M[:3, 3]
-            cols += [(o - t) @ R, d @ R, (L - t) @ R, np.broadcast_to(R.reshape(1, 9), (len(o), 9)),
-                     np.broadcast_to(t.reshape(1, 3), o.shape)]
-        blocks.append(np.concatenate(cols, axis=1))
-        which.append(np.full(len(o), k, np.int64))
-        dirs.append(d)
-    return np.concatenate(blocks).T.astype(np.float32), np.concatenate(which), np.concatenate(dirs)
+            b = 9 + 21 * u
+            cols[b:b + 3, sl] = (R.T @ (o - t))[:, None]
+            cols[b + 3:b + 6, sl] = (d @ R).T
+            cols[b + 6:b + 9, sl] = (R.T @ (L - t))[:, None]
+            cols[b + 9:b + 18, sl], cols[b + 18:b + 21, sl] = R.reshape(9, 1), t[:, None]
+        which[sl] = k
+        lo += len(d)
+    return cols, which, np.concatenate(rays) if rays else np.zeros((0, 3))
 
 
 def _launch(mi, scene: LoadedScene, parts: RigidParts, col):
