@@ -140,3 +140,19 @@ def test_scenes_it_does_not_cover_are_named():
     st = state_at(default_motion(room, W, H, 0.35, 0.3, 0.3), 0.5)
     with pytest.raises(ValueError, match="interval trace of scene textured_room: moving object 'sphere' is not a mesh"):
         it.trace_states(room, [(st.camera, st.light, {"sphere": np.eye(4)})], [np.arange(4)])
+
+
+def test_a_camera_and_light_motion_stacks_the_states_rays_on_the_whole_scene(room):
+    """Nothing moves rigidly (every object at rest, no pose named): one launch on the static part
+    alone, each ray from its own camera and lit from its own light; bit-identical G-buffer."""
+    scene, motion, pivot = room
+    sts = [state_at(motion, u, pivot)._replace(poses={}) for u in (0.2, 0.6, 0.9)]
+    apply_state(scene, sts[-1])
+    assert it.moving_units(scene, [(st.camera, st.light, st.poses) for st in sts]) == []
+    pix = np.arange(1, W * H, 4)
+    refs = [_per_state(scene, st, pix) for st in sts]
+    rows = it.trace_states(scene, [(st.camera, st.light, st.poses) for st in sts], [pix] * 3)
+    for (g, d), r in zip(refs, rows):  # the box at rest is part of the static scene here
+        np.testing.assert_allclose(r.direct, d, rtol=1e-5, atol=1e-6)
+        for name in g._fields:
+            np.testing.assert_array_equal(getattr(g, name), getattr(r.gbuffer, name), err_msg=name)
