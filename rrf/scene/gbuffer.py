@@ -115,7 +115,7 @@ def _unshadeable(scene: LoadedScene, count: int) -> SceneError:
                       "does not hold): they cannot be shaded")
 
 
-def _object_index(scene: LoadedScene, reg: np.ndarray, valid: np.ndarray, inst: np.ndarray | None = None) -> np.ndarray:
+def object_index(scene: LoadedScene, reg: np.ndarray, valid: np.ndarray, inst: np.ndarray | None = None) -> np.ndarray:
     """Map Dr.Jit registry ids of the hit shape (si.shape) and its instance (si.instance, 0 for none),
     each (N,), to indices into scene.object_ids; -1 where no hit. A hit that maps to no object
     raises SceneError (it would render black)."""
@@ -137,7 +137,7 @@ def _object_index(scene: LoadedScene, reg: np.ndarray, valid: np.ndarray, inst: 
     return idx
 
 
-def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.ndarray) -> np.ndarray:
+def zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.ndarray) -> np.ndarray:
     """Conductors have no diffuse albedo (Mitsuba's fallback estimate for them is view-dependent)."""
     no_diffuse = np.append(~scene.has_diffuse, False)
     diffuse[no_diffuse[oid]] = 0.0  # oid -1 (background) picks the trailing False
@@ -151,7 +151,7 @@ def _zero_conductor_diffuse(scene: LoadedScene, diffuse: np.ndarray, oid: np.nda
 EVALUATED_CALLS_ABOVE = 256
 
 
-def _shape_calls(scene: LoadedScene):
+def shape_calls(scene: LoadedScene):
     """The context the scene's ray casts run in (:data:`EVALUATED_CALLS_ABOVE`)."""
     import contextlib
 
@@ -167,7 +167,7 @@ def _trace_attributes(scene: LoadedScene, origins, dirs, dtype=np.float64):
     state; position, normal and diffuse as ``dtype`` (float32: Mitsuba's values, for the G-buffer).
 
     All outputs are evaluated by one kernel launch (``dr.eval``) before they are read."""
-    with _shape_calls(scene):
+    with shape_calls(scene):
         return _trace_attributes_in(scene, origins, dirs, dtype)
 
 
@@ -183,8 +183,8 @@ def _trace_attributes_in(scene: LoadedScene, origins, dirs, dtype):
     inst_d = dr.reinterpret_array(mi.UInt32, si.instance)
     dr.eval(si, valid_d, diffuse_d, reg_d, inst_d)
     valid = np.array(valid_d, bool).ravel()
-    oid = _object_index(scene, np.array(reg_d, np.int64).ravel(), valid, np.array(inst_d, np.int64).ravel())
-    diffuse = _zero_conductor_diffuse(scene, vector_rows(diffuse_d, dtype), oid)
+    oid = object_index(scene, np.array(reg_d, np.int64).ravel(), valid, np.array(inst_d, np.int64).ravel())
+    diffuse = zero_conductor_diffuse(scene, vector_rows(diffuse_d, dtype), oid)
     return ((valid, vector_rows(si.p, dtype), vector_rows(si.sh_frame.n, dtype), np.array(si.t, np.float64).ravel(),
              diffuse, oid), (si, ray))
 
@@ -201,14 +201,14 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.n
         from rrf.scene.lights import fixed_direct
 
         ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
-        with _shape_calls(scene):
+        with shape_calls(scene):
             return vector_rows(fixed_direct(scene.mi_scene, si, ids, scene.direct_spp, scene.portals), dtype)
     if scene.point_lights:  # the carrier alone (its emitter, not a pick among the switched-off ones)
         from rrf.scene.point_lights import carrier_direct
 
-        with _shape_calls(scene):
+        with shape_calls(scene):
             return vector_rows(carrier_direct(scene.mi_scene, si), dtype)
-    with _shape_calls(scene):
+    with shape_calls(scene):
         bsdf = si.bsdf(ray)
         ds, em = scene.mi_scene.sample_emitter_direction(si, mi.Point2f(0.5, 0.5), True, si.is_valid())
         f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), si.is_valid())
@@ -253,7 +253,7 @@ def _surface_attributes_scalar(scene: LoadedScene, origins, dirs):
                        and (o.instance == si.instance if o.instance is not None else si.instance is None)), -1)
         if oid[k] < 0:
             raise _unshadeable(scene, 1)
-    diffuse = _zero_conductor_diffuse(scene, diffuse, oid)
+    diffuse = zero_conductor_diffuse(scene, diffuse, oid)
     return valid, pos, nrm, t, diffuse, oid, direct
 
 
@@ -274,7 +274,7 @@ class TracedView(NamedTuple):
     pixels: np.ndarray | None = None  # flat indices of the traced pixels (None: all); state/origins/dirs follow them
 
 
-def _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
+def gbuffer_rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
     """Per-ray G-buffer fields (GBuffer's names, float32 / int32 rows) of traced rays (depth in float64
     from t and the ray, then rounded; every other field selected in float32, which is where it ends)."""
     fwd = np.asarray(cam.target, np.float64) - np.asarray(cam.origin, np.float64)
@@ -301,7 +301,7 @@ def _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> dict:
 def _assemble(scene, cam, valid, pos, nrm, t, diffuse, oid, d) -> GBuffer:
     """The full frame's G-buffer from one ray per pixel (row-major)."""
     H, W = cam.height, cam.width
-    rows = _rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d)
+    rows = gbuffer_rows(scene, cam, valid, pos, nrm, t, diffuse, oid, d)
     return GBuffer(**{k: v.reshape(H, W, *v.shape[1:]) for k, v in rows.items()})
 
 
@@ -343,7 +343,7 @@ def trace_gbuffer(scene: LoadedScene, cam: Camera, pixels: np.ndarray | None = N
     attrs, state, o, d, pixels = _trace(scene, cam, pixels)
     if pixels is None:
         return TracedView(_assemble(scene, cam, *attrs, d), state, o, d)
-    rows = _rows(scene, cam, *attrs, d)
+    rows = gbuffer_rows(scene, cam, *attrs, d)
     g = frame_of_rows(GBuffer(**{k: v[:, None] for k, v in rows.items()}), pixels, cam.height, cam.width)
     return TracedView(g, state, o, d, pixels)
 
@@ -353,7 +353,7 @@ def trace_rows(scene: LoadedScene, cam: Camera, pixels: np.ndarray) -> TracedVie
     :class:`TracedView` whose gbuffer fields are (n, 1, ...) in pixel order (view.pixels), no
     full-frame arrays (the B-frames' batched re-render; :func:`direct_rows` lights it)."""
     attrs, state, o, d, pixels = _trace(scene, cam, pixels)
-    rows = _rows(scene, cam, *attrs, d)
+    rows = gbuffer_rows(scene, cam, *attrs, d)
     return TracedView(GBuffer(**{k: v[:, None] for k, v in rows.items()}), state, o, d, pixels)
 
 

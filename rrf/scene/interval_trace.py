@@ -29,7 +29,7 @@ import numpy as np
 
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, check_pixels, primary_rays
-from rrf.scene.gbuffer import GBuffer, _object_index, _rows, _shape_calls, _zero_conductor_diffuse, vector_rows
+from rrf.scene.gbuffer import GBuffer, object_index, gbuffer_rows, shape_calls, zero_conductor_diffuse, vector_rows
 from rrf.scene.load import LoadedScene
 
 _REST = np.eye(4)
@@ -279,18 +279,18 @@ def trace_states(scene: LoadedScene, states, pixels_list) -> list[StateRows]:
     cols, state_of, dirs = _pack(states, pixels_list, parts)
     if cols.shape[1] == 0:
         return [_empty(scene, cam, px) for (cam, _, _), px in zip(states, pixels_list)]
-    with _shape_calls(scene):
+    with shape_calls(scene):
         which_d, (p, n, t, diffuse, reg, inst, direct) = _launch(mi, scene, parts, _columns(mi, cols))
         dr.eval(which_d, p, n, t, diffuse, reg, inst, direct)
     which = np.array(which_d, np.int64).ravel()
     valid = which < len(parts.copies) + 1
     reg_np, inst_np = np.array(reg, np.int64).ravel(), np.array(inst, np.int64).ravel()
-    oid = _object_index(scene, reg_np, valid & (which == 0), inst_np)
+    oid = object_index(scene, reg_np, valid & (which == 0), inst_np)
     for u, table in enumerate(parts.copy_objects):
         on = which == u + 1
         oid[on] = [table[r] for r in reg_np[on]]
     cols_d = dict(pos=vector_rows(p, np.float32), nrm=vector_rows(n, np.float32), t=np.array(t, np.float64).ravel(),
-                  diffuse=_zero_conductor_diffuse(scene, vector_rows(diffuse, np.float32), oid),
+                  diffuse=zero_conductor_diffuse(scene, vector_rows(diffuse, np.float32), oid),
                   direct=vector_rows(direct, np.float32))
     return [_state_rows(scene, cam, light, px, state_of == k, valid, oid, cols_d, dirs)
             for k, ((cam, light, _), px) in enumerate(zip(states, pixels_list))]
@@ -299,7 +299,7 @@ def trace_states(scene: LoadedScene, states, pixels_list) -> list[StateRows]:
 def _state_rows(scene, cam: Camera, light, pixels, sel, valid, oid, cols: dict, dirs) -> StateRows:
     """One state's rows out of the launch's (``sel`` its rays), post-processed as ``gbuffer`` does."""
     v = valid[sel]
-    rows = _rows(scene, cam, v, cols["pos"][sel], cols["nrm"][sel], cols["t"][sel], cols["diffuse"][sel], oid[sel],
+    rows = gbuffer_rows(scene, cam, v, cols["pos"][sel], cols["nrm"][sel], cols["t"][sel], cols["diffuse"][sel], oid[sel],
                  dirs[sel])
     direct = cols["direct"][sel].copy()
     direct[~v] = 0.0
@@ -311,6 +311,6 @@ def _state_rows(scene, cam: Camera, light, pixels, sel, valid, oid, cols: dict, 
 
 def _empty(scene, cam, pixels) -> StateRows:
     e = np.zeros(0, np.float64)
-    rows = _rows(scene, cam, np.zeros(0, bool), np.zeros((0, 3)), np.zeros((0, 3)), e, np.zeros((0, 3)), np.zeros(0, np.int64),
+    rows = gbuffer_rows(scene, cam, np.zeros(0, bool), np.zeros((0, 3)), np.zeros((0, 3)), e, np.zeros((0, 3)), np.zeros(0, np.int64),
                  np.zeros((0, 3)))
     return StateRows(GBuffer(**{k: a[:, None] for k, a in rows.items()}), np.zeros((0, 3), np.float32), pixels)
