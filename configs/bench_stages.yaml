@@ -2,7 +2,8 @@
 # Schema: experiments/bench_schemas.py BenchStagesConfig. Per scene its model (the model cache, trained now
 # when missing) at bench.budgets' budget, then every scene's 512x512 frame in motion in interleaved rounds.
 # bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training (fewer
-# views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long.
+# views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long; deep:
+# preset=deep's training (configs/preset/deep.yaml), e.g. bench.budgets={kitchen:deep}.
 defaults:
   - bench_stages_schema
   - scene: cornell_box
@@ -19,6 +20,8 @@ defaults:
   - preset_section/model@bench.budget_sections.debug.model: debug
   - preset_section/partition@bench.budget_sections.debug.partition: debug
   - preset_section/train@bench.budget_sections.debug.train: debug
+  - preset_section/data@bench.budget_sections.deep.data: deep
+  - preset_section/partition@bench.budget_sections.deep.partition: deep
   - override hydra/job_logging: stdout
 
 camera:            # the paper's frame size

@@ -103,7 +103,7 @@ def test_the_model_cache_key_is_unchanged(composed, command, debug):
     ("bench_reproject", ["bench.timing_scenario=light"], "bad value for bench.timing_scenario"),
     ("bench_scaling", ["scaling.costs=[memory]"], "bad value for scaling.costs[0]"),
     ("bench_rrf", ["-m", "bench.rate_repeats=2,x"], "bad value for bench.rate_repeats"),  # every sweep job is composed
-    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of debug, none"),
+    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of debug, deep, none"),
     # a key of a section the command does not read, whatever the section, names the whole key
     ("train_rrf", ["animate.n=0"], "unknown config key 'animate.n'"),
     ("train_rrf", ["camera.width=0"], "unknown config key 'camera.width'"),
@@ -237,3 +237,17 @@ def test_the_reprojection_keys_are_described_by_their_one_definition():
     assert helps["iterations"] == "fixed-point iterations m per seed"
     assert helps["init_dual"].startswith("which search initialisations run")
     assert all("(" not in h or ")" in h for h in helps.values())
+
+
+def test_the_deep_preset_and_the_deep_budget_are_one_definition():
+    """preset=deep (any training command) and the benchmarks' ``deep`` budget compose the same files:
+    the samples' split, derived caps, 1,024 samples a child and twice the default views."""
+    train = _compose("train_rrf", ["preset=deep"])
+    plain = _compose("train_rrf")
+    assert train.partition.split_rule == "samples" and train.partition.max_leaves is None
+    assert train.partition.max_depth is None and train.partition.min_samples == 1024
+    assert train.data.train_lights == 2 * plain.data.train_lights and train.model == plain.model
+    for command in ("bench_rrf", "bench_stages"):
+        budget = _compose(command).bench.budget_sections.deep
+        assert OmegaConf.to_container(budget.partition) == {k: train.partition[k] for k in budget.partition}
+        assert OmegaConf.to_container(budget.data) == {"train_lights": train.data.train_lights}
