@@ -4,29 +4,17 @@ images (direct + RRF indirect) to rtol 1e-5, atol 1e-6 where the per-frame trace
 objects (all masked pixels in these cases), with a model that takes the moving box's pose as input
 (its points enter in the box's rest frame) and the light's position; and the per-frame path where
 the one launch does not apply."""
-import jax
 import numpy as np
 import pytest
 
-from rrf.model import ensemble, mlp, partition
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
 from rrf.scene.poses import declare
 from sequence.run import rerender_fallback
+from tests.random_models import random_rrf
 
 W, H = 40, 32
 ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3), ("pose_small-box", 4))
-
-
-def _posed_model(seed=0, depth=3, hidden=(8, 4)):
-    """A random RRF over the room with the box's pose among its inputs (16 columns)."""
-    rng = np.random.default_rng(seed)
-    tree = partition.uniform_tree([-1.01, -1.01, -1.01], [1.01, 1.01, 1.01], depth)
-    L, D = tree.num_leaves, 16
-    params = jax.tree_util.tree_map(np.asarray, mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, hidden))
-    f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
-    return ensemble.RRFModel(tree, params, f(-0.2, 0.2, (L, D)), f(0.5, 1.5, (L, D)), f(0.0, 0.05, (L, 3)),
-                             f(0.01, 0.02, (L,)), ATT, hidden, 2.0)
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +23,7 @@ def posed_room():
     declare(scene, [{"object": "small-box", **scene.defaults.movable_ranges["small-box"]}])
     motion = default_motion(scene, W, H, 0.35, 0.3, 0.3)
     pivot = object_pivot(scene, motion.object_id)
-    yield scene, _posed_model(), motion, pivot
+    yield scene, random_rrf(ATT), motion, pivot
     apply_state(scene, state_at(motion, 0.0, pivot))
 
 
@@ -81,7 +69,6 @@ def test_the_per_frame_path_where_the_one_launch_does_not_apply():
     from rrf.realtime.renderer import one_launch_refusal, render_frame
     from rrf.scene.motion import Motion
     from tests.paths import DATA_DIR
-    from tests.rrf.realtime.test_static_shapes import _model
     from tests.rrf.scene.test_xml_features import BOXES
 
     scene = load_scene("xml", str(DATA_DIR / "scenes" / "instances.xml"), **BOXES)
@@ -89,7 +76,7 @@ def test_the_per_frame_path_where_the_one_launch_does_not_apply():
                     light=((0.0, 1.5, 0.6), (0.2, 1.4, 0.8)), object_id="crate-a",
                     object_translation=((0.0, 0.0, 0.0), (0.0, 0.0, 0.25)), fov=50.0, width=W, height=H)
     pivot = object_pivot(scene, "crate-a")
-    model = _model(seed=3)
+    model = random_rrf((("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3)), seed=3)
     st = state_at(motion, 0.3, pivot)
     assert "instances" in one_launch_refusal(scene, [(st.camera, st.light, st.poses)])
     calls = []

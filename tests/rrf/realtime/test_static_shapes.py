@@ -12,31 +12,22 @@ import jax
 import numpy as np
 import pytest
 
-from rrf.model import ensemble, features, mlp, partition
+from rrf.model import ensemble, features, partition
 from rrf.model.ensemble import grouped
 from rrf.realtime import renderer
 from rrf.scene import gbuffer as gb
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
 from tests.paths import DATA_DIR
+from tests.random_models import random_rrf
 
 ATT = (("position", 3), ("light", 3), ("normal", 3), ("diffuse", 3))
-
-
-def _model(seed=0, depth=3, hidden=(8, 4)):
-    rng = np.random.default_rng(seed)
-    tree = partition.uniform_tree([-1.01, -1.01, -1.01], [1.01, 1.01, 1.01], depth)
-    L, D = tree.num_leaves, 12
-    params = jax.tree_util.tree_map(np.asarray, mlp.init_stacked(jax.random.split(jax.random.PRNGKey(seed), L), D, hidden))
-    f = lambda *s: rng.uniform(*s).astype(np.float32)  # noqa: E731
-    return ensemble.RRFModel(tree, params, f(-0.2, 0.2, (L, D)), f(0.5, 1.5, (L, D)), f(0.0, 0.05, (L, 3)),
-                             f(0.01, 0.02, (L,)), ATT, hidden, 2.0)
 
 
 @pytest.fixture(scope="module")
 def setup():
     scene = load_scene("cornell_box")
-    model = _model()
+    model = random_rrf(ATT)
     motion = default_motion(scene, 24, 20, 0.6, 0.4, 0.3)
     pivot = object_pivot(scene, motion.object_id)
     yield scene, model, motion, pivot
@@ -254,7 +245,7 @@ def test_batched_rerender_on_an_xml_scene_with_moved_instances(mi):
     from tests.rrf.scene.test_xml_features import BOXES
 
     sc = load_scene("xml", str(DATA_DIR / "scenes" / "instances.xml"), **BOXES)
-    model = _model(seed=3)
+    model = random_rrf(ATT, seed=3)
     cam = make_camera((0.0, 1.0, 1.6), (0.0, 0.2, 0.0), (0.0, 1.0, 0.0), 50.0, 24, 20)
     crates = [sc.object_index("crate-a"), sc.object_index("crate-b")]
     traces, fulls = [], []
