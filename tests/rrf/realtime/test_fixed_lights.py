@@ -37,7 +37,7 @@ def test_render_rrf_renders_the_scenes_own_lights(run_dir, tmp_path):
                        "render.direct_spp=2", f"out={out}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     rec = json.loads(Path(str(out) + ".json").read_text())
-    assert rec["num_lights"] == 1 and "light" not in rec["attributes"]
+    assert rec["num_lights"] == 1 and "light" not in rec["attributes"] and rec["portals"] == []
     bad = tmp_path / "g.exr"
     proc = run_command("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "light=[278,400,279]",
                        f"out={bad}", cwd=tmp_path)
