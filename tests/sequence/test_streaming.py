@@ -14,14 +14,15 @@ from frames.exr import read_frame
 from reproject.params import SearchParams
 from rrf.scene.load import load_scene
 from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
-from tests.rrf.realtime.test_static_shapes import _model
+from tests.random_models import random_rrf
+from tests.rrf.realtime.test_static_shapes import ATT
 
 
 @pytest.fixture(scope="module")
 def scene_model_motion():
     scene = load_scene("cornell_box")
     motion = default_motion(scene, 24, 20, 0.6, 0.4, 0.3)
-    yield scene, _model(), motion
+    yield scene, random_rrf(ATT), motion
     apply_state(scene, state_at(motion, 0.0, object_pivot(scene, motion.object_id)))
 
 

@@ -69,11 +69,12 @@ def test_a_512x512_frame_in_motion_and_its_flows_leave_the_process_idle():
     from rrf.realtime import renderer
     from rrf.scene.load import load_scene
     from rrf.scene.motion import apply_state, default_motion, flows_between, object_pivot, state_at
-    from tests.rrf.realtime.test_static_shapes import _model
+    from tests.random_models import random_rrf
+    from tests.rrf.realtime.test_static_shapes import ATT
 
     if _busy_ms_after(lambda: _points() @ np.ones(3)) < IDLE_MS:
         pytest.skip("this machine's BLAS does not busy-wait after a threaded product")
-    scene, model = load_scene("cornell_box"), _model()
+    scene, model = load_scene("cornell_box"), random_rrf(ATT)
     motion = default_motion(scene, 512, 512, 0.35, 0.3, 0.3)
     pivot = object_pivot(scene, motion.object_id)
     frames = []
