@@ -370,13 +370,20 @@ def _direct_of_rays(scene: LoadedScene, view: TracedView, hit: np.ndarray, posit
                              "pixel(s) (a surface point on a light?)")
         return direct
     direct[~hit] = 0.0  # a fresh array either way: written in place
-    if scene.light_position is not None and np.isnan(direct).any():
-        # A surface point exactly at the light (to float32) has no defined direction to it: Mitsuba
-        # returns NaN there. It gets no direct light; at any distance > 0 the 1/r^2 value is finite.
-        nan = np.flatnonzero(np.isnan(direct).any(axis=1))
-        at_light = np.all(position[nan] == np.asarray(scene.light_position, np.float32), axis=1)
-        direct[nan[at_light]] = 0.0
+    if scene.light_position is not None:
+        zero_at_light(direct, position, scene.light_position)
     return direct
+
+
+def zero_at_light(direct: np.ndarray, position: np.ndarray, light) -> None:
+    """Zero, in place, the NaN direct light (N, 3) of rows whose position (N, 3) is exactly the point
+    light's (to float32): no direction to the light is defined there and Mitsuba returns NaN; at any
+    distance > 0 the 1/r^2 value is finite. Other NaNs are left for the caller's checks."""
+    if not np.isnan(direct).any():
+        return
+    nan = np.flatnonzero(np.isnan(direct).any(axis=1))
+    at_light = np.all(position[nan] == np.asarray(light, np.float32), axis=1)
+    direct[nan[at_light]] = 0.0
 
 
 def direct_rows(scene: LoadedScene, view: TracedView) -> np.ndarray:

@@ -29,7 +29,8 @@ import numpy as np
 
 from rrf.scene.backend import is_vectorized, mitsuba_module
 from rrf.scene.camera import Camera, check_pixels, primary_rays
-from rrf.scene.gbuffer import GBuffer, object_index, gbuffer_rows, shape_calls, zero_conductor_diffuse, vector_rows
+from rrf.scene.gbuffer import (GBuffer, gbuffer_rows, object_index, shape_calls, vector_rows, zero_at_light,
+                               zero_conductor_diffuse)
 from rrf.scene.load import LoadedScene
 
 _REST = np.eye(4)
@@ -286,9 +287,10 @@ def trace_states(scene: LoadedScene, states, pixels_list) -> list[StateRows]:
     valid = which < len(parts.copies) + 1
     reg_np, inst_np = np.array(reg, np.int64).ravel(), np.array(inst, np.int64).ravel()
     oid = object_index(scene, reg_np, valid & (which == 0), inst_np)
-    for u, table in enumerate(parts.copy_objects):
+    for u, table in enumerate(parts.copy_objects):  # a copy's shapes' registry ids to object indices
         on = which == u + 1
-        oid[on] = [table[r] for r in reg_np[on]]
+        keys = np.array(sorted(table), np.int64)
+        oid[on] = np.array([table[k] for k in keys], np.int64)[np.searchsorted(keys, reg_np[on])]
     cols_d = dict(pos=vector_rows(p, np.float32), nrm=vector_rows(n, np.float32), t=np.array(t, np.float64).ravel(),
                   diffuse=zero_conductor_diffuse(scene, vector_rows(diffuse, np.float32), oid),
                   direct=vector_rows(direct, np.float32))
@@ -300,17 +302,15 @@ def _state_rows(scene, cam: Camera, light, pixels, sel, valid, oid, cols: dict, 
     """One state's rows out of the launch's (``sel`` its rays), post-processed as ``gbuffer`` does."""
     v = valid[sel]
     rows = gbuffer_rows(scene, cam, v, cols["pos"][sel], cols["nrm"][sel], cols["t"][sel], cols["diffuse"][sel], oid[sel],
-                 dirs[sel])
+                        dirs[sel])
     direct = cols["direct"][sel].copy()
     direct[~v] = 0.0
-    if np.isnan(direct).any():  # a point exactly at the light (gbuffer._direct_of_rays)
-        nan = np.flatnonzero(np.isnan(direct).any(axis=1))
-        direct[nan[np.all(rows["position"][nan] == np.asarray(light, np.float32), axis=1)]] = 0.0
+    zero_at_light(direct, rows["position"], light)
     return StateRows(GBuffer(**{k: a[:, None] for k, a in rows.items()}), direct, pixels)
 
 
 def _empty(scene, cam, pixels) -> StateRows:
     e = np.zeros(0, np.float64)
-    rows = gbuffer_rows(scene, cam, np.zeros(0, bool), np.zeros((0, 3)), np.zeros((0, 3)), e, np.zeros((0, 3)), np.zeros(0, np.int64),
-                 np.zeros((0, 3)))
+    rows = gbuffer_rows(scene, cam, np.zeros(0, bool), np.zeros((0, 3)), np.zeros((0, 3)), e, np.zeros((0, 3)),
+                        np.zeros(0, np.int64), np.zeros((0, 3)))
     return StateRows(GBuffer(**{k: a[:, None] for k, a in rows.items()}), np.zeros((0, 3), np.float32), pixels)
