@@ -6,8 +6,8 @@ model cache, trained now when missing) at the scene's budget (``bench.budgets``:
 run's own training sections, another name merges ``bench.budget_sections.<name>``, as in bench_rrf),
 then every scene's frame at ``camera.width x camera.height`` in motion (``bench.scaling``'s frame
 tasks: camera, light and movable object move every round, so every timed frame has new hit pixels)
-in interleaved rounds over all scenes, so one run's load falls on every scene alike: ``render.repeats`` rounds after a warm-up, median with min and max
-per stage (G-buffer, direct, traversal, rrf, total ms), fps = 1000 / total, model MB (10^6 bytes),
+in interleaved rounds over all scenes, so one run's load falls on every scene alike:
+``render.repeats`` rounds after a warm-up, median with min and max per stage (G-buffer, direct, traversal, rrf, total ms), fps = 1000 / total, model MB (10^6 bytes),
 leaves, and each scene's frame time over the reference scene's. The paper's rows (an NVIDIA GPU of
 2013) are printed beside them. Writes ``results.json`` and ``stages.md`` into the run directory.
 """

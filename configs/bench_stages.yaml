@@ -1,9 +1,9 @@
-# python -m experiments.bench_stages [preset=debug] [bench.scenes=[cornell_box,plant]] [bench.budgets={plant:reduced}]
+# python -m experiments.bench_stages [preset=debug] [bench.scenes=[cornell_box,plant]] ['+bench.budgets={plant:reduced}']
 # Schema: experiments/bench_schemas.py BenchStagesConfig. Per scene its model (the model cache, trained now
 # when missing) at bench.budgets' budget, then every scene's 512x512 frame in motion in interleaved rounds.
 # bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training (fewer
 # views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long; deep:
-# preset=deep's training (configs/preset/deep.yaml), e.g. bench.budgets={kitchen:deep}.
+# preset=deep's training (configs/preset/deep.yaml), e.g. '+bench.budgets={kitchen:deep}'.
 defaults:
   - bench_stages_schema
   - scene: cornell_box
@@ -30,7 +30,7 @@ camera:            # the paper's frame size
 render:
   repeats: 7       # timed rounds of every scene after a warm-up
 bench:
-  budgets: {}      # every scene at the default training; e.g. bench.budgets={kitchen:reduced} on a small machine
+  budgets: {}      # every scene at the default training; e.g. '+bench.budgets={kitchen:reduced}' on a small machine
   budget_sections:
     reduced:       # a third of the default views, a quarter of the spp, a third of the Adam steps
       data:

@@ -1,5 +1,5 @@
 """The paper's stage table for the built-in scenes: ``python -m experiments.bench_stages [preset=debug]
-[bench.scenes=[cornell_box,plant]] [bench.budgets={plant:reduced}]``.
+[bench.scenes=[cornell_box,plant]] ['+bench.budgets={plant:reduced}']``.
 
 Per scene its model (the model cache, trained when missing), then every scene's frame at camera.width
 x camera.height in motion, in interleaved rounds: G-buffer, direct, traversal, RRF ms, fps, model MB,
