@@ -2,11 +2,12 @@
 
 model (the :class:`RRFModel` pytree and the per-sample reference prediction), grouped (per-leaf
 tiles through batched matmuls: the renderer's prediction), blending (render-time leaf blending),
-fit (the adaptive fit). The names below are the package's public interface.
+fit (the adaptive fit), fit_config (its configuration). The names below are the package's public interface.
 """
 from rrf.model.ensemble.blending import (BLEND_WIDTH, BlendSlots, blend_slots, model_blend_table, predict_blended,
                                          predict_slots)
-from rrf.model.ensemble.fit import RELATIVE_CHANNEL_MIN, STOP_REASONS, FitConfig, fit_rrf
+from rrf.model.ensemble.fit import STOP_REASONS, fit_rrf
+from rrf.model.ensemble.fit_config import RELATIVE_CHANNEL_MIN, FitConfig
 from rrf.model.ensemble.grouped import (CHUNK_SAMPLES, grouping_indices, predict_grouped, predict_lights,
                                         predict_rows, static_plan)
 from rrf.model.ensemble.model import RRFModel, predict_gather

@@ -32,7 +32,7 @@ import numpy as np
 from report.progress import progress as progress_bar
 from rrf.model import features, mlp, normalize, partition, sharding, train
 from rrf.model.ensemble import leaf_cap, leaf_samples
-from rrf.model.ensemble.fit_config import OPTIMIZERS, RELATIVE_CHANNEL_MIN, FitConfig  # noqa: F401
+from rrf.model.ensemble.fit_config import RELATIVE_CHANNEL_MIN, FitConfig
 from rrf.model.ensemble.leaf_errors import leaf_errors
 from rrf.model.ensemble.model import RRFModel
 

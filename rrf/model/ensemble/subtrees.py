@@ -26,7 +26,8 @@ import dataclasses
 import numpy as np
 
 from rrf.model import features, partition
-from rrf.model.ensemble.fit import OPTIONAL_REASONS, STOP_REASONS, FitConfig, AdaptiveFit, assemble_model
+from rrf.model.ensemble.fit import OPTIONAL_REASONS, STOP_REASONS, AdaptiveFit, assemble_model
+from rrf.model.ensemble.fit_config import FitConfig
 from rrf.model.ensemble.leaf_errors import leaf_errors as _leaf_errors
 from rrf.model.ensemble.grouped import predict_grouped
 from rrf.model.ensemble.model import RRFModel
