@@ -44,7 +44,7 @@ def posed(scene, pose: dict | None):
     if not pose:
         yield
         return
-    before = {oid: np.array(scene.poses[scene._handles[scene.handle_of(oid)][0]]) for oid in pose}
+    before = {oid: scene.transform_of(oid) for oid in pose}  # an object's or a spot light's
     try:
         posing.set_poses(scene, pose)
         yield

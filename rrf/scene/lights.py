@@ -3,7 +3,8 @@
 A scene has one movable point light (the built-in rooms, or an XML scene given a ``light_box``: the
 RRF takes its position as input; any other emitters stay fixed beside it), or only fixed lights:
 every emitter stays where the file puts it and the network learns the scene under them, with no
-light input at all (an area light on a declared movable shape moves with its pose). Several point
+light input at all (an area light on a declared movable shape moves with its pose, a spot light
+declared movable by its id moves by its own, rrf.scene.spot_lights). Several point
 lights under one light box share one RRF by linearity (rrf.scene.point_lights). Fixed lights
 may be point, spot and directional lights (delta lights: their direct light is exact, one shadow
 ray per pixel and light), area emitters on any shape (rectangle, disk, sphere, mesh, ...), a
@@ -42,7 +43,8 @@ class SceneLight:
     """One emitter: ``kind`` (KINDS' values), ``name`` (its id, or for an area emitter its shape's
     id), ``shape`` (an area emitter's shape class, lower case: rectangle, disk, sphere, ..., mesh
     kinds as ``mesh``; None otherwise) and whether it moves: the one point light of a light box (its
-    position is the model's light input) or an area light on a declared movable shape (its pose is)."""
+    position is the model's light input), an area light on a declared movable shape or a spot light
+    declared movable (its pose is)."""
 
     kind: str
     name: str
@@ -83,10 +85,11 @@ def describe_lights(mi_scene, source: str) -> tuple[SceneLight, ...]:
 def with_movable_shapes(lights: tuple, movable_ids) -> tuple:
     """``lights`` with each area light whose shape is among ``movable_ids`` (the declared movable
     objects, rrf.scene.poses) marked movable: it moves with its shape's pose, which the model takes
-    as input; its direct light is sampled where the pose puts it."""
+    as input; its direct light is sampled where the pose puts it. A spot light among them (by its
+    id) likewise: its direct light stays exact at its pose."""
     ids = set(movable_ids or ())
-    return tuple(SceneLight(lt.kind, lt.name, lt.shape, True) if lt.kind == "area" and lt.name in ids else lt
-                 for lt in lights)
+    return tuple(SceneLight(lt.kind, lt.name, lt.shape, True) if lt.kind in ("area", "spot") and lt.name in ids
+                 else lt for lt in lights)
 
 
 def _find_point_light(scene, source: str):

@@ -27,6 +27,7 @@ from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe
 from rrf.scene.point_lights import several_points, switch_to_carrier
 from rrf.scene.portals import declare_portals
 from rrf.scene.row_products import matmul
+from rrf.scene.spot_lights import move_spot, spot_rests, written_keys as spot_keys
 from rrf.scene.xml_files import referenced_files, xml_fingerprint  # noqa: F401  (referenced_files re-exported)
 from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
                                   validate_box)
@@ -76,6 +77,8 @@ class LoadedScene:
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
     portals: tuple = ()  # the openings an environment light is sampled through: rrf.scene.portals.Portal each
+    spots: dict = None  # spot emitters by id: rrf.scene.spot_lights.SpotRest each (movable when declared)
+    spot_poses: dict = None  # spot id -> (4, 4) current rigid transform relative to its rest pose
 
     @property
     def lit_beside(self) -> bool:
@@ -150,11 +153,14 @@ class LoadedScene:
     def set_pose(self, object_id: str, transform) -> None:
         """Place object ``object_id`` at rigid world transform ``transform`` (4x4) times its rest pose.
 
-        An instance moves as one: its id, or the id of any of its shapes, moves all of them."""
-        handle = self.handle_of(object_id)
+        An instance moves as one: its id, or the id of any of its shapes, moves all of them. A spot
+        emitter's id (not an object's) moves that light (rrf.scene.spot_lights)."""
         M = np.asarray(transform, np.float64).reshape(4, 4)
         if not np.isfinite(M).all():
             raise SceneError(f"pose of {object_id} must be finite")
+        if self.is_spot(object_id):
+            return move_spot(self, object_id, M)
+        handle = self.handle_of(object_id)
         mi = mitsuba_module()
         if handle not in self._rest:
             raise SceneError(f"object {object_id} of scene {self.name} has no transform or vertices to move")
@@ -179,6 +185,18 @@ class LoadedScene:
         for handle, ks in self._handles.items():
             if not np.allclose(self.poses[ks[0]], np.eye(4)):
                 self.set_pose(handle, np.eye(4))
+        for sid in self.spot_poses or {}:
+            self.set_pose(sid, np.eye(4))
+
+    def is_spot(self, unit_id: str) -> bool:
+        """True when ``unit_id`` names a spot emitter and no object."""
+        return unit_id in (self.spots or {}) and unit_id not in self._handles and unit_id not in self.object_ids
+
+    def transform_of(self, unit_id: str) -> np.ndarray:
+        """(4, 4) current rigid transform of an object's movable unit or a spot, from its rest pose (a copy)."""
+        if self.is_spot(unit_id):
+            return np.array(self.spot_poses[unit_id])
+        return np.array(self.poses[self._handles[self.handle_of(unit_id)][0]])
 
 
 @dataclass
@@ -275,12 +293,13 @@ def _scene_objects(table: list, source: str) -> list:
     return out
 
 
-def _keep_written(params, light_key: str | None, rest: dict) -> None:
+def _keep_written(params, light_key: str | None, rest: dict, spots: dict) -> None:
     """Reduce the scene parameters to those ``set_light`` and ``set_pose`` write (the light's
     position and intensity, each movable unit's vertices and normals or transform): Mitsuba's
     ``SceneParameters.update`` schedules every parameter it holds on each call, and every I-frame and
-    every re-rendered B-frame calls it."""
+    every re-rendered B-frame calls it. Every spot emitter's ``to_world`` is kept (one may be declared movable)."""
     keys = [] if light_key is None else [f"{light_key}.position", f"{light_key}.intensity.value"]
+    keys += spot_keys(spots)
     for entry in rest.values():
         prefix = entry[-1]
         if entry[0] == "mesh":
@@ -543,7 +562,8 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     else:
         intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
         position = np.array(params[light_key + ".position"], np.float64).ravel()
-    _keep_written(params, light_key, rest)
+    spots = spot_rests(scene, params)
+    _keep_written(params, light_key, rest, spots)
     ls = LoadedScene(
         name=name if name != "xml" else os.path.splitext(os.path.basename(path))[0],
         mi_scene=scene,
@@ -569,6 +589,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         _handles=handles,
         lights=src.lights,
         point_lights=points,
+        spots=spots, spot_poses={sid: np.eye(4) for sid in spots},
     )
     ls._light_key = light_key
     length_unit(ls)  # measured here, with every object at rest (rrf.scene.extent); later poses keep it

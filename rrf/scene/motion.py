@@ -98,9 +98,12 @@ def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
 def poses_with(scene: LoadedScene, transforms: dict) -> np.ndarray:
     """All object poses (K, 4, 4) as ``LoadedScene.set_pose`` would leave them with each movable unit
     named in ``transforms`` {object id: (4, 4)} moved there and every other object as it is now; the
-    scene itself does not move (a flow to a state that is never rendered needs only its poses)."""
+    scene itself does not move (a flow to a state that is never rendered needs only its poses). A
+    spot light named there is left out: it has no pixels to flow."""
     out = scene.poses.copy()
     for oid, M in transforms.items():
+        if scene.is_spot(oid):
+            continue
         out[scene._handles[scene.handle_of(oid)]] = np.asarray(M, np.float64).reshape(4, 4)
     return out
 
@@ -210,7 +213,8 @@ def _object_motions(scene: LoadedScene, object_sweep: float, object_span: float)
     d, unit = scene.defaults, length_unit(scene)
     declared = getattr(scene, "movable", None) or {}
     own = d.movable[0] if d.movable and _slides(scene, d.movable[0]) else None
-    spans = [(oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64))) for oid, r in declared.items() if oid != own]
+    spans = [(oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64))) for oid, r in declared.items()
+             if oid != own and not r.light]  # a declared spot light stays at rest: the main job does not move it
     if own is not None:
         return own, ((0.0, 0.0, 0.0), (0.0, 0.0, object_sweep * unit)), (0.0, 30.0 * object_sweep / 0.25), tuple(spans)
     if spans:

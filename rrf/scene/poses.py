@@ -12,6 +12,10 @@ back through the inverse of its current pose, :func:`localize`): the object's ow
 kd-tree leaves around its rest box whatever its pose, while every other point stays in world space.
 The pose of a frame is read from the scene (:func:`pose_of`), so the G-buffer and the pose columns
 always describe the same state.
+
+A spot light is declared movable the same way, by its emitter id (rrf.scene.spot_lights): the same
+range and pose columns, the pivot its rest position (the angle turns its aim about the vertical);
+it has no pixels to localize.
 """
 from __future__ import annotations
 
@@ -35,12 +39,14 @@ TOL = 1e-6
 
 @dataclass(frozen=True)
 class MovableRange:
-    """Declared range of one movable object: offset box (2, 3), angle range (2,) degrees, rest pivot (3,)."""
+    """Declared range of one movable object: offset box (2, 3), angle range (2,) degrees, rest pivot
+    (3,); ``light``: the id is a spot emitter's (rrf.scene.spot_lights), not an object's."""
 
     object_id: str
     translation: np.ndarray
     angle: np.ndarray
     pivot: np.ndarray
+    light: bool = False
 
     @property
     def attribute(self) -> str:
@@ -125,10 +131,16 @@ def declare(scene: LoadedScene, decls: Sequence[Mapping]) -> LoadedScene:
     scene.movable = {}
     for decl in decls:
         oid = str(decl.get("object"))
-        if oid not in scene.object_ids and oid not in (scene._handles or {}):
-            raise ValueError(f"scene.movable: scene {scene.name} has no object {oid!r} (objects: {', '.join(scene.object_ids)})")
         if oid in scene.movable:
             raise ValueError(f"scene.movable: object {oid!r} is declared twice")
+        if scene.is_spot(oid):
+            t, a = _range_of(oid, decl)
+            if not np.array_equal(scene.transform_of(oid), np.eye(4)):
+                raise ValueError(f"scene.movable: spot light {oid!r} must be at rest when declared")
+            scene.movable[oid] = MovableRange(oid, t, a, scene.spots[oid].position, light=True)
+            continue
+        if oid not in scene.object_ids and oid not in (scene._handles or {}):
+            raise ValueError(_not_movable(scene, oid))
         t, a = _range_of(oid, decl)
         handle = scene.handle_of(oid)
         if handle not in scene._rest:
@@ -138,6 +150,15 @@ def declare(scene: LoadedScene, decls: Sequence[Mapping]) -> LoadedScene:
         bb = scene.object_bbox(oid)
         scene.movable[oid] = MovableRange(oid, t, a, 0.5 * (bb[0] + bb[1]))
     return scene
+
+
+def _not_movable(scene: LoadedScene, oid: str) -> str:
+    """The one-line refusal of a declared id that is neither an object nor a spot light."""
+    kind = next((lt.kind for lt in scene.lights if lt.name == oid and lt.kind != "area"), None)
+    what = f"is a {kind} light, not a shape or a spot light (a point light moves by scene.light_box)" if kind \
+        else "names no object and no spot light"
+    spots = ", ".join(scene.spots or {}) or "none"
+    return f"scene.movable: {oid!r} of scene {scene.name} {what} (objects: {', '.join(scene.object_ids)}; spot lights: {spots})"
 
 
 def movable(scene: LoadedScene) -> dict:
@@ -159,8 +180,11 @@ def key(scene: LoadedScene) -> list | None:
 def pose_of(scene: LoadedScene, r: MovableRange, poses: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """(translation (3,), angle degrees) of the object's current pose (``poses`` (K, 4, 4): every
     object's, instead of the scene's own; a rotation about the vertical axis through its pivot, then
-    an offset); ValueError if the pose is not of that form."""
-    M = (scene.poses if poses is None else poses)[scene._handles[scene.handle_of(r.object_id)][0]]
+    an offset; a spot light's is the scene's, whatever ``poses``); ValueError if the pose is not of that form."""
+    if r.light:
+        M = scene.transform_of(r.object_id)
+    else:
+        M = (scene.poses if poses is None else poses)[scene._handles[scene.handle_of(r.object_id)][0]]
     R = M[:3, :3]
     a = float(np.degrees(np.arctan2(R[0, 2], R[0, 0])))
     if not np.allclose(R, rigid_about(np.zeros(3), np.zeros(3), a)[:3, :3], atol=1e-6):
@@ -245,6 +269,8 @@ def localize(scene: LoadedScene, g, poses: np.ndarray | None = None):
     pos, nrm = g.position.copy(), g.normal.copy()
     P, Nn, oid = pos.reshape(-1, 3), nrm.reshape(-1, 3), np.asarray(g.object_id).reshape(-1)
     for r in m.values():
+        if r.light:  # a spot light has no pixels
+            continue
         ks = scene._handles[scene.handle_of(r.object_id)]
         M = (scene.poses if poses is None else poses)[ks[0]]
         if np.array_equal(M, _REST):  # exactly at rest (as apply_state leaves it): nothing to undo
@@ -296,5 +322,5 @@ def check_motion(scene: LoadedScene, object_id, translations, angles) -> None:
 
 
 def describe(scene: LoadedScene) -> dict:
-    return {r.object_id: {"translation": r.translation.tolist(), "angle": r.angle.tolist(), "pivot": r.pivot.tolist()}
-            for r in movable(scene).values()}
+    return {r.object_id: {"translation": r.translation.tolist(), "angle": r.angle.tolist(), "pivot": r.pivot.tolist(),
+                          **({"light": "spot"} if r.light else {})} for r in movable(scene).values()}

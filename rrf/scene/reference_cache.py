@@ -23,6 +23,14 @@ from rrf.scene.reference import Reference, render_reference
 REFERENCE_CACHE_VERSION = 1
 
 
+def _spot_poses(scene: LoadedScene) -> dict:
+    """{"spots": poses} of the spot lights off their rest pose (rrf.scene.spot_lights), {} when none
+    is (so the keys of every other scene do not change)."""
+    moved = {k: np.asarray(M, np.float64).round(12).tolist() for k, M in sorted((scene.spot_poses or {}).items())
+             if not np.array_equal(M, np.eye(4))}
+    return {"spots": moved} if moved else {}
+
+
 def reference_key(scene: LoadedScene, cam: Camera, spp: int, seed: int) -> str:
     """20 hex digits naming one reference: everything its pixels depend on."""
     from rrf.scene.backend import mitsuba_module
@@ -36,6 +44,7 @@ def reference_key(scene: LoadedScene, cam: Camera, spp: int, seed: int) -> str:
         "camera": [np.asarray(cam.origin, np.float64).tolist(), np.asarray(cam.target, np.float64).tolist(),
                    np.asarray(cam.up, np.float64).tolist(), float(cam.fov), int(cam.width), int(cam.height)],
         "spp": int(spp), "seed": int(seed),
+        **_spot_poses(scene),
     }, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
