@@ -11,8 +11,8 @@ from rrf.scene.camera import make_camera
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-SPOT = {"object": "spot", "translation": [[-0.5, 0.0, -0.5], [0.5, 0.0, 0.5]], "angle": [-30.0, 30.0]}
-ORIGIN, TARGET = np.array([0.8, 2.3, 0.2]), np.array([-0.9, 0.0, -1.6])  # spot_room.xml's lookat
+SPOT = {"object": "spot", "translation": [[-0.5, 0.0, -0.5], [0.5, 0.0, 0.5]], "angle": [-40.0, 40.0]}
+ORIGIN, TARGET = np.array([0.6, 2.3, 0.8]), np.array([-0.8, 0.6, -2.5])  # spot_room.xml's lookat
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def _posed_xml(src: str, offset, angle_deg: float) -> str:
     d = np.array([d[0] * np.cos(a) + d[2] * np.sin(a), d[1], -d[0] * np.sin(a) + d[2] * np.cos(a)])
     o = ORIGIN + np.asarray(offset, np.float64)
     fmt = lambda v: ", ".join(f"{x:.9g}" for x in v)  # noqa: E731
-    old = 'origin="0.8, 2.3, 0.2" target="-0.9, 0, -1.6"'
+    old = 'origin="0.6, 2.3, 0.8" target="-0.8, 0.6, -2.5"'
     assert old in src
     return src.replace(old, f'origin="{fmt(o)}" target="{fmt(o + d)}"')
 
@@ -86,7 +86,7 @@ def test_the_spot_pose_is_a_model_input_and_its_light_is_movable(mi, room):
     assert describe(room)["spot"]["light"] == "spot"
     set_poses(room, {"spot": ([0.5, 0.0, -0.25], 15.0)})
     try:
-        np.testing.assert_allclose(pose_columns(room, ["pose_spot"])["pose_spot"], [1.0, 0.0, -0.5, 0.5], atol=1e-6)
+        np.testing.assert_allclose(pose_columns(room, ["pose_spot"])["pose_spot"], [1.0, 0.0, -0.5, 0.375], atol=1e-6)
         g, _ = render_gbuffer(room, make_camera((0.0, 1.3, 1.9), (0.0, 0.6, -1.2), (0, 1, 0), 65.0, 8, 8), with_direct=False)
         local = localize(room, g)
         assert np.array_equal(local.position, g.position) and np.array_equal(local.normal, g.normal)
@@ -99,7 +99,7 @@ def test_a_spot_pose_outside_its_range_is_refused(mi, room):
     from rrf.scene.poses import declare, set_poses
 
     declare(room, [SPOT])
-    for pose in (([0.0, 0.0, 0.6], 0.0), ([0.0, 0.1, 0.0], 0.0), ([0.0, 0.0, 0.0], 31.0)):
+    for pose in (([0.0, 0.0, 0.6], 0.0), ([0.0, 0.1, 0.0], 0.0), ([0.0, 0.0, 0.0], 41.0)):
         with pytest.raises(ValueError) as e:
             set_poses(room, {"spot": pose})
         msg = str(e.value)
