@@ -51,7 +51,7 @@ class BackendConfig:
 class MovableConfig:
     """One movable object and the range of its pose (rrf.scene.poses converts and checks it)."""
 
-    object: str = key("???", "the object's id in the scene")
+    object: str = key("???", "the object's id in the scene, or a spot light's emitter id")
     # List[List[Any]] like the boxes (module docstring)
     translation: List[List[Any]] = key([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
                                        "[[x0,y0,z0],[x1,y1,z1]]: min/max corner of its offset, world units")

@@ -155,8 +155,8 @@ def declare(scene: LoadedScene, decls: Sequence[Mapping]) -> LoadedScene:
 def _not_movable(scene: LoadedScene, oid: str) -> str:
     """The one-line refusal of a declared id that is neither an object nor a spot light."""
     kind = next((lt.kind for lt in scene.lights if lt.name == oid and lt.kind != "area"), None)
-    what = f"is a {kind} light, not a shape or a spot light (a point light moves by scene.light_box)" if kind \
-        else "names no object and no spot light"
+    hint = " (a point light moves by scene.light_box)" if kind == "point" else ""
+    what = f"is a {kind} light, not a shape or a spot light{hint}" if kind else "names no object and no spot light"
     spots = ", ".join(scene.spots or {}) or "none"
     return f"scene.movable: {oid!r} of scene {scene.name} {what} (objects: {', '.join(scene.object_ids)}; spot lights: {spots})"
 
