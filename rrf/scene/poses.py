@@ -156,9 +156,9 @@ def _not_movable(scene: LoadedScene, oid: str) -> str:
     """The one-line refusal of a declared id that is neither an object nor a spot light."""
     kind = next((lt.kind for lt in scene.lights if lt.name == oid and lt.kind != "area"), None)
     hint = " (a point light moves by scene.light_box)" if kind == "point" else ""
-    what = f"is a {kind} light, not a shape or a spot light{hint}" if kind else "names no object and no spot light"
+    what = f"{oid!r} is a {kind} light, not a shape or a spot light{hint}" if kind else f"has no object {oid!r} and no spot light"
     spots = ", ".join(scene.spots or {}) or "none"
-    return f"scene.movable: {oid!r} of scene {scene.name} {what} (objects: {', '.join(scene.object_ids)}; spot lights: {spots})"
+    return f"scene.movable: scene {scene.name} {what} (objects: {', '.join(scene.object_ids)}; spot lights: {spots})"
 
 
 def movable(scene: LoadedScene) -> dict:

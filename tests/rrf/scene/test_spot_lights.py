@@ -114,7 +114,7 @@ def test_a_movable_id_that_is_neither_a_shape_nor_a_spot_is_refused(mi, room, da
     with pytest.raises(ValueError) as e:
         declare(room, [{**SPOT, "object": "lamp"}])
     msg = str(e.value)
-    assert "\n" not in msg and "'lamp'" in msg and "no object and no spot light" in msg and "spot lights: spot" in msg
+    assert "\n" not in msg and "has no object 'lamp' and no spot light" in msg and "spot lights: spot" in msg
     point = load_scene("xml", str(data_dir / "scenes" / "lights" / "cornell_mm_point.xml"))
     with pytest.raises(ValueError) as e:
         declare(point, [{**SPOT, "object": "light"}])
