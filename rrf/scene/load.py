@@ -562,8 +562,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     else:
         intensity = np.array(params[light_key + ".intensity.value"], np.float64).ravel()
         position = np.array(params[light_key + ".position"], np.float64).ravel()
-    spots = spot_rests(scene, params)
-    _keep_written(params, light_key, rest, spots)
+    _keep_written(params, light_key, rest, spots := spot_rests(scene, params))  # spots read before the reduction
     ls = LoadedScene(
         name=name if name != "xml" else os.path.splitext(os.path.basename(path))[0],
         mi_scene=scene,
