@@ -103,7 +103,7 @@ def test_unseen_spot_poses_beat_the_rest_pose_model(runs):
 @pytest.mark.slow
 def test_unseen_spot_poses_far_beat_the_rest_pose_model_at_a_medium_budget(mi, tmp_path):
     """24 views of 32x32 at 128 spp, 8 leaves: each unseen pose's indirect relMSE at most 0.35x the
-    rest-pose model's (measured 0.07x-0.19x; the movable model 0.002-0.003)."""
+    rest-pose model's (measured 0.06x-0.19x; the movable model 0.002-0.003)."""
     if not mi.variant().startswith("llvm"):
         pytest.skip("fixed lights need a vectorised Mitsuba variant")
     errs = np.asarray(_errors(_train(tmp_path, "spot_room", *MEDIUM), _train(tmp_path, "spot_room_fixed", *MEDIUM)))
