@@ -136,3 +136,34 @@ def test_a_moved_spot_keys_its_references_apart(mi, room):
     finally:
         room.reset_poses()
     assert moved != at_rest and reference_key(room, cam, 16, 0) == at_rest
+
+
+def test_training_targets_are_mitsubas_with_the_spot_at_the_views_pose(mi, room, data_dir, tmp_path):
+    """A training view's indirect targets are those of the file written with the spot at the pose
+    the view drew (read back from its pose columns): the same rays, seed and spp, so equal up to the
+    float rounding of the two transforms; the spot is back at rest afterwards."""
+    from rrf.scene.gbuffer import trace_gbuffer
+    from rrf.scene.load import load_scene
+    from rrf.scene.poses import declare
+    from rrf.scene.reference import trace_paths
+    from rrf.scene.training_data import View, shaded_pixels, view_samples
+
+    declare(room, [SPOT])
+    cam = make_camera((0.0, 1.3, 1.9), (0.0, 0.6, -1.2), (0, 1, 0), 65.0, 12, 12)
+    s = view_samples(room, View(np.asarray(room.light_position), cam, 0, 0), 16, 7)
+    assert np.array_equal(room.transform_of("spot"), np.eye(4))
+    col = s["pose_spot"][0].astype(np.float64)
+    r = room.movable["spot"]
+    lo, hi = np.r_[r.translation[0], r.angle[0]], np.r_[r.translation[1], r.angle[1]]
+    pose = 0.5 * (lo + hi) + col * 0.5 * (hi - lo)
+    assert abs(col[3]) > 0.05 and np.abs(col[[0, 2]]).max() > 0.05  # a pose away from rest
+    path = tmp_path / "spot_room.xml"
+    path.write_text(_posed_xml((data_dir / "scenes" / "lights" / "spot_room.xml").read_text(), pose[:3], pose[3]))
+    (tmp_path / "spot_room.boxes.json").write_text((data_dir / "scenes" / "lights" / "spot_room.boxes.json").read_text())
+    written = load_scene("xml", str(path))
+    tv = trace_gbuffer(written, cam)
+    hit = shaded_pixels(written, tv.gbuffer)
+    o, d = tv.origins[hit], tv.dirs[hit]
+    target = trace_paths(written, o, d, 16, 7, -1) - trace_paths(written, o, d, 16, 7, 2)
+    np.testing.assert_array_equal(np.nonzero(hit)[0], s["pixel"])
+    assert np.abs(s["target"] - target).mean() <= 1e-3 * np.abs(target).mean()
