@@ -138,3 +138,21 @@ def test_render_rrf_takes_the_spot_pose_and_refuses_one_outside(runs, tmp_path):
     assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), lines
     assert "pose of spot" in lines[0] and "outside its declared range" in lines[0]
     assert not bad.exists() and not Path(str(bad) + ".json").exists()
+
+
+@pytest.mark.slow
+def test_the_main_job_keeps_a_declared_spot_at_rest_and_says_so(mi, tmp_path):
+    """``animate`` on spot_room with its spot declared: the model takes the spot's pose, the sequence
+    moves the camera only (moving the spot is not built), and the report and metrics.json say that
+    the spot stays at rest."""
+    if not mi.variant().startswith("llvm"):
+        pytest.skip("fixed lights need a vectorised Mitsuba variant")
+    out = tmp_path / "anim"
+    proc = run_command("animate", "preset=debug", "scene=xml", f"scene.path={LIGHTS / 'spot_room.xml'}", MOVABLE,
+                       f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}",
+                       f"hydra.run.dir={tmp_path / 'run'}", "progress=false", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["moving"]["camera"] and m["moving"]["objects"] == [] and m["movable"]["spot"]["light"] == "spot"
+    assert m["pixel_motion"]["camera_px"] > 1.0
+    assert "spot, whose pose the model takes as an input, stays at rest" in (out / "report.md").read_text()
