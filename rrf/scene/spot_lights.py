@@ -61,8 +61,3 @@ def move_spot(scene, spot_id: str, transform) -> None:
     scene._params.update()
     scene.spot_poses[spot_id] = M
 
-
-def aim(to_world) -> np.ndarray:
-    """(3,) unit direction a spot with this ``to_world`` (4, 4) shines along (its local +z)."""
-    d = np.asarray(to_world, np.float64)[:3, 2]
-    return d / np.linalg.norm(d)
