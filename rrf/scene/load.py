@@ -24,7 +24,7 @@ from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.extent import length_unit
 from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
-from rrf.scene.point_lights import several_points, switch_to_carrier
+from rrf.scene.point_lights import several_points, switch_to_carrier, training_region, xml_positions
 from rrf.scene.portals import declare_portals
 from rrf.scene.row_products import matmul
 from rrf.scene.xml_files import referenced_files, xml_fingerprint  # noqa: F401  (referenced_files re-exported)
@@ -75,6 +75,7 @@ class LoadedScene:
     lights: tuple = ()
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
+    lights_on: tuple = None  # (L, C) while every point light is on (rrf.scene.point_lights.lights_on), else None
     portals: tuple = ()  # the openings an environment light is sampled through: rrf.scene.portals.Portal each
 
     @property
@@ -320,6 +321,11 @@ def read_boxes_sidecar(path: str) -> dict | None:
         raise SceneError(f"{side} lacks {', '.join(missing)}")
     out = {k: None if k == "light_box" and boxes.get(k) is None else validate_box(f"{side}: {k}", boxes[k]).tolist()
            for k in BOX_KEYS}
+    own = boxes.get("light_boxes")
+    if own is not None and not isinstance(own, dict):
+        raise SceneError(f"{side}: light_boxes must map point light ids to [[x0,y0,z0],[x1,y1,z1]]")
+    if own:
+        out["light_boxes"] = {n: validate_box(f"{side}: light_boxes.{n}", b).tolist() for n, b in own.items()}
     out["fov_range"] = boxes.get("fov_range")
     if out["fov_range"] is not None:
         try:
@@ -356,14 +362,15 @@ class _Source(NamedTuple):
     source: str
     lights: tuple = ()
     several_points: bool = False  # several point emitters under the light box (rrf.scene.point_lights)
+    light_boxes: dict = None  # {id: (2, 3)} the movable point lights' own boxes (rrf.scene.point_lights)
 
 
-def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
-    """The three boxes of an XML scene: those given, the others from its sidecar (the camera and
-    target boxes needed; no light box: the scene's lights are fixed)."""
+def _xml_boxes(path: str, light_box, camera_box, target_box, light_boxes=None) -> tuple:
+    """The three boxes of an XML scene and its point lights' own boxes: those given, the others from
+    its sidecar (the camera and target boxes needed; no light box: the scene's lights are fixed)."""
     given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
-    if any(b is None for b in given.values()):
-        side = read_boxes_sidecar(path)
+    if any(b is None for b in given.values()) or light_boxes is None:
+        side = read_boxes_sidecar(path) if os.path.isfile(boxes_sidecar(path)) or any(b is None for b in given.values()) else {}
         if side is None:
             missing = next((k for k, b in given.items() if b is None and k != "light_box"), None)
             if missing is not None:
@@ -371,18 +378,21 @@ def _xml_boxes(path: str, light_box, camera_box, target_box) -> tuple:
                                  f"(or the boxes in {boxes_sidecar(path)})")
             side = {}
         given = {k: side.get(k) if b is None else b for k, b in given.items()}
-    return tuple(given[k] for k in BOX_KEYS)
+        light_boxes = side.get("light_boxes") if light_boxes is None else light_boxes
+    return (*(given[k] for k in BOX_KEYS), light_boxes or None)
 
 
-def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, movable_lights=None) -> _Source:
+def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, movable_lights=None,
+              light_boxes=None) -> _Source:
     """A Mitsuba 3 XML file with its boxes; its defaults put the light and camera at their boxes'
-    centres looking at the target box's centre. ``clock`` (:class:`_Stages`) times Mitsuba's load
-    and the fingerprint."""
+    centres looking at the target box's centre. ``light_boxes`` {id: box}: movable point lights with
+    boxes of their own, trained over the region holding them (rrf.scene.point_lights.training_region).
+    ``clock`` (:class:`_Stages`) times Mitsuba's load and the fingerprint."""
     if not path:
         raise SceneError("scene=xml needs scene.path=FILE.xml")
     if not os.path.isfile(path):
         raise SceneError(f"scene.path: no such file {path}")
-    light_box, camera_box, target_box = _xml_boxes(path, light_box, camera_box, target_box)
+    light_box, camera_box, target_box, light_boxes = _xml_boxes(path, light_box, camera_box, target_box, light_boxes)
     try:
         scene = mi.load_file(str(path), optimize=False)
     except Exception as exc:
@@ -392,6 +402,10 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, mo
         raise SceneError(f"scene.path {path}: not a loadable Mitsuba scene: {msg[:300]}") from None
     clock.mark("mitsuba_load")
     cb, tb = (validate_box(n, b) for n, b in (("scene.camera_box", camera_box), ("scene.target_box", target_box)))
+    if light_boxes:  # the training lights' region holds every light's box and every fixed light
+        positions = xml_positions(mi, scene)
+        light_box, light_boxes = training_region(path, light_box, dict(light_boxes), positions, list(movable_lights or []))
+        movable_lights = [n for n in positions if n in light_boxes or n in (movable_lights or [])]
     if light_box is None and movable_lights:
         raise SceneError(f"{path}: scene.movable_lights={list(movable_lights)} needs scene.light_box (the box the "
                          f"RRF's point light is trained in)")
@@ -409,7 +423,7 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, mo
     fingerprint = xml_fingerprint(path)
     clock.mark("fingerprint")
     return _Source(scene, lb, cb, tb, defaults, fingerprint, path, lights, light_box is not None and len(lights) > 1
-                   and all(lt.kind == "point" for lt in lights))
+                   and all(lt.kind == "point" for lt in lights), light_boxes)
 
 
 def _load_builtin(mi, name: str, light_box, camera_box, target_box, clock) -> _Source:
@@ -497,7 +511,7 @@ class _Stages:
 
 
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None,
-               stages: dict | None = None, movable_lights=None, portals=None) -> LoadedScene:
+               stages: dict | None = None, movable_lights=None, portals=None, light_boxes=None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
@@ -506,7 +520,8 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     message for an unknown name, a missing or malformed file, a light box in a scene without a point
     emitter or with several beside other emitters or outside the box, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
     would be undefined (:func:`_check_meshes`). ``movable_lights``: ids of the point lights a frame
-    moves (rrf.scene.point_lights). ``portals``: rectangles an environment light is sampled through
+    moves and ``light_boxes`` {id: box} those with boxes of their own (rrf.scene.point_lights; None: an
+    XML scene's sidecar's). ``portals``: rectangles an environment light is sampled through
     (rrf.scene.portals.declare_portals; None: an XML scene's sidecar's, []: none).
     ``stages``: a dict that gets the seconds of each stage (mitsuba_load, fingerprint, object_table,
     attributes, meshes, parameters).
@@ -514,9 +529,9 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     mi = mitsuba_module()
     clock = _Stages(stages)
     if name == "xml":
-        src = _load_xml(mi, path, light_box, camera_box, target_box, clock, movable_lights)
-    elif movable_lights:
-        raise SceneError(f"scene.movable_lights is for XML scenes with several point lights; {name} has one")
+        src = _load_xml(mi, path, light_box, camera_box, target_box, clock, movable_lights, light_boxes)
+    elif movable_lights or light_boxes:
+        raise SceneError(f"scene.movable_lights and scene.light_boxes are for XML scenes with several point lights; {name} has one")
     else:
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
@@ -524,7 +539,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     fixed = not src.several_points and not any(light.movable and light.kind == "point" for light in src.lights)
     points = ()
     if src.several_points:  # the first point light carries the unit light, the others off (rrf.scene.point_lights)
-        light_key, points = switch_to_carrier(mi, params, scene, src.lights, src.light_box, src.source)
+        light_key, points = switch_to_carrier(mi, params, scene, src.lights, src.light_box, src.source, src.light_boxes)
     else:
         light_key = None if fixed else point_light_key(params)
     table = _object_table(scene, params, src.source)
