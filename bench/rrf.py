@@ -272,14 +272,16 @@ def test_image_errors(scene, model: ensemble.RRFModel, views, spp: int, seeds: t
 
 
 def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tuple[int, int],
-                      cache_dir: str | None = None, poses: list | None = None) -> list:
+                      cache_dir: str | None = None, poses: list | None = None, lights: list | None = None) -> list:
     """Per user-like configuration (light, camera, fov, and ``poses[k]`` of the declared movable
     objects: bench.user_poses): a ``pt_spp`` path-traced frame and a ``reference_spp`` pixel-centre
     reference (``render_reference``, independent seeds ``seeds[0] + k``, ``seeds[1] + k``), as
     [(pt, reference), ...]; they do not depend on the model, so several models can be scored on the
     same frames, and with ``cache_dir`` they are read from an earlier run's files
-    (``rrf.scene.reference_cache``, keyed by the poses too)."""
+    (``rrf.scene.reference_cache``, keyed by the poses too). ``lights[k]`` (M, 3): a several-point-lights
+    scene's movable lights (bench.user_poses.draw_lights), every light on in both renders."""
     from bench.user_poses import posed
+    from rrf.scene.point_lights import lit_for_mitsuba
     from rrf.scene.reference_cache import cached_reference
 
     if reference_spp <= pt_spp:
@@ -289,7 +291,7 @@ def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tupl
     try:
         for k, v in enumerate(views):
             scene.set_light(v.light)
-            with posed(scene, poses[k] if poses else None):
+            with posed(scene, poses[k] if poses else None), lit_for_mitsuba(scene, lights[k] if lights else v.light):
                 out.append((cached_reference(scene, v.camera, int(pt_spp), int(seeds[0]) + k, cache_dir)[0],
                             cached_reference(scene, v.camera, int(reference_spp), int(seeds[1]) + k, cache_dir)[0]))
     finally:
@@ -298,20 +300,21 @@ def user_split_frames(scene, views, pt_spp: int, reference_spp: int, seeds: tupl
 
 
 def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
-                      poses: list | None = None) -> tuple[dict, list]:
+                      poses: list | None = None, lights: list | None = None) -> tuple[dict, list]:
     """The user-like split: per configuration the RRF frame (``render_frame``, at the configuration's
     ``poses[k]``, the frames' own) and the path-traced frame of ``frames`` (:func:`user_split_frames`),
     both scored against its reference: indirect relMSE and HDR-FLIP of the indirect channel (the
     targets), FLIP of the full frame beside them. Returns (record, images): images[k] = (rrf, pt,
-    reference) indirect (H, W, 3) of configuration k."""
+    reference) indirect (H, W, 3) of configuration k. ``lights[k]``: as :func:`user_split_frames`."""
     from bench.user_poses import pose_record, posed
     from rrf.realtime.renderer import render_frame
+    from rrf.scene.point_lights import frame_lights
 
     rows, images = [], []
     for k, (v, (pt, ref)) in enumerate(zip(views, frames)):
         pose = poses[k] if poses else None
         with posed(scene, pose):
-            fr = render_frame(scene, model, v.camera, v.light[None])
+            fr = render_frame(scene, model, v.camera, *frame_lights(scene, lights[k] if lights else v.light))
         rrf_full = fr.direct + fr.indirect
         for name, img in (("rrf", fr.indirect), ("pt", pt.indirect), ("reference", ref.indirect)):
             if not np.isfinite(img).all():
@@ -320,6 +323,7 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
             "config": k, "light": v.light.tolist(), "origin": np.asarray(v.camera.origin).tolist(),
             "target": np.asarray(v.camera.target).tolist(), "fov": float(v.camera.fov),
             **({"poses": pose_record(pose)} if pose else {}),
+            **({"point_lights": np.asarray(lights[k]).tolist()} if lights else {}),
             "hit_fraction": float(fr.gbuffer.hit.mean()),
             "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
             # the renderer's direct light (exact, or render.direct_spp samples of sampled lights) against the reference's

@@ -78,6 +78,21 @@ def with_portals(entry: dict, scene_portals) -> dict:
     return {**entry, "portals": OmegaConf.to_container(scene_portals) if OmegaConf.is_config(scene_portals) else scene_portals}
 
 
+def with_lights(entry: dict, scene_cfg) -> dict:
+    """An XML entry with the command line's ``scene.movable_lights`` and ``scene.light_boxes``
+    (rrf.scene.point_lights; ``light_boxes`` unset: the sidecar's, already in the entry); a built-in
+    entry as it is."""
+    if entry.get("name") != "xml":
+        return entry
+    from omegaconf import OmegaConf
+
+    plain = lambda v: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v  # noqa: E731
+    out = {**entry, "movable_lights": plain(scene_cfg.get("movable_lights"))}
+    if scene_cfg.get("light_boxes") is not None:
+        out["light_boxes"] = plain(scene_cfg.get("light_boxes"))
+    return out
+
+
 def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     """A copy of cfg for one scene and training budget: ``default`` keeps the run's own training
     sections; another budget merges its data, model, partition and train sections from
@@ -93,6 +108,8 @@ def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     if entry is not None and entry.get("name") == "xml":
         for k in ("path", "light_box", "camera_box", "target_box"):
             c.scene[k] = entry[k]
+        if entry.get("light_boxes") is not None:  # the model cache's key holds them (rrf.realtime.runs)
+            c.scene.light_boxes = entry["light_boxes"]
         if entry.get("fov_range") is not None:
             c.scene.fov_range = entry["fov_range"]
         if entry.get("movable") is not None:
@@ -142,13 +159,12 @@ def entry_scene(entry: dict):
     (``with_movable``; an area light on a movable shape moves with it), a built-in one as it is."""
     from rrf.scene.lights import with_movable_shapes
     from rrf.scene.load import load_scene
-    from rrf.scene.point_lights import refuse_several
     from rrf.scene.poses import declare
 
     if entry["name"] == "xml":
         scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"],
-                           portals=entry.get("portals"))
-        refuse_several(scene, "bench_rrf")
+                           portals=entry.get("portals"), movable_lights=entry.get("movable_lights"),
+                           light_boxes=entry.get("light_boxes"))
         if entry.get("movable"):
             declare(scene, entry["movable"])
             scene.lights = with_movable_shapes(scene.lights, scene.movable)
@@ -364,7 +380,8 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
     models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
     entry = {"name": entry} if isinstance(entry, str) else entry
-    entry = with_portals(with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable")), cfg.scene.get("portals"))
+    entry = with_lights(with_portals(with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable")),
+                                     cfg.scene.get("portals")), cfg.scene)
     from rrf.realtime.renderer import set_direct_spp
 
     scene = entry_scene(entry)
@@ -393,7 +410,7 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     error-map contact sheet of the worst ``u.worst_shown`` (bench.rrf_report.user_split_sheet)."""
     from bench import rrf as bench
     from bench import rrf_report
-    from bench.user_poses import draw_poses, pose_record
+    from bench.user_poses import draw_lights, draw_poses, pose_record
     from rrf.scene.poses import movable
     from rrf.scene.training_data import coverage, user_views
 
@@ -403,17 +420,23 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
         f"{u.pt_spp} spp, reference at {u.reference_spp} spp" + (f" (kept in {u.cache_dir})" if u.cache_dir else ""))
     t0 = time.perf_counter()
     poses = draw_poses(scene, len(views), seed) if movable(scene) else None
+    lights = draw_lights(scene, len(views), seed)  # several point lights: each movable one in its own box
     if poses:
         log(f"[{name}] each configuration also places {', '.join(movable(scene))} inside its declared range")
     frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919),
-                                     cache_dir=u.cache_dir or None, poses=poses)
-    rec, images = bench.user_split_errors(scene, model, views, frames, poses)
+                                     cache_dir=u.cache_dir or None, poses=poses, lights=lights)
+    rec, images = bench.user_split_errors(scene, model, views, frames, poses, lights)
     if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
         rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses)
     if poses:
         rec["poses"] = [pose_record(p) for p in poses]
         rec["movable"] = {oid: {"translation": r.translation.tolist(), "angle": r.angle.tolist()}
                           for oid, r in movable(scene).items()}
+    if lights:
+        from rrf.scene.point_lights import movable_boxes
+
+        rec["point_lights"] = {"boxes": {n: b.tolist() for n, b in movable_boxes(scene).items()},
+                               "fixed": [s.name for s in scene.point_lights if not s.movable]}
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
     if out_dir is not None and int(u.worst_shown) > 0:

@@ -5,7 +5,8 @@ declared movable object (``rrf.scene.poses``) at a pose drawn uniformly inside i
 translation (world units, the offset from the rest pose) and angle (degrees about the vertical axis
 through the rest pivot). The draws come from a stream of their own (the bench seed and
 ``POSE_STREAM``), so the configurations' lights and cameras are those of a scene without movable
-objects. The reference, the path tracer and the RRF frame of a configuration are rendered inside
+objects. A scene with several point lights also draws each configuration's movable lights, each
+inside its own box (:func:`draw_lights`, ``LIGHT_STREAM``). The reference, the path tracer and the RRF frame of a configuration are rendered inside
 :func:`posed`, which puts every object back where it was afterwards.
 """
 from __future__ import annotations
@@ -18,6 +19,8 @@ from rrf.scene import poses as posing
 
 #: The user-like poses' seed stream (distinct from training_data's split and user streams).
 POSE_STREAM = 0x506F5345
+#: The user-like configurations' point-light positions' stream (several point lights, rrf.scene.point_lights).
+LIGHT_STREAM = 0x4C494748
 
 
 def draw_poses(scene, n: int, seed: int) -> list[dict]:
@@ -30,6 +33,19 @@ def draw_poses(scene, n: int, seed: int) -> list[dict]:
     for _ in range(int(n)):
         out.append({oid: r.sample(rng) for oid, r in ranges.items()})
     return out
+
+
+def draw_lights(scene, n: int, seed: int) -> list[np.ndarray] | None:
+    """``n`` configurations' positions (M, 3) of a several-point-lights scene's movable lights, each
+    uniform in its own box (rrf.scene.point_lights.movable_boxes), from the explicit generator of
+    ``seed`` and ``LIGHT_STREAM``; None for a scene without several point lights."""
+    from rrf.scene.point_lights import movable_boxes
+
+    if not getattr(scene, "point_lights", ()):
+        return None
+    boxes = list(movable_boxes(scene).values())
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), LIGHT_STREAM]))
+    return [np.array([rng.uniform(b[0], b[1]) for b in boxes], np.float64).reshape(-1, 3) for _ in range(int(n))]
 
 
 def pose_record(pose: dict) -> dict:

@@ -37,30 +37,39 @@ def main_motion(scene, config: Mapping):
 
 
 def check_motion_range(scene, config: Mapping):
-    """SceneError (one line) when the scene's lights are not the main job's (several point lights,
-    rrf.scene.point_lights.refuse_several); ValueError (one line) when its motion of any object
-    leaves its declared movable range (rrf.scene.poses); returns the motion."""
-    from rrf.scene.point_lights import refuse_several
+    """ValueError (one line) when the motion of any object leaves its declared movable range
+    (rrf.scene.poses) or a movable point light leaves its own box (rrf.scene.point_lights.light_set);
+    returns the motion."""
+    from rrf.scene.point_lights import frame_lights
     from rrf.scene.poses import check_motion
 
-    refuse_several(scene, "the main job")
     motion = main_motion(scene, config)
+    for end in motion.light:
+        frame_lights(scene, end)
     check_motion(scene, motion.object_id, motion.object_translation, motion.object_angle_deg)
     for oid, trs, angs, _pivot in motion.others:
         check_motion(scene, oid, trs, angs)
     return motion
 
 
-def moving_parts(motion) -> dict:
+def moving_parts(motion, scene=None) -> dict:
     """What the motion moves (metrics.json ``moving``, which the report's sentences read): ``camera``,
     ``light`` (bool), ``object`` (the first object whose pose changes, or None) and ``objects`` (all of
-    them, rrf.scene.motion.moving_objects)."""
+    them, rrf.scene.motion.moving_objects); with several point lights (``scene``'s) also ``lights``,
+    the ids of those that move, and ``fixed_lights``, those that stay."""
     from rrf.scene.motion import moving_objects
 
     moves = lambda pair: not np.array_equal(np.asarray(pair[0], np.float64), np.asarray(pair[1], np.float64))  # noqa: E731
     objs = moving_objects(motion)
-    return {"camera": bool(moves(motion.cam_origin) or moves(motion.cam_target)), "light": bool(moves(motion.light)),
-            "object": objs[0] if objs else None, "objects": objs}
+    out = {"camera": bool(moves(motion.cam_origin) or moves(motion.cam_target)), "light": bool(moves(motion.light)),
+           "object": objs[0] if objs else None, "objects": objs}
+    specs = getattr(scene, "point_lights", ()) if scene is not None else ()
+    if specs:
+        a, b = (np.asarray(e, np.float64).reshape(-1, 3) for e in motion.light)
+        names = [s.name for s in specs if s.movable]
+        out["lights"] = [n for n, p, q in zip(names, a, b) if not np.array_equal(p, q)]
+        out["fixed_lights"] = [s.name for s in specs if s.name not in out["lights"]]
+    return out
 
 
 def sequence_rates(recs: list, n: int) -> dict:
@@ -151,19 +160,21 @@ def measure_peers(scene, model, motion, seq: Mapping, config: Mapping) -> Peers:
     from rrf.realtime.renderer import render_timed
     from rrf.scene.motion import apply_state, object_pivot, state_at
     from rrf.scene.path_tracing import reference_noise
+    from rrf.scene.point_lights import frame_lights, lit_for_mitsuba
     from sequence.run import equal_error_path_tracing
 
     seed, recs = int(config["seed"]), seq["frames"]
     pivot = object_pivot(scene, motion.object_id)
     s0 = state_at(motion, 0.0, pivot)
     apply_state(scene, s0)
-    _, warmed = render_timed(scene, model, s0.camera, s0.light[None], repeats=int(config["render"]["repeats"]))
+    _, warmed = render_timed(scene, model, s0.camera, *frame_lights(scene, s0.light), repeats=int(config["render"]["repeats"]))
     target = float(np.mean([r["relmse"] for r in recs if "relmse" in r]))
     mid = seq["reference_frames"][len(seq["reference_frames"]) // 2]
     st = state_at(motion, float(recs[mid]["u"]), pivot)
     apply_state(scene, st)
-    ee = equal_error_path_tracing(scene, st.camera, target, seq["references"][mid].full, seed=seed + 99)
-    noise = reference_noise(scene, st.camera, int(config["animate"]["reference_spp"]), seed=seed + 31337)
+    with lit_for_mitsuba(scene, st.light):
+        ee = equal_error_path_tracing(scene, st.camera, target, seq["references"][mid].full, seed=seed + 99)
+        noise = reference_noise(scene, st.camera, int(config["animate"]["reference_spp"]), seed=seed + 31337)
     apply_state(scene, s0)
     return Peers(warmed, ee, noise)
 
@@ -197,7 +208,7 @@ def main_summary(scene, seq: Mapping, config: Mapping, train_metrics: Mapping, m
         "scene": scene.name, "num_frames": seq["num_frames"], "n": n, "width": int(cam["width"]),
         "height": int(cam["height"]), "jax_backend": jax.default_backend(), "seed": int(config["seed"]), "model_dir": model_dir,
         "attributes": tm["attributes"], "movable": describe_movable(scene),
-        **({"moving": moving_parts(motion)} if motion is not None else {}), "num_partitions": tm["num_partitions"],
+        **({"moving": moving_parts(motion, scene)} if motion is not None else {}), "num_partitions": tm["num_partitions"],
         "leaves_stopped_by": tm.get("leaves_stopped_by", {}), "num_params": tm["num_params"],
         "model_bytes": tm["model_bytes"], "datagen_s": tm["datagen_s"], "train_s": tm["train_s"],
         "val_relmse_indirect": tm["val_relmse_indirect"], "reference_spp": int(a["reference_spp"]),

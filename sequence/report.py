@@ -245,8 +245,15 @@ def pixel_sentence(s: dict) -> str:
         parts.append(f"the camera moves the static surfaces by {pm['camera_px']:.1f} px on average")
     for oid, o in pm.get("objects", {}).items():
         parts.append(f"object {oid} moves by {o['px']:.1f} px with the camera held (over {o['pixels']} of its pixels)")
-    if moving.get("light"):
+    if moving.get("light") and pm.get("lights"):
+        parts += [f"point light {n} moves {d['world']:.4g} world units ({d['scene_units']:.3g} scene units) inside its box"
+                  for n, d in pm["lights"].items() if n in moving.get("lights", [])]
+    elif moving.get("light"):
         parts.append(f"the light moves {pm['light_world']:.4g} world units ({pm['light_scene_units']:.3g} scene units)")
+    if moving.get("fixed_lights"):
+        parts.append(f"point light{'s' if len(moving['fixed_lights']) > 1 else ''} {', '.join(moving['fixed_lights'])} "
+                     f"stay{'' if len(moving['fixed_lights']) > 1 else 's'} where the file places "
+                     f"{'them' if len(moving['fixed_lights']) > 1 else 'it'}")
     return f" From its first frame to its last, {_listed(parts)}." if parts else ""
 
 

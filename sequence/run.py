@@ -25,6 +25,7 @@ from reproject.interpolate import BFrame, interpolate
 from reproject.params import SearchParams
 from rrf.scene.path_tracing import path_tracing_ladder
 from rrf.scene.motion import Motion, State, apply_state, flows_between, object_pivot, state_at
+from rrf.scene.point_lights import frame_lights, lit_for_mitsuba
 from rrf.scene.frame_channels import split_channels
 from rrf.scene.reference import Reference, render_reference
 from rrf.realtime.renderer import (RenderedFrame, one_launch_refusal, render_frame, shade_subsets, subset_image, trace_subset,
@@ -92,7 +93,7 @@ class RerenderFallback:
         apply_state(self.scene, st)
         t1 = time.perf_counter()
         pixels = np.flatnonzero(np.asarray(mask).reshape(-1))
-        tr = trace_subset(self.scene, self.model, st.camera, st.light[None], pixels=pixels)
+        tr = trace_subset(self.scene, self.model, st.camera, *frame_lights(self.scene, st.light), pixels=pixels)
         t2 = time.perf_counter()
         tr.times_ms.update(move_ms=1e3 * (t1 - t0), subset_ms=1e3 * (t2 - t1))
         return tr, 1e3 * (t2 - t0)
@@ -260,7 +261,7 @@ def render_iframe(setup: SequenceSetup, f: int, kept: Collected) -> IFrame:
     """Move the scene to frame ``f`` and render it; records its ``ms`` and ``stages_ms``."""
     st = setup.state(f)
     poses = apply_state(setup.scene, st)
-    fr = render_frame(setup.scene, setup.model, st.camera, st.light[None])
+    fr = render_frame(setup.scene, setup.model, st.camera, *frame_lights(setup.scene, st.light))
     kept.record(f, dict(ms=fr.times_ms["total"], stages_ms=fr.times_ms))
     return IFrame(st, poses, fr)
 
@@ -360,7 +361,7 @@ def stream_frames(setup: SequenceSetup, kept: Collected, progress: bool) -> None
 
     s0 = state_at(setup.motion, 0.0, setup.pivot)
     apply_state(setup.scene, s0)
-    warm_up(setup.scene, setup.model, s0.camera, s0.light[None])
+    warm_up(setup.scene, setup.model, s0.camera, *frame_lights(setup.scene, s0.light))
     bar = progress_bar(setup.plan.num_frames, "frames", "frame", progress)
     i_idx = setup.plan.i_frames
     if setup.bframes.rerender and len(i_idx) > 1:  # compile the re-render's one launch (rrf.scene.interval_trace)
@@ -381,8 +382,9 @@ def check_frame(setup: SequenceSetup, f: int, checks: ReferenceChecks, kept: Col
     the reference's PNG and the shown image's relMSE map (``.npy``); returns the reference."""
     st = setup.state(f)
     apply_state(setup.scene, st)
-    ref = render_reference(setup.scene, st.camera, checks.spp, seed=checks.seed + 7919 * f)
-    rrf_fr = render_frame(setup.scene, setup.model, st.camera, st.light[None])
+    with lit_for_mitsuba(setup.scene, st.light):  # several point lights: every one on (rrf.scene.point_lights)
+        ref = render_reference(setup.scene, st.camera, checks.spp, seed=checks.seed + 7919 * f)
+    rrf_fr = render_frame(setup.scene, setup.model, st.camera, *frame_lights(setup.scene, st.light))
     rrf_every, shown = rrf_fr.rgb, kept.shown[f]
     kept.record(f, dict(rrf_ms=rrf_fr.times_ms["total"], rrf_stages_ms=rrf_fr.times_ms,
                         relmse=metrics.relmse(shown, ref.full), psnr=metrics.psnr(shown, ref.full), flip=metrics.flip(shown, ref.full),

@@ -91,7 +91,8 @@ def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
         M = wanted.get(handle, rest)
         if not np.array_equal(scene.poses[ks[0]], M):
             scene.set_pose(handle, M)
-    scene.set_light(state.light)
+    if not scene.point_lights:  # several point lights: a frame lights each (rrf.scene.point_lights.frame_lights)
+        scene.set_light(state.light)
     return scene.poses.copy()
 
 
@@ -146,7 +147,8 @@ def pixel_motion(scene: LoadedScene, motion: Motion) -> dict:
     ``camera_px``, mean pixel displacement of the static surfaces with the objects held (the camera's
     own motion); per moving object ``objects[id] = {"px", "pixels"}``, mean displacement of its pixels
     with the camera held and their count; ``light_world`` and ``light_scene_units``, the light's
-    displacement (a light has no pixels). Leaves the scene at the motion's start."""
+    displacement (a light has no pixels; with several point lights the largest, and ``lights[id]``
+    each movable one's). Leaves the scene at the motion's start."""
     from rrf.scene.gbuffer import render_gbuffer
 
     pivot = object_pivot(scene, motion.object_id)
@@ -171,8 +173,13 @@ def pixel_motion(scene: LoadedScene, motion: Motion) -> dict:
         px, n = pooled([(motion_flow(g0, s0.camera, s0.camera, p0, p1), np.isin(g0.object_id, k)),
                         (motion_flow(g1, s1.camera, s1.camera, p1, p0), np.isin(g1.object_id, k))])
         objects[oid] = {"px": px, "pixels": n}
-    light = float(np.linalg.norm(np.asarray(s1.light) - np.asarray(s0.light)))
-    return {"camera_px": cam_px, "objects": objects, "light_world": light, "light_scene_units": light / length_unit(scene)}
+    moved = np.linalg.norm(np.asarray(s1.light, np.float64).reshape(-1, 3) - np.asarray(s0.light, np.float64).reshape(-1, 3), axis=1)
+    light = float(moved.max()) if moved.size else 0.0
+    out = {"camera_px": cam_px, "objects": objects, "light_world": light, "light_scene_units": light / length_unit(scene)}
+    if scene.point_lights:  # per movable point light (the largest is light_world)
+        names = [s.name for s in scene.point_lights if s.movable]
+        out["lights"] = {n: {"world": float(d), "scene_units": float(d) / length_unit(scene)} for n, d in zip(names, moved)}
+    return out
 
 
 def span_of(r, span: float) -> tuple:
@@ -218,23 +225,36 @@ def _object_motions(scene: LoadedScene, object_sweep: float, object_span: float)
     return None, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), (0.0, 0.0), ()
 
 
+def _light_path(scene: LoadedScene, light_sweep: float) -> tuple:
+    """(start, end) of the light: ``light_sweep`` scene units across x (and half that along z)
+    through its box's centre, clipped to the box; a several-point-lights scene's movable lights each
+    so in its own box (rrf.scene.point_lights.movable_boxes), as ((M, 3), (M, 3)) tuples."""
+    from rrf.scene.point_lights import movable_boxes
+
+    dl = np.array([light_sweep * length_unit(scene) / 2, 0.0, light_sweep * length_unit(scene) / 4])
+    if not scene.point_lights:
+        lb, c = scene.light_box, np.asarray(scene.defaults.light, np.float64)
+        return tuple(np.clip(c - dl, lb[0], lb[1])), tuple(np.clip(c + dl, lb[0], lb[1]))
+    boxes = list(movable_boxes(scene).values())
+    ends = [[tuple(np.clip(b.mean(0) + sign * dl, b[0], b[1])) for b in boxes] for sign in (-1.0, 1.0)]
+    return tuple(ends[0]), tuple(ends[1])
+
+
 def default_motion(scene: LoadedScene, width: int, height: int, camera_sweep: float, light_sweep: float,
                    object_sweep: float, object_span: float = 0.8) -> Motion:
-    """A sideways camera move, a light moving across its box, and the scene's movable objects sliding
-    and turning (:func:`_object_motions`); sweeps in scene units (rrf.scene.extent.length_unit), the
-    camera and light clipped to their boxes."""
+    """A sideways camera move, a light moving across its box (each movable point light across its
+    own: :func:`_light_path`), and the scene's movable objects sliding and turning
+    (:func:`_object_motions`); sweeps in scene units (rrf.scene.extent.length_unit), the camera and
+    light clipped to their boxes."""
     d, unit = scene.defaults, length_unit(scene)
     o = np.asarray(d.camera_origin, np.float64)
     t = np.asarray(d.camera_target, np.float64)
-    cb, lb = scene.camera_box, scene.light_box
+    cb = scene.camera_box
     dx = np.array([camera_sweep * unit / 2, 0.0, 0.0])
     o0, o1 = np.clip(o - dx, cb[0], cb[1]), np.clip(o + dx, cb[0], cb[1])
-    l = np.asarray(d.light, np.float64)
-    dl = np.array([light_sweep * unit / 2, 0.0, light_sweep * unit / 4])
-    l0, l1 = np.clip(l - dl, lb[0], lb[1]), np.clip(l + dl, lb[0], lb[1])
     obj, trs, angs, others = _object_motions(scene, object_sweep, object_span)
     return Motion(
         cam_origin=(tuple(o0), tuple(o1)), cam_target=(tuple(t), tuple(t + np.array([0.05 * unit, 0.0, 0.0]))),
-        light=(tuple(l0), tuple(l1)), object_id=obj, object_translation=trs, object_angle_deg=angs,
+        light=_light_path(scene, light_sweep), object_id=obj, object_translation=trs, object_angle_deg=angs,
         up=tuple(d.camera_up), fov=float(d.camera_fov), width=width, height=height, others=others,
     )

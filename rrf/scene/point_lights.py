@@ -227,12 +227,22 @@ def lights_on(scene, L: np.ndarray, C: np.ndarray):
         params.update()
 
 
-def refuse_several(scene, command: str) -> None:
-    """SceneError (one line) when ``command`` would light ``scene`` wrongly: it moves one light, and a
-    scene with several point lights under its light box would render only the light that carries the
-    training data (``render_rrf`` renders all of them)."""
-    specs = getattr(scene, "point_lights", ())
-    if specs:
-        names = ", ".join(lt.name for lt in specs)
-        raise SceneError(f"scene {scene.name} has {len(specs)} point lights under its light box ({names}): "
-                         f"{command} moves one light and is not built for several; render_rrf renders them")
+def frame_lights(scene, light) -> tuple[np.ndarray, np.ndarray | None]:
+    """(L (K, 3), C (K, 3) or None) the renderer lights a state's ``light`` with: a several-point-lights
+    scene's every light (:func:`light_set`, ``light`` (M, 3) its movable ones' positions), else the one
+    light at ``light`` (3,) in the scene's own colour (None)."""
+    if getattr(scene, "point_lights", ()):
+        return light_set(scene.point_lights, np.asarray(light, np.float64).reshape(-1, 3), f"scene {scene.name}")
+    return np.asarray(light, np.float64).reshape(1, 3), None
+
+
+@contextmanager
+def lit_for_mitsuba(scene, light):
+    """The block sees ``scene`` lit at a state's ``light`` by Mitsuba's own emitters (a reference, the
+    path tracer): a several-point-lights scene's every light on (:func:`lights_on`); any other scene
+    as it is (its light already moved there)."""
+    if not getattr(scene, "point_lights", ()):
+        yield
+        return
+    with lights_on(scene, *frame_lights(scene, light)):
+        yield

@@ -36,6 +36,8 @@ def reference_key(scene: LoadedScene, cam: Camera, spp: int, seed: int) -> str:
         "camera": [np.asarray(cam.origin, np.float64).tolist(), np.asarray(cam.target, np.float64).tolist(),
                    np.asarray(cam.up, np.float64).tolist(), float(cam.fov), int(cam.width), int(cam.height)],
         "spp": int(spp), "seed": int(seed),
+        # every point light on (rrf.scene.point_lights.lights_on): their positions and intensities
+        **({"lights_on": [np.asarray(a, np.float64).tolist() for a in scene.lights_on]} if getattr(scene, "lights_on", None) else {}),
     }, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
