@@ -88,7 +88,7 @@ def with_lights(entry: dict, scene_cfg) -> dict:
 
     plain = lambda v: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v  # noqa: E731
     out = {**entry, "movable_lights": plain(scene_cfg.get("movable_lights"))}
-    if scene_cfg.get("light_boxes") is not None:
+    if scene_cfg.get("light_boxes"):
         out["light_boxes"] = plain(scene_cfg.get("light_boxes"))
     return out
 
@@ -108,7 +108,7 @@ def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     if entry is not None and entry.get("name") == "xml":
         for k in ("path", "light_box", "camera_box", "target_box"):
             c.scene[k] = entry[k]
-        if entry.get("light_boxes") is not None:  # the model cache's key holds them (rrf.realtime.runs)
+        if entry.get("light_boxes"):  # the model cache's key holds them (rrf.realtime.runs)
             c.scene.light_boxes = entry["light_boxes"]
         if entry.get("fov_range") is not None:
             c.scene.fov_range = entry["fov_range"]

@@ -30,7 +30,7 @@ def complete_scene_section(scfg) -> None:
     key hold the boxes the run used."""
     if scfg.name != "xml" or not scfg.path or not os.path.isfile(str(scfg.path)):
         return  # load_scene names what is wrong
-    if all(scfg[k] is not None for k in BOX_KEYS) and scfg.fov_range is not None and scfg.get("light_boxes") is not None:
+    if all(scfg[k] is not None for k in BOX_KEYS) and scfg.fov_range is not None and scfg.get("light_boxes"):
         return
     side = read_boxes_sidecar(str(scfg.path))
     if side is None:
@@ -38,7 +38,7 @@ def complete_scene_section(scfg) -> None:
     for k in (*BOX_KEYS, "fov_range"):
         if scfg[k] is None and side[k] is not None:
             scfg[k] = side[k]
-    if "light_boxes" in scfg and scfg.light_boxes is None and side.get("light_boxes"):
+    if "light_boxes" in scfg and not scfg.light_boxes and side.get("light_boxes"):
         scfg.light_boxes = side["light_boxes"]
 
 
@@ -49,7 +49,7 @@ def load_scene_from_config(scfg):
     complete_scene_section(scfg)
     scene = declare_from_config(load_scene(scfg.name, scfg.path, scfg.light_box, scfg.camera_box, scfg.target_box,
                                             movable_lights=scfg.get("movable_lights"), portals=scfg.get("portals"),
-                                            light_boxes=_plain(scfg.get("light_boxes"))), scfg)
+                                            light_boxes=_plain(scfg.get("light_boxes")) or None), scfg)
     scene.lights = with_movable_shapes(scene.lights, scene.movable)  # an area light on a movable shape moves with it
     return scene
 

@@ -33,7 +33,7 @@ def load_run(run_dir: str | Path):
     sc = meta.get("scene_config") or {}
     scene = load_scene(sc.get("name", ck.meta.get("scene_name")), sc.get("path"), sc.get("light_box"),
                        sc.get("camera_box"), sc.get("target_box"), movable_lights=sc.get("movable_lights"),
-                       light_boxes=sc.get("light_boxes"),
+                       light_boxes=sc.get("light_boxes") or None,
                        portals=sc.get("portals"))
     declare_from_config(scene, sc)  # the run's declared movable objects (none: a static model)
     if scene.fingerprint != ck.meta.get("scene_fingerprint"):
@@ -48,7 +48,7 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     # which point lights a frame moves, and the portals the direct light is sampled through, do not
     # change the model (one unit point light in the light box; the targets are Mitsuba's)
     key["scene"] = {k: v for k, v in key["scene"].items() if k not in ("movable_lights", "portals")
-                    and not (k == "light_boxes" and v is None)}  # per-light boxes: in the key when given
+                    and not (k == "light_boxes" and not v)}  # per-light boxes: in the key when given
     # the box split rule keys as models made before the rule was a choice
     if key.get("partition", {}).get("split_rule") == "box":
         key["partition"] = {k: v for k, v in key["partition"].items() if k != "split_rule"}
