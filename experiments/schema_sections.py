@@ -7,7 +7,7 @@ import dataclasses
 import enum
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, List, Optional
 
 from experiments.schema_keys import field_help, first_clause, key, section
 from reproject.checks import Fallback, SearchFields, config_key

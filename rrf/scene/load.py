@@ -531,7 +531,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
     if name == "xml":
         src = _load_xml(mi, path, light_box, camera_box, target_box, clock, movable_lights, light_boxes)
     elif movable_lights or light_boxes:
-        raise SceneError(f"scene.movable_lights and scene.light_boxes are for XML scenes with several point lights; {name} has one")
+        raise SceneError(f"scene.movable_lights is for XML scenes with several point lights (scene.light_boxes too); {name} has one")
     else:
         src = _load_builtin(mi, name, light_box, camera_box, target_box, clock)
     scene = src.scene
