@@ -79,7 +79,7 @@ class SceneConfig:
     # Not part of the model cache key: portals change how the direct light is sampled, not the model.
     portals: Optional[List[Any]] = key(None, "window rectangles an environment light is sampled through, each four corners [[x,y,z] x 4] in order; null: the sidecar's; []: none")
     movable_lights: Optional[List[str]] = key(None, "ids of the XML scene's point lights a frame moves (several under scene.light_box; the others stay as placed)")
-    light_boxes: Any = key(None, "{id: [[x0,y0,z0],[x1,y1,z1]]}: movable point lights each in a box of its own (trained over their bounding box with the fixed lights); null: the sidecar's")
+    light_boxes: Any = key(None, "{id: [[x0,y0,z0],[x1,y1,z1]]}: XML point lights that move, each in its own box; null: the sidecar's")
     # Only a scene that declares movable objects gets pose attributes.
     movable: List[MovableConfig] = key([], "movable objects: [{object: ID, translation: [[..],[..]], angle: [a0,a1]}, ..]")
     movable_builtin: bool = key(False, "also declare the built-in scene's own movable object (the main job sets it)")

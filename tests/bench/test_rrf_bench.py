@@ -396,15 +396,39 @@ def test_a_scene_without_movable_objects_keeps_its_configurations():
     assert budget_config(cfg, "xml", "default", over).scene.movable[0].object == "wall_panel"
 
 
-def test_bench_refuses_several_point_lights():
-    """bench_rrf moves one light: a scene with several point lights under its light box is refused at
-    load in one line (its frames would show the training carrier light alone)."""
-    from bench.rrf_run import entry_scene
-    from rrf.scene.validation import SceneError
-    from tests.paths import DATA_DIR
+def test_user_split_draws_every_movable_point_light_in_its_box(mi):
+    """bench_rrf on a scene with several point lights: the entry carries the command line's
+    ``scene.light_boxes`` (and so the model cache's key), each user-like configuration draws every
+    movable light uniformly inside its own box (the same seed: the same draws), and its reference and
+    path-traced frames are Mitsuba's with every light on there (against ``lit_for_mitsuba`` directly)."""
+    from omegaconf import OmegaConf
 
-    path = DATA_DIR / "scenes" / "lights" / "cornell_mm_two_point.xml"
-    boxes = json.loads(path.with_suffix(".boxes.json").read_text())
-    entry = {"name": "xml", "path": str(path), **{k: boxes[k] for k in ("light_box", "camera_box", "target_box")}}
-    with pytest.raises(SceneError, match=r"2 point lights under its light box .*bench_rrf moves one light"):
-        entry_scene(entry)
+    from bench.rrf_run import budget_config, entry_scene, with_lights, xml_entry
+    from bench.user_poses import draw_lights
+    from experiments.bench_schemas import BenchRrfConfig
+    from rrf.scene.point_lights import lit_for_mitsuba
+    from rrf.scene.reference import render_reference
+    from rrf.scene.training_data import user_views
+
+    if not mi.variant().startswith("llvm"):
+        pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
+    cool = [[300, 420, 280], [356, 470, 360]]
+    cfg = OmegaConf.structured(BenchRrfConfig)
+    cfg.scene.light_boxes = {"cool": cool}
+    entry = with_lights(xml_entry(str(DATA_DIR / "scenes" / "lights" / "cornell_mm_two_point.xml")), cfg.scene)
+    assert entry["light_boxes"] == {"cool": cool}
+    assert OmegaConf.to_container(budget_config(cfg, "xml", "default", entry).scene.light_boxes) == {"cool": cool}
+    scene = entry_scene(entry)
+    drawn = draw_lights(scene, 40, seed=3)
+    assert len(drawn) == 40 and all(d.shape == (1, 3) for d in drawn)
+    P = np.concatenate(drawn)
+    assert (P >= np.asarray(cool[0])).all() and (P <= np.asarray(cool[1])).all()
+    assert np.ptp(P, axis=0).min() > 0.5 * np.min(np.subtract(cool[1], cool[0]))  # spread over the box
+    np.testing.assert_array_equal(np.concatenate(draw_lights(scene, 40, seed=3)), P)
+    views = user_views(scene, 2, 8, 8, 0, None)
+    frames = bench.user_split_frames(scene, views, 4, 8, (11, 22), lights=drawn[:2])
+    for k, (pt, ref) in enumerate(frames):
+        with lit_for_mitsuba(scene, drawn[k]):
+            want = render_reference(scene, views[k].camera, 8, seed=22 + k)
+        np.testing.assert_array_equal(ref.full, want.full)
+    assert scene.lights_on is None

@@ -125,13 +125,56 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
     assert errors["cornell_mm_two_point"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors
 
 
-def test_main_job_refuses_several_point_lights(tmp_path):
-    """The main job moves one light: on a scene with several point lights it would render the training
-    carrier alone, so it stops before any training with one line and writes nothing."""
+COOL_BOX = "{cool:[[300,420,280],[356,470,360]]}"  # cool's own box, inside the sidecar's light box
+
+
+def test_main_job_moves_one_light_in_its_own_box(tmp_path):
+    """The main job on the two-point scene with ``cool`` movable in its own box: cool crosses its box
+    (the one light's path, clipped to that box), warm stays; every frame's indirect light is the model
+    at both lights, the references Mitsuba's with both on; metrics.json and the report say which light
+    moved and how far."""
+    from rrf.scene.extent import length_unit
+    from rrf.scene.load import load_scene
+
     out = tmp_path / "anim"
-    proc = run_command("animate", "scene=xml", f"scene.path={TWO_POINT}", *TINY, f"animate.out_dir={out}",
-                       f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
-    assert "2 point lights" in lines[0] and "render_rrf" in lines[0], lines
-    assert not out.exists() and not (tmp_path / "cache").exists()
+    proc = run_command("animate", "scene=xml", f"scene.path={TWO_POINT}", f"scene.light_boxes={COOL_BOX}", *TINY,
+                       f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}",
+                       "camera.width=24", "camera.height=24", "animate.frames=4", "animate.n=4", "animate.reference_every=4",
+                       cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["moving"]["lights"] == ["cool"] and m["moving"]["fixed_lights"] == ["warm"] and m["moving"]["camera"]
+    moved = m["pixel_motion"]["lights"]["cool"]
+    unit = length_unit(load_scene("xml", str(TWO_POINT), light_boxes={"cool": [[300, 420, 280], [356, 470, 360]]}))
+    # 0.3 scene units across x and 0.15 along z through the box's centre, clipped to its 56 x 60 (x, z) mm
+    want = np.hypot(min(0.3 * unit, 56.0), min(0.15 * unit, 80.0))
+    assert abs(moved["world"] - want) < 1e-6 * unit, (moved, want)
+    assert all(np.isfinite(r["relmse"]) and r["relmse"] < 1.0 for r in m["frames"] if "relmse" in r)
+    text = (out / "report.md").read_text()
+    assert f"point light cool moves {moved['world']:.4g} world units" in text and "point light warm stays" in text
+
+
+def test_per_light_boxes_equal_to_the_shared_box_train_the_same_model(tmp_path):
+    """``scene.light_boxes`` with cool's box the shared light box (warm inside it) and no light box:
+    the training region is that box, so the model is the shared box's, parameter for parameter."""
+    import jax
+
+    from rrf.realtime.runs import load_run
+
+    models = {}
+    bare = tmp_path / "bare.xml"  # no sidecar: the training region comes from the boxes alone
+    (tmp_path / "meshes").symlink_to(TWO_POINT.parent / "cornell_mm_meshes")
+    bare.write_text(TWO_POINT.read_text().replace("cornell_mm_meshes/", "meshes/"))
+    side = json.loads(TWO_POINT.with_suffix(".boxes.json").read_text())
+    boxes = [f"scene.camera_box={side['camera_box']}", f"scene.target_box={side['target_box']}"]
+    box = str(side["light_box"]).replace(" ", "")
+    for name, lights in (("shared", [f"scene.light_box={box}", "scene.movable_lights=[cool]"]),
+                         ("own", [f"scene.light_boxes={{cool:{box}}}"])):
+        proc = run_command("train_rrf", "scene=xml", f"scene.path={bare}", *boxes, *lights, *TINY,
+                           f"data.cache_dir={tmp_path / name / 'cache'}", f"hydra.run.dir={tmp_path / name / 'run'}", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        scene, models[name], _ = load_run(str(tmp_path / name / "run"))
+        assert scene.point_lights[1].movable
+    np.testing.assert_array_equal(*(np.asarray(load_run(str(tmp_path / n / "run"))[0].light_box) for n in ("shared", "own")))
+    a, b = (jax.tree_util.tree_leaves(models[n]) for n in ("shared", "own"))
+    assert len(a) == len(b) and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(a, b))
