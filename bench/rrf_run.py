@@ -253,8 +253,11 @@ def stage_timing(cfg, scene, model, log) -> StageTiming:
     from rrf.realtime.from_config import camera_from_config
     from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
 
+    from rrf.scene.point_lights import frame_lights
+
     cam = camera_from_config(cfg.camera, scene)
-    light = np.asarray(scene.defaults.light, np.float64)
+    # the default light; several point lights: the movable ones at their XML positions (all lit, each its colour)
+    light = np.asarray([s.position for s in scene.point_lights if s.movable] if scene.point_lights else scene.defaults.light, np.float64)
     mf = int(cfg.render.motion_frames)
     log(f"[{scene.name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
         f"{int(cfg.render.repeats)} repeats of one warmed view")
@@ -262,7 +265,7 @@ def stage_timing(cfg, scene, model, log) -> StageTiming:
     blends = (blend, 0.0) if blend > 0 and model.overlap > 0 else (blend,)
     modes = render_moving_modes(scene, model, mf, cam.width, cam.height, blends)
     moving = modes[0][1]
-    frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats), blend=blend)
+    frame, stats_view = render_timed(scene, model, cam, *frame_lights(scene, light), repeats=int(cfg.render.repeats), blend=blend)
     cost = bench.blend_cost(modes[0][0], modes[1][0], blend, float(cfg.bench.target_blend_cost)) if len(modes) > 1 else None
     record = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
               "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
@@ -279,12 +282,13 @@ def evaluation_rates(b, model, timing: StageTiming, log, name: str, scene=None) 
     objects enters in the model's frame with its pose columns (as the renderer builds it)."""
     from bench import rrf as bench
     from rrf.scene import poses as posing
+    from rrf.scene.point_lights import frame_lights
 
     log(f"[{name}] FLOP rates")
     g = timing.frame.gbuffer
     if scene is not None and posing.movable(scene):
         g = posing.model_inputs(scene, g, posing.pose_columns(scene, [n for n, _ in model.attributes]))
-    inputs = bench.frame_inputs(model, g, timing.light[None])
+    inputs = bench.frame_inputs(model, g, frame_lights(scene, timing.light)[0] if scene is not None else timing.light[None])
     stage = bench.rrf_stage_rates(model, inputs, int(b.rate_repeats), int(b.gather_repeats))
     dense = bench.dense_mlp_rate(model, inputs["num_hits"], int(b.rate_repeats), len(inputs["lights"]))
     mm = bench.matmul_rate(int(b.matmul_size), int(b.rate_repeats))
@@ -343,20 +347,23 @@ def equal_quality(cfg, scene, timing: StageTiming, log) -> dict:
     from bench import rrf as bench
     from report.ladder import equal_error_fit, time_at_error
     from rrf.scene import path_tracing
+    from rrf.scene.point_lights import lit_for_mitsuba
 
     b, name = cfg.bench, scene.name
     cam, light, frame, stats = timing.camera, timing.light, timing.frame, timing.moving
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
     st = int(b.eq_stride)
-    ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
-    rrf_img = frame.rgb[::st, ::st]
-    rrf_err = float(bench.metrics.relmse(rrf_img, ref))
-    keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
-    rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
-    ladder_spps = extended_ladder([int(s) for s in b.spp_ladder], ref_spp)
-    ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
-                                              stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
+    with lit_for_mitsuba(scene, light):  # several point lights: every one on, where the RRF frame has them
+        ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)),
+                                                     light=None if scene.point_lights else light, stride=st)
+        rrf_img = frame.rgb[::st, ::st]
+        rrf_err = float(bench.metrics.relmse(rrf_img, ref))
+        keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
+        rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
+        ladder_spps = extended_ladder([int(s) for s in b.spp_ladder], ref_spp)
+        ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
+                                                  stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
     fit = _bounded(equal_error_fit(ladder, rrf_err, ref_spp), ladder, rrf_err, "relmse")
     fit_kept = _bounded(equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept"), ladder, rrf_kept, "relmse_kept")
     interp = time_at_error(ladder, rrf_err)

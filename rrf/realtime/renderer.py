@@ -469,6 +469,7 @@ def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, heig
     rendered once per setting, the order rotated by one per state (so the machine's load falls on
     all alike); per setting (in ``blends`` order) its frames' stage times and stage summaries."""
     from rrf.scene.motion import apply_state, default_motion, object_pivot, state_at
+    from rrf.scene.point_lights import frame_lights
 
     if int(frames) < 1:
         raise ValueError(f"render.motion_frames must be >= 1, got {frames}")
@@ -484,7 +485,7 @@ def render_moving_modes(scene: LoadedScene, model, frames: int, width: int, heig
             apply_state(scene, st)
             r = k % len(blends)
             for i in list(range(r, len(blends))) + list(range(r)):
-                out[i].append(render_frame(scene, model, st.camera, st.light[None], blend=blends[i]).times_ms)
+                out[i].append(render_frame(scene, model, st.camera, *frame_lights(scene, st.light), blend=blends[i]).times_ms)
     finally:
         for oid, M in poses.items():
             if not np.allclose(scene.poses[scene.object_index(oid)], M):
