@@ -343,7 +343,7 @@ def test_reference_and_rrf_frame_of_a_configuration_see_its_pose(monkeypatch):
         img = np.full((camera.height, camera.width, 3), 0.1, np.float32)
         return SimpleNamespace(indirect=img, direct=img, full=2 * img, spp=spp, seconds=0.0), False
 
-    def fake_frame(sc, model, camera, lights):
+    def fake_frame(sc, model, camera, lights, colors=None):
         seen["rrf"].append(state())
         img = np.full((camera.height, camera.width, 3), 0.1, np.float32)
         return SimpleNamespace(indirect=img, direct=img, gbuffer=SimpleNamespace(hit=np.ones(img.shape[:2], bool)),
