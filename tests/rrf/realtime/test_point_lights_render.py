@@ -154,6 +154,24 @@ def test_main_job_moves_one_light_in_its_own_box(tmp_path):
     assert f"point light cool moves {moved['world']:.4g} world units" in text and "point light warm stays" in text
 
 
+def test_render_rrf_refuses_a_light_outside_its_own_box(tmp_path):
+    """A light trained in the shared light box but given its own box: ``render_rrf`` renders it inside
+    that box and refuses a position outside it (yet inside the training region) in one line."""
+    run = tmp_path / "run"
+    proc = run_command("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", f"scene.light_boxes={COOL_BOX}", *TINY,
+                       f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cam = ["camera.width=12", "camera.height=12", "render.repeats=1"]
+    good = tmp_path / "in.exr"
+    proc = run_command("render_rrf", f"run_dir={run}", *cam, "light=[310,430,300]", f"out={good}", cwd=tmp_path)
+    assert proc.returncode == 0 and good.exists(), proc.stderr[-3000:]
+    bad = tmp_path / "out.exr"
+    proc = run_command("render_rrf", f"run_dir={run}", *cam, "light=[250,430,300]", f"out={bad}", cwd=tmp_path)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "light 'cool' at [250.0, 430.0, 300.0] leaves its box" in lines[0], lines
+    assert not bad.exists() and not Path(str(bad) + ".json").exists()
+
+
 def test_per_light_boxes_equal_to_the_shared_box_train_the_same_model(tmp_path):
     """``scene.light_boxes`` with cool's box the shared light box (warm inside it) and no light box:
     the training region is that box, so the model is the shared box's, parameter for parameter."""

@@ -144,3 +144,38 @@ def test_one_launch_trace_refuses_several_point_lights(mi, two_point):
     sc = _load(mi, two_point, light_boxes={"cool": COOL})
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 8, 8)
     assert "not one movable point light alone" in one_launch_refusal(sc, [(cam, np.array([[310.0, 430, 300]]), {})])
+
+
+def test_both_lights_on_is_the_sum_of_each_unit_light_times_its_intensity(mi, two_point):
+    """What the renderer's combination relies on, with Mitsuba's own emitters at a moved position:
+    the indirect light with every light on (``lights_on``) equals the sum over lights of the unit
+    carrier's indirect light at each position times that light's intensity, within Monte Carlo noise:
+    relMSE (at the image's scale) of the sum against the both-on render below 3x that of two both-on
+    renders with independent seeds (the noise of one render against another, 256 spp each), and the
+    per-channel image means within 3x those two renders' gap plus 1 % (measured: 1-2 % apart)."""
+    from frames.metrics import relmse
+    from rrf.scene.point_lights import frame_lights, lights_on
+    from rrf.scene.reference import render_reference
+
+    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 16, 16)
+    L, C = frame_lights(sc, [[345.0, 465.0, 350.0]])
+    with lights_on(sc, L, C):
+        a = render_reference(sc, cam, 256, seed=1).indirect
+        b = render_reference(sc, cam, 256, seed=2).indirect
+    home = np.array(sc.light_position)
+    total = np.zeros_like(a)
+    try:
+        for k in range(len(L)):
+            sc.set_light(L[k])
+            total += render_reference(sc, cam, 256, seed=10 + k).indirect * C[k].astype(np.float32)
+    finally:
+        sc.set_light(home)
+    s = 1.0 / float(a.mean())
+    noise = relmse(s * a, s * b)
+    assert noise > 0
+    assert relmse(s * total, s * a) < 3.0 * noise, (relmse(s * total, s * a), noise)
+    # and the image means per channel (far less noisy): within 3x the two both-on renders' difference
+    mean_gap = np.abs(total.mean((0, 1)) - a.mean((0, 1)))
+    seed_gap = np.abs(b.mean((0, 1)) - a.mean((0, 1)))
+    assert (mean_gap <= 3.0 * seed_gap + 0.01 * a.mean((0, 1))).all(), (mean_gap, seed_gap)
