@@ -367,19 +367,19 @@ class _Source(NamedTuple):
 
 def _xml_boxes(path: str, light_box, camera_box, target_box, light_boxes=None) -> tuple:
     """The three boxes of an XML scene and its point lights' own boxes: those given, the others from
-    its sidecar (the camera and target boxes needed; no light box: the scene's lights are fixed)."""
+    its sidecar (the camera and target boxes needed; no light box: the scene's lights are fixed; no
+    light boxes: None)."""
     given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
+    side = {}
     if any(b is None for b in given.values()) or light_boxes is None:
-        side = read_boxes_sidecar(path) if os.path.isfile(boxes_sidecar(path)) or any(b is None for b in given.values()) else {}
-        if side is None:
-            missing = next((k for k, b in given.items() if b is None and k != "light_box"), None)
-            if missing is not None:
-                raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
-                                 f"(or the boxes in {boxes_sidecar(path)})")
-            side = {}
-        given = {k: side.get(k) if b is None else b for k, b in given.items()}
-        light_boxes = side.get("light_boxes") if light_boxes is None else light_boxes
-    return (*(given[k] for k in BOX_KEYS), light_boxes or None)
+        side = read_boxes_sidecar(path)
+        missing = next((k for k, b in given.items() if b is None and k != "light_box"), None)
+        if side is None and missing is not None:
+            raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
+                             f"(or the boxes in {boxes_sidecar(path)})")
+        side = side or {}
+    given = {k: side.get(k) if b is None else b for k, b in given.items()}
+    return (*(given[k] for k in BOX_KEYS), (side.get("light_boxes") if light_boxes is None else light_boxes) or None)
 
 
 def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, movable_lights=None,
