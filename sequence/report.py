@@ -263,10 +263,11 @@ def motion_sentence(s: dict) -> str:
     changes, sequence.main_job.moving_parts) and ``attributes`` (the model's inputs, where a pose is
     ``pose_<id>``). It claims nothing the run did not measure."""
     moving = s.get("moving") or {}
-    parts = [p for p in ("camera", "light") if moving.get(p)]
+    parts = [p for p in ("camera", "light") if moving.get(p) and not (p == "light" and "lights" in moving)]
     objs = moving.get("objects", [moving["object"]] if moving.get("object") else [])
     poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_"))
-    names = [f"the {p}" for p in parts] + [f"object {o}" for o in objs]
+    names = ([f"the {p}" for p in parts] + [f"point light {n}" for n in moving.get("lights", [])]
+             + [f"object {o}" for o in objs])
     if not names:
         return "Nothing moves in this sequence."
     head = f"In this sequence {_listed(names)} move{'s' if len(names) == 1 else ''}." + pixel_sentence(s)

@@ -78,3 +78,23 @@ def test_nothing_moving_and_the_light_only_when_it_moves():
     assert "moving light's shadows" in bframe_error_sentence({"moving": ALL_MOVE})
     assert bframe_error_sentence({"moving": ALL_MOVE, "color_tol": 0.3}).endswith("rejection rules hand to the renderer.")
     assert bframe_error_sentence({"moving": ALL_MOVE, "color_tol": 0.0, "silhouettes": "nearer"}).endswith("light's shadows).")
+
+
+def test_several_point_lights_name_the_one_that_moves_and_the_ones_that_stay():
+    """With several point lights the motion moves some of them (``moving["lights"]``, each movable one's
+    path in ``light``); the sentence names the moving lights with their measured distance and the
+    fixed ones as staying."""
+    from types import SimpleNamespace
+
+    specs = (SimpleNamespace(name="warm", movable=False), SimpleNamespace(name="cool", movable=True))
+    m = _motion(light=(((330, 440, 300),), ((340, 440, 305),)), object_id=None)
+    moving = moving_parts(m, SimpleNamespace(point_lights=specs))
+    assert moving["lights"] == ["cool"] and moving["fixed_lights"] == ["warm"] and moving["light"]
+    pm = {"camera_px": 1.0, "objects": {}, "light_world": 11.18, "light_scene_units": 0.04,
+          "lights": {"cool": {"world": 11.18, "scene_units": 0.04}}}
+    text = motion_sentence({"moving": moving, "attributes": STATIC, "pixel_motion": pm})
+    assert text.startswith("In this sequence the camera and point light cool move."), text
+    assert "point light cool moves 11.18 world units (0.04 scene units) inside its box" in text
+    assert "point light warm stays where the file places it" in text and "the light moves" not in text
+    still = moving_parts(_motion(light=(((330, 440, 300),), ((330, 440, 300),)), object_id=None), SimpleNamespace(point_lights=specs))
+    assert still["lights"] == [] and still["fixed_lights"] == ["warm", "cool"] and not still["light"]
