@@ -82,7 +82,9 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
     """The two-light frame's indirect light (the sum of one unit-light RRF at both lights times their
     intensities) against Mitsuba's path-traced indirect light of the file with both lights on (2048 spp,
     32x32), beside the one-light scene's (``cornell_mm_point``, the same budget, its light where the
-    file puts it): the combination adds no error of its own beyond the model's (measured: docs/results/lights.md)."""
+    file puts it): the combination adds no error of its own beyond the model's; the same with cool
+    moved inside a box of its own, against Mitsuba with both lights on there (measured:
+    docs/results/lights.md)."""
     if not mi.variant().startswith("llvm"):
         pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
     from frames.metrics import relmse
@@ -121,8 +123,19 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
                 alone = render_frame(scene, model, cam, L[k:k + 1], C[k:k + 1], blend=0.0).indirect
                 errors[f"light {k} alone"] = relmse(alone[hit], one[hit])
             errors["references' noise"] = relmse(lin[hit], ref[hit])
+            # cool moved inside a box of its own (the same training region: this model): the RRF at both
+            # lights against Mitsuba's with both on there (rrf.scene.point_lights.lit_for_mitsuba)
+            from rrf.scene.point_lights import frame_lights, lit_for_mitsuba
+
+            own = load_scene("xml", str(xml), light_boxes={"cool": [[300, 420, 280], [356, 470, 360]]})
+            Lm, Cm = frame_lights(own, [[345.0, 465.0, 350.0]])
+            moved = render_frame(own, model, cam, Lm, Cm, blend=0.0).indirect
+            with lit_for_mitsuba(own, [[345.0, 465.0, 350.0]]):
+                ref_moved = render_reference(own, cam, 2048, seed=17).indirect
+            errors["cornell_mm_two_point, cool moved"] = relmse(moved[hit], ref_moved[hit])
     print("indirect relMSE against Mitsuba:", errors)
     assert errors["cornell_mm_two_point"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors
+    assert errors["cornell_mm_two_point, cool moved"] <= 2.0 * errors["cornell_mm_point"] + 1e-3, errors
 
 
 COOL_BOX = "{cool:[[300,420,280],[356,470,360]]}"  # cool's own box, inside the sidecar's light box
