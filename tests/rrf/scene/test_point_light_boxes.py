@@ -179,3 +179,19 @@ def test_both_lights_on_is_the_sum_of_each_unit_light_times_its_intensity(mi, tw
     mean_gap = np.abs(total.mean((0, 1)) - a.mean((0, 1)))
     seed_gap = np.abs(b.mean((0, 1)) - a.mean((0, 1)))
     assert (mean_gap <= 3.0 * seed_gap + 0.01 * a.mean((0, 1))).all(), (mean_gap, seed_gap)
+
+
+def test_reference_cache_keys_the_lights_that_are_on(mi, two_point):
+    """A cached reference made with every light on is keyed by their positions and intensities: the
+    same camera with the carrier alone, or with cool elsewhere, names another file."""
+    from rrf.scene.point_lights import lit_for_mitsuba
+    from rrf.scene.reference_cache import reference_key
+
+    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 8, 8)
+    alone = reference_key(sc, cam, 16, 1)
+    with lit_for_mitsuba(sc, [[310.0, 430.0, 300.0]]):
+        here = reference_key(sc, cam, 16, 1)
+    with lit_for_mitsuba(sc, [[320.0, 430.0, 300.0]]):
+        there = reference_key(sc, cam, 16, 1)
+    assert len({alone, here, there}) == 3 and reference_key(sc, cam, 16, 1) == alone
