@@ -207,9 +207,16 @@ def lights_on(scene, L: np.ndarray, C: np.ndarray):
     params = mi.traverse(scene.mi_scene)
     specs = scene.point_lights
 
+    vec = mi.variant().startswith("llvm")
+
     def put(key, pos, col, weight):
-        params[key + ".position"] = mi.Point3f(*[float(v) for v in pos])
-        params[key + ".intensity.value"] = mi.Color3f(*[float(v) for v in col])
+        p, c = mi.Point3f(*[float(v) for v in pos]), mi.Color3f(*[float(v) for v in col])
+        if vec:  # opaque values: new positions and colours do not recompile the path tracer's kernels
+            import drjit as dr
+
+            dr.make_opaque(p, c)
+        params[key + ".position"] = p
+        params[key + ".intensity.value"] = c
         if key + ".sampling_weight" in params.keys():
             params[key + ".sampling_weight"] = float(weight)
 
