@@ -78,6 +78,21 @@ def with_portals(entry: dict, scene_portals) -> dict:
     return {**entry, "portals": OmegaConf.to_container(scene_portals) if OmegaConf.is_config(scene_portals) else scene_portals}
 
 
+def with_lights(entry: dict, scene_cfg) -> dict:
+    """An XML entry with the command line's ``scene.movable_lights`` and ``scene.light_boxes``
+    (rrf.scene.point_lights; ``light_boxes`` unset: the sidecar's, already in the entry); a built-in
+    entry as it is."""
+    if entry.get("name") != "xml":
+        return entry
+    from omegaconf import OmegaConf
+
+    plain = lambda v: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v  # noqa: E731
+    out = {**entry, "movable_lights": plain(scene_cfg.get("movable_lights"))}
+    if scene_cfg.get("light_boxes"):
+        out["light_boxes"] = plain(scene_cfg.get("light_boxes"))
+    return out
+
+
 def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     """A copy of cfg for one scene and training budget: ``default`` keeps the run's own training
     sections; another budget merges its data, model, partition and train sections from
@@ -93,6 +108,8 @@ def budget_config(cfg, scene_name: str, budget: str, entry: dict | None = None):
     if entry is not None and entry.get("name") == "xml":
         for k in ("path", "light_box", "camera_box", "target_box"):
             c.scene[k] = entry[k]
+        if entry.get("light_boxes"):  # the model cache's key holds them (rrf.realtime.runs)
+            c.scene.light_boxes = entry["light_boxes"]
         if entry.get("fov_range") is not None:
             c.scene.fov_range = entry["fov_range"]
         if entry.get("movable") is not None:
@@ -142,13 +159,12 @@ def entry_scene(entry: dict):
     (``with_movable``; an area light on a movable shape moves with it), a built-in one as it is."""
     from rrf.scene.lights import with_movable_shapes
     from rrf.scene.load import load_scene
-    from rrf.scene.point_lights import refuse_several
     from rrf.scene.poses import declare
 
     if entry["name"] == "xml":
         scene = load_scene("xml", entry["path"], entry["light_box"], entry["camera_box"], entry["target_box"],
-                           portals=entry.get("portals"))
-        refuse_several(scene, "bench_rrf")
+                           portals=entry.get("portals"), movable_lights=entry.get("movable_lights"),
+                           light_boxes=entry.get("light_boxes"))
         if entry.get("movable"):
             declare(scene, entry["movable"])
             scene.lights = with_movable_shapes(scene.lights, scene.movable)
@@ -237,8 +253,11 @@ def stage_timing(cfg, scene, model, log) -> StageTiming:
     from rrf.realtime.from_config import camera_from_config
     from rrf.realtime.renderer import blend_of, render_moving_modes, render_timed
 
+    from rrf.scene.point_lights import frame_lights
+
     cam = camera_from_config(cfg.camera, scene)
-    light = np.asarray(scene.defaults.light, np.float64)
+    # the default light; several point lights: the movable ones at their XML positions (all lit, each its colour)
+    light = np.asarray([s.position for s in scene.point_lights if s.movable] if scene.point_lights else scene.defaults.light, np.float64)
     mf = int(cfg.render.motion_frames)
     log(f"[{scene.name}] stage timing at {cam.width}x{cam.height}: {mf} frames in motion after a warm-up, "
         f"{int(cfg.render.repeats)} repeats of one warmed view")
@@ -246,7 +265,7 @@ def stage_timing(cfg, scene, model, log) -> StageTiming:
     blends = (blend, 0.0) if blend > 0 and model.overlap > 0 else (blend,)
     modes = render_moving_modes(scene, model, mf, cam.width, cam.height, blends)
     moving = modes[0][1]
-    frame, stats_view = render_timed(scene, model, cam, light[None], repeats=int(cfg.render.repeats), blend=blend)
+    frame, stats_view = render_timed(scene, model, cam, *frame_lights(scene, light), repeats=int(cfg.render.repeats), blend=blend)
     cost = bench.blend_cost(modes[0][0], modes[1][0], blend, float(cfg.bench.target_blend_cost)) if len(modes) > 1 else None
     record = {"ms": moving, "ms_warmed_view": stats_view, "width": cam.width, "height": cam.height,
               "model_bytes": int(model.model_bytes), "num_partitions": int(model.num_leaves),
@@ -263,12 +282,13 @@ def evaluation_rates(b, model, timing: StageTiming, log, name: str, scene=None) 
     objects enters in the model's frame with its pose columns (as the renderer builds it)."""
     from bench import rrf as bench
     from rrf.scene import poses as posing
+    from rrf.scene.point_lights import frame_lights
 
     log(f"[{name}] FLOP rates")
     g = timing.frame.gbuffer
     if scene is not None and posing.movable(scene):
         g = posing.model_inputs(scene, g, posing.pose_columns(scene, [n for n, _ in model.attributes]))
-    inputs = bench.frame_inputs(model, g, timing.light[None])
+    inputs = bench.frame_inputs(model, g, frame_lights(scene, timing.light)[0] if scene is not None else timing.light[None])
     stage = bench.rrf_stage_rates(model, inputs, int(b.rate_repeats), int(b.gather_repeats))
     dense = bench.dense_mlp_rate(model, inputs["num_hits"], int(b.rate_repeats), len(inputs["lights"]))
     mm = bench.matmul_rate(int(b.matmul_size), int(b.rate_repeats))
@@ -327,20 +347,23 @@ def equal_quality(cfg, scene, timing: StageTiming, log) -> dict:
     from bench import rrf as bench
     from report.ladder import equal_error_fit, time_at_error
     from rrf.scene import path_tracing
+    from rrf.scene.point_lights import lit_for_mitsuba
 
     b, name = cfg.bench, scene.name
     cam, light, frame, stats = timing.camera, timing.light, timing.frame, timing.moving
     ref_spp = int(cfg.spp)
     log(f"[{name}] equal quality: reference at {ref_spp} spp, ladder {list(b.spp_ladder)}")
     st = int(b.eq_stride)
-    ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)), light=light, stride=st)
-    rrf_img = frame.rgb[::st, ::st]
-    rrf_err = float(bench.metrics.relmse(rrf_img, ref))
-    keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
-    rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
-    ladder_spps = extended_ladder([int(s) for s in b.spp_ladder], ref_spp)
-    ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
-                                              stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
+    with lit_for_mitsuba(scene, light):  # several point lights: every one on, where the RRF frame has them
+        ref, ref_s = path_tracing.high_spp_reference(scene, cam, ref_spp, _seed(cfg.seed, 4, len(name)),
+                                                     light=None if scene.point_lights else light, stride=st)
+        rrf_img = frame.rgb[::st, ::st]
+        rrf_err = float(bench.metrics.relmse(rrf_img, ref))
+        keep = lit_surface_mask(frame.gbuffer.hit[::st, ::st], ref)
+        rrf_kept = float(bench.metrics.relmse(rrf_img[keep], ref[keep]))
+        ladder_spps = extended_ladder([int(s) for s in b.spp_ladder], ref_spp)
+        ladder = path_tracing.path_tracing_ladder(scene, cam, ref, ladder_spps, int(b.pt_repeats), _seed(cfg.seed, 5, len(name)),
+                                                  stop_below=min(rrf_err, rrf_kept), min_spp=int(b.pt_min_spp), stride=st, keep=keep)
     fit = _bounded(equal_error_fit(ladder, rrf_err, ref_spp), ladder, rrf_err, "relmse")
     fit_kept = _bounded(equal_error_fit(ladder, rrf_kept, ref_spp, key="relmse_kept"), ladder, rrf_kept, "relmse_kept")
     interp = time_at_error(ladder, rrf_err)
@@ -364,7 +387,8 @@ def bench_scene(cfg, entry: dict | str, log, out_dir: Path | None = None) -> dic
     """Every measurement of one scene entry (``scene_entries``), as its results.json record: the
     models, test-split errors, the user-like split and seams, stage timing, rates, equal quality."""
     entry = {"name": entry} if isinstance(entry, str) else entry
-    entry = with_portals(with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable")), cfg.scene.get("portals"))
+    entry = with_lights(with_portals(with_movable(entry, cfg.scene.get("movable"), cfg.bench.get("xml_movable")),
+                                     cfg.scene.get("portals")), cfg.scene)
     from rrf.realtime.renderer import set_direct_spp
 
     scene = entry_scene(entry)
@@ -393,7 +417,7 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
     error-map contact sheet of the worst ``u.worst_shown`` (bench.rrf_report.user_split_sheet)."""
     from bench import rrf as bench
     from bench import rrf_report
-    from bench.user_poses import draw_poses, pose_record
+    from bench.user_poses import draw_lights, draw_poses, pose_record
     from rrf.scene.poses import movable
     from rrf.scene.training_data import coverage, user_views
 
@@ -403,17 +427,23 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
         f"{u.pt_spp} spp, reference at {u.reference_spp} spp" + (f" (kept in {u.cache_dir})" if u.cache_dir else ""))
     t0 = time.perf_counter()
     poses = draw_poses(scene, len(views), seed) if movable(scene) else None
+    lights = draw_lights(scene, len(views), seed)  # several point lights: each movable one in its own box
     if poses:
         log(f"[{name}] each configuration also places {', '.join(movable(scene))} inside its declared range")
     frames = bench.user_split_frames(scene, views, int(u.pt_spp), int(u.reference_spp), (seed, seed + 7919),
-                                     cache_dir=u.cache_dir or None, poses=poses)
-    rec, images = bench.user_split_errors(scene, model, views, frames, poses)
+                                     cache_dir=u.cache_dir or None, poses=poses, lights=lights)
+    rec, images = bench.user_split_errors(scene, model, views, frames, poses, lights)
     if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
         rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses)
     if poses:
         rec["poses"] = [pose_record(p) for p in poses]
         rec["movable"] = {oid: {"translation": r.translation.tolist(), "angle": r.angle.tolist()}
                           for oid, r in movable(scene).items()}
+    if lights:
+        from rrf.scene.point_lights import movable_boxes
+
+        rec["point_lights"] = {"boxes": {n: b.tolist() for n, b in movable_boxes(scene).items()},
+                               "fixed": [s.name for s in scene.point_lights if not s.movable]}
     rec["coverage"] = coverage(views)
     rec["width"], rec["height"], rec["seconds"] = int(u.width), int(u.height), time.perf_counter() - t0
     if out_dir is not None and int(u.worst_shown) > 0:

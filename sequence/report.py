@@ -245,8 +245,15 @@ def pixel_sentence(s: dict) -> str:
         parts.append(f"the camera moves the static surfaces by {pm['camera_px']:.1f} px on average")
     for oid, o in pm.get("objects", {}).items():
         parts.append(f"object {oid} moves by {o['px']:.1f} px with the camera held (over {o['pixels']} of its pixels)")
-    if moving.get("light"):
+    if moving.get("light") and pm.get("lights"):
+        parts += [f"point light {n} moves {d['world']:.4g} world units ({d['scene_units']:.3g} scene units) inside its box"
+                  for n, d in pm["lights"].items() if n in moving.get("lights", [])]
+    elif moving.get("light"):
         parts.append(f"the light moves {pm['light_world']:.4g} world units ({pm['light_scene_units']:.3g} scene units)")
+    if moving.get("fixed_lights"):
+        parts.append(f"point light{'s' if len(moving['fixed_lights']) > 1 else ''} {', '.join(moving['fixed_lights'])} "
+                     f"stay{'' if len(moving['fixed_lights']) > 1 else 's'} where the file places "
+                     f"{'them' if len(moving['fixed_lights']) > 1 else 'it'}")
     return f" From its first frame to its last, {_listed(parts)}." if parts else ""
 
 
@@ -256,10 +263,11 @@ def motion_sentence(s: dict) -> str:
     changes, sequence.main_job.moving_parts) and ``attributes`` (the model's inputs, where a pose is
     ``pose_<id>``). It claims nothing the run did not measure."""
     moving = s.get("moving") or {}
-    parts = [p for p in ("camera", "light") if moving.get(p)]
+    parts = [p for p in ("camera", "light") if moving.get(p) and not (p == "light" and "lights" in moving)]
     objs = moving.get("objects", [moving["object"]] if moving.get("object") else [])
     poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_"))
-    names = [f"the {p}" for p in parts] + [f"object {o}" for o in objs]
+    names = ([f"the {p}" for p in parts] + [f"point light {n}" for n in moving.get("lights", [])]
+             + [f"object {o}" for o in objs])
     if not names:
         return "Nothing moves in this sequence."
     head = f"In this sequence {_listed(names)} move{'s' if len(names) == 1 else ''}." + pixel_sentence(s)
