@@ -421,7 +421,8 @@ def user_split_line(name: str, u: dict) -> str:
                f"{u['rrf_direct_relmse']['worst']:.4g} (<= the RRF's indirect relMSE in {u['configs_direct_le_rrf']} of "
                f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "")
             + ("; direct light by render.direct_spp: " + ", ".join(
-                f"{r['direct_spp']}: relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
+                f"{r['direct_spp']}" + (f" + {r['penumbra_spp']} in penumbrae" if r.get("penumbra_spp") else "")
+                + f": relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
                 + (f" (without portals {r['relmse_mean_no_portals']:.3g} in {r['direct_ms_no_portals']['median']:.1f} ms)"
                    if "relmse_mean_no_portals" in r else "")
                 for r in u["direct_noise"]) if u.get("direct_noise") else "")

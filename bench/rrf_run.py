@@ -409,7 +409,8 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
                                      cache_dir=u.cache_dir or None, poses=poses)
     rec, images = bench.user_split_errors(scene, model, views, frames, poses)
     if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
-        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses)
+        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses,
+                                                [int(s) for s in u.get("penumbra_spps", [])])
     if poses:
         rec["poses"] = [pose_record(p) for p in poses]
         rec["movable"] = {oid: {"translation": r.translation.tolist(), "angle": r.angle.tolist()}

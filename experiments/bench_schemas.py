@@ -79,6 +79,7 @@ class UserSplitConfig:
     worst_shown: int = key(4, "configurations in the error-map contact sheet (the worst by RRF relMSE)")
     # Scenes with sampled lights only (area, constant, environment; rrf.scene.lights).
     direct_spps: List[int] = key([1, 2, 4, 8, 16], "render.direct_spp values whose direct-light noise and cost are measured on these configurations")
+    penumbra_spps: List[int] = key([0, 8, 16], "render.penumbra_spp values measured beside each direct_spp (scenes with a polygonal area light)")
 
 
 @dataclass

@@ -199,6 +199,7 @@ class RenderConfig:
     blend_width: float = key(1.0, "blend ramps as a fraction of the training overlap, in (0, 1]")
     # Fixed area, constant and environment lights (rrf.scene.lights); point and spot lights are exact.
     direct_spp: int = key(4, "shadow samples per pixel of each sampled light (area, environment), the same pattern every frame")
+    penumbra_spp: int = key(16, "more shadow samples of a rectangle or small-mesh area light where the first direct_spp disagree (0: none)")
 
 
 @dataclass

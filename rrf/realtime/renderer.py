@@ -430,13 +430,17 @@ def scene_light_set(scene: LoadedScene, light=None, lights=None, colors=None) ->
 
 def set_direct_spp(scene: LoadedScene, render_cfg) -> None:
     """Give ``scene`` the shadow samples per pixel of its sampled lights from a config's render
-    section (``render.direct_spp``; rrf.scene.lights). ValueError (one line) below 1."""
-    from rrf.scene.lights import DEFAULT_DIRECT_SPP
+    section (``render.direct_spp``, and ``render.penumbra_spp`` where a polygonal area light's first
+    samples disagree; rrf.scene.lights). ValueError (one line) below 1 (below 0 for the penumbra)."""
+    from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP
 
     n = render_cfg.get("direct_spp", DEFAULT_DIRECT_SPP)
     if isinstance(n, bool) or int(n) != n or int(n) < 1:
         raise ValueError(f"render.direct_spp must be an integer >= 1, got {n}")
-    scene.direct_spp = int(n)
+    m = render_cfg.get("penumbra_spp", DEFAULT_PENUMBRA_SPP)
+    if isinstance(m, bool) or int(m) != m or int(m) < 0:
+        raise ValueError(f"render.penumbra_spp must be an integer >= 0 (0: none), got {m}")
+    scene.direct_spp, scene.penumbra_spp = int(n), int(m)
 
 
 def blend_of(render_cfg) -> float:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rrf.scene.backend import mitsuba_module
+from rrf.scene.polygon_lights import cosine_integral, polygons_of
 from rrf.scene.portal_sampling import light_pdf, portal_sample
 from rrf.scene.validation import SceneError
 
@@ -35,6 +36,9 @@ DELTA_KINDS = ("point", "spot", "directional")
 FIXED_LIGHTS_POSITION = (0.0, 0.0, 0.0)
 #: Default shadow samples per pixel of each sampled light (``render.direct_spp``; docs/results/lights.md).
 DEFAULT_DIRECT_SPP = 4
+#: Default extra shadow samples per pixel where a polygonal area light's first ``direct_spp`` samples
+#: disagree on its visibility (``render.penumbra_spp``; 0: none; rrf.scene.polygon_lights).
+DEFAULT_PENUMBRA_SPP = 16
 
 
 @dataclass(frozen=True)
@@ -149,7 +153,7 @@ def stratified_samples(pixel_ids: np.ndarray, spp: int, salt: int) -> np.ndarray
     return np.minimum(u, np.nextafter(1.0, 0.0)).astype(np.float32)
 
 
-def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple = ()):
+def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple = (), penumbra_spp: int = 0):
     """Direct light (a Dr.Jit Color3f of N rays, unevaluated) at traced hits ``si`` (N rays; misses get only what they see) of
     every emitter of a fixed-lights scene: the emission seen along the ray (an area emitter's
     surface, the environment at a miss) plus each emitter's reflected light. A delta light: BSDF *
@@ -158,7 +162,9 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple =
     (multiple importance sampling, as Mitsuba's path tracer does: light sampling alone turns the
     few sky directions a window lets through into fireflies). ``pixel_ids`` (N,) flat pixel indices
     pick each pixel's pattern. ``portals`` (rrf.scene.portals.Portal each): an environment emitter's
-    light sample is a point on them instead of the whole sphere. One kernel evaluates all emitters."""
+    light sample is a point on them instead of the whole sphere. ``penumbra_spp``: extra samples of a
+    polygonal area light where its first ``spp`` disagree (:func:`_sampled_light`). One kernel
+    evaluates all emitters."""
     mi = mitsuba_module()
     spp = max(1, int(spp))
     total = si.emitter(mi_scene).eval(si, True)
@@ -167,7 +173,8 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple =
             total += delta_light(mi, mi_scene, e, si)
         else:
             infinite = mi.has_flag(e.flags(), mi.EmitterFlags.Infinite)
-            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, spp, k, portals if infinite else ())
+            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, (spp, int(penumbra_spp)), k,
+                                    portals if infinite else ())
     return total
 
 
@@ -209,28 +216,132 @@ def _power(a, b):
     return a * a / (a * a + b * b)
 
 
-def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: int, salt: int, portals: tuple = ()):
-    """The mean of ``spp`` samples per ray of one sampled emitter's reflected light (:func:`_one_sample`),
-    sample after sample in one kernel: each sample reads the hits as they are (no copy of them per
-    sample) and its pattern's entries of every pixel (pixel-major, :func:`_patterns`)."""
+def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, portals: tuple = ()):
+    """The mean of ``spp[0]`` samples per ray of one sampled emitter's reflected light
+    (:func:`_one_sample`), sample after sample in one kernel: each sample reads the hits as they are
+    (no copy of them per sample) and its pattern's entries of every pixel (pixel-major,
+    :func:`_patterns`). A polygonal area emitter (rrf.scene.polygon_lights) gets the ratio estimator
+    on purely diffuse hits (:func:`_ratio_estimate`), which leaves noise in penumbrae only; there,
+    where the first samples saw the light in part, ``spp[1]`` more shadow samples are taken (a second
+    pattern of the pixel's own, so a pixel's value still depends on the pixel alone)."""
     import drjit as dr
 
-    ue, ub, lobe = _patterns(mi, pixel_ids, spp, salt)
-    row = dr.arange(mi.UInt32, len(pixel_ids)) * spp
+    count, penumbra = spp
+    ue, ub, lobe = _patterns(mi, pixel_ids, count, salt)
+    row = dr.arange(mi.UInt32, len(pixel_ids)) * count
     bsdf = si.bsdf()
     both = si.is_valid()
+    polys = None
+    strategies = True  # the BSDF's sample beside the emitter's: at every hit of an environment
     if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
-        both &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
-    total = mi.Color3f(0.0)
-    for j in range(spp):
+        both &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)  # at glossy hits only of an area light
+        strategies = _has_glossy(mi, mi_scene)
+        polys = polygons_of(mi, emitter)
+    total, seen, lit = mi.Color3f(0.0), mi.Float(0.0), mi.Float(0.0)
+    for j in range(count):
         at = row + j
-        total += _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
-                             dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at), portals)
-    return total / spp
+        value, weight, visible = _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
+                                             dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at), portals,
+                                             strategies)
+        total += value
+        seen += weight
+        lit += dr.select(visible, weight, 0.0)
+    plain = total / count
+    if polys is None:
+        return plain
+    on = _ratio_lanes(mi, si, bsdf, both, seen)
+    if penumbra > 0:
+        seen, lit = _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra, salt, on, seen, lit, plain)
+    return _ratio_estimate(mi, polys, si, bsdf, on, plain, seen, lit)
 
 
-def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=()):
-    """One sample per ray of one sampled emitter's reflected light. An environment or constant
+def _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra: int, salt: int, on, seen, lit, plain):
+    """``seen`` and ``lit`` with ``penumbra`` more light samples added on the lanes ``on`` whose first
+    samples saw the light in part (0 < lit < seen), from a second pattern of each pixel's own
+    (:data:`_PENUMBRA_SALT`). Those lanes are compacted first (a masked lane costs most of a sample):
+    their position, normals and arriving side are all a light sample needs (:func:`_light_sample`).
+    ``plain`` is evaluated with the first samples' sums, so those samples run once."""
+    import drjit as dr
+
+    more = on & (lit > 0) & (lit < seen)
+    side = dr.select(mi.Frame3f.cos_theta(si.wi) >= 0, 1.0, -1.0)
+    facing = mi.Vector3f(si.sh_frame.n * side)
+    dr.eval(plain, seen, lit, more, facing)
+    idx = dr.compress(more)
+    if dr.width(idx) == 0:
+        return seen, lit
+    sub = dr.zeros(mi.SurfaceInteraction3f, dr.width(idx))
+    sub.p, sub.n = dr.gather(mi.Point3f, si.p, idx), dr.gather(mi.Normal3f, si.n, idx)
+    sub.sh_frame = mi.Frame3f(dr.gather(mi.Vector3f, facing, idx))
+    sub.wi, sub.time = mi.Vector3f(0.0, 0.0, 1.0), dr.gather(mi.Float, si.time, idx)
+    ue = _patterns(mi, pixel_ids, penumbra, salt + _PENUMBRA_SALT)[0]
+    extra_seen, extra_lit = mi.Float(0.0), mi.Float(0.0)
+    for j in range(penumbra):
+        weight, visible = _light_sample(mi, mi_scene, emitter, sub, dr.gather(mi.Point2f, ue, idx * penumbra + j),
+                                        mi.Bool(True))
+        extra_seen += weight
+        extra_lit += dr.select(visible, weight, 0.0)
+    seen, lit = mi.Float(seen), mi.Float(lit)
+    dr.scatter_reduce(dr.ReduceOp.Add, seen, extra_seen, idx)
+    dr.scatter_reduce(dr.ReduceOp.Add, lit, extra_lit, idx)
+    return seen, lit
+
+
+_PENUMBRA_SALT = 1 << 20  # the penumbra's second pattern: salts no emitter index reaches
+
+
+def has_polygon_lights(mi_scene) -> bool:
+    """Whether any emitter of the scene gets the ratio estimator (rrf.scene.polygon_lights)."""
+    mi = mitsuba_module()
+    return any(polygons_of(mi, e) is not None for e in mi_scene.emitters())
+
+
+def _has_glossy(mi, mi_scene) -> bool:
+    """Whether any shape of the scene has a glossy BSDF lobe (else an area light's BSDF sample,
+    taken at glossy hits only, is left out of the kernel)."""
+    return any(s.bsdf() is not None and mi.has_flag(s.bsdf().flags(), mi.BSDFFlags.Glossy) for s in mi_scene.shapes())
+
+
+def _ratio_lanes(mi, si, bsdf, both, seen):
+    """Hits whose BSDF is diffuse reflection alone (no glossy sample to weigh) and where some light
+    sample saw the emitter's front: the ratio estimator's lanes."""
+    lobes = bsdf.flags() & mi.UInt32(int(mi.BSDFFlags.All))
+    return si.is_valid() & ~both & (lobes == mi.UInt32(int(mi.BSDFFlags.DiffuseReflection))) & (seen > 0)
+
+
+def _light_sample(mi, mi_scene, emitter, s, ue, active):
+    """One light sample per ray: its unshadowed geometric weight (:func:`_ratio_weight`) and whether
+    its shadow ray is clear. No BSDF is evaluated: on the ratio's lanes it is Lambertian."""
+    ds, weight = emitter.sample_direction(s, ue, active)
+    on = active & (ds.pdf > 0)
+    return _ratio_weight(mi, s, ds, weight, on), on & ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
+
+
+def _ratio_weight(mi, s, ds, weight, on):
+    """A light sample's unshadowed weight for the ratio estimator, up to a constant of the hit:
+    |cos| at the hit (the side the ray arrived from) times the channels' sum of emitted / pdf."""
+    import drjit as dr
+
+    cosine = dr.abs(dr.dot(s.sh_frame.n, ds.d)) * (dr.dot(s.sh_frame.n, ds.d) * mi.Frame3f.cos_theta(s.wi) > 0)
+    return dr.select(on, cosine * (weight[0] + weight[1] + weight[2]), 0.0)
+
+
+def _ratio_estimate(mi, polys, si, bsdf, on, plain, seen, lit):
+    """``f * L * C(x) * lit / seen`` on the lanes ``on`` (:func:`_ratio_lanes`; rrf.scene.polygon_lights:
+    C in closed form, ``lit / seen`` the samples' visible share of their unshadowed weight), ``plain``
+    elsewhere. The hemisphere is the side the ray arrived from (a two-sided BSDF lights both)."""
+    import drjit as dr
+
+    side = dr.select(mi.Frame3f.cos_theta(si.wi) >= 0, 1.0, -1.0)
+    cosine = cosine_integral(mi, polys, si.p, si.sh_frame.n * side)
+    f = bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(0.0, 0.0, side), on)  # f * cos(0): the diffuse BSDF
+    radiance = mi.Color3f(*map(float, polys.radiance))
+    return dr.select(on, f * radiance * cosine * lit / dr.maximum(seen, 1e-30), plain)
+
+
+def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=(), strategies: bool = True):
+    """One sample per ray of one sampled emitter's reflected light, with its light sample's unshadowed
+    weight (:func:`_ratio_weight`; 0 through portals) and visibility. An environment or constant
     emitter: an emitter sample (a point on the ``portals`` where there are any,
     rrf.scene.portal_sampling.portal_sample) and a BSDF sample, weighted by the power heuristic. An area
     emitter: the same at glossy hits (``both``), the emitter's sample alone at the others (for a
@@ -243,12 +354,16 @@ def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=()):
     if portals:
         value, pdf_e, pdf_b = portal_sample(mi, mi_scene, emitter, s, bsdf, portals, ue, active)
         light = dr.select(pdf_e > 0, value * _power(pdf_e, pdf_b), 0.0)
+        unshadowed, visible = mi.Float(0.0), mi.Bool(False)
     else:
         ds, weight = emitter.sample_direction(s, ue, active)
         on = active & (ds.pdf > 0)
-        on &= ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
         f, pdf_b = bsdf.eval_pdf(ctx, s, s.to_local(ds.d), on)
-        light = dr.select(on, f * weight * dr.select(both, _power(ds.pdf, pdf_b), 1.0), 0.0)
+        unshadowed = _ratio_weight(mi, s, ds, weight, on)
+        visible = on & ~mi_scene.ray_test(s.spawn_ray_to(ds.p), on)
+        light = dr.select(visible, f * weight * dr.select(both, _power(ds.pdf, pdf_b), 1.0), 0.0)
+    if not strategies:  # no glossy hit anywhere: the emitter's sample alone
+        return light, unshadowed, visible
     # the BSDF's sample, where its ray reaches this emitter
     bs, bw = bsdf.sample(ctx, s, lobe, ub, both)
     on = both & (bs.pdf > 0)
@@ -259,4 +374,4 @@ def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=()):
     else:
         pdf_e = emitter.pdf_direction(s, mi.DirectionSample3f(mi_scene, hit, s), on)
     mis = dr.select(mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta), 1.0, _power(bs.pdf, pdf_e))
-    return light + dr.select(on, bw * emitter.eval(hit, on) * mis, 0.0)
+    return light + dr.select(on, bw * emitter.eval(hit, on) * mis, 0.0), unshadowed, visible

@@ -23,7 +23,7 @@ from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.extent import length_unit
-from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
+from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
 from rrf.scene.point_lights import several_points, switch_to_carrier
 from rrf.scene.portals import declare_portals
 from rrf.scene.row_products import matmul
@@ -74,6 +74,7 @@ class LoadedScene:
     # FIXED_LIGHTS_POSITION, the light position stays there and the model gets no light input
     lights: tuple = ()
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
+    penumbra_spp: int = DEFAULT_PENUMBRA_SPP  # more of a polygonal area light's where the first disagree
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
     portals: tuple = ()  # the openings an environment light is sampled through: rrf.scene.portals.Portal each
 
