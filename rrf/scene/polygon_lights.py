@@ -8,8 +8,8 @@ with a, b the edge's endpoints relative to x.
 
 The direct light's estimate is then ``f * L * C(x) * R`` with ``R = sum_j w_j V_j / sum_j w_j`` over
 the pixel's shadow samples j (w_j: the sample's unshadowed weight, V_j: its visibility), the ratio
-estimator of shadowed to unshadowed light (consistent; exact where every sample is visible or every
-one is blocked). Its noise is left only in penumbrae. rrf.scene.lights uses it per pixel where the
+estimator of shadowed to unshadowed light (consistent; exact where the light is wholly visible or
+wholly hidden). Its noise is left only in penumbrae. rrf.scene.lights uses it per pixel where the
 surface is purely diffuse and keeps the plain estimator elsewhere.
 
 Emitters served: ``AreaLight`` with a uniform radiance on a ``Rectangle`` or on a mesh of at most
