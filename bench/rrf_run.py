@@ -26,9 +26,9 @@ def _seed(base: int, *purpose: int) -> int:
 
 def xml_entry(path: str) -> dict:
     """A ``bench.xml_scenes`` entry: the XML path and its boxes from FILE.boxes.json beside it
-    (``rrf.scene.load.read_boxes_sidecar``; one-line errors for a missing file, a missing sidecar or a
+    (``rrf.scene.sidecar.read_boxes_sidecar``; one-line errors for a missing file, a missing sidecar or a
     sidecar without the three boxes)."""
-    from rrf.scene.load import SceneError, boxes_sidecar, read_boxes_sidecar
+    from rrf.scene.sidecar import SceneError, boxes_sidecar, read_boxes_sidecar
 
     xml = Path(path)
     if not xml.is_file():
@@ -434,7 +434,8 @@ def user_split(scene, model, main_cfg, u, seed: int, log, name: str, out_dir: Pa
                                      cache_dir=u.cache_dir or None, poses=poses, lights=lights)
     rec, images = bench.user_split_errors(scene, model, views, frames, poses, lights)
     if scene.fixed_lights and any(not lt.delta for lt in scene.lights):
-        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses)
+        rec["direct_noise"] = bench.direct_noise(scene, views, frames, [int(s) for s in u.direct_spps], poses,
+                                                [int(s) for s in u.get("penumbra_spps", [])])
     if poses:
         rec["poses"] = [pose_record(p) for p in poses]
         rec["movable"] = {oid: {"translation": r.translation.tolist(), "angle": r.angle.tolist()}

@@ -15,7 +15,8 @@ from rrf.realtime import runs
 from rrf.scene.backend import init_mitsuba
 from rrf.scene.camera import make_camera
 from rrf.scene.lights import with_movable_shapes
-from rrf.scene.load import BOX_KEYS, load_scene, read_boxes_sidecar
+from rrf.scene.load import load_scene
+from rrf.scene.sidecar import BOX_KEYS, read_boxes_sidecar
 from rrf.scene.poses import declare_from_config
 
 
@@ -26,7 +27,7 @@ def init_backend(cfg):
 
 def complete_scene_section(scfg) -> None:
     """Fill an XML scene's unset boxes and fov range in place from ``FILE.boxes.json`` beside it
-    (``rrf.scene.load.read_boxes_sidecar``; the command line wins), so records and the model cache's
+    (``rrf.scene.sidecar.read_boxes_sidecar``; the command line wins), so records and the model cache's
     key hold the boxes the run used."""
     if scfg.name != "xml" or not scfg.path or not os.path.isfile(str(scfg.path)):
         return  # load_scene names what is wrong

@@ -8,7 +8,6 @@ reloads the scene. Without a light box every emitter stays fixed (rrf.scene.ligh
 """
 from __future__ import annotations
 
-import json
 import os
 import re
 import sys
@@ -23,13 +22,15 @@ from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.extent import length_unit
-from rrf.scene.lights import DEFAULT_DIRECT_SPP, FIXED_LIGHTS_POSITION, describe_lights, point_light_key, with_movable_point
+from rrf.scene.lights import (DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP, FIXED_LIGHTS_POSITION, describe_lights,
+                              point_light_key, with_movable_point)
 from rrf.scene.point_lights import several_points, switch_to_carrier, training_region, xml_positions
 from rrf.scene.portals import declare_portals
 from rrf.scene.row_products import matmul
+from rrf.scene.sidecar import xml_boxes
 from rrf.scene.spot_lights import move_spot, spot_rests, written_keys as spot_keys
 from rrf.scene.xml_files import referenced_files, xml_fingerprint  # noqa: F401  (referenced_files re-exported)
-from rrf.scene.validation import (SceneError, check_fov_range, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
+from rrf.scene.validation import (SceneError, check_meshes, mesh_file_problem,  # noqa: F401  (SceneError, validate_box re-exported)
                                   validate_box)
 
 
@@ -75,6 +76,7 @@ class LoadedScene:
     # FIXED_LIGHTS_POSITION, the light position stays there and the model gets no light input
     lights: tuple = ()
     direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
+    penumbra_spp: int = DEFAULT_PENUMBRA_SPP  # more of a polygonal area light's where the first disagree
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
     lights_on: tuple = None  # (L, C) while every point light is on (rrf.scene.point_lights.lights_on), else None
     portals: tuple = ()  # the openings an environment light is sampled through: rrf.scene.portals.Portal each
@@ -312,48 +314,6 @@ def _keep_written(params, light_key: str | None, rest: dict, spots: dict) -> Non
     params.properties = {k: v for k, v in params.properties.items() if k in wanted}
 
 
-BOX_KEYS = ("light_box", "camera_box", "target_box")
-
-
-def boxes_sidecar(path: str) -> str:
-    """Where an XML scene's boxes live: ``FILE.boxes.json`` beside ``FILE.xml``."""
-    root, _ = os.path.splitext(str(path))
-    return root + ".boxes.json"
-
-
-def read_boxes_sidecar(path: str) -> dict | None:
-    """The boxes of XML scene ``path`` from its sidecar (:func:`boxes_sidecar`): ``{"light_box",
-    "camera_box", "target_box": [[x0,y0,z0],[x1,y1,z1]], "fov_range": [lo, hi] deg or None}``, world
-    units (``light_box`` absent or null: None, the scene's lights are fixed); None when there is no sidecar. SceneError (one line) for a sidecar that is not JSON, lacks
-    a box or holds a malformed box or fov range."""
-    side = boxes_sidecar(path)
-    if not os.path.isfile(side):
-        return None
-    try:
-        boxes = json.loads(open(side, encoding="utf-8").read())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{side} is not JSON: {exc}") from None
-    if not isinstance(boxes, dict):
-        raise SceneError(f"{side} must hold an object with {', '.join(BOX_KEYS)}")
-    missing = [k for k in BOX_KEYS if k not in boxes and k != "light_box"]
-    if missing:
-        raise SceneError(f"{side} lacks {', '.join(missing)}")
-    out = {k: None if k == "light_box" and boxes.get(k) is None else validate_box(f"{side}: {k}", boxes[k]).tolist()
-           for k in BOX_KEYS}
-    own = boxes.get("light_boxes")
-    if own is not None and not isinstance(own, dict):
-        raise SceneError(f"{side}: light_boxes must map point light ids to [[x0,y0,z0],[x1,y1,z1]]")
-    if own:
-        out["light_boxes"] = {n: validate_box(f"{side}: light_boxes.{n}", b).tolist() for n, b in own.items()}
-    out["fov_range"] = boxes.get("fov_range")
-    if out["fov_range"] is not None:
-        try:
-            out["fov_range"] = list(check_fov_range(out["fov_range"], f"{side}: fov_range"))
-        except ValueError as exc:
-            raise SceneError(str(exc)) from None
-    return out
-
-
 def _shape_param_prefix(params, shape, oid: str, unnamed: dict) -> str:
     """The key prefix of ``shape`` in the scene parameters: its id, or for an unnamed shape the
     name Mitsuba made up for it (``object_<address>``), looked up in ``unnamed`` ({shape: prefix},
@@ -384,23 +344,6 @@ class _Source(NamedTuple):
     light_boxes: dict = None  # {id: (2, 3)} the movable point lights' own boxes (rrf.scene.point_lights)
 
 
-def _xml_boxes(path: str, light_box, camera_box, target_box, light_boxes=None) -> tuple:
-    """The three boxes of an XML scene and its point lights' own boxes: those given, the others from
-    its sidecar (the camera and target boxes needed; no light box: the scene's lights are fixed; no
-    light boxes: None)."""
-    given = dict(zip(BOX_KEYS, (light_box, camera_box, target_box)))
-    side = {}
-    if any(b is None for b in given.values()) or light_boxes is None:
-        side = read_boxes_sidecar(path)
-        missing = next((k for k, b in given.items() if b is None and k != "light_box"), None)
-        if side is None and missing is not None:
-            raise SceneError(f"scene=xml needs scene.{missing}=[[x0,y0,z0],[x1,y1,z1]] "
-                             f"(or the boxes in {boxes_sidecar(path)})")
-        side = side or {}
-    given = {k: side.get(k) if b is None else b for k, b in given.items()}
-    return (*(given[k] for k in BOX_KEYS), (side.get("light_boxes") if light_boxes is None else light_boxes) or None)
-
-
 def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, movable_lights=None,
               light_boxes=None) -> _Source:
     """A Mitsuba 3 XML file with its boxes; its defaults put the light and camera at their boxes'
@@ -411,7 +354,7 @@ def _load_xml(mi, path: str | None, light_box, camera_box, target_box, clock, mo
         raise SceneError("scene=xml needs scene.path=FILE.xml")
     if not os.path.isfile(path):
         raise SceneError(f"scene.path: no such file {path}")
-    light_box, camera_box, target_box, light_boxes = _xml_boxes(path, light_box, camera_box, target_box, light_boxes)
+    light_box, camera_box, target_box, light_boxes = xml_boxes(path, light_box, camera_box, target_box, light_boxes)
     try:
         scene = mi.load_file(str(path), optimize=False)
     except Exception as exc:
@@ -529,12 +472,28 @@ class _Stages:
         self.t = now
 
 
+def _read_objects(mi, scene, params, source: str, clock) -> tuple[list, list]:
+    """The scene's objects (SceneObject each, meshes checked) and their ids; SceneError (one line)
+    for an id that occurs twice."""
+    table = _object_table(scene, params, source)
+    clock.mark("object_table")
+    objects = _scene_objects(table, source)
+    clock.mark("attributes")
+    _check_meshes(mi, objects, source)
+    clock.mark("meshes")
+    object_ids = [o.object_id for o in objects]
+    if len(set(object_ids)) != len(object_ids):
+        dup = sorted(i for i, c in Counter(object_ids).items() if c > 1)
+        raise SceneError(f"{source}: object ids {dup} occur more than once")
+    return objects, object_ids
+
+
 def load_scene(name: str, path: str | None = None, light_box=None, camera_box=None, target_box=None,
                stages: dict | None = None, movable_lights=None, portals=None, light_boxes=None) -> LoadedScene:
     """Load a built-in scene by name, or ``name='xml'`` with ``path`` to a Mitsuba 3 XML file.
 
     Boxes given here override a built-in scene's; an XML scene takes those not given from its
-    sidecar ``FILE.boxes.json`` (:func:`read_boxes_sidecar`) and needs the camera and target boxes;
+    sidecar ``FILE.boxes.json`` (rrf.scene.sidecar.read_boxes_sidecar) and needs the camera and target boxes;
     without a light box its emitters stay fixed (rrf.scene.lights). Raises SceneError with a one-line
     message for an unknown name, a missing or malformed file, a light box in a scene without a point
     emitter or with several beside other emitters or outside the box, an emitter that cannot be modelled, bad boxes, or a mesh whose G-buffer
@@ -561,16 +520,7 @@ def load_scene(name: str, path: str | None = None, light_box=None, camera_box=No
         light_key, points = switch_to_carrier(mi, params, scene, src.lights, src.light_box, src.source, src.light_boxes)
     else:
         light_key = None if fixed else point_light_key(params)
-    table = _object_table(scene, params, src.source)
-    clock.mark("object_table")
-    objects = _scene_objects(table, src.source)
-    clock.mark("attributes")
-    _check_meshes(mi, objects, src.source)
-    clock.mark("meshes")
-    object_ids = [o.object_id for o in objects]
-    if len(set(object_ids)) != len(object_ids):
-        dup = sorted(i for i, c in Counter(object_ids).items() if c > 1)
-        raise SceneError(f"{src.source}: object ids {dup} occur more than once")
+    objects, object_ids = _read_objects(mi, scene, params, src.source, clock)
     rest, handles = _rest_poses(params, objects)
     if fixed:
         intensity, position = np.ones(3), np.asarray(FIXED_LIGHTS_POSITION, np.float64)

@@ -13,7 +13,8 @@ import pytest
 
 from rrf.scene.camera import make_camera
 from rrf.scene.leaks import count_leaks, seam_points
-from rrf.scene.load import load_scene, read_boxes_sidecar
+from rrf.scene.load import load_scene
+from rrf.scene.sidecar import read_boxes_sidecar
 from tests.paths import REPO
 
 STUDY = REPO / "tests" / "data" / "scenes" / "study"
