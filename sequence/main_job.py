@@ -47,7 +47,7 @@ def check_motion_range(scene, config: Mapping):
     for end in motion.light:
         frame_lights(scene, end)
     check_motion(scene, motion.object_id, motion.object_translation, motion.object_angle_deg)
-    for oid, trs, angs, _pivot in motion.others:
+    for oid, trs, angs, _pivot in (*motion.others, *motion.spots):
         check_motion(scene, oid, trs, angs)
     return motion
 
@@ -56,7 +56,8 @@ def moving_parts(motion, scene=None) -> dict:
     """What the motion moves (metrics.json ``moving``, which the report's sentences read): ``camera``,
     ``light`` (bool), ``object`` (the first object whose pose changes, or None) and ``objects`` (all of
     them, rrf.scene.motion.moving_objects); with several point lights (``scene``'s) also ``lights``,
-    the ids of those that move, and ``fixed_lights``, those that stay."""
+    the ids of those that move, and ``fixed_lights``, those that stay; ``spots``, the declared spot
+    lights that move (absent when none does)."""
     from rrf.scene.motion import moving_objects
 
     moves = lambda pair: not np.array_equal(np.asarray(pair[0], np.float64), np.asarray(pair[1], np.float64))  # noqa: E731
@@ -69,6 +70,9 @@ def moving_parts(motion, scene=None) -> dict:
         names = [s.name for s in specs if s.movable]
         out["lights"] = [n for n, p, q in zip(names, a, b) if not np.array_equal(p, q)]
         out["fixed_lights"] = [s.name for s in specs if s.name not in out["lights"]]
+    spots = [oid for oid, trs, angs, _ in getattr(motion, "spots", ()) if moves(trs) or moves(angs)]
+    if spots:  # declared spot lights whose pose changes (rrf.scene.spot_lights)
+        out["spots"] = spots
     return out
 
 

@@ -250,6 +250,11 @@ def pixel_sentence(s: dict) -> str:
                   for n, d in pm["lights"].items() if n in moving.get("lights", [])]
     elif moving.get("light"):
         parts.append(f"the light moves {pm['light_world']:.4g} world units ({pm['light_scene_units']:.3g} scene units)")
+    for oid in moving.get("spots", []):
+        d = (pm.get("spots") or {}).get(oid)
+        if d:
+            parts.append(f"spot light {oid} moves {d['world']:.4g} world units ({d['scene_units']:.3g} scene units) "
+                         f"and turns its aim {d['angle_deg']:.3g} degrees")
     if moving.get("fixed_lights"):
         parts.append(f"point light{'s' if len(moving['fixed_lights']) > 1 else ''} {', '.join(moving['fixed_lights'])} "
                      f"stay{'' if len(moving['fixed_lights']) > 1 else 's'} where the file places "
@@ -265,12 +270,16 @@ def motion_sentence(s: dict) -> str:
     moving = s.get("moving") or {}
     parts = [p for p in ("camera", "light") if moving.get(p) and not (p == "light" and "lights" in moving)]
     objs = moving.get("objects", [moving["object"]] if moving.get("object") else [])
-    poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_"))
+    spots = moving.get("spots", [])
+    poses = sorted(a[len("pose_"):] for a in s.get("attributes", []) if a.startswith("pose_") and a[len("pose_"):] not in spots)
     names = ([f"the {p}" for p in parts] + [f"point light {n}" for n in moving.get("lights", [])]
-             + [f"object {o}" for o in objs])
+             + [f"spot light {n}" for n in spots] + [f"object {o}" for o in objs])
     if not names:
         return "Nothing moves in this sequence."
     head = f"In this sequence {_listed(names)} move{'s' if len(names) == 1 else ''}." + pixel_sentence(s)
+    if spots:
+        head += (f" The RRF takes {'the spot light' if len(spots) == 1 else 'the spot lights'}' pose"
+                 f"{'' if len(spots) == 1 else 's'} as an input ({', '.join('pose_' + o for o in spots)}).")
     if not objs:
         still = f" ({', '.join(poses)}, whose pose the model takes as an input, stays at rest)" if poses else ""
         return f"{head} No object moves{still}: the geometry is static, as in the paper."

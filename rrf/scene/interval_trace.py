@@ -136,14 +136,16 @@ def state_poses(scene: LoadedScene, poses: dict) -> np.ndarray:
     unit id: (4, 4)} and every other object at rest (what ``motion.apply_state`` leaves the scene at)."""
     out = np.tile(_REST, (len(scene.object_ids), 1, 1))
     for oid, M in poses.items():
-        out[scene._handles[scene.handle_of(oid)]] = np.asarray(M, np.float64).reshape(4, 4)
+        if not scene.is_spot(oid):  # a spot light's pose moves no object
+            out[scene._handles[scene.handle_of(oid)]] = np.asarray(M, np.float64).reshape(4, 4)
     return out
 
 
 def moving_units(scene: LoadedScene, states) -> list:
     """The units a set of states moves: every unit named in a state's poses and every unit the
-    scene holds off its rest pose now (a state that does not name it has it at rest)."""
-    named = {scene.handle_of(o) for _, _, poses in states for o in poses}
+    scene holds off its rest pose now (a state that does not name it has it at rest); a spot light's
+    pose is no unit's (the scene's emitters decide whether one launch serves it)."""
+    named = {scene.handle_of(o) for _, _, poses in states for o in poses if not scene.is_spot(o)}
     off = {h for h, ks in scene._handles.items() if not np.array_equal(scene.poses[ks[0]], _REST)}
     return sorted(named | off)
 

@@ -24,7 +24,8 @@ from rrf.scene.load import LoadedScene
 @dataclass(frozen=True)
 class Motion:
     """Start and end of a linear motion; object_id None (or no translation/angle) for a static scene.
-    ``others``: further moving objects, each ``(object id, (t0, t1), (a0, a1), pivot (3,))``."""
+    ``others``: further moving objects, each ``(object id, (t0, t1), (a0, a1), pivot (3,))``;
+    ``spots``: declared spot lights moving the same way (rrf.scene.spot_lights; no pixels of their own)."""
 
     cam_origin: tuple  # ((3,), (3,)) start and end
     cam_target: tuple
@@ -37,6 +38,7 @@ class Motion:
     width: int = 128
     height: int = 128
     others: tuple = ()
+    spots: tuple = ()
 
 
 class State(NamedTuple):
@@ -74,7 +76,7 @@ def state_at(motion: Motion, u: float, pivot=None) -> State:
         tr = _lerp(*motion.object_translation, u)
         ang = float(_lerp(motion.object_angle_deg[0], motion.object_angle_deg[1], u))
         poses[motion.object_id] = rigid_about(pivot if pivot is not None else (0.0, 0.0, 0.0), tr, ang)
-    for oid, trs, angs, piv in motion.others:
+    for oid, trs, angs, piv in (*motion.others, *motion.spots):
         poses[oid] = rigid_about(piv, _lerp(*trs, u), float(_lerp(angs[0], angs[1], u)))
     return State(cam, _lerp(*motion.light, u), poses)
 
@@ -85,7 +87,10 @@ def apply_state(scene: LoadedScene, state: State) -> np.ndarray:
     ``state.poses`` may name an object or its movable unit (an instance moves all its shapes). A unit
     already at exactly its wanted pose is left alone (an exact comparison, cheaper than ``np.allclose``
     per unit; every I-frame and every re-rendered B-frame pays it)."""
-    wanted = {scene.handle_of(oid): np.asarray(M, np.float64) for oid, M in state.poses.items()}
+    wanted = {scene.handle_of(oid): np.asarray(M, np.float64) for oid, M in state.poses.items() if not scene.is_spot(oid)}
+    for oid, M in state.poses.items():  # a declared spot light: its own transform (rrf.scene.spot_lights)
+        if scene.is_spot(oid) and not np.array_equal(scene.transform_of(oid), M):
+            scene.set_pose(oid, M)
     rest = np.eye(4)
     for handle, ks in scene._handles.items():
         M = wanted.get(handle, rest)
@@ -182,6 +187,10 @@ def pixel_motion(scene: LoadedScene, motion: Motion) -> dict:
     if scene.point_lights:  # per movable point light (the largest is light_world)
         names = [s.name for s in scene.point_lights if s.movable]
         out["lights"] = {n: {"world": float(d), "scene_units": float(d) / length_unit(scene)} for n, d in zip(names, moved)}
+    if motion.spots:  # per declared spot light: how far its position moves and its aim turns
+        out["spots"] = {oid: {"world": float(np.linalg.norm(np.subtract(*trs))), "angle_deg": float(abs(angs[1] - angs[0])),
+                              "scene_units": float(np.linalg.norm(np.subtract(*trs))) / length_unit(scene)}
+                        for oid, trs, angs, _ in motion.spots}
     return out
 
 
@@ -221,12 +230,20 @@ def _object_motions(scene: LoadedScene, object_sweep: float, object_span: float)
     declared = getattr(scene, "movable", None) or {}
     own = d.movable[0] if d.movable and _slides(scene, d.movable[0]) else None
     spans = [(oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64))) for oid, r in declared.items()
-             if oid != own and not r.light]  # a declared spot light stays at rest: the main job does not move it
+             if oid != own and not r.light]
     if own is not None:
         return own, ((0.0, 0.0, 0.0), (0.0, 0.0, object_sweep * unit)), (0.0, 30.0 * object_sweep / 0.25), tuple(spans)
     if spans:
         return spans[0][0], spans[0][1], spans[0][2], tuple(spans[1:])
     return None, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), (0.0, 0.0), ()
+
+
+def _spot_motions(scene: LoadedScene, object_span: float) -> tuple:
+    """Each declared spot light (rrf.scene.spot_lights) crossing the middle ``object_span`` of its
+    range, as :class:`Motion` ``spots``."""
+    declared = getattr(scene, "movable", None) or {}
+    return tuple((oid, *span_of(r, object_span), tuple(np.asarray(r.pivot, np.float64)))
+                 for oid, r in declared.items() if r.light)
 
 
 def _light_path(scene: LoadedScene, light_sweep: float) -> tuple:
@@ -261,4 +278,5 @@ def default_motion(scene: LoadedScene, width: int, height: int, camera_sweep: fl
         cam_origin=(tuple(o0), tuple(o1)), cam_target=(tuple(t), tuple(t + np.array([0.05 * unit, 0.0, 0.0]))),
         light=_light_path(scene, light_sweep), object_id=obj, object_translation=trs, object_angle_deg=angs,
         up=tuple(d.camera_up), fov=float(d.camera_fov), width=width, height=height, others=others,
+        spots=_spot_motions(scene, object_span),
     )

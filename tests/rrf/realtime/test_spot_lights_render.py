@@ -141,18 +141,28 @@ def test_render_rrf_takes_the_spot_pose_and_refuses_one_outside(runs, tmp_path):
 
 
 @pytest.mark.slow
-def test_the_main_job_keeps_a_declared_spot_at_rest_and_says_so(mi, tmp_path):
-    """``animate`` on spot_room with its spot declared: the model takes the spot's pose, the sequence
-    moves the camera only (moving the spot is not built), and the report and metrics.json say that
-    the spot stays at rest."""
+def test_the_main_job_moves_a_declared_spot_and_says_so(mi, tmp_path):
+    """``animate`` on spot_room with its spot declared (25 frames, references every second): the model
+    takes the spot's pose, the sequence moves the camera and the spot across the middle of its range
+    (rrf.scene.motion spots), and the report and metrics.json say how far the spot moved and turned.
+    The B-frames' relMSE stays within 2x the RRF renders' of the same frames (measured 1.54x): the
+    beam sweeps 64 degrees, 11 per interval, and a B-frame cannot show light that neither I-frame
+    has where the beam passes between them."""
     if not mi.variant().startswith("llvm"):
         pytest.skip("fixed lights need a vectorised Mitsuba variant")
     out = tmp_path / "anim"
     proc = run_command("animate", "preset=debug", "scene=xml", f"scene.path={LIGHTS / 'spot_room.xml'}", MOVABLE,
                        f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}",
-                       f"hydra.run.dir={tmp_path / 'run'}", "progress=false", cwd=tmp_path)
+                       f"hydra.run.dir={tmp_path / 'run'}", "progress=false", "animate.frames=25", "animate.reference_every=2",
+                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
-    assert m["moving"]["camera"] and m["moving"]["objects"] == [] and m["movable"]["spot"]["light"] == "spot"
+    assert m["moving"]["camera"] and m["moving"]["objects"] == [] and m["moving"]["spots"] == ["spot"]
+    assert m["movable"]["spot"]["light"] == "spot"
+    spot = m["pixel_motion"]["spots"]["spot"]
+    assert spot["world"] > 0 or spot["angle_deg"] > 0
     assert m["pixel_motion"]["camera_px"] > 1.0
-    assert "spot, whose pose the model takes as an input, stays at rest" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "spot light spot moves" in report and "stays at rest" not in report
+    b = [f for f in m["frames"] if f["kind"] == "B" and "relmse" in f and "rrf_relmse" in f]
+    assert len(b) >= 4 and np.mean([f["relmse"] for f in b]) <= 2.0 * np.mean([f["rrf_relmse"] for f in b])
