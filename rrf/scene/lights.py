@@ -226,7 +226,8 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, 
     :func:`_patterns`). A polygonal area emitter (rrf.scene.polygon_lights) gets the ratio estimator
     on purely diffuse hits (:func:`_ratio_estimate`), which leaves noise in penumbrae only; there,
     where the first samples saw the light in part, ``spp[1]`` more shadow samples are taken (a second
-    pattern of the pixel's own, so a pixel's value still depends on the pixel alone)."""
+    pattern of the pixel's own, so a pixel's value still depends on the pixel alone). In a scene whose
+    every BSDF is diffuse the samples skip the BSDF (:func:`_light_sample`): the ratio needs it once."""
     import drjit as dr
 
     count, penumbra = spp
@@ -241,6 +242,15 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, 
         strategies = _has_glossy(mi, mi_scene)
         polys = polygons_of(mi, emitter)
     total, seen, lit = mi.Color3f(0.0), mi.Float(0.0), mi.Float(0.0)
+    if polys is not None and _all_diffuse(mi, mi_scene):  # every hit takes the ratio: no BSDF per sample
+        for j in range(count):
+            weight, visible = _light_sample(mi, mi_scene, emitter, si, dr.gather(mi.Point2f, ue, row + j), si.is_valid())
+            seen += weight
+            lit += dr.select(visible, weight, 0.0)
+        on = si.is_valid() & (seen > 0)  # elsewhere no sample saw the light's front: 0, as the plain mean is
+        if penumbra > 0:
+            seen, lit = _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra, salt, on, seen, lit, None)
+        return _ratio_estimate(mi, polys, si, bsdf, on, mi.Color3f(0.0), seen, lit)
     for j in range(count):
         at = row + j
         value, weight, visible = _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
@@ -269,7 +279,7 @@ def _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra: int, salt:
     more = on & (lit > 0) & (lit < seen)
     side = dr.select(mi.Frame3f.cos_theta(si.wi) >= 0, 1.0, -1.0)
     facing = mi.Vector3f(si.sh_frame.n * side)
-    dr.eval(plain, seen, lit, more, facing)
+    dr.eval(*([] if plain is None else [plain]), seen, lit, more, facing)
     idx = dr.compress(more)
     if dr.width(idx) == 0:
         return seen, lit
@@ -297,6 +307,13 @@ def has_polygon_lights(mi_scene) -> bool:
     """Whether any emitter of the scene gets the ratio estimator (rrf.scene.polygon_lights)."""
     mi = mitsuba_module()
     return any(polygons_of(mi, e) is not None for e in mi_scene.emitters())
+
+
+def _all_diffuse(mi, mi_scene) -> bool:
+    """Whether every shape's BSDF is diffuse reflection alone (the ratio estimator serves every hit)."""
+    lobes = int(mi.BSDFFlags.All)
+    return all(s.bsdf() is not None and int(s.bsdf().flags()) & lobes == int(mi.BSDFFlags.DiffuseReflection)
+               for s in mi_scene.shapes())
 
 
 def _has_glossy(mi, mi_scene) -> bool:
