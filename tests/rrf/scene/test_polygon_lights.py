@@ -196,3 +196,21 @@ def test_penumbra_spp_is_checked(mi):
         with pytest.raises(ValueError) as e:
             set_direct_spp(sc, {"direct_spp": 4, "penumbra_spp": bad})
         assert "render.penumbra_spp must be an integer >= 0" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_all_diffuse_scene_skips_the_bsdf_per_sample_bit_identically(mi, data_dir, monkeypatch):
+    """two_area (every BSDF diffuse): the samples without a BSDF evaluation give the general path's
+    direct light to the last bit (the ratio cancels the BSDF; a lane no sample saw is 0 in both)."""
+    import rrf.scene.lights as lights
+    from rrf.scene.gbuffer import direct_light, trace_gbuffer
+    from rrf.scene.load import load_scene
+
+    _llvm(mi)
+    sc = load_scene("xml", str(data_dir / "scenes" / "lights" / "two_area.xml"))
+    assert lights._all_diffuse(mi, sc.mi_scene)
+    d = sc.defaults
+    view = trace_gbuffer(sc, make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, 24, 24))
+    fast = direct_light(sc, view)
+    monkeypatch.setattr(lights, "_all_diffuse", lambda mi_, s: False)
+    np.testing.assert_array_equal(direct_light(sc, view), fast)
+    assert np.abs(fast).max() > 0
