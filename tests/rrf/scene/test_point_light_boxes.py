@@ -9,46 +9,18 @@ import pytest
 
 from rrf.scene.camera import make_camera
 from rrf.scene.validation import SceneError
+from tests.rrf.scene.point_light_scenes import BOX, copy_without_sidecar, load_points, one_line
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-BOX = [[200, 400, 200], [356, 480, 360]]  # the sidecar's shared light box
 COOL = [[300, 420, 280], [356, 470, 360]]  # a box of its own for light "cool" (XML position (330, 440, 320))
 CAMERA = dict(camera_box=[[278, 273, -760]] * 2, target_box=[[278, 273, 280]] * 2)
-
-
-@pytest.fixture(scope="module")
-def two_point(data_dir):
-    return data_dir / "scenes" / "lights" / "cornell_mm_two_point.xml"
-
-
-def _load(mi, path, **kw):
-    from rrf.scene.load import load_scene
-
-    if not mi.variant().startswith("llvm"):
-        pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
-    return load_scene("xml", str(path), **kw)
-
-
-def _copy(tmp_path, two_point, name="bare.xml", text=None):
-    """The two-point scene (or ``text``) in ``tmp_path`` without its boxes sidecar."""
-    if not (tmp_path / "meshes").exists():
-        (tmp_path / "meshes").symlink_to(two_point.parent / "cornell_mm_meshes")
-    xml = tmp_path / name
-    xml.write_text((text or two_point.read_text()).replace("cornell_mm_meshes/", "meshes/"))
-    return xml
-
-
-def _one_line(exc) -> str:
-    msg = str(exc.value)
-    assert msg and "\n" not in msg
-    return msg
 
 
 def test_training_region_holds_every_box_and_fixed_light(mi, two_point, tmp_path):
     """Without a light box the model's lights are drawn over the bounding box of the movable lights'
     boxes and the fixed lights' XML positions; the light with a box is movable, confined to it."""
-    sc = _load(mi, _copy(tmp_path, two_point), light_boxes={"cool": COOL}, **CAMERA)
+    sc = load_points(mi, copy_without_sidecar(tmp_path, two_point), light_boxes={"cool": COOL}, **CAMERA)
     warm = np.array([230.0, 450.0, 250.0])
     want = np.array([np.minimum(COOL[0], warm), np.maximum(COOL[1], warm)])
     np.testing.assert_array_equal(sc.light_box, want)
@@ -61,16 +33,16 @@ def test_training_region_holds_every_box_and_fixed_light(mi, two_point, tmp_path
     np.testing.assert_array_equal(L, [warm, [310, 430, 300]])
     with pytest.raises(ValueError) as e:
         frame_lights(sc, [[290, 430, 300]])  # inside the training region, outside cool's own box
-    assert "light 'cool' at [290.0, 430.0, 300.0] leaves its box" in _one_line(e)
+    assert "light 'cool' at [290.0, 430.0, 300.0] leaves its box" in one_line(e)
 
 
 def test_a_box_in_the_sidecar_is_read(mi, two_point, tmp_path):
     import json
 
-    xml = _copy(tmp_path, two_point)
+    xml = copy_without_sidecar(tmp_path, two_point)
     xml.with_suffix(".boxes.json").write_text(json.dumps(
         {"camera_box": CAMERA["camera_box"], "target_box": CAMERA["target_box"], "light_boxes": {"cool": COOL}}))
-    sc = _load(mi, xml)
+    sc = load_points(mi, xml)
     assert sc.point_lights[1].movable and np.array_equal(np.asarray(sc.point_lights[1].box), COOL)
 
 
@@ -83,17 +55,17 @@ def test_a_box_in_the_sidecar_is_read(mi, two_point, tmp_path):
      "scene.light_boxes of ['cool'] leave scene.light_box"),
     (dict(light_boxes={"cool": COOL}, movable_lights=["warm"]), "movable light(s) ['warm'] have no box"),
 ])
-def test_refusals_in_one_line(mi, two_point, tmp_path, kw, words):
+def test_refusals_inone_line(mi, two_point, tmp_path, kw, words):
     with pytest.raises(SceneError) as e:
-        _load(mi, _copy(tmp_path, two_point), **CAMERA, **kw)
-    assert words in _one_line(e)
+        load_points(mi, copy_without_sidecar(tmp_path, two_point), **CAMERA, **kw)
+    assert words in one_line(e)
 
 
 def test_the_shared_box_is_kept_when_it_holds_the_boxes(mi, two_point):
     """With the sidecar's light box (which holds cool's box and warm), the training region is that box:
     the model of the shared box, each light still confined to its own."""
-    shared = _load(mi, two_point, movable_lights=["cool"])
-    own = _load(mi, two_point, light_boxes={"cool": COOL})
+    shared = load_points(mi, two_point, movable_lights=["cool"])
+    own = load_points(mi, two_point, light_boxes={"cool": COOL})
     np.testing.assert_array_equal(shared.light_box, own.light_box)
     np.testing.assert_array_equal(shared.light_box, BOX)
     assert shared.point_lights[1].box is None and own.point_lights[1].box is not None
@@ -111,7 +83,7 @@ def test_every_light_on_renders_the_file_with_the_lights_placed_there(mi, two_po
     from rrf.scene.point_lights import frame_lights, lit_for_mitsuba
     from rrf.scene.reference import render_reference
 
-    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    sc = load_points(mi, two_point, light_boxes={"cool": COOL})
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 16, 16)
     before = render_reference(sc, cam, 16, seed=5)
     moved = [[305.0, 425.0, 290.0]]
@@ -120,7 +92,7 @@ def test_every_light_on_renders_the_file_with_the_lights_placed_there(mi, two_po
         on = render_reference(sc, cam, 256, seed=9)
     assert sc.lights_on is None
     text = two_point.read_text().replace('x="330" y="440" z="320"', 'x="305" y="425" z="290"')
-    placed = _load(mi, _copy(tmp_path, two_point, "placed.xml", text), **CAMERA)
+    placed = load_points(mi, copy_without_sidecar(tmp_path, two_point, "placed.xml", text), **CAMERA)
     ref = render_reference(placed, cam, 256, seed=9)
     scale = float(ref.full.mean())
     np.testing.assert_allclose(on.full, ref.full, rtol=1e-4, atol=1e-4 * scale)
@@ -141,7 +113,7 @@ def test_one_launch_trace_refuses_several_point_lights(mi, two_point):
     re-render traces frame by frame (sequence.run.RerenderFallback)."""
     from rrf.realtime.renderer import one_launch_refusal
 
-    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    sc = load_points(mi, two_point, light_boxes={"cool": COOL})
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 8, 8)
     assert "not one movable point light alone" in one_launch_refusal(sc, [(cam, np.array([[310.0, 430, 300]]), {})])
 
@@ -157,7 +129,7 @@ def test_both_lights_on_is_the_sum_of_each_unit_light_times_its_intensity(mi, tw
     from rrf.scene.point_lights import frame_lights, lights_on
     from rrf.scene.reference import render_reference
 
-    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    sc = load_points(mi, two_point, light_boxes={"cool": COOL})
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 16, 16)
     L, C = frame_lights(sc, [[345.0, 465.0, 350.0]])
     with lights_on(sc, L, C):
@@ -187,7 +159,7 @@ def test_reference_cache_keys_the_lights_that_are_on(mi, two_point):
     from rrf.scene.point_lights import lit_for_mitsuba
     from rrf.scene.reference_cache import reference_key
 
-    sc = _load(mi, two_point, light_boxes={"cool": COOL})
+    sc = load_points(mi, two_point, light_boxes={"cool": COOL})
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, 8, 8)
     alone = reference_key(sc, cam, 16, 1)
     with lit_for_mitsuba(sc, [[310.0, 430.0, 300.0]]):

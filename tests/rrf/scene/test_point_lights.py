@@ -9,45 +9,17 @@ import pytest
 
 from rrf.scene.camera import make_camera
 from rrf.scene.validation import SceneError
+from tests.rrf.scene.point_light_scenes import BOX, copy_without_sidecar, load_points, one_line
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
-
-BOX = [[200, 400, 200], [356, 480, 360]]
-
-
-@pytest.fixture(scope="module")
-def two_point(data_dir):
-    return data_dir / "scenes" / "lights" / "cornell_mm_two_point.xml"
-
-
-def _load(mi, path, **kw):
-    from rrf.scene.load import load_scene
-
-    if not mi.variant().startswith("llvm"):
-        pytest.skip("several point lights are tested in a vectorised Mitsuba variant")
-    return load_scene("xml", str(path), **kw)
 
 
 def _cam(width=32, height=32):
     return make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 40.0, width, height)
 
 
-def _copy(tmp_path, two_point, name, text=None):
-    """The two-point scene (or ``text``) written to ``tmp_path`` without its boxes sidecar."""
-    (tmp_path / "meshes").symlink_to(two_point.parent / "cornell_mm_meshes")
-    xml = tmp_path / name
-    xml.write_text((text or two_point.read_text()).replace("cornell_mm_meshes/", "meshes/"))
-    return xml
-
-
-def _one_line(exc) -> str:
-    msg = str(exc.value)
-    assert msg and "\n" not in msg
-    return msg
-
-
 def test_lights_are_read_and_only_the_unit_carrier_is_on(mi, two_point):
-    sc = _load(mi, two_point, light_box=BOX, movable_lights=["cool"])
+    sc = load_points(mi, two_point, light_box=BOX, movable_lights=["cool"])
     assert [(s.name, s.movable) for s in sc.point_lights] == [("warm", False), ("cool", True)]
     np.testing.assert_allclose([s.position for s in sc.point_lights], [[230, 450, 250], [330, 440, 320]])
     np.testing.assert_allclose([s.intensity for s in sc.point_lights], [[80000, 55000, 18000], [25000, 35000, 60000]])
@@ -77,14 +49,14 @@ def test_direct_of_two_lights_is_mitsubas_and_the_sum_of_each(mi, two_point, tmp
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
     from rrf.scene.reference import render_reference
 
-    sc = _load(mi, two_point, light_box=BOX)
+    sc = load_points(mi, two_point, light_box=BOX)
     cam = _cam()
     view = trace_gbuffer(sc, cam)
     L, C = scene_light_set(sc)
     both = _direct_over_lights(sc, view, L, C, direct_light, (32, 32, 3))
     each = sum(_direct_over_lights(sc, view, L[k:k + 1], C[k:k + 1], direct_light, (32, 32, 3)) for k in range(2))
     np.testing.assert_allclose(both, each, rtol=1e-6, atol=1e-6 * float(both.max()))
-    fixed = _load(mi, _copy(tmp_path, two_point, "fixed.xml"), camera_box=[[278, 273, -760]] * 2, target_box=[[278, 273, 280]] * 2)
+    fixed = load_points(mi, copy_without_sidecar(tmp_path, two_point, "fixed.xml"), camera_box=[[278, 273, -760]] * 2, target_box=[[278, 273, 280]] * 2)
     assert fixed.fixed_lights
     ref = render_reference(fixed, cam, 256, seed=3).direct
     hit = view.gbuffer.hit
@@ -98,7 +70,7 @@ def test_direct_of_two_lights_is_mitsubas_and_the_sum_of_each(mi, two_point, tmp
 def test_light_set_moves_only_the_movable_lights(mi, two_point):
     from rrf.realtime.renderer import scene_light_set
 
-    sc = _load(mi, two_point, light_box=BOX, movable_lights=["cool"])
+    sc = load_points(mi, two_point, light_box=BOX, movable_lights=["cool"])
     L, C = scene_light_set(sc, light=[300, 420, 300])
     np.testing.assert_allclose(L, [[230, 450, 250], [300, 420, 300]])
     L2, _ = scene_light_set(sc, lights=[[300, 420, 300]])
@@ -109,11 +81,11 @@ def test_light_set_moves_only_the_movable_lights(mi, two_point):
                       (dict(colors=[[1, 1, 1]]), "colours are the file's")):
         with pytest.raises(ValueError) as e:
             scene_light_set(sc, **kw)
-        assert words in _one_line(e)
-    fixed = _load(mi, two_point, light_box=BOX)
+        assert words in one_line(e)
+    fixed = load_points(mi, two_point, light_box=BOX)
     with pytest.raises(ValueError) as e:
         scene_light_set(fixed, light=[1, 2, 3])
-    assert "0 movable point light(s)" in _one_line(e)
+    assert "0 movable point light(s)" in one_line(e)
 
 
 @pytest.mark.parametrize("kw, words", [
@@ -121,29 +93,29 @@ def test_light_set_moves_only_the_movable_lights(mi, two_point):
                                                          "scene.light_box [[200.0, 400.0, 200.0], [356.0, 445.0, 360.0]]"),
     (dict(light_box=BOX, movable_lights=["sun"]), "scene.movable_lights names ['sun'], not point emitters"),
 ])
-def test_refusals_in_one_line(mi, two_point, kw, words):
+def test_refusals_inone_line(mi, two_point, kw, words):
     with pytest.raises(SceneError) as e:
-        _load(mi, two_point, **kw)
-    assert words in _one_line(e)
+        load_points(mi, two_point, **kw)
+    assert words in one_line(e)
 
 
 def test_movable_lights_need_a_light_box_and_an_xml_scene(mi, two_point, tmp_path, scenes):
     from rrf.scene.load import load_scene
 
     with pytest.raises(SceneError) as e:
-        _load(mi, _copy(tmp_path, two_point, "fixed.xml"), camera_box=[[278, 273, -760]] * 2,
+        load_points(mi, copy_without_sidecar(tmp_path, two_point, "fixed.xml"), camera_box=[[278, 273, -760]] * 2,
               target_box=[[278, 273, 280]] * 2, movable_lights=["cool"])
-    assert "scene.movable_lights=['cool'] needs scene.light_box" in _one_line(e)
+    assert "scene.movable_lights=['cool'] needs scene.light_box" in one_line(e)
     with pytest.raises(SceneError) as e:
         load_scene("cornell_box", movable_lights=["light"])
-    assert "scene.movable_lights is for XML scenes" in _one_line(e)
+    assert "scene.movable_lights is for XML scenes" in one_line(e)
 
 
 def test_several_points_beside_an_area_light_are_refused(mi, tmp_path, two_point):
     text = two_point.read_text().replace("</scene>", '<shape type="rectangle" id="panel"><transform name="to_world">'
                                          '<translate x="278" y="540" z="280"/></transform><emitter type="area">'
                                          '<rgb name="radiance" value="1"/></emitter></shape></scene>')
-    xml = _copy(tmp_path, two_point, "mixed.xml", text)
+    xml = copy_without_sidecar(tmp_path, two_point, "mixed.xml", text)
     with pytest.raises(SceneError) as e:
-        _load(mi, xml, light_box=BOX, camera_box=[[278, 273, -760]] * 2, target_box=[[278, 273, 280]] * 2)
-    assert "2 point lights under scene.light_box beside fixed ['AreaLight']" in _one_line(e)
+        load_points(mi, xml, light_box=BOX, camera_box=[[278, 273, -760]] * 2, target_box=[[278, 273, 280]] * 2)
+    assert "2 point lights under scene.light_box beside fixed ['AreaLight']" in one_line(e)
