@@ -3,7 +3,7 @@
 # _self_ comes before the preset so preset=debug also shrinks the sizes set here; preset_bench_rrf/<preset>
 # shrinks the bench section with it. bench.budget_sections.debug: the debug preset as Hydra composes it
 # (the training budget "debug" is its data, model, partition and train sections); bench.budget_sections.deep:
-# preset=deep's (configs/preset/deep.yaml), e.g. bench.budgets=[deep].
+# preset=deep's (configs/preset/deep.yaml), e.g. bench.budgets=[deep]; adaptive: preset=adaptive's.
 defaults:
   - bench_rrf_schema
   - scene: cornell_box
@@ -22,6 +22,7 @@ defaults:
   - preset_section/train@bench.budget_sections.debug.train: debug
   - preset_section/data@bench.budget_sections.deep.data: deep
   - preset_section/partition@bench.budget_sections.deep.partition: deep
+  - preset_section/partition@bench.budget_sections.adaptive.partition: adaptive
   - override hydra/job_logging: stdout
 
 camera:            # RRF frame, rates, stage timing and equal-quality comparison (the paper's size)

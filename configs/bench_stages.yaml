@@ -3,7 +3,7 @@
 # when missing) at bench.budgets' budget, then every scene's 512x512 frame in motion in interleaved rounds.
 # bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training (fewer
 # views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long; deep:
-# preset=deep's training (configs/preset/deep.yaml), e.g. '+bench.budgets={kitchen:deep}'.
+# preset=deep's training (configs/preset/deep.yaml), e.g. '+bench.budgets={kitchen:deep}'; adaptive: preset=adaptive's.
 defaults:
   - bench_stages_schema
   - scene: cornell_box
@@ -22,6 +22,7 @@ defaults:
   - preset_section/train@bench.budget_sections.debug.train: debug
   - preset_section/data@bench.budget_sections.deep.data: deep
   - preset_section/partition@bench.budget_sections.deep.partition: deep
+  - preset_section/partition@bench.budget_sections.adaptive.partition: adaptive
   - override hydra/job_logging: stdout
 
 camera:            # the paper's frame size

@@ -153,6 +153,8 @@ class PartitionConfig:
     split_rule: SplitRule = key(SplitRule.box, "where a leaf splits: box (its box's middle) or samples (the middle of its samples' bounding box)")
     # rrf.realtime.starving: views aimed at each starving leaf, bounded by the data cap and the time budget.
     starving_views: int = key(0, "training views added per starving leaf (too few samples to split), then the fit resumed; 0: off")
+    # rrf.realtime.data_growth: rounds of views sized to each starving leaf's deficit, bounded by the data and time caps.
+    grow_data: bool = key(False, "add training views aimed at the leaves a split would starve, in rounds, until they split or the caps end it")
 
 
 @dataclass

@@ -50,6 +50,9 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     # the box split rule keys as models made before the rule was a choice
     if key.get("partition", {}).get("split_rule") == "box":
         key["partition"] = {k: v for k, v in key["partition"].items() if k != "split_rule"}
+    # likewise data growth when off
+    if key.get("partition", {}).get("grow_data") is False:
+        key["partition"] = {k: v for k, v in key["partition"].items() if k != "grow_data"}
     key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"{root}/{resolved['scene']['name']}-{h}"

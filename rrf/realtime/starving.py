@@ -14,25 +14,33 @@ not fit) and the resumed fit by what is left of ``partition.time_budget_s``.
 """
 from __future__ import annotations
 
+import hashlib
+import json
+import time
+from pathlib import Path
+
 import numpy as np
 
 from rrf.scene.camera import make_camera
-from rrf.scene.training_data import Dataset, View, fov_range_of, view_samples
+from rrf.scene.training_data import Dataset, View, fov_range_of, load_shard, save_npz_atomic, view_samples
 
 #: SeedSequence stream of the added views (apart from the splits' streams).
 STREAM = 35
 
 
-def aimed_views(scene, boxes, per_leaf: int, width: int, height: int, fov_range, seed: int,
-                first_index: int = 0) -> list[View]:
-    """``per_leaf`` views aimed at each box of ``boxes`` ((lo, hi), (L, 3) each; module doc), their
-    light and camera indices from ``first_index`` on."""
+def aimed_views(scene, boxes, per_leaf, width: int, height: int, fov_range, seed: int,
+                first_index: int = 0, stream: tuple = ()) -> list[View]:
+    """``per_leaf`` views (one count for all, or one per box) aimed at each box of ``boxes``
+    ((lo, hi), (L, 3) each; module doc), their light and camera indices from ``first_index`` on;
+    drawn from the SeedSequence ``[seed, STREAM, *stream]`` (a growth round passes its index)."""
     lo, hi = (np.asarray(b, np.float64).reshape(-1, 3) for b in boxes)
-    n = len(lo) * int(per_leaf)
-    rl, rc, rt, rf = (np.random.default_rng(s) for s in np.random.SeedSequence([int(seed), STREAM]).spawn(4))
+    counts = np.broadcast_to(np.asarray(per_leaf, np.int64), (len(lo),))
+    n = int(counts.sum())
+    entropy = [int(seed), STREAM, *(int(s) for s in stream)]
+    rl, rc, rt, rf = (np.random.default_rng(s) for s in np.random.SeedSequence(entropy).spawn(4))
     lights = scene.light_box[0] + rl.random((n, 3)) * (scene.light_box[1] - scene.light_box[0])
     origins = scene.camera_box[0] + rc.random((n, 3)) * (scene.camera_box[1] - scene.camera_box[0])
-    blo, bhi = np.repeat(lo, per_leaf, axis=0), np.repeat(hi, per_leaf, axis=0)
+    blo, bhi = np.repeat(lo, counts, axis=0), np.repeat(hi, counts, axis=0)
     targets = blo + (0.25 + 0.5 * rt.random((n, 3))) * (bhi - blo)
     flo, fhi = fov_range_of(scene, fov_range)
     fovs = flo + rf.random(n) * (fhi - flo)
@@ -44,24 +52,56 @@ def aimed_views(scene, boxes, per_leaf: int, width: int, height: int, fov_range,
     return views
 
 
-def views_dataset(scene, views: list[View], spp: int, seed: int, first_view_id: int) -> Dataset:
-    """The training samples of ``views`` (``training_data.view_samples``; path-tracer seeds of their
-    own stream), view ids from ``first_view_id`` on."""
-    import time
-
-    t0 = time.perf_counter()
-    rows = []
+def views_dataset(scene, views: list[View], spp: int, seed: int, first_view_id: int, stream: tuple = (),
+                  cache: Path | None = None) -> Dataset:
+    """The training samples of ``views`` (``training_data.view_samples``; view k's path-tracer seed
+    from the SeedSequence ``[seed, STREAM, *stream, k]``), view ids from ``first_view_id`` on. With
+    ``cache`` (a folder) each view's samples are kept in ``<cache>/<key>.npz``, the key hashing the
+    view, its seed and spp, so a rerun traces none of them again; ``fresh_seconds`` counts the
+    views traced by this call."""
+    rows, seconds, fresh = [], 0.0, 0.0
     for k, v in enumerate(views):
-        s = view_samples(scene, v, int(spp), seed=int(np.random.SeedSequence([int(seed), STREAM, k]).generate_state(1)[0]))
+        vseed = int(np.random.SeedSequence([int(seed), STREAM, *(int(s) for s in stream), k]).generate_state(1)[0])
+        s, made = _cached_view_samples(scene, v, int(spp), vseed, cache)
+        made_s = float(s.pop("seconds"))
+        seconds += made_s
+        fresh += made_s if made else 0.0
         m = len(s["target"])
         s.update(view_id=np.full(m, first_view_id + k, np.int32), light_id=np.full(m, v.light_index, np.int32),
                  camera_id=np.full(m, v.camera_index, np.int32))
         rows.append(s)
     cat = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
     names = [k for k in cat if k not in ("target", "pixel", "view_id", "light_id", "camera_id")]
-    seconds = time.perf_counter() - t0
     return Dataset({n: cat[n] for n in names}, cat["target"], cat["view_id"], cat["light_id"], cat["camera_id"],
-                   seconds, seconds)
+                   seconds, fresh)
+
+
+def view_key(view: View, spp: int, seed: int) -> str:
+    """What determines one added view's samples in a dataset's folder (the scene and the data spec
+    key the folder): its light, camera, indices (the pose of a movable object), spp and seed."""
+    c = view.camera
+    blob = json.dumps({"light": np.asarray(view.light, np.float64).tolist(), "origin": np.asarray(c.origin).tolist(),
+                       "target": np.asarray(c.target).tolist(), "up": np.asarray(c.up).tolist(), "fov": float(c.fov),
+                       "size": [int(c.width), int(c.height)], "index": [int(view.light_index), int(view.camera_index)],
+                       "spp": int(spp), "seed": int(seed)}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _cached_view_samples(scene, view: View, spp: int, seed: int, cache: Path | None) -> tuple[dict, bool]:
+    """(samples with their trace ``seconds``, traced now): from ``cache`` when there, else traced
+    (and written atomically there)."""
+    path = None if cache is None else Path(cache) / f"{view_key(view, spp, seed)}.npz"
+    if path is not None and path.exists():
+        s = load_shard(path)
+        if s is not None:
+            return s, False
+    t0 = time.perf_counter()
+    s = view_samples(scene, view, spp, seed=seed)
+    s["seconds"] = np.array(time.perf_counter() - t0)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_npz_atomic(path, s)
+    return s, True
 
 
 def extended(train: Dataset, extra: Dataset) -> Dataset:

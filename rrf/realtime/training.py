@@ -19,7 +19,8 @@ from frames.metrics import relmse
 from frames.atomic import write_json_atomic
 
 from rrf.model import checkpoint, ensemble, features, partition
-from rrf.scene.training_data import Dataset, coverage, generate_split, noise_variance, spec_from_config, spec_views
+from rrf.scene.training_data import (Dataset, coverage, dataset_root, generate_split, noise_variance, spec_from_config,
+                                     spec_views)
 from rrf.scene.load import LoadedScene
 
 MODEL_FILE = "model.npz"
@@ -208,6 +209,7 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     spec = spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range"))
     fit_cfg = fit_options(cfg)
     check_estimates(spec, fit_cfg)  # refused before any data, model or run file is made
+    growth_options(cfg.partition)
     run_dir.mkdir(parents=True, exist_ok=True)
     _remove_stale_temporaries(run_dir)
     if cfg.model.attributes is not None:  # a bad override fails now, not after the data is made
@@ -240,13 +242,16 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
         fit_cfg, init_model=init_model, on_round=on_round, return_report=True,
         val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None,
     )
+    # the resumed fits of the added views write no state: an interrupted run resumes the first fit and
+    # replays the rounds, their views read from the data cache
     model, report, splits["train"], X["train"] = _fed_starving_leaves(
         scene, cfg, spec, fit_cfg, model, report, splits, X, attributes,
         lambda m, cfg_fit, X_train, Y_train: ensemble.fit_rrf(
-            X_train, Y_train, X["val"], splits["val"].target, attributes, cfg_fit, init_model=m, on_round=on_round,
+            X_train, Y_train, X["val"], splits["val"].target, attributes, cfg_fit, init_model=m, on_round=None,
             return_report=True, val_noise_var=noise_variance(splits["val"].target, splits["val"].target_b) if noise else None),
         time.perf_counter() - t1)
-    seconds = {"datagen_wall": datagen_wall, "train": time.perf_counter() - t1}
+    traced = added_trace_seconds(report)
+    seconds = {"datagen_wall": datagen_wall + traced, "train": time.perf_counter() - t1 - traced}
     metrics = run_metrics(scene, model, report, fit_cfg, spec, splits, attributes, X, seconds, init_model is not None)
     if extra_meta:
         metrics.update(extra_meta)
@@ -260,54 +265,54 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     return metrics
 
 
-def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
-    """partition.starving_views views per starving leaf, aimed at its smaller child
-    (``rrf.realtime.starving``), as many as the data cap admits, appended to the training split, and
-    the fit resumed from ``model`` with what is left of the time budget. (model, report, train split, its design matrix); unchanged when the
-    option is off, no leaf starves or no view fits. The report's ``views_added`` records it."""
-    import dataclasses
-
-    from rrf.realtime import starving
-
-    per_leaf = int(cfg.partition.get("starving_views", 0) or 0)
-    ids = list((report.get("starving") or {}).get("leaf_ids") or [])
+def growth_options(section) -> tuple[int, bool]:
+    """(partition.starving_views, partition.grow_data), validated: one of them at most."""
+    per_leaf = int(section.get("starving_views", 0) or 0)
+    grow = bool(section.get("grow_data", False))
     if per_leaf < 0:
         raise ValueError(f"partition.starving_views must be >= 0 (0: off), got {per_leaf}")
-    if per_leaf == 0 or not ids:
+    if grow and per_leaf:
+        raise ValueError("partition.grow_data sizes the views to the leaves itself: set partition.starving_views=0 with it")
+    return per_leaf, grow
+
+
+def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
+    """Training views aimed at the starving leaves (``rrf.realtime.data_growth``): rounds sized to
+    the leaves' deficits with ``partition.grow_data``, or one round of ``partition.starving_views``
+    views per leaf. (model, report, training split, its design matrix); unchanged when both are off
+    or no leaf starves. The report records it: ``data_growth`` (every round and why they stopped),
+    ``views_added`` (the round of starving_views)."""
+    from rrf.realtime import data_growth
+
+    per_leaf, grow = growth_options(cfg.partition)
+    if not (grow or per_leaf) or not (report.get("starving") or {}).get("count"):
         return model, report, splits["train"], X["train"]
-    lo, hi = model.tree.leaf_boxes()
-    boxes = (np.asarray(lo)[ids], np.asarray(hi)[ids])
-    aims = starving.starved_children(model.tree, ids, splits["train"].arrays["position"], fit_cfg.split_rule)
-    views_now = int(spec.lights["train"] * spec.cameras["train"])
-    n = per_leaf * len(ids)
-    while n > 0:  # as many added views as the data cap admits
-        grown = dataclasses.replace(spec, lights={**spec.lights, "train": views_now + n}, cameras={**spec.cameras, "train": 1})
+
+    def data_fits(grown) -> bool:
         try:
             check_estimates(grown, fit_cfg)
-            break
+            return True
         except ValueError:
-            n //= 2
-    pos = splits["train"].arrays["position"]
-    record = {"per_leaf": per_leaf, "leaves": ids, "views": n, "samples_in_leaves_before": starving.samples_in_boxes(pos, boxes),
-              "samples_in_smaller_children_before": starving.samples_in_boxes(pos, aims)}
-    if n == 0:
-        report["views_added"] = dict(record, reason="no added view fits the data cap")
-        return model, report, splits["train"], X["train"]
-    views = starving.aimed_views(scene, aims, max(1, n // len(ids)), spec.width, spec.height, spec.fov_range,
-                                 int(cfg.seed), first_index=views_now)[:n]
-    extra = starving.views_dataset(scene, views, spec.spp, int(cfg.seed), first_view_id=views_now)
-    train_ds = starving.extended(splits["train"], extra)
-    X_train = design_matrix(train_ds, attributes)
-    budget = fit_cfg.time_budget_s
-    cfg_fit = fit_cfg if budget is None else dataclasses.replace(fit_cfg, time_budget_s=max(budget - fit_s, 1e-6))
-    model2, report2 = refit(model, cfg_fit, X_train, train_ds.target)
-    record.update(samples=int(extra.size), seconds=float(extra.seconds),
-                  samples_in_leaves_after=starving.samples_in_boxes(train_ds.arrays["position"], boxes),
-                  samples_in_smaller_children_after=starving.samples_in_boxes(train_ds.arrays["position"], aims),
-                  leaves_before=int(model.num_leaves), leaves_after=int(model2.num_leaves),
-                  starving_after=int((report2.get("starving") or {}).get("count", 0)))
-    report2["views_added"] = record
-    return model2, report2, train_ds, X_train
+            return False
+
+    run = data_growth.GrowthRun(scene, spec, fit_cfg, int(cfg.seed),
+                                dataset_root(scene, spec, cfg.data.cache_dir) / data_growth.CACHE_FOLDER,
+                                lambda ds: design_matrix(ds, attributes), refit, data_fits)
+    model2, report2, train, X_train, record = data_growth.grow(run, model, report, splits["train"], X["train"], fit_s,
+                                                               per_leaf or None, data_growth.MAX_ROUNDS if grow else 1)
+    if grow:
+        report2["data_growth"] = record
+    elif record["rounds"]:
+        report2["views_added"] = {"per_leaf": per_leaf, **record["rounds"][0]}
+    else:
+        report2["views_added"] = {"per_leaf": per_leaf, "views": 0, "reason": f"no added view fits the {record['stopped']}"}
+    return model2, report2, train, X_train
+
+
+def added_trace_seconds(report: dict) -> float:
+    """Seconds this run spent tracing views added to the training split (counted as data time)."""
+    rounds = list((report.get("data_growth") or {}).get("rounds") or []) + [report.get("views_added") or {}]
+    return float(sum(r.get("traced_s", 0.0) for r in rounds))
 
 
 def _remove_stale_temporaries(run_dir: Path) -> None:
@@ -356,7 +361,8 @@ def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: 
         # leaves still above the error threshold and their noise floor is a budget the scene outgrew
         "leaves_stopped_by": dict(report.get("leaves_stopped_by", {})),
         "samples": {s: int(ds.size) for s, ds in splits.items()},
-        "views": {s: int(spec.lights[s] * spec.cameras[s]) for s in splits},
+        "views": {s: int(spec.lights[s] * spec.cameras[s]) + (added_views(report) if s == "train" else 0)
+                  for s in splits},
         # distinct lights, cameras and fovs of each split beside its sample count (data.layout)
         "coverage": {s: {"layout": spec.layout, **coverage(spec_views(scene, spec, s), ds.size)}
                      for s, ds in splits.items()},
@@ -386,6 +392,11 @@ def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarr
     out["feeding_views"] = per_leaf
     out["views"] = sorted({int(v) for p in per_leaf for v in p["views"]})
     return out
+
+
+def added_views(report: dict) -> int:
+    """Views added to the training split by the starving leaves' rounds (``data_growth``)."""
+    return int((report.get("data_growth") or {}).get("views", 0) + (report.get("views_added") or {}).get("views", 0))
 
 
 def scene_meta(scene: LoadedScene) -> dict:

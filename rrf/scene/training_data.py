@@ -281,7 +281,7 @@ def _view_seed(spec: DataSpec, split: str, vid: int, second: bool = False) -> in
     return spec.seed * 1_000_003 + stream * 100_003 + vid
 
 
-def _save_npz_atomic(path: Path, arrays: dict) -> None:
+def save_npz_atomic(path: Path, arrays: dict) -> None:
     def _write(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -289,7 +289,7 @@ def _save_npz_atomic(path: Path, arrays: dict) -> None:
     write_atomic(path, _write, suffix=".tmp.npz")
 
 
-def _load_shard(path: Path) -> dict | None:
+def load_shard(path: Path) -> dict | None:
     try:
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
@@ -301,7 +301,7 @@ def load_or_make_noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: 
                              root: Path, bar) -> tuple[dict, float]:
     """The second-estimate shard of data shard k (loaded, or traced and written); (arrays, seconds made)."""
     path = shard_path(root, split, k, noise=True)
-    noise = _load_shard(path) if path.exists() else None
+    noise = load_shard(path) if path.exists() else None
     if noise is not None and np.array_equal(noise.get("pixel"), shard["pixel"]):
         bar.update(len(chunk))
         return noise, 0.0
@@ -317,7 +317,7 @@ def load_or_make_noise_shard(scene: LoadedScene, spec: DataSpec, split: str, k: 
     if not np.array_equal(noise["pixel"], shard["pixel"]):
         raise RuntimeError(f"{split} shard {k}: the second trace hits other pixels than the cached shard")
     noise["seconds"] = np.array(time.perf_counter() - t0)
-    _save_npz_atomic(path, noise)
+    save_npz_atomic(path, noise)
     return noise, float(noise["seconds"])
 
 
@@ -347,7 +347,7 @@ def load_or_make_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, c
     """Data shard k of a split (its ``chunk`` of views): loaded when its file is complete, else traced
     and written atomically; (arrays, seconds spent making it now)."""
     path = shard_path(root, split, k)
-    shard = _load_shard(path) if path.exists() else None
+    shard = load_shard(path) if path.exists() else None
     if shard is not None:
         bar.update(len(chunk))
         return shard, 0.0
@@ -364,7 +364,7 @@ def load_or_make_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, c
         bar.update(1)
     shard = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
     shard["seconds"] = np.array(time.perf_counter() - t0)
-    _save_npz_atomic(path, shard)
+    save_npz_atomic(path, shard)
     return shard, float(shard["seconds"])
 
 

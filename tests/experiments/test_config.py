@@ -103,7 +103,7 @@ def test_the_model_cache_key_is_unchanged(composed, command, debug):
     ("bench_reproject", ["bench.timing_scenario=light"], "bad value for bench.timing_scenario"),
     ("bench_scaling", ["scaling.costs=[memory]"], "bad value for scaling.costs[0]"),
     ("bench_rrf", ["-m", "bench.rate_repeats=2,x"], "bad value for bench.rate_repeats"),  # every sweep job is composed
-    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of debug, deep, none"),
+    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of adaptive, debug, deep, none"),
     # a key of a section the command does not read, whatever the section, names the whole key
     ("train_rrf", ["animate.n=0"], "unknown config key 'animate.n'"),
     ("train_rrf", ["camera.width=0"], "unknown config key 'camera.width'"),
