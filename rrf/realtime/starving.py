@@ -10,7 +10,8 @@ stream of its own), traces them like training views
 (:func:`views_dataset`), appends them to the training split and resumes the fit from the model: the
 leaves it kept stay, the failing ones split where the new samples let them. The added views are
 bounded by the caps (``rrf.realtime.training.check_estimates``: fewer views where all of them would
-not fit) and the resumed fit by what is left of ``partition.time_budget_s``.
+not fit) and the resumed fit by what is left of ``partition.time_budget_s``. The rounds, one of
+``starving_views`` or as many as ``partition.grow_data`` asks, are ``rrf.realtime.data_growth``'s.
 """
 from __future__ import annotations
 

@@ -282,6 +282,8 @@ def _view_seed(spec: DataSpec, split: str, vid: int, second: bool = False) -> in
 
 
 def save_npz_atomic(path: Path, arrays: dict) -> None:
+    """Write ``arrays`` to the .npz ``path`` atomically (a reader never sees a partial file)."""
+
     def _write(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -290,6 +292,7 @@ def save_npz_atomic(path: Path, arrays: dict) -> None:
 
 
 def load_shard(path: Path) -> dict | None:
+    """The arrays of an .npz file, or None when it cannot be read (it is made again)."""
     try:
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
