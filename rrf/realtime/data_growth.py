@@ -138,11 +138,16 @@ def grow(run: GrowthRun, model, report: dict, train, X_train, fit_s: float, per_
         if not fed:
             stopped = limit or "nothing admitted"
             break
-        rec, model, report, train, X_train, fit_round_s = _round(run, r, fed, model, report, train, views_now, spent_s)
+        budget = fit_cfg.time_budget_s
+        trace_s = None if budget is None else float(budget) - spent_s - (0.0 if per_leaf else last_fit_s)
+        rec, model, report, train, X_train, fit_round_s = _round(run, r, fed, model, report, train, views_now, spent_s,
+                                                                 trace_s)
+        limit = limit or ("time budget" if rec["views"] < sum(c for _, c in fed) else None)
         rec.update(unfed=unfed, limit=limit)
         rounds.append(rec)
         for node, got in zip(rec["nodes"], rec["yield_per_view"]):
-            yields[node] = got
+            if got is not None:  # a leaf the time cap left without views keeps its guess
+                yields[node] = got
         views_now += rec["views"]
         spent_s += rec["seconds"] + fit_round_s
         last_fit_s = fit_round_s
@@ -163,10 +168,12 @@ def grow(run: GrowthRun, model, report: dict, train, X_train, fit_s: float, per_
     return model, report, train, X_train, record
 
 
-def _round(run: GrowthRun, r: int, fed: list, model, report: dict, train, views_now: int, spent_s: float):
-    """One round: views aimed at the ``fed`` leaves ((leaf, views) pairs), traced, appended, the fit
-    resumed with what the time cap leaves after ``spent_s`` and the trace. (record, model, report,
-    training split, design matrix, the resumed fit's seconds)."""
+def _round(run: GrowthRun, r: int, fed: list, model, report: dict, train, views_now: int, spent_s: float,
+           trace_s: float | None):
+    """One round: views aimed at the ``fed`` leaves ((leaf, views) pairs), traced (those begun within
+    ``trace_s`` seconds, None: all), appended, the fit resumed with what the time cap leaves after
+    ``spent_s`` and the trace. (record, model, report, training split, design matrix, the resumed
+    fit's seconds)."""
     spec, fit_cfg = run.spec, run.fit_cfg
     ids, counts = [l for l, _ in fed], [c for _, c in fed]
     pos = train.arrays["position"]
@@ -176,7 +183,10 @@ def _round(run: GrowthRun, r: int, fed: list, model, report: dict, train, views_
     stream = (r,) if r else ()
     views = starving.aimed_views(run.scene, aims, counts, spec.width, spec.height, spec.fov_range, run.seed,
                                  first_index=views_now, stream=stream)
-    extra = starving.views_dataset(run.scene, views, spec.spp, run.seed, views_now, stream, run.cache)
+    until = None if trace_s is None else time.perf_counter() + max(trace_s, 0.0)
+    extra, traced = starving.views_dataset(run.scene, views, spec.spp, run.seed, views_now, stream, run.cache, until)
+    views = views[:traced]  # the time cap may have ended the trace early: the leaves' counts follow
+    counts = np.bincount(np.repeat(np.arange(len(ids)), counts)[:traced], minlength=len(ids)).tolist()
     grown = starving.extended(train, extra)
     X_grown = run.design(grown)
     st = report.get("starving") or {}
@@ -199,7 +209,7 @@ def _round(run: GrowthRun, r: int, fed: list, model, report: dict, train, views_
            "samples_in_leaves_after": starving.samples_in_boxes(grown.arrays["position"], boxes),
            "samples_in_smaller_children_before": starving.samples_in_boxes(pos, aims),
            "samples_in_smaller_children_after": starving.samples_in_boxes(grown.arrays["position"], aims),
-           "yield_per_view": [float(k) / float(c) for k, c in zip(in_aim, counts)],
+           "yield_per_view": [float(k) / float(c) if c else None for k, c in zip(in_aim, counts)],
            "split": int(sum(n not in leaf_nodes for n in nodes)),
            "leaves_before": int(model.num_leaves), "leaves_after": int(model2.num_leaves),
            "starving_after": int((report2.get("starving") or {}).get("count", 0)), "fit_s": float(fit_round_s)}

@@ -54,14 +54,20 @@ def aimed_views(scene, boxes, per_leaf, width: int, height: int, fov_range, seed
 
 
 def views_dataset(scene, views: list[View], spp: int, seed: int, first_view_id: int, stream: tuple = (),
-                  cache: Path | None = None) -> Dataset:
-    """The training samples of ``views`` (``training_data.view_samples``; view k's path-tracer seed
-    from the SeedSequence ``[seed, STREAM, *stream, k]``), view ids from ``first_view_id`` on. With
-    ``cache`` (a folder) each view's samples are kept in ``<cache>/<key>.npz``, the key hashing the
-    view, its seed and spp, so a rerun traces none of them again; ``fresh_seconds`` counts the
-    views traced by this call."""
+                  cache: Path | None = None, until: float | None = None) -> tuple[Dataset, int]:
+    """(the training samples of the first k of ``views``, k): ``training_data.view_samples``, view
+    k's path-tracer seed from the SeedSequence ``[seed, STREAM, *stream, k]``, view ids from
+    ``first_view_id`` on; all of them, or (``until``: a ``time.perf_counter`` deadline) those begun
+    before it, one at least. With ``cache`` (a folder) each view's samples are kept in
+    ``<cache>/<key>.npz``, the key hashing the view, its seed and spp, so a rerun traces none of
+    them again; ``fresh_seconds`` counts the views traced by this call."""
+    from report.progress import progress
+
     rows, seconds, fresh = [], 0.0, 0.0
+    bar = progress(len(views), f"data added views (round {stream[0] if stream else 0})", "view")
     for k, v in enumerate(views):
+        if until is not None and rows and time.perf_counter() > until:
+            break
         vseed = int(np.random.SeedSequence([int(seed), STREAM, *(int(s) for s in stream), k]).generate_state(1)[0])
         s, made = _cached_view_samples(scene, v, int(spp), vseed, cache)
         made_s = float(s.pop("seconds"))
@@ -71,10 +77,12 @@ def views_dataset(scene, views: list[View], spp: int, seed: int, first_view_id: 
         s.update(view_id=np.full(m, first_view_id + k, np.int32), light_id=np.full(m, v.light_index, np.int32),
                  camera_id=np.full(m, v.camera_index, np.int32))
         rows.append(s)
+        bar.update(1)
+    bar.close()
     cat = {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
     names = [k for k in cat if k not in ("target", "pixel", "view_id", "light_id", "camera_id")]
     return Dataset({n: cat[n] for n in names}, cat["target"], cat["view_id"], cat["light_id"], cat["camera_id"],
-                   seconds, fresh)
+                   seconds, fresh), len(rows)
 
 
 def view_key(view: View, spp: int, seed: int) -> str:

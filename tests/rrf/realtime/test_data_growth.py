@@ -146,3 +146,18 @@ def test_growth_and_a_fixed_view_count_are_refused_together(scenes, tmp_path):
         train_scene(scenes("cornell_box"), _cfg(GROW + ["partition.grow_data=true", "partition.starving_views=2"]),
                     tmp_path / "bad")
     assert not (tmp_path / "bad").exists()  # refused before any run file
+
+
+def test_the_time_cap_ends_a_round_s_trace(scenes, tmp_path):
+    import time
+
+    scene = scenes("cornell_box")
+    box = (np.array([[-0.5, -0.5, -0.5]]), np.array([[0.5, 0.5, 0.5]]))
+    views = starving.aimed_views(scene, box, 3, 8, 8, None, seed=1)
+    past, traced = starving.views_dataset(scene, views, 4, 1, 0, until=time.perf_counter() - 1.0)
+    assert traced == 1 and set(np.unique(past.view_id)) <= {0}  # one view at least, the rest cut
+    every, traced = starving.views_dataset(scene, views, 4, 1, 0, cache=tmp_path / "grown")
+    assert traced == 3 and every.fresh_seconds > 0 and len(list((tmp_path / "grown").glob("*.npz"))) == 3
+    again, _ = starving.views_dataset(scene, views, 4, 1, 0, cache=tmp_path / "grown")
+    assert again.fresh_seconds == 0.0 and np.array_equal(again.target, every.target)  # read back, not traced
+    assert np.array_equal(past.target, every.target[every.view_id == 0])  # the same seeds
