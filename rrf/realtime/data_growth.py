@@ -10,9 +10,10 @@ child's grown box). With ``partition.grow_data=true`` each round
    1..``MAX_VIEWS_PER_LEAF``; ``yield`` is the samples one aimed view put in that leaf's aimed child
    in an earlier round, else ``FIRST_YIELD`` of a view's pixels;
 3. admits what the budget allows (:func:`admitted`): the data cap (``check_estimates`` of the grown
-   data) and the time cap, ``partition.time_budget_s`` less the seconds of the fit, the resumed fits
-   and the views traced so far, less one more resumed fit as long as the last one; cut, the worst
-   leaves (largest error) keep their views;
+   data) and the time cap: a round's views may take half of what ``partition.time_budget_s`` leaves
+   after the fit, the resumed fits and the views so far (projected at the seconds per view measured
+   so far, and their trace ended at that deadline), the resumed fit the rest; cut, the worst leaves
+   (largest error) keep their views;
 4. aims the views at each leaf's smaller child (``rrf.realtime.starving``; SeedSequence
    ``[seed, STREAM, round]``), traces them (each view kept in the dataset's cache folder, so a rerun
    traces none again), appends them to the training split and resumes the fit from the model.
@@ -94,18 +95,24 @@ def admitted(counts: list[int], budget_views: int) -> list[int]:
     return c.tolist()
 
 
-def budget_views(run: GrowthRun, planned: int, views_now: int, spent_s: float, last_fit_s: float,
+def trace_allowance(run: GrowthRun, spent_s: float) -> float | None:
+    """Seconds a round's views may take (None: no time cap): half of what ``partition.time_budget_s``
+    leaves after ``spent_s`` (the fit, the resumed fits and the views so far); the resumed fit gets
+    the rest."""
+    budget = run.fit_cfg.time_budget_s
+    return None if budget is None else max(float(budget) - spent_s, 0.0) / 2.0
+
+
+def budget_views(run: GrowthRun, planned: int, views_now: int, spent_s: float,
                  per_view_s: float) -> tuple[int, str | None]:
     """(views the caps admit of ``planned``, the cap that cut them or None): the data cap (halved
-    until the grown data fits) and the time cap (module doc; ``spent_s``: fit, resumed fits and
-    added views so far)."""
+    until the grown data fits) and the time cap (:func:`trace_allowance` at ``per_view_s``)."""
     n, limit = int(planned), None
     while n > 0 and not run.data_fits(grown_spec(run.spec, views_now + n)):
         n, limit = n // 2, "data cap"
-    budget = run.fit_cfg.time_budget_s
-    if budget is not None:
-        left = float(budget) - spent_s - last_fit_s
-        by_time = int(max(left, 0.0) // max(per_view_s, 1e-9))
+    left = trace_allowance(run, spent_s)
+    if left is not None:
+        by_time = int(left // max(per_view_s, 1e-9))
         if by_time < n:
             n, limit = by_time, "time budget"
     return n, limit
@@ -125,21 +132,20 @@ def grow(run: GrowthRun, model, report: dict, train, X_train, fit_s: float, per_
     base_views = views_now = int(spec.lights["train"] * spec.cameras["train"])
     per_view_s = float(train.seconds) / max(base_views, 1)
     yields: dict[int, float] = {}
-    rounds, spent_s, last_fit_s, added = [], float(fit_s), float(fit_s), {"views": 0, "samples": 0, "seconds": 0.0}
+    rounds, spent_s, added = [], float(fit_s), {"views": 0, "samples": 0, "seconds": 0.0}
     stopped = "round limit"
     for r in range(int(max_rounds)):
         ids, counts, unfed = plan(report, model.tree, spec.width, spec.height, yields, per_leaf)
         if not ids:
             stopped = "nothing starves" if not unfed else "no starving leaf can be fed"
             break
-        n, limit = budget_views(run, sum(counts), views_now, spent_s, 0.0 if per_leaf else last_fit_s, per_view_s)
+        n, limit = budget_views(run, sum(counts), views_now, spent_s, per_view_s)
         counts = admitted(counts, n)
         fed = [(l, c) for l, c in sorted(zip(ids, counts)) if c > 0]
         if not fed:
             stopped = limit or "nothing admitted"
             break
-        budget = fit_cfg.time_budget_s
-        trace_s = None if budget is None else float(budget) - spent_s - (0.0 if per_leaf else last_fit_s)
+        trace_s = trace_allowance(run, spent_s)
         rec, model, report, train, X_train, fit_round_s = _round(run, r, fed, model, report, train, views_now, spent_s,
                                                                  trace_s)
         limit = limit or ("time budget" if rec["views"] < sum(c for _, c in fed) else None)
@@ -150,7 +156,6 @@ def grow(run: GrowthRun, model, report: dict, train, X_train, fit_s: float, per_
                 yields[node] = got
         views_now += rec["views"]
         spent_s += rec["seconds"] + fit_round_s
-        last_fit_s = fit_round_s
         added = {"views": added["views"] + rec["views"], "samples": added["samples"] + rec["samples"],
                  "seconds": added["seconds"] + rec["seconds"]}
         per_view_s = added["seconds"] / max(added["views"], 1)

@@ -131,12 +131,12 @@ def test_the_caps_cut_the_views():
     spec = DataSpec({"train": 10, "val": 1, "test": 1}, {"train": 1, "val": 1, "test": 1}, 16, 16, 8, 8, 0)
     run = SimpleNamespace(spec=spec, fit_cfg=SimpleNamespace(time_budget_s=100.0),
                           data_fits=lambda s: s.lights["train"] * s.cameras["train"] <= 30)
-    assert data_growth.budget_views(run, 10, 10, 0.0, 0.0, 1.0) == (10, None)
-    assert data_growth.budget_views(run, 40, 10, 0.0, 0.0, 1.0) == (20, "data cap")  # 40 -> 20: 30 views fit
-    assert data_growth.budget_views(run, 10, 10, 80.0, 15.0, 1.0) == (5, "time budget")  # 100 - 80 - 15 s at 1 s a view
-    assert data_growth.budget_views(run, 10, 10, 99.0, 15.0, 1.0) == (0, "time budget")
+    assert data_growth.budget_views(run, 10, 10, 0.0, 1.0) == (10, None)
+    assert data_growth.budget_views(run, 40, 10, 0.0, 1.0) == (20, "data cap")  # 40 -> 20: 30 views fit
+    assert data_growth.budget_views(run, 10, 10, 90.0, 1.0) == (5, "time budget")  # half of 100 - 90 s at 1 s a view
+    assert data_growth.budget_views(run, 10, 10, 120.0, 1.0) == (0, "time budget")
     run.fit_cfg.time_budget_s = None  # no time cap: the data cap alone
-    assert data_growth.budget_views(run, 10, 10, 1e9, 1e9, 1.0) == (10, None)
+    assert data_growth.budget_views(run, 10, 10, 1e9, 1.0) == (10, None)
 
 
 def test_growth_and_a_fixed_view_count_are_refused_together(scenes, tmp_path):
