@@ -285,8 +285,8 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
     from rrf.realtime import data_growth
 
     per_leaf, grow = growth_options(cfg.partition)
-    if not (grow or per_leaf) or not (report.get("starving") or {}).get("count"):
-        return model, report, splits["train"], X["train"]
+    if not (grow or (per_leaf and (report.get("starving") or {}).get("count"))):
+        return model, report, splits["train"], X["train"]  # with grow_data the record says why nothing was added
 
     def data_fits(grown) -> bool:
         try:

@@ -161,3 +161,14 @@ def test_the_time_cap_ends_a_round_s_trace(scenes, tmp_path):
     again, _ = starving.views_dataset(scene, views, 4, 1, 0, cache=tmp_path / "grown")
     assert again.fresh_seconds == 0.0 and np.array_equal(again.target, every.target)  # read back, not traced
     assert np.array_equal(past.target, every.target[every.view_id == 0])  # the same seeds
+
+
+def test_a_fit_without_starving_leaves_records_why_nothing_was_added(scenes, tmp_path):
+    from rrf.realtime.training import train_scene
+
+    m = train_scene(scenes("cornell_box"), _cfg(["preset=debug", "partition.grow_data=true", "partition.min_samples=1",
+                                                 f"data.cache_dir={tmp_path / 'data'}"]), tmp_path / "run")
+    assert m["fit_report"]["starving"]["count"] == 0  # min_samples 1 starves no leaf
+    g = m["fit_report"]["data_growth"]
+    assert g["rounds"] == [] and g["stopped"] == "nothing starves" and g["views"] == 0
+    assert m["views"]["train"] == g["base_views"]
