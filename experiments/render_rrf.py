@@ -83,6 +83,7 @@ def run_render(cfg) -> dict:
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
         "extrapolated": flags,
         "lights": [lt.describe() for lt in with_movable_shapes(scene.lights, scene.movable)], "direct_spp": int(scene.direct_spp),
+        "penumbra_spp": int(scene.penumbra_spp),
         "portals": [p.describe() for p in scene.portals], **{k: describe(v) for k, v in near.items() if v is not None},
     })
     write_json_atomic(str(out) + ".json", record)
