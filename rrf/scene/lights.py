@@ -309,17 +309,32 @@ def has_polygon_lights(mi_scene) -> bool:
     return any(polygons_of(mi, e) is not None for e in mi_scene.emitters())
 
 
+_LOBES: dict = {}  # id(mi_scene) -> (the scene, every BSDF diffuse alone, some BSDF glossy): BSDFs never change
+
+
+def _scene_lobes(mi, mi_scene) -> tuple[bool, bool]:
+    """(every shape's BSDF is diffuse reflection alone, some shape's BSDF has a glossy lobe), read
+    once per scene: a frame does not walk its shapes again."""
+    hit = _LOBES.get(id(mi_scene))
+    if hit is None or hit[0] is not mi_scene:
+        flags = [int(s.bsdf().flags()) if s.bsdf() is not None else 0 for s in mi_scene.shapes()]
+        lobes, diffuse, glossy = int(mi.BSDFFlags.All), int(mi.BSDFFlags.DiffuseReflection), int(mi.BSDFFlags.Glossy)
+        if len(_LOBES) > 8:
+            _LOBES.clear()
+        hit = _LOBES[id(mi_scene)] = (mi_scene, bool(flags) and all(f & lobes == diffuse for f in flags),
+                                      any(f & glossy for f in flags))
+    return hit[1], hit[2]
+
+
 def _all_diffuse(mi, mi_scene) -> bool:
     """Whether every shape's BSDF is diffuse reflection alone (the ratio estimator serves every hit)."""
-    lobes = int(mi.BSDFFlags.All)
-    return all(s.bsdf() is not None and int(s.bsdf().flags()) & lobes == int(mi.BSDFFlags.DiffuseReflection)
-               for s in mi_scene.shapes())
+    return _scene_lobes(mi, mi_scene)[0]
 
 
 def _has_glossy(mi, mi_scene) -> bool:
     """Whether any shape of the scene has a glossy BSDF lobe (else an area light's BSDF sample,
     taken at glossy hits only, is left out of the kernel)."""
-    return any(s.bsdf() is not None and mi.has_flag(s.bsdf().flags(), mi.BSDFFlags.Glossy) for s in mi_scene.shapes())
+    return _scene_lobes(mi, mi_scene)[1]
 
 
 def _ratio_lanes(mi, si, bsdf, both, seen):
