@@ -180,7 +180,7 @@ class LoadedScene:
                 self._params[f"{prefix}.vertex_normals"] = buf(n.astype(np.float32).ravel())
         else:
             _, T0, _ = rest
-            self._params[f"{prefix}.to_world"] = mi.ScalarTransform4f((M @ T0).tolist()) if not mi.variant().startswith("llvm") else mi.Transform4f((M @ T0).tolist())
+            self._params[f"{prefix}.to_world"] = _placed_transform(mi, M @ T0)
         self._params.update()
         self.poses[self._handles[handle]] = M
 
@@ -200,6 +200,18 @@ class LoadedScene:
         if self.is_spot(unit_id):
             return np.array(self.spot_poses[unit_id])
         return np.array(self.poses[self._handles[self.handle_of(unit_id)][0]])
+
+
+def _placed_transform(mi, M: np.ndarray):
+    """A shape's ``to_world`` (4, 4) for the scene parameters; in the vectorised variant an opaque
+    value, so a moving shape (a movable area light's rectangle) recompiles no kernel that reads it."""
+    if not mi.variant().startswith("llvm"):
+        return mi.ScalarTransform4f(M.tolist())
+    import drjit as dr
+
+    t = mi.Transform4f(M.tolist())
+    dr.make_opaque(t)
+    return t
 
 
 @dataclass

@@ -96,15 +96,24 @@ def _edge(dr, n, a, b):
     return dr.select(s > 0, dr.atan2(s, dr.dot(a, b)) * dr.dot(n, c) / dr.maximum(s, 1e-30), 0.0)
 
 
+def opaque_vector(mi, v):
+    """A Dr.Jit Vector3f of the 3 numbers ``v`` passed to the kernel as values, not compiled into it:
+    a light that moves does not recompile the kernels that read it."""
+    import drjit as dr
+
+    return mi.Vector3f(*(dr.opaque(mi.Float, float(c)) for c in v))
+
+
 def cosine_integral(mi, polys: Polygons, x, n):
     """C(x) (a Dr.Jit Float per point): the cosine-weighted solid angle of ``polys`` from points ``x``
     (Point3f) with unit normals ``n`` (Vector3f), over the part above each point's horizon and only
-    from the emitting side; 0 behind the emitter or below the horizon."""
+    from the emitting side; 0 behind the emitter or below the horizon. The corners are opaque
+    (:func:`opaque_vector`)."""
     import drjit as dr
 
     total = mi.Float(0.0)
     for corners, front in zip(polys.corners, polys.fronts):
-        rel = [mi.Vector3f(*map(float, c)) - x for c in corners]
+        rel = [opaque_vector(mi, c) - x for c in corners]
         height = [dr.dot(v, n) for v in rel]
         sum_ = mi.Float(0.0)
         leave, enter = mi.Vector3f(0.0), mi.Vector3f(0.0)
@@ -120,7 +129,7 @@ def cosine_integral(mi, polys: Polygons, x, n):
             enter = dr.select(~up_a & up_b, cut, enter)
             crossed |= up_a != up_b
         sum_ += dr.select(crossed, _edge(dr, n, leave, enter), 0.0)  # along the horizon
-        facing = dr.dot(x - mi.Point3f(*map(float, corners[0])), mi.Vector3f(*map(float, front))) > 0
+        facing = dr.dot(rel[0], opaque_vector(mi, front)) < 0  # x on the emitting side of the polygon
         total += dr.select(facing, 0.5 * dr.abs(sum_), 0.0)
     return total
 

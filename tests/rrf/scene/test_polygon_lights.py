@@ -214,3 +214,34 @@ def test_all_diffuse_scene_skips_the_bsdf_per_sample_bit_identically(mi, data_di
     monkeypatch.setattr(lights, "_all_diffuse", lambda mi_, s: False)
     np.testing.assert_array_equal(direct_light(sc, view), fast)
     assert np.abs(fast).max() > 0
+
+
+def test_a_moving_area_light_does_not_recompile(mi, data_dir):
+    """two_area with its wall panel declared movable: over six poses the G-buffer and direct light
+    stop compiling kernels after the first ones (the panel's transform and polygon corners reach the
+    kernels as values; a literal makes every pose compile anew)."""
+    import drjit as dr
+
+    from rrf.scene.gbuffer import render_gbuffer
+    from rrf.scene.load import load_scene
+    from rrf.scene.poses import declare, set_poses
+
+    _llvm(mi)
+    sc = load_scene("xml", str(data_dir / "scenes" / "lights" / "two_area.xml"))
+    declare(sc, [{"object": "wall_panel", "translation": [[0, -0.5, -0.5], [0, 0.5, 1.0]], "angle": [0, 0]}])
+    cam = make_camera((0, 1.2, 2.0), (0, 0.7, -1.0), (0, 1, 0), 60, 16, 16)
+    try:
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        dr.kernel_history()
+        hashes = []
+        for z in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5):
+            set_poses(sc, {"wall_panel": ([0, 0.2, z], 0.0)})
+            render_gbuffer(sc, cam)
+            hashes.append({k["hash"] for k in dr.kernel_history() if str(k.get("type")).endswith("JIT")})
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        sc.reset_poses()
+    fresh = [len(h - set().union(*hashes[:i])) for i, h in enumerate(hashes)]
+    # a value compiled into a kernel makes every pose compile anew; a pose may compile one kernel the
+    # first time its penumbra holds a count of pixels it had not held (one pixel: a kernel of its own)
+    assert hashes[0] and sum(c == 0 for c in fresh[3:]) >= 2, fresh
