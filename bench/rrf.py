@@ -326,7 +326,7 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
             **({"point_lights": np.asarray(lights[k]).tolist()} if lights else {}),
             "hit_fraction": float(fr.gbuffer.hit.mean()),
             "rrf_relmse": metrics.relmse(fr.indirect, ref.indirect), "pt_relmse": metrics.relmse(pt.indirect, ref.indirect),
-            # the renderer's direct light (exact, or render.direct_spp samples of sampled lights) against the reference's
+            # the renderer's direct light (exact, or render.direct_spp / environment_spp samples of sampled lights) against the reference's
             "rrf_direct_relmse": metrics.relmse(fr.direct, ref.direct),
             "rrf_flip": metrics.flip(fr.indirect, ref.indirect), "pt_flip": metrics.flip(pt.indirect, ref.indirect),
             "rrf_flip_full": metrics.flip(rrf_full, ref.full), "pt_flip_full": metrics.flip(pt.full, ref.full),
@@ -338,23 +338,24 @@ def user_split_errors(scene, model: ensemble.RRFModel, views, frames: list,
 
 
 def direct_noise(scene, views, frames: list, spps, poses: list | None = None, penumbra_spps=()) -> list[dict]:
-    """Per ``render.direct_spp`` value (and, on a scene with a polygonal area light, per
-    ``render.penumbra_spp`` of ``penumbra_spps`` besides the scene's own): the renderer's direct light
+    """Per sample count of ``spps``, given to both ``render.direct_spp`` (area lights) and
+    ``render.environment_spp`` (environment and constant emitters), and, on a scene with a polygonal
+    area light, per ``render.penumbra_spp`` of ``penumbra_spps`` besides the scene's own: the renderer's direct light
     (G-buffer and direct stages) of each user-like configuration (at its ``poses[k]``) against its
     reference's direct, relMSE mean and worst, and the direct stage's median ms (at the
     configurations' size). A scene with portals (rrf.scene.portals) is measured without them too,
     configuration by configuration in the same run (the same keys ending ``_no_portals``). The
-    scene's own direct_spp, penumbra_spp and portals are put back."""
+    scene's own sample counts and portals are put back."""
     from bench.user_poses import posed
     from rrf.scene.gbuffer import direct_light, trace_gbuffer
     from rrf.scene.lights import has_polygon_lights
 
-    keep, portals, out = (scene.direct_spp, scene.penumbra_spp), scene.portals, []
+    keep, portals, out = (scene.direct_spp, scene.penumbra_spp, scene.environment_spp), scene.portals, []
     ways = {"": portals, **({"_no_portals": ()} if portals else {})}
     extra = sorted({int(p) for p in penumbra_spps} | {keep[1]}) if has_polygon_lights(scene.mi_scene) else [keep[1]]
     try:
         for spp, penumbra in [(s, p) for s in spps for p in extra]:
-            scene.direct_spp, scene.penumbra_spp = int(spp), penumbra
+            scene.direct_spp, scene.penumbra_spp, scene.environment_spp = int(spp), penumbra, int(spp)
             err, ms = {w: [] for w in ways}, {w: [] for w in ways}
             for k, (v, (_, ref)) in enumerate(zip(views, frames)):
                 with posed(scene, poses[k] if poses else None):
@@ -367,13 +368,13 @@ def direct_noise(scene, views, frames: list, spps, poses: list | None = None, pe
                         ms[w].append(1e3 * (time.perf_counter() - t0))
                         err[w].append(metrics.relmse(d, ref.direct))
                     scene.portals = portals
-            row = {"direct_spp": int(spp), "penumbra_spp": penumbra}
+            row = {"direct_spp": int(spp), "environment_spp": int(spp), "penumbra_spp": penumbra}
             for w in ways:
                 row.update({f"relmse_mean{w}": float(np.mean(err[w])), f"relmse_worst{w}": float(np.max(err[w])),
                             f"direct_ms{w}": summarize(ms[w])})
             out.append(row)
     finally:
-        (scene.direct_spp, scene.penumbra_spp), scene.portals = keep, portals
+        (scene.direct_spp, scene.penumbra_spp, scene.environment_spp), scene.portals = keep, portals
     return out
 
 

@@ -420,7 +420,7 @@ def user_split_line(name: str, u: dict) -> str:
             + (f"; direct light against the reference's direct: relMSE mean {u['rrf_direct_relmse']['mean']:.4g} / worst "
                f"{u['rrf_direct_relmse']['worst']:.4g} (<= the RRF's indirect relMSE in {u['configs_direct_le_rrf']} of "
                f"{u['configs']} configurations)" if "rrf_direct_relmse" in u else "")
-            + ("; direct light by render.direct_spp: " + ", ".join(
+            + ("; direct light by samples per pixel (render.direct_spp, environment_spp): " + ", ".join(
                 f"{r['direct_spp']}" + (f" + {r['penumbra_spp']} in penumbrae" if r.get("penumbra_spp") else "")
                 + f": relMSE {r['relmse_mean']:.3g} in {r['direct_ms']['median']:.1f} ms"
                 + (f" (without portals {r['relmse_mean_no_portals']:.3g} in {r['direct_ms_no_portals']['median']:.1f} ms)"

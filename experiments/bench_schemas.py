@@ -78,7 +78,7 @@ class UserSplitConfig:
     cache_dir: str = key(".cache/references", "where its path-traced frames are kept between runs; \"\": trace every run")
     worst_shown: int = key(4, "configurations in the error-map contact sheet (the worst by RRF relMSE)")
     # Scenes with sampled lights only (area, constant, environment; rrf.scene.lights).
-    direct_spps: List[int] = key([1, 2, 4, 8, 16], "render.direct_spp values whose direct-light noise and cost are measured on these configurations")
+    direct_spps: List[int] = key([1, 2, 4, 8, 16], "render.direct_spp and environment_spp values (set together) whose direct-light noise and cost are measured here")
     penumbra_spps: List[int] = key([0, 8, 16], "render.penumbra_spp values measured beside each direct_spp (scenes with a polygonal area light)")
 
 

@@ -14,8 +14,8 @@ training boxes is rendered all the same, with a warning on stderr and ``extrapol
 (rrf.realtime.extrapolation); a pose outside its declared range is an error.
 
 A scene whose lights are fixed (an XML scene trained without ``scene.light_box``) renders its own
-emitters: no ``light=`` (it is refused); area and environment lights take ``render.direct_spp``
-shadow samples per pixel.
+emitters: no ``light=`` (it is refused); an area light takes ``render.direct_spp`` shadow samples
+per pixel (``render.penumbra_spp`` more in its penumbrae), an environment ``render.environment_spp``.
 
 A scene with several point lights under its light box (``scene.movable_lights``) renders all of them
 at their XML positions and colours; ``light=[x,y,z]`` (one movable light) or ``lights=[[x,y,z],..]``
@@ -83,7 +83,7 @@ def run_render(cfg) -> dict:
         "config": {**resolved_config(cfg), "scene": dict(meta.get("scene_config") or {"name": scene.name})},
         "extrapolated": flags,
         "lights": [lt.describe() for lt in with_movable_shapes(scene.lights, scene.movable)], "direct_spp": int(scene.direct_spp),
-        "penumbra_spp": int(scene.penumbra_spp),
+        "penumbra_spp": int(scene.penumbra_spp), "environment_spp": int(scene.environment_spp),
         "portals": [p.describe() for p in scene.portals], **{k: describe(v) for k, v in near.items() if v is not None},
     })
     write_json_atomic(str(out) + ".json", record)

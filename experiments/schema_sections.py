@@ -201,7 +201,8 @@ class RenderConfig:
     blend_leaves: bool = key(True, "blend neighbouring kd-tree leaves near their boundaries (no seams)")
     blend_width: float = key(1.0, "blend ramps as a fraction of the training overlap, in (0, 1]")
     # Fixed area, constant and environment lights (rrf.scene.lights); point and spot lights are exact.
-    direct_spp: int = key(4, "shadow samples per pixel of each sampled light (area, environment), the same pattern every frame")
+    direct_spp: int = key(6, "shadow samples per pixel of each area light, the same pattern every frame")
+    environment_spp: int = key(8, "samples per pixel of each environment or constant emitter, the same pattern every frame")
     penumbra_spp: int = key(16, "more shadow samples of a rectangle or small-mesh area light where the first direct_spp disagree (0: none)")
 
 

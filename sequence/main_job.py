@@ -254,6 +254,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     ``metrics.json`` (the summary, with ``record`` merged in) and ``report.md``; return the summary."""
     from reproject.params import SearchParams
     from reproject.run import params_from_config
+    from rrf.realtime.renderer import set_direct_spp
     from rrf.scene.extent import length_unit
     from rrf.scene.motion import pixel_motion
     from sequence.run import BFrameSettings, ReferenceChecks, render_sequence
@@ -264,6 +265,7 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     out = Path(a["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
     motion = check_motion_range(scene, config)
+    set_direct_spp(scene, config.get("render") or {})
     search, _fallback = params_from_config(config["reproject"])
     alt = fast_mode_params(search, a, n)
     bframes = BFrameSettings(SearchParams(**search), alt=alt, one_launch=bool(a.get("one_launch", True)))
@@ -273,6 +275,8 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
     summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record, motion)
     summary["pixel_motion"] = pixel_motion(scene, motion)
     summary["length_unit"] = length_unit(scene)
+    summary["direct_samples"] = {"direct_spp": scene.direct_spp, "penumbra_spp": scene.penumbra_spp,
+                                 "environment_spp": scene.environment_spp}
     if alt is not None:
         summary["fast_mode"] = fast_mode_summary(summary["frames"], summary, alt.silhouettes)
     write_outputs(out, summary, train_metrics["model_bytes"], int(a["fps"]))

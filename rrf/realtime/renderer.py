@@ -429,18 +429,21 @@ def scene_light_set(scene: LoadedScene, light=None, lights=None, colors=None) ->
 
 
 def set_direct_spp(scene: LoadedScene, render_cfg) -> None:
-    """Give ``scene`` the shadow samples per pixel of its sampled lights from a config's render
-    section (``render.direct_spp``, and ``render.penumbra_spp`` where a polygonal area light's first
-    samples disagree; rrf.scene.lights). ValueError (one line) below 1 (below 0 for the penumbra)."""
-    from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP
+    """Give ``scene`` the samples per pixel of its sampled lights from a config's render section
+    (``render.direct_spp`` of an area light, ``render.penumbra_spp`` more where a polygonal area
+    light's first samples disagree, ``render.environment_spp`` of an environment or constant
+    emitter; rrf.scene.lights). ValueError (one line) below 1 (below 0 for the penumbra)."""
+    from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_ENVIRONMENT_SPP, DEFAULT_PENUMBRA_SPP
 
-    n = render_cfg.get("direct_spp", DEFAULT_DIRECT_SPP)
-    if isinstance(n, bool) or int(n) != n or int(n) < 1:
-        raise ValueError(f"render.direct_spp must be an integer >= 1, got {n}")
-    m = render_cfg.get("penumbra_spp", DEFAULT_PENUMBRA_SPP)
-    if isinstance(m, bool) or int(m) != m or int(m) < 0:
-        raise ValueError(f"render.penumbra_spp must be an integer >= 0 (0: none), got {m}")
-    scene.direct_spp, scene.penumbra_spp = int(n), int(m)
+    def count(name: str, default: int, low: int, words: str) -> int:
+        n = render_cfg.get(name, default)
+        if isinstance(n, bool) or int(n) != n or int(n) < low:
+            raise ValueError(f"render.{name} must be an integer >= {low}{words}, got {n}")
+        return int(n)
+
+    scene.direct_spp = count("direct_spp", DEFAULT_DIRECT_SPP, 1, "")
+    scene.penumbra_spp = count("penumbra_spp", DEFAULT_PENUMBRA_SPP, 0, " (0: none)")
+    scene.environment_spp = count("environment_spp", DEFAULT_ENVIRONMENT_SPP, 1, "")
 
 
 def blend_of(render_cfg) -> float:

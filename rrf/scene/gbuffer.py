@@ -203,7 +203,7 @@ def _direct_from_state(scene: LoadedScene, state, dtype=np.float64, pixels: np.n
         ids = np.arange(dr_width(si)) if pixels is None else np.asarray(pixels)
         with shape_calls(scene):
             return vector_rows(fixed_direct(scene.mi_scene, si, ids, scene.direct_spp, scene.portals,
-                                            scene.penumbra_spp), dtype)
+                                            scene.penumbra_spp, scene.environment_spp), dtype)
     if scene.point_lights:  # the carrier alone (its emitter, not a pick among the switched-off ones)
         from rrf.scene.point_lights import carrier_direct
 

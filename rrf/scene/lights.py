@@ -35,8 +35,12 @@ DELTA_KINDS = ("point", "spot", "directional")
 #: The light position a fixed-lights scene reports (``LoadedScene.light_position``, its degenerate
 #: ``light_box`` and default light): a placeholder no light moves to, never a light of the scene.
 FIXED_LIGHTS_POSITION = (0.0, 0.0, 0.0)
-#: Default shadow samples per pixel of each sampled light (``render.direct_spp``; docs/results/lights.md).
-DEFAULT_DIRECT_SPP = 4
+#: Default shadow samples per pixel of each area light (``render.direct_spp``; docs/results/lights.md:
+#: the fewest whose noise on the benchmark's area-lit rooms stays below the RRF's indirect error).
+DEFAULT_DIRECT_SPP = 6
+#: Default samples per pixel of each environment or constant emitter (``render.environment_spp``;
+#: docs/results/lights.md: an environment sample costs several area-light samples, and needs more).
+DEFAULT_ENVIRONMENT_SPP = 8
 #: Default extra shadow samples per pixel where a polygonal area light's first ``direct_spp`` samples
 #: disagree on its visibility (``render.penumbra_spp``; 0: none; rrf.scene.polygon_lights).
 DEFAULT_PENUMBRA_SPP = 16
@@ -156,7 +160,8 @@ def stratified_samples(pixel_ids: np.ndarray, spp: int, salt: int) -> np.ndarray
     return np.minimum(u, np.nextafter(1.0, 0.0)).astype(np.float32)
 
 
-def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple = (), penumbra_spp: int = 0):
+def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple = (), penumbra_spp: int = 0,
+                 environment_spp: int | None = None):
     """Direct light (a Dr.Jit Color3f of N rays, unevaluated) at traced hits ``si`` (N rays; misses get only what they see) of
     every emitter of a fixed-lights scene: the emission seen along the ray (an area emitter's
     surface, the environment at a miss) plus each emitter's reflected light. A delta light: BSDF *
@@ -166,18 +171,20 @@ def fixed_direct(mi_scene, si, pixel_ids: np.ndarray, spp: int, portals: tuple =
     few sky directions a window lets through into fireflies). ``pixel_ids`` (N,) flat pixel indices
     pick each pixel's pattern. ``portals`` (rrf.scene.portals.Portal each): an environment emitter's
     light sample is a point on them instead of the whole sphere. ``penumbra_spp``: extra samples of a
-    polygonal area light where its first ``spp`` disagree (:func:`_sampled_light`). One kernel
-    evaluates all emitters."""
+    polygonal area light where its first ``spp`` disagree (:func:`_sampled_light`).
+    ``environment_spp``: the samples of an infinite emitter (environment, constant; None: ``spp``),
+    ``spp`` those of an area light. One kernel evaluates all emitters."""
     mi = mitsuba_module()
     spp = max(1, int(spp))
+    env_spp = spp if environment_spp is None else max(1, int(environment_spp))
     total = si.emitter(mi_scene).eval(si, True)
     for k, e in enumerate(mi_scene.emitters()):
         if mi.has_flag(e.flags(), mi.EmitterFlags.Delta):
             total += delta_light(mi, mi_scene, e, si)
         else:
             infinite = mi.has_flag(e.flags(), mi.EmitterFlags.Infinite)
-            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, (spp, int(penumbra_spp)), k,
-                                    portals if infinite else ())
+            total += _sampled_light(mi, mi_scene, e, si, pixel_ids, (env_spp if infinite else spp, int(penumbra_spp)),
+                                    k, portals if infinite else ())
     return total
 
 

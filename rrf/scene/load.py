@@ -22,7 +22,7 @@ from rrf.scene.backend import mitsuba_module
 from rrf.scene.materials import UnsupportedBSDF, describe_shared
 from rrf.scene.library import BUILDERS, SceneDefaults
 from rrf.scene.extent import length_unit
-from rrf.scene.lights import (DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP, FIXED_LIGHTS_POSITION, describe_lights,
+from rrf.scene.lights import (DEFAULT_DIRECT_SPP, DEFAULT_ENVIRONMENT_SPP, DEFAULT_PENUMBRA_SPP, FIXED_LIGHTS_POSITION, describe_lights,
                               point_light_key, with_movable_point)
 from rrf.scene.point_lights import several_points, switch_to_carrier, training_region, xml_positions
 from rrf.scene.portals import declare_portals
@@ -75,7 +75,8 @@ class LoadedScene:
     # every emitter (rrf.scene.lights.SceneLight); fixed lights: the light box is the single point
     # FIXED_LIGHTS_POSITION, the light position stays there and the model gets no light input
     lights: tuple = ()
-    direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each sampled (area, environment) light
+    direct_spp: int = DEFAULT_DIRECT_SPP  # shadow samples per pixel of each area light
+    environment_spp: int = DEFAULT_ENVIRONMENT_SPP  # samples per pixel of each environment or constant emitter
     penumbra_spp: int = DEFAULT_PENUMBRA_SPP  # more of a polygonal area light's where the first disagree
     point_lights: tuple = ()  # several point lights under a light box: rrf.scene.point_lights.PointLightSpec each
     lights_on: tuple = None  # (L, C) while every point light is on (rrf.scene.point_lights.lights_on), else None

@@ -9,6 +9,8 @@ import jax
 import numpy as np
 import pytest
 
+from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_ENVIRONMENT_SPP
+
 from bench import rrf as bench
 from report.ladder import equal_error_fit, time_at_error
 from rrf.model import ensemble, mlp, partition
@@ -226,7 +228,7 @@ def test_direct_noise_falls_with_direct_spp():
     cam = make_camera((278.0, 273.0, -760.0), (278.0, 273.0, 280.0), (0.0, 1.0, 0.0), 39.0, 24, 24)
     ref = render_reference(sc, cam, 512, seed=9)
     rows = bench.direct_noise(sc, [View(sc.light_position, cam, 0, 0)], [(None, ref)], [1, 16])
-    assert [r["direct_spp"] for r in rows] == [1, 16] and sc.direct_spp == 4
+    assert [r["direct_spp"] for r in rows] == [1, 16] and sc.direct_spp == DEFAULT_DIRECT_SPP
     assert rows[1]["relmse_mean"] < 0.3 * rows[0]["relmse_mean"] and rows[1]["direct_ms"]["median"] > 0
 
 
@@ -251,7 +253,7 @@ def test_direct_noise_measures_a_portal_scene_both_ways():
     cam = make_camera(d.camera_origin, d.camera_target, d.camera_up, d.camera_fov, 24, 24)
     ref = render_reference(sc, cam, 512, seed=9)
     rows = bench.direct_noise(sc, [View(sc.light_position, cam, 0, 0)], [(None, ref)], [4])
-    assert sc.portals is portals and sc.direct_spp == 4
+    assert sc.portals is portals and sc.environment_spp == DEFAULT_ENVIRONMENT_SPP
     r = rows[0]
     assert r["relmse_mean"] < 0.25 * r["relmse_mean_no_portals"] and r["direct_ms_no_portals"]["median"] > 0
 

@@ -34,10 +34,10 @@ def test_trains_without_a_light_box_and_without_light_input(run_dir):
 def test_render_rrf_renders_the_scenes_own_lights(run_dir, tmp_path):
     out = tmp_path / "f.exr"
     proc = run_command("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "render.repeats=1",
-                       "render.direct_spp=2", "render.penumbra_spp=5", f"out={out}", cwd=tmp_path)
+                       "render.direct_spp=2", "render.penumbra_spp=5", "render.environment_spp=3", f"out={out}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     rec = json.loads(Path(str(out) + ".json").read_text())
-    assert (rec["direct_spp"], rec["penumbra_spp"]) == (2, 5)
+    assert (rec["direct_spp"], rec["penumbra_spp"], rec["environment_spp"]) == (2, 5, 3)
     assert rec["num_lights"] == 1 and "light" not in rec["attributes"] and rec["portals"] == []
     bad = tmp_path / "g.exr"
     proc = run_command("render_rrf", f"run_dir={run_dir}", "camera.width=12", "camera.height=12", "light=[278,400,279]",

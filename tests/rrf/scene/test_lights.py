@@ -125,7 +125,7 @@ def test_sampled_direct_converges_to_mitsubas(mi, light_dir, name, spp, tol):
     from rrf.scene.reference import render_reference
 
     sc = _load(mi, light_dir / f"{name}.xml")
-    sc.direct_spp = spp
+    sc.direct_spp = sc.environment_spp = spp
     cam = _view(sc, 32, 32)
     view = trace_gbuffer(sc, cam)
     ours = direct_light(sc, view)
@@ -246,7 +246,7 @@ def test_a_movable_point_light_beside_fixed_emitters(mi, data_dir, fname, kind):
     assert [(lt.kind, lt.movable) for lt in sc.lights] == [(kind, False), ("point", True)] or \
         [(lt.kind, lt.movable) for lt in sc.lights] == [("point", True), (kind, False)]
     assert not sc.fixed_lights and sc.lit_beside
-    sc.direct_spp = 16
+    sc.direct_spp = sc.environment_spp = 16
     cam = make_camera((0.0, 1.2, 2.2), (0.0, 0.2, 0.0), (0.0, 1.0, 0.0), 50.0, 20, 20)
     images = []
     for light in ([-0.4, 1.3, 0.4], [0.4, 1.7, 1.1]):

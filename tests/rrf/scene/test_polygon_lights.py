@@ -183,19 +183,26 @@ def test_penumbra_samples_go_where_the_first_disagree(mi, tmp_path):
     assert np.all(more[changed] <= unshadowed[changed] * (1 + 1e-5)) and np.all(more[changed] >= 0)
 
 
-def test_penumbra_spp_is_checked(mi):
-    """render.penumbra_spp: an integer >= 0, else one line."""
+def test_sample_counts_are_checked(mi):
+    """render.penumbra_spp: an integer >= 0; render.direct_spp and environment_spp: >= 1; else one
+    line naming the key. Keys left out take the defaults."""
     from types import SimpleNamespace
 
     from rrf.realtime.renderer import set_direct_spp
+    from rrf.scene.lights import DEFAULT_DIRECT_SPP, DEFAULT_ENVIRONMENT_SPP, DEFAULT_PENUMBRA_SPP
 
-    sc = SimpleNamespace(direct_spp=4, penumbra_spp=16)
-    set_direct_spp(sc, {"direct_spp": 2, "penumbra_spp": 0})
-    assert (sc.direct_spp, sc.penumbra_spp) == (2, 0)
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError) as e:
-            set_direct_spp(sc, {"direct_spp": 4, "penumbra_spp": bad})
-        assert "render.penumbra_spp must be an integer >= 0" in str(e.value) and "\n" not in str(e.value)
+    sc = SimpleNamespace(direct_spp=4, penumbra_spp=16, environment_spp=8)
+    set_direct_spp(sc, {"direct_spp": 2, "penumbra_spp": 0, "environment_spp": 3})
+    assert (sc.direct_spp, sc.penumbra_spp, sc.environment_spp) == (2, 0, 3)
+    set_direct_spp(sc, {})
+    assert (sc.direct_spp, sc.penumbra_spp, sc.environment_spp) == (DEFAULT_DIRECT_SPP, DEFAULT_PENUMBRA_SPP,
+                                                                    DEFAULT_ENVIRONMENT_SPP)
+    for name, low, bads in (("penumbra_spp", 0, (-1, 1.5, True)), ("environment_spp", 1, (0, 2.5, False)),
+                            ("direct_spp", 1, (0, -3))):
+        for bad in bads:
+            with pytest.raises(ValueError) as e:
+                set_direct_spp(sc, {name: bad})
+            assert f"render.{name} must be an integer >= {low}" in str(e.value) and "\n" not in str(e.value)
 
 
 def test_all_diffuse_scene_skips_the_bsdf_per_sample_bit_identically(mi, data_dir, monkeypatch):

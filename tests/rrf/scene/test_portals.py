@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from rrf.scene.camera import make_camera
+from rrf.scene.lights import DEFAULT_ENVIRONMENT_SPP
 from rrf.scene.validation import SceneError
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -73,7 +74,7 @@ def test_portal_direct_converges_to_mitsubas(window_reference):
 
     a, _, _, view, ref = window_reference
     hit = view.gbuffer.hit
-    a.direct_spp = 64
+    a.environment_spp = 64
     ours = direct_light(a, view)
     assert relmse(ours[hit], ref[hit]) < 0.003
     np.testing.assert_allclose(ours[hit].mean(0), ref[hit].mean(0), rtol=0.01)
@@ -83,13 +84,13 @@ def test_portal_direct_converges_to_mitsubas(window_reference):
         a.portals = declare_portals(a, halves, None)
         two = direct_light(a, view)
     finally:
-        a.portals, a.direct_spp = keep, 4
+        a.portals, a.environment_spp = keep, DEFAULT_ENVIRONMENT_SPP
     np.testing.assert_allclose(two[hit].mean(0), ref[hit].mean(0), rtol=0.01)
     assert relmse(two[hit], ref[hit]) < 0.003
 
 
 def test_portals_cut_the_noise_at_4_samples(window_reference):
-    """At the default 4 samples the portal estimator's relMSE against Mitsuba's direct is well under
+    """At 4 samples the portal estimator's relMSE against Mitsuba's direct is well under
     a quarter of the sphere-sampled one's (measured 0.0048 against 0.195, 0.024x), and a still view
     renders the same direct image twice."""
     from frames.metrics import relmse
@@ -97,12 +98,16 @@ def test_portals_cut_the_noise_at_4_samples(window_reference):
 
     a, b, cam, view, ref = window_reference
     hit = view.gbuffer.hit
-    assert a.direct_spp == b.direct_spp == 4
-    with_p = direct_light(a, view)
-    without = direct_light(b, trace_gbuffer(b, cam))
+    a.environment_spp = b.environment_spp = 4
+    try:
+        with_p = direct_light(a, view)
+        without = direct_light(b, trace_gbuffer(b, cam))
+        again = direct_light(a, view)
+    finally:
+        a.environment_spp = b.environment_spp = DEFAULT_ENVIRONMENT_SPP
     ratio = relmse(with_p[hit], ref[hit]) / relmse(without[hit], ref[hit])
     assert ratio < 0.25, ratio
-    np.testing.assert_array_equal(with_p, direct_light(a, view))
+    np.testing.assert_array_equal(with_p, again)
 
 
 def _rect(centre, ax, ay, bsdf='<ref id="grey"/>', sid=""):
@@ -148,7 +153,7 @@ def test_constant_sky_through_a_square_matches_the_analytic_integral(mi, tmp_pat
     assert len(sc.portals) == 1
     np.testing.assert_allclose(sc.portals[0].normal, [0, -1, 0], atol=1e-12)
     cam = make_camera([0.0, 0.5, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 10.0, 3, 3)
-    sc.direct_spp = 256
+    sc.environment_spp = 256
     view = trace_gbuffer(sc, cam)
     centre = direct_light(sc, view).reshape(-1, 3)[4]
     x = 0.25
@@ -218,7 +223,7 @@ def test_the_direct_stage_at_192_with_and_without_portals(mi, window):
 
     def task(name, spp):
         def run(_round):
-            scenes[name].direct_spp = spp
+            scenes[name].environment_spp = spp
             t0 = time.perf_counter()
             direct_light(scenes[name], views[name])
             return 1e3 * (time.perf_counter() - t0)
