@@ -16,6 +16,7 @@ from experiments.common import entry, one_line_errors
 def run_animate(cfg) -> dict:
     from report.provenance import package_versions, resolved_config
     from rrf.realtime.from_config import init_backend, load_scene_from_config, obtain_model
+    from rrf.realtime.renderer import set_direct_spp
     from sequence.main_job import check_motion_range, check_settings, run_main_job
 
     check_settings(resolved_config(cfg)["animate"])
@@ -23,6 +24,7 @@ def run_animate(cfg) -> dict:
     scene = load_scene_from_config(cfg.scene)  # completes an XML scene's boxes in cfg first
     config = resolved_config(cfg)
     check_motion_range(scene, config)  # before any training: the motion must stay in the declared ranges
+    set_direct_spp(scene, config["render"])  # and the sample counts must be valid
     model, train_metrics, model_dir = obtain_model(cfg, scene)
     record = {"backend": info.variant, "versions": package_versions(), "config": config}
     return run_main_job(scene, model, train_metrics, model_dir, config, record)

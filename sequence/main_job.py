@@ -261,11 +261,11 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
 
     a, seed = config["animate"], int(config["seed"])
     check_settings(a)
+    set_direct_spp(scene, config.get("render") or {})
     n = int(a["n"])
     out = Path(a["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
     motion = check_motion_range(scene, config)
-    set_direct_spp(scene, config.get("render") or {})
     search, _fallback = params_from_config(config["reproject"])
     alt = fast_mode_params(search, a, n)
     bframes = BFrameSettings(SearchParams(**search), alt=alt, one_launch=bool(a.get("one_launch", True)))

@@ -93,3 +93,12 @@ def test_main_job_refuses_a_span_outside_the_declared_range_in_one_line(tmp_path
     lines = [ln for ln in proc.stderr.strip().splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and "animate.object_span must be in (0, 1]" in lines[0], proc.stderr[-2000:]
     assert not out.exists()
+
+
+def test_main_job_refuses_a_bad_sample_count_before_training(tmp_path):
+    """render.environment_spp below 1: one line naming the key, before any training or output."""
+    out, proc = _animate_mm(tmp_path, "render.environment_spp=0")
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "render.environment_spp must be an integer >= 1" in lines[0], proc.stderr[-2000:]
+    assert not out.exists() and "rrf (" not in proc.stderr
