@@ -243,10 +243,11 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, 
     bsdf = si.bsdf()
     both = si.is_valid()
     polys = None
-    strategies = True  # the BSDF's sample beside the emitter's: at every hit of an environment
-    if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
-        both &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)  # at glossy hits only of an area light
+    strategies = True  # the BSDF's sample beside the emitter's: at every hit of an environment seen whole
+    if portals or not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
+        both &= mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)  # at glossy hits only of an area light or portals
         strategies = _has_glossy(mi, mi_scene)
+    if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
         polys = polygons_of(mi, emitter)
     total, seen, lit = mi.Color3f(0.0), mi.Float(0.0), mi.Float(0.0)
     if polys is not None and _all_diffuse(mi, mi_scene):  # every hit takes the ratio: no BSDF per sample
@@ -384,10 +385,11 @@ def _ratio_estimate(mi, polys, si, bsdf, on, plain, seen, lit):
 def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=(), strategies: bool = True):
     """One sample per ray of one sampled emitter's reflected light, with its light sample's unshadowed
     weight (:func:`_ratio_weight`; 0 through portals) and visibility. An environment or constant
-    emitter: an emitter sample (a point on the ``portals`` where there are any,
-    rrf.scene.portal_sampling.portal_sample) and a BSDF sample, weighted by the power heuristic. An area
-    emitter: the same at glossy hits (``both``), the emitter's sample alone at the others (for a
-    diffuse surface it is already the better strategy, and it saves the BSDF sample's ray)."""
+    emitter seen whole: an emitter sample and a BSDF sample, weighted by the power heuristic. An area
+    emitter, or an environment through ``portals`` (a point on them, rrf.scene.portal_sampling.portal_sample;
+    they cover every opening, rrf.scene.portal_coverage): the same at glossy hits (``both``), the
+    emitter's sample alone at the others (for a diffuse surface it is already the better strategy,
+    and it saves the BSDF sample's ray)."""
     import drjit as dr
 
     ctx = mi.BSDFContext()
@@ -395,7 +397,7 @@ def _one_sample(mi, mi_scene, emitter, s, bsdf, both, ue, ub, lobe, portals=(), 
     # the emitter's sample
     if portals:
         value, pdf_e, pdf_b = portal_sample(mi, mi_scene, emitter, s, bsdf, portals, ue, active)
-        light = dr.select(pdf_e > 0, value * _power(pdf_e, pdf_b), 0.0)
+        light = dr.select(pdf_e > 0, value * dr.select(both, _power(pdf_e, pdf_b), 1.0), 0.0)
         unshadowed, visible = mi.Float(0.0), mi.Bool(False)
     else:
         ds, weight = emitter.sample_direction(s, ue, active)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rrf.scene.portal_coverage import check_coverage
 from rrf.scene.validation import SceneError
 
 #: How far from a right angle (cosine) and from a parallelogram (share of the edge length) four
@@ -124,8 +125,9 @@ def _plain(value):
 def declare_portals(scene, declared, path: str | None = None) -> tuple[Portal, ...]:
     """The portals of loaded scene ``scene`` (rrf.scene.load.LoadedScene): ``declared`` (a list of
     four-corner rectangles; None: those of ``path``'s sidecar, if any; []: none), checked
-    (:func:`_rectangle`, facing the room, opening onto the environment). SceneError (one line) for
-    a bad declaration, or for portals in a scene without an environment (envmap, constant) emitter."""
+    (:func:`_rectangle`, facing the room, opening onto the environment, together covering every
+    opening: rrf.scene.portal_coverage). SceneError (one line) for a bad declaration, or for portals
+    in a scene without an environment (envmap, constant) emitter."""
     from rrf.scene.backend import mitsuba_module
     from rrf.scene.extent import length_unit
 
@@ -149,4 +151,6 @@ def declare_portals(scene, declared, path: str | None = None) -> tuple[Portal, .
         portal = Portal(corner, eu, ev, n)
         _opening_check(mi, scene.mi_scene, k, portal, length_unit(scene), source)
         out.append(portal)
+    if mi.variant().startswith("llvm"):
+        check_coverage(mi, scene.mi_scene, out, scene.camera_box, length_unit(scene), source)
     return tuple(out)

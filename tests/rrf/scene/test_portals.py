@@ -192,6 +192,52 @@ def test_bad_portals_are_refused_in_one_line(mi, window, portals, words):
     assert words in _one_line(e) and "scene.portals" in _one_line(e)
 
 
+def test_a_portal_covering_part_of_the_opening_is_refused(mi, tmp_path):
+    """The skylight's square hole with a portal over half of it: rays from inside reach the sky
+    outside every portal, so the declaration is refused in one line naming the key (the diffuse hits'
+    direct light would leave that half's light out); the whole hole passes, every sky ray through it."""
+    from rrf.scene.extent import length_unit
+    from rrf.scene.portal_coverage import check_coverage
+
+    path = _skylight_room(tmp_path, 0.25)
+    a = 0.25
+    with pytest.raises(SceneError) as e:
+        _load(mi, path, portals=[[[-a, 1, -a], [0, 1, -a], [0, 1, a], [-a, 1, a]]])
+    assert "outside every declared portal" in _one_line(e) and "scene.portals" in _one_line(e)
+    sc = _load(mi, path)
+    counts = check_coverage(mi, sc.mi_scene, sc.portals, sc.camera_box, length_unit(sc), "skylight")
+    assert counts["sky"] > 50 and counts["uncovered"] == 0
+
+
+def test_rays_through_portals_against_a_loop():
+    """through_portals against a per-ray, per-portal loop of the same rule on random rays (the unit
+    square at z = 0 and a tilted rectangle), and the plain cases: along the plane, behind the origin."""
+    from rrf.scene.portal_coverage import through_portals
+    from rrf.scene.portals import Portal
+
+    ps = [Portal(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])),
+          Portal(np.array([2.0, 0, 1]), np.array([0, 0.5, 0.5]), np.array([0.7, 0, 0]), np.array([0, 0.7071, -0.7071]))]
+    rng = np.random.default_rng(3)
+    o = rng.uniform(-1, 3, (400, 3))
+    d = rng.normal(size=(400, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+
+    def one(o, d, p, m=0.02):
+        den = float(d @ p.normal)
+        if abs(den) <= 1e-12:
+            return False
+        t = float((p.corner - o) @ p.normal) / den
+        x = o + t * d - p.corner
+        a, b = x @ p.edge_u / (p.edge_u @ p.edge_u), x @ p.edge_v / (p.edge_v @ p.edge_v)
+        return t > 0 and -m <= a <= 1 + m and -m <= b <= 1 + m
+    want = np.array([any(one(oi, di, p) for p in ps) for oi, di in zip(o, d)])
+    np.testing.assert_array_equal(through_portals(o, d, ps), want)
+    assert 10 < want.sum() < 390
+    o1 = np.array([[0.5, 0.5, 1.0], [0.5, 0.5, 1.0], [0.5, 0.5, 0.0]])
+    d1 = np.array([[0, 0, -1.0], [0, 0, 1.0], [1.0, 0, 0]])
+    np.testing.assert_array_equal(through_portals(o1, d1, ps[:1]), [True, False, False])
+
+
 def test_portals_need_an_environment(mi, data_dir):
     with pytest.raises(SceneError) as e:
         _load(mi, data_dir / "scenes" / "lights" / "two_area.xml", portals=[WINDOW])
