@@ -25,7 +25,7 @@ import numpy as np
 
 from rrf.scene.backend import mitsuba_module
 from rrf.scene.polygon_lights import cosine_integral, polygons_of
-from rrf.scene.portal_sampling import light_pdf, portal_sample
+from rrf.scene.portal_sampling import light_pdf, portal_sample, portal_tables
 from rrf.scene.validation import SceneError
 
 #: Mitsuba emitter classes this code models, by kind; delta kinds are exact, the others sampled.
@@ -228,9 +228,9 @@ def _power(a, b):
 
 def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, portals: tuple = ()):
     """The mean of ``spp[0]`` samples per ray of one sampled emitter's reflected light
-    (:func:`_one_sample`), sample after sample in one kernel: each sample reads the hits as they are
-    (no copy of them per sample) and its pattern's entries of every pixel (pixel-major,
-    :func:`_patterns`). A polygonal area emitter (rrf.scene.polygon_lights) gets the ratio estimator
+    (:func:`_one_sample`), sample after sample in one kernel (a symbolic loop, :func:`_sample_loop`):
+    each sample reads the hits as they are (no copy of them per sample) and its pattern's entries of
+    every pixel (pixel-major, :func:`_patterns`). A polygonal area emitter (rrf.scene.polygon_lights) gets the ratio estimator
     on purely diffuse hits (:func:`_ratio_estimate`), which leaves noise in penumbrae only; there,
     where the first samples saw the light in part, ``spp[1]`` more shadow samples are taken (a second
     pattern of the pixel's own, so a pixel's value still depends on the pixel alone). In a scene whose
@@ -249,24 +249,28 @@ def _sampled_light(mi, mi_scene, emitter, si, pixel_ids, spp: tuple, salt: int, 
         strategies = _has_glossy(mi, mi_scene)
     if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Infinite):
         polys = polygons_of(mi, emitter)
-    total, seen, lit = mi.Color3f(0.0), mi.Float(0.0), mi.Float(0.0)
+    width = len(pixel_ids)
     if polys is not None and _all_diffuse(mi, mi_scene):  # every hit takes the ratio: no BSDF per sample
-        for j in range(count):
+        def diffuse(j, seen, lit):
             weight, visible = _light_sample(mi, mi_scene, emitter, si, dr.gather(mi.Point2f, ue, row + j), si.is_valid())
-            seen += weight
-            lit += dr.select(visible, weight, 0.0)
+            return seen + weight, lit + dr.select(visible, weight, 0.0)
+
+        seen, lit = _sample_loop(mi, count, diffuse, (mi.Float, mi.Float), width)
         on = si.is_valid() & (seen > 0)  # elsewhere no sample saw the light's front: 0, as the plain mean is
         if penumbra > 0:
             seen, lit = _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra, salt, on, seen, lit, None)
         return _ratio_estimate(mi, polys, si, bsdf, on, mi.Color3f(0.0), seen, lit)
-    for j in range(count):
+    if portals:
+        portal_tables(mi, emitter, portals)  # built (once, on the host) before the loop is traced
+
+    def general(j, total, seen, lit):
         at = row + j
         value, weight, visible = _one_sample(mi, mi_scene, emitter, si, bsdf, both, dr.gather(mi.Point2f, ue, at),
                                              dr.gather(mi.Point2f, ub, at), dr.gather(mi.Float, lobe, at), portals,
                                              strategies)
-        total += value
-        seen += weight
-        lit += dr.select(visible, weight, 0.0)
+        return total + value, seen + weight, lit + dr.select(visible, weight, 0.0)
+
+    total, seen, lit = _sample_loop(mi, count, general, (mi.Color3f, mi.Float, mi.Float), width)
     plain = total / count
     if polys is None:
         return plain
@@ -296,12 +300,13 @@ def _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra: int, salt:
     sub.sh_frame = mi.Frame3f(dr.gather(mi.Vector3f, facing, idx))
     sub.wi, sub.time = mi.Vector3f(0.0, 0.0, 1.0), dr.gather(mi.Float, si.time, idx)
     ue = _patterns(mi, pixel_ids, penumbra, salt + _PENUMBRA_SALT)[0]
-    extra_seen, extra_lit = mi.Float(0.0), mi.Float(0.0)
-    for j in range(penumbra):
+
+    def extra(j, seen, lit):
         weight, visible = _light_sample(mi, mi_scene, emitter, sub, dr.gather(mi.Point2f, ue, idx * penumbra + j),
                                         mi.Bool(True))
-        extra_seen += weight
-        extra_lit += dr.select(visible, weight, 0.0)
+        return seen + weight, lit + dr.select(visible, weight, 0.0)
+
+    extra_seen, extra_lit = _sample_loop(mi, penumbra, extra, (mi.Float, mi.Float), dr.width(idx))
     seen, lit = mi.Float(seen), mi.Float(lit)
     dr.scatter_reduce(dr.ReduceOp.Add, seen, extra_seen, idx)
     dr.scatter_reduce(dr.ReduceOp.Add, lit, extra_lit, idx)
@@ -309,6 +314,20 @@ def _penumbra_samples(mi, mi_scene, emitter, si, pixel_ids, penumbra: int, salt:
 
 
 _PENUMBRA_SALT = 1 << 20  # the penumbra's second pattern: salts no emitter index reaches
+
+
+def _sample_loop(mi, count: int, step, types: tuple, width: int) -> tuple:
+    """Sums over samples ``j = 0 .. count - 1`` of ``step(j, *sums)`` (which returns the sums with
+    sample ``j`` added), as one symbolic Dr.Jit loop: its body is traced once, not once per sample
+    (tracing a light sample costs about as much host time as the kernel's work on a frame). ``types``:
+    the sums' Dr.Jit types, zero-initialised at ``width`` lanes; ``j`` is a UInt32 of those lanes."""
+    import drjit as dr
+
+    def body(j, *sums):
+        return (j + 1, *step(j, *sums))
+
+    state = (dr.zeros(mi.UInt32, width), *(dr.zeros(t, width) for t in types))
+    return tuple(dr.while_loop(state, lambda j, *sums: j < count, body, label="light samples")[1:])
 
 
 def has_polygon_lights(mi_scene) -> bool:
