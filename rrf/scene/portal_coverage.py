@@ -32,10 +32,14 @@ def _sphere(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def _trace(mi, mi_scene, origins: np.ndarray, dirs: np.ndarray):
     """(hit (N,) bool, points (N, 3), normals (N, 3)) of the rays' first hits (float64 arrays)."""
-    from rrf.scene.gbuffer import ray_arrays, vector_rows
+    def vector(a, kind):
+        return kind(*(mi.Float(np.ascontiguousarray(a[:, c], np.float32)) for c in range(3)))
 
-    si = mi_scene.ray_intersect(mi.Ray3f(*ray_arrays(origins, dirs)))
-    return np.array(si.is_valid(), bool), vector_rows(si.p), vector_rows(si.n)
+    def rows(v):
+        return np.stack([np.array(v.x, np.float64), np.array(v.y, np.float64), np.array(v.z, np.float64)], axis=1)
+
+    si = mi_scene.ray_intersect(mi.Ray3f(vector(origins, mi.Point3f), vector(dirs, mi.Vector3f)))
+    return np.array(si.is_valid(), bool), rows(si.p), rows(si.n)
 
 
 def through_portals(origins: np.ndarray, dirs: np.ndarray, portals, margin: float = EDGE_MARGIN) -> np.ndarray:
