@@ -277,3 +277,33 @@ def test_a_fixed_spot_light_is_exact(mi, data_dir):
     hit = g.hit
     assert (ours[hit].max(1) == 0).any() and (ours[hit].max(1) > 0).any()  # inside and outside the cone
     assert relmse(ours[hit], ref[hit]) < 1e-6
+
+
+def test_the_sample_loop_sums_like_a_python_loop(mi):
+    """lights._sample_loop (one symbolic loop) against the same sums unrolled in Python and in numpy:
+    per lane, the sum over j < count of a gathered value and of its square where it exceeds 0.5."""
+    if not mi.variant().startswith("llvm"):
+        pytest.skip("symbolic loops need a vectorised Mitsuba variant")
+    import drjit as dr
+
+    from rrf.scene.lights import _sample_loop
+
+    rng = np.random.default_rng(5)
+    width, count = 37, 7
+    table = rng.random(width * count).astype(np.float32)
+    values = mi.Float(table)
+    row = dr.arange(mi.UInt32, width) * count
+
+    def step(j, a, b):
+        v = dr.gather(mi.Float, values, row + j)
+        return a + v, b + dr.select(v > 0.5, v * v, 0.0)
+
+    a, b = _sample_loop(mi, count, step, (mi.Float, mi.Float), width)
+    ua, ub = mi.Float(0.0), mi.Float(0.0)
+    for j in range(count):
+        ua, ub = step(mi.UInt32(j), ua, ub)
+    t = table.reshape(width, count)
+    np.testing.assert_array_equal(np.array(a), np.array(ua))
+    np.testing.assert_array_equal(np.array(b), np.array(ub))
+    np.testing.assert_allclose(np.array(a), t.sum(1), rtol=1e-6)
+    np.testing.assert_allclose(np.array(b), np.where(t > 0.5, t * t, 0).sum(1), rtol=1e-6)
