@@ -93,6 +93,14 @@ class SearchFields:
         upsampled, with ``coarse_finish_iterations`` iterations; the other seeds run where needed as usual (on an interval's first frame the latest
         seed, there the pixel itself, stays in). Needs extra_seeds=where_needed and latest_first=false.
     coarse_finish_iterations: full-resolution iterations of the coarse-started first seed (default 1).
+    coarse_only: with coarse_levels = k > 0, the whole search at 1/2^k instead (reproject.coarse_search):
+        every enabled seed, every iteration and the residual tests on the downsampled flows, then one
+        full-resolution lookup per direction at the upsampled solution (``coarse_finish_iterations``
+        unused); pixels whose two lookups do not both converge on one surface run the full search
+        (every seed, ``iterations`` each), except where one direction converged and the other failed at
+        both levels (reproject.kernel.needs_full). Off by default.
+    coarse_all_seeds: with coarse_only, every enabled seed runs at the coarse level (default true);
+        false: the plain seed alone there (the full search keeps every seed).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
         searches converged on the same surface but whose two colours disagree by more than this
         (relative, with the relMSE metric's + 0.01 regulariser) is marked failed, so a re-render
@@ -124,6 +132,8 @@ class SearchFields:
     latest_iterations: int = 1
     coarse_levels: int = 0
     coarse_finish_iterations: int = 1
+    coarse_only: bool = False
+    coarse_all_seeds: bool = True
     color_tol: float = 0.0
     silhouettes: Silhouettes = Silhouettes.nearer
 
@@ -154,6 +164,11 @@ class SearchFields:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 10:
                 raise ValueError(f"{name} must be an integer in 0..10, got {v!r}")
+        for name in ("coarse_only", "coarse_all_seeds"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.coarse_only and not self.coarse_levels:
+            raise ValueError("coarse_only needs coarse_levels >= 1")
         if self.coarse_levels and (self.latest_first or self.extra_seeds != "where_needed"):
             raise ValueError("coarse_levels > 0 needs latest_first=false and extra_seeds=where_needed")
         eps1, eps2, color_tol = self.eps1, self.eps2, self.color_tol

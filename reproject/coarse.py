@@ -37,16 +37,22 @@ def coarse_shape(height: int, width: int, levels: int) -> tuple[int, int]:
     return -(-int(height) // f), -(-int(width) // f)
 
 
+def pad_edge(a: jnp.ndarray, pad) -> jnp.ndarray:
+    """``jnp.pad(a, pad, mode="edge")``, and ``a`` itself where nothing is padded (no full-size copy)."""
+    return a if not any(hi for _, hi in pad) else jnp.pad(a, pad, mode="edge")
+
+
 def downsample(flow_xy: jnp.ndarray, depth: jnp.ndarray, levels: int, eps2) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(flow (Hc, Wc, 2) in coarse pixels, depth (Hc, Wc)) of flow_xy (H, W, 2) px and depth (H, W)
+    """(flow (Hc, Wc, C) in coarse pixels, depth (Hc, Wc)) of flow_xy (H, W, C) and depth (H, W)
     (+inf allowed) by the module's rule, from the 2 x 2 texels around each block's centre (edge clamped);
-    finite flow for finite input."""
+    channels 0, 1 (xy, px) are divided by f, any further ones (flow z, world units) are not; finite flow
+    for finite input."""
     f = 2 ** int(levels)
     h, w = depth.shape
     hc, wc = coarse_shape(h, w, levels)
     pad = ((0, hc * f - h), (0, wc * f - w))
-    z = jnp.pad(depth, pad, mode="edge")
-    v = jnp.pad(flow_xy, pad + ((0, 0),), mode="edge")
+    z = pad_edge(depth, pad)
+    v = pad_edge(flow_xy, pad + ((0, 0),))
     taps = [(i, j) for i in (f // 2 - 1, f // 2) for j in (f // 2 - 1, f // 2)]
     zs = [z[i::f, j::f] for i, j in taps]
     zmin = functools.reduce(jnp.minimum, zs)
@@ -54,7 +60,9 @@ def downsample(flow_xy: jnp.ndarray, depth: jnp.ndarray, levels: int, eps2) -> t
     limit = jnp.where(finite, zmin + eps2 * jnp.abs(jnp.where(finite, zmin, 0.0)), jnp.inf)
     wgt = [((zk <= limit) | ~finite).astype(flow_xy.dtype) for zk in zs]  # the nearest texel always counts
     total = sum(wk[..., None] * v[i::f, j::f] for wk, (i, j) in zip(wgt, taps))
-    return total / (f * sum(wgt))[..., None], zmin
+    den = sum(wgt)[..., None]
+    xy = total[..., :2] / (f * den)
+    return (xy if total.shape[-1] == 2 else jnp.concatenate([xy, total[..., 2:] / den], -1)), zmin
 
 
 def _shifted(d: jnp.ndarray, axis: int, step: int) -> jnp.ndarray:

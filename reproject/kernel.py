@@ -28,6 +28,9 @@ fewer and cheaper texel fetches per pixel:
   seed's duplicate); ``latest_first`` runs the latest seed first, with its own iteration count.
 - optional coarse-to-fine start (``coarse_levels`` > 0, ``reproject.coarse``): the first seed starts at
   the fixed point solved on the flows downsampled by 2^k and finishes in ``coarse_finish_iterations``.
+- optional coarse-only search (``coarse_only``, ``reproject.coarse_search``): every seed, iteration and
+  residual test at 1/2^k, then one full-resolution lookup per direction at the upsampled solution; the
+  pixels that fail there (``needs_full``) run the full search in the extra-seed pass's trips.
 
 The measured timings of this kernel and of the choices above: docs/results.
 
@@ -47,7 +50,7 @@ import numpy as np
 from frames.compaction import compaction
 from frames.fusion import materialize
 
-from . import coarse
+from . import coarse, coarse_search
 from .blend import Shading, classify, compose, depth_agree, pair_forward, silhouette_mask
 from .params import SearchParams
 from .sample import nearest_flat, pixel_centers, window, window_image, window_lerp, window_nearest_index
@@ -125,25 +128,37 @@ def sides(buf: Buffers) -> tuple[Frame, Frame]:
             Frame(buf.flow_b, buf.flat_b, buf.near_b, buf.flat_f, buf.rows))
 
 
-def final_lookup(fr: Frame, buf: Buffers, h, w, p, q, s, color_filter: str) -> Hit:
+def final_lookup(fr: Frame, buf: Buffers, h, w, p, q, s, color_filter: str, refine: bool = False) -> Hit:
     """The four texels around q, fetched once: residual, extrapolated depth, colour, flow at q.
 
     One window of corner indices (materialised once, ``materialize``) serves the flow's and the colour's
     window gathers (bilinear) and the gather of depth and flow z at the nearest corner (the same texel
-    as ``nearest``: the corner right where fu >= 0.5, down where fv >= 0.5)."""
+    as ``nearest``: the corner right where fu >= 0.5, down where fv >= 0.5). ``refine``: the colour is
+    read at q' = p - s V[q] instead, the fixed-point step the flow lookup already paid for (a window of
+    its own for the colour, no extra flow fetch; the residual and depth stay q's, the hit's position is
+    q'): within eps1 a start off the fixed point by d lands about s |dV/dq| d from it."""
     win = materialize(window(h, w, q), s)
     vq = window_lerp(fr.flow, win)
     k_near = window_nearest_index(w, win)
     near = fr.near[k_near]
-    if color_filter == "bilinear":
-        color = window_lerp(buf.colors, win._replace(i0=win.i0 + fr.row))
+    d = q + s * vq - p
+    if refine:
+        vq, near = materialize((vq, near), s)
+        d = q + s * vq - p
+        q_col = q - d
+        win_col = materialize(window(h, w, q_col), s)
+        k_col = window_nearest_index(w, win_col)
     else:
-        color = buf.colors_flat[k_near + (0 if fr.row == 0 else h * w)]
+        q_col, win_col, k_col = q, win, k_near
+    if color_filter == "bilinear":
+        color = window_lerp(buf.colors, win_col._replace(i0=win_col.i0 + fr.row))
+    else:
+        color = buf.colors_flat[k_col + (0 if fr.row == 0 else h * w)]
     vq, color, near = materialize((vq, color, near), s)
     d = q + s * vq - p
     inside = (q[..., 0] >= 0) & (q[..., 0] < w) & (q[..., 1] >= 0) & (q[..., 1] < h)
     e = jnp.where(inside, jnp.hypot(d[..., 0], d[..., 1]), jnp.inf)
-    return Hit(q, e, near[..., 0] + s * near[..., 1], inside, color, vq)
+    return Hit(q_col, e, near[..., 0] + s * near[..., 1], inside, color, vq)
 
 
 def iterate(fr: Frame, h, w, p, s, q, n_nearest: int, n_bilinear: int):
@@ -165,11 +180,15 @@ class Latest(NamedTuple):
 class SeedPlan(NamedTuple):
     """Which seeds run where (static): ``first`` at every pixel (``first_iterations`` iterations for a
     latest seed run first), ``rest`` only where the first pass's searches did not both converge on one
-    surface (``extra_seeds="where_needed"``; empty with "everywhere", where ``first`` holds them all)."""
+    surface (``extra_seeds="where_needed"``; empty with "everywhere", where ``first`` holds them all);
+    ``keep_first``: the first pass's hit is a candidate beside ``rest`` (not with ``coarse_only``, whose
+    full search is the default's own: a coarse start can settle on a spurious fixed point of the
+    bilinear flow at an edge, which a nearer-surface rule would then prefer)."""
 
     first: tuple
     rest: tuple
     first_iterations: int
+    keep_first: bool = True
 
 
 def seed_plan(params: SearchParams, chained: bool) -> SeedPlan:
@@ -178,8 +197,12 @@ def seed_plan(params: SearchParams, chained: bool) -> SeedPlan:
     runs: the same frame, one search fewer. ``params.latest_first`` with a previous B-frame: the
     latest seed first, with ``params.latest_iterations`` iterations, plain and dual where needed."""
     kinds = [k for k in SEED_KINDS if getattr(params, k)]
-    if not chained and "plain" in kinds and "latest" in kinds and not params.coarse_levels:
+    coarse_start = params.coarse_levels and not params.coarse_only
+    if not chained and "plain" in kinds and "latest" in kinds and not coarse_start:
         kinds.remove("latest")
+    if params.coarse_only:  # every seed at the coarse level, and all of them again where the full search runs
+        first = tuple(kinds) if params.coarse_all_seeds or "plain" not in kinds else ("plain",)
+        return SeedPlan(first, tuple(kinds), params.iterations, keep_first=False)
     m = params.iterations
     if chained and params.latest_first:
         kinds = ["latest"] + [k for k in kinds if k != "latest"]
@@ -248,6 +271,41 @@ def needs_extra(fwd: Hit, bwd: Hit, params: SearchParams) -> jnp.ndarray:
     return ~(cf & cb & depth_agree(fwd.depth, bwd.depth, params.eps2))
 
 
+def coarse_only_pass(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, plan: SeedPlan) -> tuple[Hit, Hit, jnp.ndarray]:
+    """(forward hit, backward hit, pixels that need the full search) of the coarse-only search: every seed
+    of ``plan.first`` on the 2^k-downsampled flows (``coarse_search.search``), then one final lookup per
+    direction at the winner's upsampled position."""
+    k = params.coarse_levels
+    f = 2 ** k
+    hc, wc = coarse.coarse_shape(h, w, k)
+    ff, fb = sides(buf)
+    # xy and flow z of the nearest surface per block, with its depth
+    down = lambda fr: coarse.downsample(jnp.concatenate([fr.flat, fr.near[:, 1:]], -1).reshape(h, w, 3),
+                                        fr.near[:, 0].reshape(h, w), k, params.eps2)
+    (vf, zf), (vb, zb) = down(ff), down(fb)
+    # into buffers of their own: a slice or stack fused into the coarse gathers' operands runs in every one
+    cs = materialize(coarse_search.sides(vf[..., :2], jnp.stack([zf, vf[..., 2]], -1), vb[..., :2],
+                                         jnp.stack([zb, vb[..., 2]], -1)), a)
+    hits, conv = [], []
+    for fr, side, s, disp, scale in ((ff, cs[0], a, lat.disp_f, lat.sf), (fb, cs[1], 1.0 - a, lat.disp_b, lat.sb)):
+        lat_c = (coarse_search.block_mean(disp.reshape(h, w, 2), k) / f).reshape(hc * wc, 2)
+        ch = coarse_search.search(side, hc, wc, s, plan.first, params.iterations, lat_c, scale, params.eps1, params.eps2)
+        q0 = materialize(buf.p - f * coarse.upsample(ch.disp.reshape(hc, wc, 2), k, h, w).reshape(h * w, 2), s)
+        hits.append(final_lookup(fr, buf, h, w, buf.p, q0, s, params.color_filter, refine=True))
+        conv.append(coarse_search.to_pixels(coarse_search.dilate(ch.converged.reshape(hc, wc)).reshape(-1), k, h, w))
+    return hits[0], hits[1], materialize(needs_full(hits[0], hits[1], conv[0], conv[1], params), a)
+
+
+def needs_full(fwd: Hit, bwd: Hit, coarse_f, coarse_b, params: SearchParams) -> jnp.ndarray:
+    """(N,) pixels of the coarse-only search that run the full search: ``needs_extra``, less those where one
+    direction converged at full resolution and the other failed at both levels (``coarse_f`` / ``coarse_b``:
+    the pixel's block or a neighbour converged at the coarse level), a disocclusion both levels agree on."""
+    cf = fwd.inside & (fwd.residual < params.eps1)
+    cb = bwd.inside & (bwd.residual < params.eps1)
+    agreed_miss = (cf & ~cb & ~coarse_b) | (cb & ~cf & ~coarse_f)
+    return needs_extra(fwd, bwd, params) & ~agreed_miss
+
+
 #: The extra-seed pass runs on the pixels that need it, compacted in pixel order, in trips of a fixed
 #: number of pixels (``extra_chunk``) of a loop whose trip count is the need count rounded up: static
 #: shapes (a changing count never recompiles) and at most one trip's worth of wasted work.
@@ -294,15 +352,15 @@ class Merged(NamedTuple):
 
 
 def extra_pass(buf: Buffers, h, w, a, lat: Latest, fwd: Hit, bwd: Hit, out: Merged, params: SearchParams,
-               plan: SeedPlan) -> tuple[Merged, jnp.ndarray]:
-    """(out, count): the plan's other seeds at the pixels ``needs_extra`` selects, each such pixel
-    re-shaded with its best hits (``shade_rows``) and written over ``out`` (the first seeds' shading)."""
+               plan: SeedPlan, need=None) -> tuple[Merged, jnp.ndarray]:
+    """(out, count): the plan's other seeds at the pixels ``need`` selects (default ``needs_extra``), each
+    such pixel re-shaded with its best hits (``shade_rows``) and written over ``out`` (the first seeds' shading)."""
     if not plan.rest:
         return out, jnp.zeros((), jnp.int32)
     rest = plan.rest
     n = h * w
     c = extra_chunk(n)
-    need = needs_extra(fwd, bwd, params)
+    need = needs_extra(fwd, bwd, params) if need is None else need
     count = jnp.sum(need, dtype=jnp.int32)
     total = c * int(np.ceil(n / c))
     # the needed pixels in pixel order, then n (unused); frames.compaction's scan, cheaper here than a cumsum
@@ -313,8 +371,8 @@ def extra_pass(buf: Buffers, h, w, a, lat: Latest, fwd: Hit, bwd: Hit, out: Merg
         ti = jnp.minimum(idx, n - 1)
         best = []
         for h0, fr, s, disp, scale in zip((fwd, bwd), sides(buf), (a, 1.0 - a), (lat.disp_f, lat.disp_b), (lat.sf, lat.sb)):
-            cands = [Hit(*(x[ti] for x in h0))] + [_search(k, fr, buf, h, w, ti, s, disp, scale, params, params.iterations)
-                                                   for k in rest]
+            cands = ([Hit(*(x[ti] for x in h0))] if plan.keep_first else []) + [
+                _search(k, fr, buf, h, w, ti, s, disp, scale, params, params.iterations) for k in rest]
             best.append(materialize(_best(cands, params), s))  # else XLA fuses the seed choice into each consumer
         sh = shade_rows(buf, h, w, a, best[0], best[1], params)
         # written back by a scatter of the compacted rows (the unused slots' index n is dropped)
@@ -330,9 +388,14 @@ def frame(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, chained: boo
     displacements are in ``lat`` (``seed_plan``)."""
     a = jnp.asarray(a, buf.p.dtype)
     plan = seed_plan(params, chained)
-    fwd, bwd = first_pass(buf, h, w, a, lat, params, plan)
+    need = None
+    if params.coarse_only:
+        fwd, bwd, need = coarse_only_pass(buf, h, w, a, lat, params, plan)
+    else:
+        fwd, bwd = first_pass(buf, h, w, a, lat, params, plan)
     sh = shade_rows(buf, h, w, a, fwd, bwd, params)
-    out, count = extra_pass(buf, h, w, a, lat, fwd, bwd, Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos), params, plan)
+    out, count = extra_pass(buf, h, w, a, lat, fwd, bwd, Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos), params,
+                            plan, need)
     return FrameOut(out.rgb.reshape(h, w, 3), out.fail.reshape(h, w), out.source.reshape(h, w),
                     jnp.mean(out.fail.astype(jnp.float32)), count, buf.p - out.pos_f, buf.p - out.pos_b)
 

@@ -230,6 +230,10 @@ def _timing_section(result: dict, methods: list[str]) -> list[str]:
               "", f"B-frame / I-frame = {100 * t['ratio_vs_rrf']:.2f}%; B-frame / reference = {100 * t['ratio_vs_reference']:.4f}%.", ""]
     if t.get("memory_limit"):
         lines += _memory_limit_lines(t)
+    if t.get("variants"):
+        from bench.reproject.variants import variants_lines
+
+        lines += variants_lines(t["variants"])
     return lines
 
 

@@ -24,6 +24,10 @@ def check_section(b) -> None:
                 raise ValueError(f"bench.{key}: every n must be >= 2 (at least one B-frame), got {n}")
     if int(b.repeats) < 1:
         raise ValueError(f"bench.repeats must be >= 1, got {b.repeats}")
+    if b.variants and not b.timing:
+        raise ValueError("bench.variants are measured on the timing case: they need bench.timing=true")
+    if int(b.variant_rounds) < 1:
+        raise ValueError(f"bench.variant_rounds must be >= 1, got {b.variant_rounds}")
     for k, v in b.speeds.items():
         if not float(v) > 0:
             raise ValueError(f"bench.speeds.{k} must be > 0 px, got {v}")
@@ -114,6 +118,10 @@ def run_bench(cfg, out_dir=None, log=print) -> dict:
     load_start = os.getloadavg()
     b = cfg.bench
     check_section(b)
+    if b.variants:  # their keys and values checked before anything runs
+        from bench.reproject.variants import settings
+
+        settings(cfg.reproject, b.variants)
     out = Path(out_dir or b.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scene = load_scene_from_config(cfg.scene)

@@ -90,6 +90,11 @@ def run_timing(cfg, scene, model, cases, log=print) -> dict:
     b_ms = [r["ms"] for r in brow]
     limit = memory_limit(fr.prev, fr.next, n, search_params(cfg.reproject)[0], int(b.repeats))
     _log_memory_limit(log, S, limit)
+    variants = None
+    if b.variants:
+        from bench.reproject.variants import measure_variants, settings
+
+        variants = measure_variants(fr, n, meta, settings(cfg.reproject, b.variants), int(b.variant_rounds))
     stats, ref_s = _iframe_and_reference(cfg, scene, model, motion, pivot, log, b_ms, S)
     bmed = float(np.median(b_ms))
     rrf_ms = stats["total"]["median"]
@@ -106,6 +111,10 @@ def run_timing(cfg, scene, model, cases, log=print) -> dict:
         "memory_limit": limit, "dense_bframe_ms": limit["dense"]["wall"]["median"],
         "ratio_vs_rrf_dense": limit["dense"]["wall"]["median"] / rrf_ms,
     }
+    if variants is not None:
+        out["variants"] = variants
+        for r in variants["settings"].values():
+            r["ratio_vs_rrf"] = r["wall_ms"]["median"] / rrf_ms
     log(f"[timing {S}x{S}] reference {ref_ms / 1e3:.1f} s; B/I-frame {100 * out['ratio_vs_rrf']:.2f}%, "
         f"B/reference {100 * out['ratio_vs_reference']:.4f}%")
     return out
