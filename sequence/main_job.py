@@ -22,6 +22,8 @@ def check_settings(animate: Mapping) -> None:
     fast = animate.get("fast_silhouettes", "mix")
     if fast not in ("nearer", "mix"):
         raise ValueError(f"animate.fast_silhouettes must be nearer or mix (the fast mode re-renders nothing), got {fast!r}")
+    if int(animate.get("rerender_rounds", 0)) < 0:
+        raise ValueError(f"animate.rerender_rounds must be >= 0 (0: off), got {animate['rerender_rounds']}")
     span = float(animate.get("object_span", 0.8))
     if not 0.0 < span <= 1.0:
         raise ValueError(f"animate.object_span must be in (0, 1] (a share of each declared movable range), got {span}")
@@ -271,6 +273,14 @@ def run_main_job(scene, model, train_metrics: Mapping, model_dir: str, config: M
                           ReferenceChecks(int(a["reference_every"]), int(a["reference_spp"]), seed))
     peers = measure_peers(scene, model, motion, seq, config)
     summary = main_summary(scene, seq, config, train_metrics, model_dir, peers, search, record, motion)
+    if int(a.get("rerender_rounds", 0)) > 0:
+        from rrf.scene.motion import object_pivot
+        from sequence.rerender_paths import measure
+        from sequence.run import plan_sequence
+
+        plan = plan_sequence(int(a["frames"]), n, int(a["reference_every"]))
+        summary["rerender_paths"] = measure(out / "frames", scene, model, motion, object_pivot(scene, motion.object_id),
+                                            plan, int(a["rerender_rounds"]))
     summary["pixel_motion"] = pixel_motion(scene, motion)
     summary["length_unit"] = length_unit(scene)
     if alt is not None:

@@ -310,7 +310,9 @@ def write_report(out_dir: Path, summary: dict, table: str, files: dict) -> Path:
     names of its video and figures (``files``: video, contact, plots, errors); returns its path."""
     from frames.atomic import write_atomic
 
-    lines = timing_lines(summary, table, files) + model_lines(summary) + error_lines(summary, files)
+    from sequence.rerender_paths import report_lines
+
+    lines = timing_lines(summary, table, files) + report_lines(summary) + model_lines(summary) + error_lines(summary, files)
     path = out_dir / "report.md"
     write_atomic(path, lambda tmp: Path(tmp).write_text("\n".join(lines)))
     return path

@@ -160,6 +160,8 @@ def _cases(t: Path, f: Path) -> dict:
         "animate_unknown_key": ("animate", [*anim, "animate.bogus=1"], "unknown config key 'animate.bogus'"),
         "animate_bad_fast_silhouettes": ("animate", [*anim, f"run_dir={t / 'run'}", "animate.fast_silhouettes=reject"],
                                          "animate.fast_silhouettes must be nearer or mix"),
+        "animate_negative_rerender_rounds": ("animate", [*anim, f"run_dir={t / 'run'}", "animate.rerender_rounds=-1"],
+                                             "animate.rerender_rounds must be >= 0"),
         "interp_bad_silhouettes": ("interpolate", [*interp, f"prev={f / 'A.exr'}", f"next={f / 'B.exr'}", "reproject.silhouettes=on"],
                                    "bad value for reproject.silhouettes: Invalid value 'on', expected one of [nearer, reject, mix]"),
     }

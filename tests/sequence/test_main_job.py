@@ -15,7 +15,7 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     out = tmp_path / "anim"
     argv = [sys.executable, "-m", "experiments.animate", "preset=debug", f"animate.out_dir={out}",
             f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'hydra'}", "camera.width=24",
-            "camera.height=24", "animate.frames=8", "animate.n=4", "animate.reference_every=4"]
+            "camera.height=24", "animate.frames=8", "animate.n=4", "animate.reference_every=4", "animate.rerender_rounds=1"]
     proc = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for name in ("report.md", "sequence.mp4", "contact_sheet.png", "metrics.json"):
@@ -48,6 +48,12 @@ def test_main_job_debug_writes_the_contract(tmp_path):
     assert np.isclose(fm["effective_fps"], len(m["frames"]) / (i_s + alt_s), rtol=1e-6)
     assert np.isfinite(fm["b_relmse"]) and np.isfinite(fm["shown_b_relmse"])
     assert "fast: silhouettes=mix" in (out / "report.md").read_text() and fm["silhouettes"] == "mix"
+    # animate.rerender_rounds: both re-render paths timed on the run's own intervals, the same images
+    rp = m["rerender_paths"]
+    assert rp["rounds"] == 1 and set(rp["fixed_cost"]) == {"1", "600", "6000", "12000"}
+    assert len(rp["intervals"]["one_launch"]) == len(rp["intervals"]["per_frame"])
+    assert rp["intervals"]["max_abs_image_difference"] < 1e-4
+    assert "## Re-render paths" in (out / "report.md").read_text()
     # No frame came out black: every shown frame has light where the scene is lit.
     from PIL import Image  # matplotlib's dependency
 
