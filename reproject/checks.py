@@ -99,6 +99,10 @@ class SearchFields:
         unused); pixels whose two lookups do not both converge on one surface run the full search
         (every seed, ``iterations`` each), except where one direction converged and the other failed at
         both levels (reproject.kernel.needs_full). Off by default.
+    coarse_near_only: with coarse_only, where the two directions converged on one surface at the coarse
+        level (the block and its 8 neighbours), only the I-frame nearer in time (frame t for alpha <= 1/2)
+        is read at full resolution, its colour pair blended; every other pixel runs the full search.
+        Off by default.
     coarse_all_seeds: with coarse_only, every enabled seed runs at the coarse level (default true);
         false: the plain seed alone there (the full search keeps every seed).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
@@ -134,6 +138,7 @@ class SearchFields:
     coarse_finish_iterations: int = 1
     coarse_only: bool = False
     coarse_all_seeds: bool = True
+    coarse_near_only: bool = False
     color_tol: float = 0.0
     silhouettes: Silhouettes = Silhouettes.nearer
 
@@ -164,11 +169,13 @@ class SearchFields:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 10:
                 raise ValueError(f"{name} must be an integer in 0..10, got {v!r}")
-        for name in ("coarse_only", "coarse_all_seeds"):
+        for name in ("coarse_only", "coarse_all_seeds", "coarse_near_only"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.coarse_only and not self.coarse_levels:
             raise ValueError("coarse_only needs coarse_levels >= 1")
+        if self.coarse_near_only and not self.coarse_only:
+            raise ValueError("coarse_near_only needs coarse_only=true")
         if self.coarse_levels and (self.latest_first or self.extra_seeds != "where_needed"):
             raise ValueError("coarse_levels > 0 needs latest_first=false and extra_seeds=where_needed")
         eps1, eps2, color_tol = self.eps1, self.eps2, self.color_tol

@@ -30,7 +30,9 @@ fewer and cheaper texel fetches per pixel:
   the fixed point solved on the flows downsampled by 2^k and finishes in ``coarse_finish_iterations``.
 - optional coarse-only search (``coarse_only``, ``reproject.coarse_search``): every seed, iteration and
   residual test at 1/2^k, then one full-resolution lookup per direction at the upsampled solution; the
-  pixels that fail there (``needs_full``) run the full search in the extra-seed pass's trips.
+  pixels that fail there (``needs_full``) run the full search in the extra-seed pass's trips. With
+  ``coarse_near_only`` one lookup per pixel, in the I-frame nearer in time, where the coarse level's two
+  directions agree (``_near_only``).
 
 The measured timings of this kernel and of the choices above: docs/results.
 
@@ -286,14 +288,40 @@ def coarse_only_pass(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, p
     # into buffers of their own: a slice or stack fused into the coarse gathers' operands runs in every one
     cs = materialize(coarse_search.sides(vf[..., :2], jnp.stack([zf, vf[..., 2]], -1), vb[..., :2],
                                          jnp.stack([zb, vb[..., 2]], -1)), a)
-    hits, conv = [], []
-    for fr, side, s, disp, scale in ((ff, cs[0], a, lat.disp_f, lat.sf), (fb, cs[1], 1.0 - a, lat.disp_b, lat.sb)):
+    chs, starts = [], []
+    for side, s, disp, scale in ((cs[0], a, lat.disp_f, lat.sf), (cs[1], 1.0 - a, lat.disp_b, lat.sb)):
         lat_c = (coarse_search.block_mean(disp.reshape(h, w, 2), k) / f).reshape(hc * wc, 2)
-        ch = coarse_search.search(side, hc, wc, s, plan.first, params.iterations, lat_c, scale, params.eps1, params.eps2)
-        q0 = materialize(buf.p - f * coarse.upsample(ch.disp.reshape(hc, wc, 2), k, h, w).reshape(h * w, 2), s)
-        hits.append(final_lookup(fr, buf, h, w, buf.p, q0, s, params.color_filter, refine=True))
-        conv.append(coarse_search.to_pixels(coarse_search.dilate(ch.converged.reshape(hc, wc)).reshape(-1), k, h, w))
+        chs.append(coarse_search.search(side, hc, wc, s, plan.first, params.iterations, lat_c, scale, params.eps1, params.eps2))
+        starts.append(materialize(buf.p - f * coarse.upsample(chs[-1].disp.reshape(hc, wc, 2), k, h, w).reshape(h * w, 2), s))
+    if params.coarse_near_only:
+        return _near_only(buf, h, w, a, chs, starts, params)
+    hits = [final_lookup(fr, buf, h, w, buf.p, q0, s, params.color_filter, refine=True)
+            for fr, s, q0 in ((ff, a, starts[0]), (fb, 1.0 - a, starts[1]))]
+    conv = [coarse_search.to_pixels(coarse_search.dilate(ch.converged.reshape(hc, wc)).reshape(-1), k, h, w) for ch in chs]
     return hits[0], hits[1], materialize(needs_full(hits[0], hits[1], conv[0], conv[1], params), a)
+
+
+def _near_only(buf: Buffers, h, w, a, chs, starts, params: SearchParams) -> tuple[Hit, Hit, jnp.ndarray]:
+    """``coarse_near_only``: one full-resolution lookup, in the I-frame nearer in time (frame t for alpha <=
+    1/2), where the block and its 8 neighbours converged on one surface in both directions at the coarse
+    level; the other direction's hit there is the near one's with the far start position (its residual
+    equal, so the blend takes the near pair: ``blend.classify``'s tie rule). Every other pixel, and any
+    whose near lookup fails, runs the full search."""
+    k = params.coarse_levels
+    hc, wc = coarse.coarse_shape(h, w, k)
+    ff, fb = sides(buf)
+    agree_c = chs[0].converged & chs[1].converged & depth_agree(chs[0].depth, chs[1].depth, params.eps2)
+    inner = ~coarse_search.dilate(~agree_c.reshape(hc, wc))  # the block and all its neighbours agree
+    agree = coarse_search.to_pixels(inner.reshape(-1), k, h, w)
+    near_fwd = a <= 0.5
+    near = jax.lax.cond(near_fwd,
+                        lambda: final_lookup(ff, buf, h, w, buf.p, starts[0], a, params.color_filter, refine=True),
+                        lambda: final_lookup(fb, buf, h, w, buf.p, starts[1], 1.0 - a, params.color_filter, refine=True))
+    far = near._replace(pos=jnp.where(near_fwd, starts[1], starts[0]))
+    pick = lambda x, y: Hit(*(jnp.where(near_fwd, u, v) for u, v in zip(x, y)))  # noqa: E731
+    fwd, bwd = pick(near, far), pick(far, near)
+    ok = near.inside & (near.residual < params.eps1) & agree
+    return fwd, bwd, materialize(~ok, a)
 
 
 def needs_full(fwd: Hit, bwd: Hit, coarse_f, coarse_b, params: SearchParams) -> jnp.ndarray:

@@ -68,13 +68,15 @@ def test_coarse_solution_upsampled_is_near_the_full_fixed_point(levels, alpha):
     assert np.abs(q - ref)[4:-4, 4:-4].max() < 0.15
 
 
+@pytest.mark.parametrize("near_only", [False, True])
 @pytest.mark.parametrize("levels", [1, 2, 3])
-def test_coarse_only_frames_match_the_full_search_on_smooth_flows(levels):
+def test_coarse_only_frames_match_the_full_search_on_smooth_flows(levels, near_only):
     """The whole B-frame on exact smooth flows: the default kernel's colours within 2e-3 off a 4-pixel
-    border band (the colour read one refining step from the upsampled start), no failures."""
+    border band (the colour read one refining step from the upsampled start), no failures; with
+    ``coarse_near_only`` the nearer I-frame's pair alone where the coarse level agrees."""
     prev, nxt = _smooth_scene().frames()
     ref = _run(prev, nxt, 4, SearchParams())
-    got = _run(prev, nxt, 4, SearchParams(coarse_levels=levels, coarse_only=True))
+    got = _run(prev, nxt, 4, SearchParams(coarse_levels=levels, coarse_only=True, coarse_near_only=near_only))
     assert not got.fail[:, 4:-4, 4:-4].any()
     np.testing.assert_allclose(got.rgb[:, 4:-4, 4:-4], ref.rgb[:, 4:-4, 4:-4], atol=2e-3)
 
@@ -83,27 +85,29 @@ def _psnr(x, g):
     return 10 * np.log10(1.0 / np.mean((x - g) ** 2))
 
 
-@pytest.mark.parametrize("levels,max_db", [(1, 0.3), (2, 0.8)])
-def test_coarse_only_with_an_occluder_stays_near_the_default(levels, max_db):
+@pytest.mark.parametrize("levels,near_only,max_db", [(1, False, 0.3), (2, False, 0.8), (1, True, 0.1), (2, True, 0.3)])
+def test_coarse_only_with_an_occluder_stays_near_the_default(levels, near_only, max_db):
     """A moving foreground rectangle over a zooming background (demo_scene): inside PSNR against the exact
     ground truth within ``max_db`` of the default kernel's at every alpha (measured: -0.17 dB at k = 1,
-    -0.6 dB at k = 2), the same failed pixels, and fewer pixels through the full search at k = 1."""
+    -0.6 dB at k = 2; with ``coarse_near_only`` -0.01 and -0.12 dB), the same failed pixels, and fewer
+    pixels through the full search at k = 1 without ``coarse_near_only``."""
     scene = demo_scene(64, 96)
     prev, nxt = scene.frames()
     gts = scene.ground_truth(4)
     ref = _run(prev, nxt, 4, SearchParams())
-    got = _run(prev, nxt, 4, SearchParams(coarse_levels=levels, coarse_only=True))
+    got = _run(prev, nxt, 4, SearchParams(coarse_levels=levels, coarse_only=True, coarse_near_only=near_only))
     inner = (slice(4, -4), slice(4, -4))
     for i in range(3):
         assert _psnr(got.rgb[i][inner], gts[i][inner]) > _psnr(ref.rgb[i][inner], gts[i][inner]) - max_db, i
     np.testing.assert_array_equal(got.fail, ref.fail)
-    if levels == 1:
+    if levels == 1 and not near_only:
         assert (got.extra_count < ref.extra_count).all()
 
 
-def test_coarse_only_compiles_once_for_new_frames():
+@pytest.mark.parametrize("near_only", [False, True])
+def test_coarse_only_compiles_once_for_new_frames(near_only):
     """Two different frame pairs of one size and different alphas: the B-frame programs trace once."""
-    params = SearchParams(coarse_levels=2, coarse_only=True)
+    params = SearchParams(coarse_levels=2, coarse_only=True, coarse_near_only=near_only)
     a = LayeredScene(height=24, width=40, bg_shift=(2.0, 1.0), fg_box=(8.0, 6.0, 18.0, 18.0), fg_velocity=(5.0, 2.0))
     b = dataclasses.replace(a, bg_shift=(-3.0, 0.5), fg_velocity=(-4.0, 3.0), light_change=0.2)
     _run(*a.frames(), 4, params)
@@ -117,8 +121,9 @@ def test_coarse_only_stays_finite_at_infinite_depth():
     scene = LayeredScene(height=20, width=30, bg_shift=(3.0, -1.0), bg_depth=np.inf, fg_box=(6.0, 5.0, 15.0, 14.0),
                          fg_velocity=(5.0, 2.0), light_change=0.2)
     for levels in (1, 2, 3):
-        out = _run(*scene.frames(), 4, SearchParams(coarse_levels=levels, coarse_only=True))
-        assert np.isfinite(out.rgb).all()
+        for near_only in (False, True):
+            out = _run(*scene.frames(), 4, SearchParams(coarse_levels=levels, coarse_only=True, coarse_near_only=near_only))
+            assert np.isfinite(out.rgb).all()
 
 
 def test_dilate_and_to_pixels():
@@ -131,7 +136,8 @@ def test_dilate_and_to_pixels():
 
 
 @pytest.mark.parametrize("kw", [dict(coarse_only=True), dict(coarse_levels=1, coarse_only=1),
-                                dict(coarse_levels=1, coarse_only=True, coarse_all_seeds="yes")])
+                                dict(coarse_levels=1, coarse_only=True, coarse_all_seeds="yes"),
+                                dict(coarse_levels=1, coarse_near_only=True)])
 def test_bad_coarse_only_settings_refuse(kw):
     with pytest.raises(ValueError):
         SearchParams(**kw)
