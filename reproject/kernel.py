@@ -304,9 +304,10 @@ def coarse_only_pass(buf: Buffers, h, w, a, lat: Latest, params: SearchParams, p
 def _near_only(buf: Buffers, h, w, a, chs, starts, params: SearchParams) -> tuple[Hit, Hit, jnp.ndarray]:
     """``coarse_near_only``: one full-resolution lookup, in the I-frame nearer in time (frame t for alpha <=
     1/2), where the block and its 8 neighbours converged on one surface in both directions at the coarse
-    level; the other direction's hit there is the near one's with the far start position (its residual
-    equal, so the blend takes the near pair: ``blend.classify``'s tie rule). Every other pixel, and any
-    whose near lookup fails, runs the full search."""
+    level; the other direction's hit there is the near one's at its landing position q + V[q] (its residual
+    equal, so the blend takes the near pair: ``blend.classify``'s tie rule). Every other pixel, any whose
+    near lookup fails, and any where the far frame's nearest depth at the near surface's landing position
+    (one texel) is another surface, runs the full search."""
     k = params.coarse_levels
     hc, wc = coarse.coarse_shape(h, w, k)
     ff, fb = sides(buf)
@@ -314,13 +315,18 @@ def _near_only(buf: Buffers, h, w, a, chs, starts, params: SearchParams) -> tupl
     inner = ~coarse_search.dilate(~agree_c.reshape(hc, wc))  # the block and all its neighbours agree
     agree = coarse_search.to_pixels(inner.reshape(-1), k, h, w)
     near_fwd = a <= 0.5
-    near = jax.lax.cond(near_fwd,
-                        lambda: final_lookup(ff, buf, h, w, buf.p, starts[0], a, params.color_filter, refine=True),
-                        lambda: final_lookup(fb, buf, h, w, buf.p, starts[1], 1.0 - a, params.color_filter, refine=True))
-    far = near._replace(pos=jnp.where(near_fwd, starts[1], starts[0]))
+
+    def look(fr: Frame, far_depth, q0, s):  # the near hit, and the far frame's depth where its surface lands
+        hit = final_lookup(fr, buf, h, w, buf.p, q0, s, params.color_filter, refine=True)
+        return hit, nearest_flat(far_depth, h, w, hit.pos + hit.vq)
+
+    near, z_land = jax.lax.cond(near_fwd, lambda: look(ff, buf.near_b[:, 0], starts[0], a),
+                                lambda: look(fb, buf.near_f[:, 0], starts[1], 1.0 - a))
+    far = near._replace(pos=near.pos + near.vq)  # where the near surface lands in the far frame: its q there
     pick = lambda x, y: Hit(*(jnp.where(near_fwd, u, v) for u, v in zip(x, y)))  # noqa: E731
     fwd, bwd = pick(near, far), pick(far, near)
-    ok = near.inside & (near.residual < params.eps1) & agree
+    # the far frame shows the same surface where the near one's lands (an occluder arriving or leaving: no)
+    ok = near.inside & (near.residual < params.eps1) & agree & depth_agree(near.depth, z_land, params.eps2)
     return fwd, bwd, materialize(~ok, a)
 
 
