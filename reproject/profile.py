@@ -7,8 +7,9 @@ reprojection benchmark reports these, bench.reproject.timing.run_timing).
 - ``copy_bandwidth(nbytes, repeats)``: GB/s (bytes read + written per second) of a jitted ``x + 0``
   and of numpy's ``copyto`` on a float32 array of ``nbytes``, measured now (the machine's load
   included); floor = bytes / bandwidth.
-- ``stage_times(arrs, alpha, params, repeats)``: the kernel's stages (packing, first-seed searches,
-  shading of every pixel, extra seeds with the re-shading of their pixels, transfer to the host) as separately jitted calls on one frame, interleaved
+- ``stage_times(arrs, alpha, params, repeats)``: the kernel's stages (packing, first-seed searches (with
+  ``coarse_only``: the coarse level and the full-resolution lookups), shading of every pixel, extra seeds
+  (the full search) with the re-shading of their pixels, transfer to the host) as separately jitted calls on one frame, interleaved
   rounds; wall and process CPU ms. Separate calls materialise every stage's outputs, so their sum
   exceeds the fused kernel's time a little.
 - ``kernel_rounds(arrs, n, params, repeats)``: per-B-frame ms of the dense one-frame kernel
@@ -75,18 +76,22 @@ def stage_times(arrs, alpha: float, params: SearchParams, repeats: int = 5) -> d
     buf = pack(*dev)
     plan = kernel.seed_plan(params, chained=False)
     lat = lambda d: kernel.Latest(d, d, zero, zero)
-    first = jax.jit(lambda b, a, d: kernel.first_pass(b, h, w, a, lat(d), params, plan))
-    fwd, bwd = first(buf, a, disp)
+    if params.coarse_only:  # the coarse level and the full-resolution lookups, and the pixels of the full search
+        first = jax.jit(lambda b, a, d: kernel.coarse_only_pass(b, h, w, a, lat(d), params, plan))
+        fwd, bwd, need = first(buf, a, disp)
+    else:
+        first = jax.jit(lambda b, a, d: kernel.first_pass(b, h, w, a, lat(d), params, plan))
+        (fwd, bwd), need = first(buf, a, disp), None
     shade = jax.jit(lambda b, a, f, g: kernel.shade_rows(b, h, w, a, f, g, params))
     sh = shade(buf, a, fwd, bwd)
     merged = kernel.Merged(sh.rgb, sh.fail, sh.source, fwd.pos, bwd.pos)
-    extra = jax.jit(lambda b, a, d, f, g, m: kernel.extra_pass(b, h, w, a, lat(d), f, g, m, params, plan))
-    out, _ = extra(buf, a, disp, fwd, bwd, merged)
+    extra = jax.jit(lambda b, a, d, f, g, m, nd: kernel.extra_pass(b, h, w, a, lat(d), f, g, m, params, plan, nd))
+    out, _ = extra(buf, a, disp, fwd, bwd, merged, need)
     return _rounds({
         "pack": lambda: jax.block_until_ready(pack(*dev)),
         "first_seed_search": lambda: jax.block_until_ready(first(buf, a, disp)),
         "shading": lambda: jax.block_until_ready(shade(buf, a, fwd, bwd)),
-        "extra_seeds": lambda: jax.block_until_ready(extra(buf, a, disp, fwd, bwd, merged)),
+        "extra_seeds": lambda: jax.block_until_ready(extra(buf, a, disp, fwd, bwd, merged, need)),
         "transfer": lambda: jax.device_get((out.rgb, out.fail, out.source)),
     }, repeats)
 
