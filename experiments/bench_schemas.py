@@ -168,8 +168,8 @@ class ReprojectBenchSection:
     timing_render_repeats: int = key(5, "timed RRF I-frame renders")
     timing_reference_spp: int = key(256, "spp of the timed path-traced reference")
     timing_reference_repeats: int = key(1, "timed path-traced references")
-    variants: Dict[str, Any] = key({}, "search settings timed against the command's own on the timing case, "
-                                       "{name: {reproject key: value}}: PSNR and interleaved kernel rounds")
+    variants: Dict[str, Any] = key({}, "search settings {name: {reproject key: value}} scored and timed against the "
+                                       "command's own on the timing case")
     variant_rounds: int = key(9, "interleaved rounds of the timing case's kernel per setting of variants")
     # G-buffer and flows stay at pixel centres; same world motions as the main cases.
     aa_supersample: int = key(3, "anti-aliased variant: colour supersampled aa_supersample^2 per pixel; 0 or 1: off")

@@ -232,8 +232,8 @@ class AnimateSection:
     # (rrf.scene.interval_trace); a scene it does not cover keeps one launch per B-frame.
     one_launch: bool = key(True, "re-render an interval's B-frame pixels in one Mitsuba launch; false: move the "
                                  "scene to each B-frame and trace it")
-    rerender_rounds: int = key(0, "after the sequence, time its B-frames' re-render both ways (one launch, per frame) "
-                                  "on its own intervals, this many interleaved rounds; 0: off")
+    rerender_rounds: int = key(0, "after the sequence, interleaved rounds timing its B-frames' re-render in one launch "
+                                  "and per frame; 0: off")
     out_dir: str = key("runs/animate", "where the report, video, frames and metrics.json go")
 
 

@@ -99,10 +99,10 @@ class SearchFields:
         unused); pixels whose two lookups do not both converge on one surface run the full search
         (every seed, ``iterations`` each), except where one direction converged and the other failed at
         both levels (reproject.kernel.needs_full). Off by default.
-    coarse_near_only: with coarse_only, where the two directions converged on one surface at the coarse
-        level (the block and its 8 neighbours), only the I-frame nearer in time (frame t for alpha <= 1/2)
-        is read at full resolution, its colour pair blended; every other pixel runs the full search.
-        Off by default.
+    coarse_near_only: with coarse_only, one full-resolution lookup, in the I-frame nearer in time, where
+        both directions agree at the coarse level. There (the block and its 8 neighbours converged on one
+        surface both ways) frame t is read for alpha <= 1/2, frame t + 1 above, and its colour pair
+        blended; every other pixel runs the full search. Off by default.
     coarse_all_seeds: with coarse_only, every enabled seed runs at the coarse level (default true);
         false: the plain seed alone there (the full search keeps every seed).
     color_tol: colour consistency of the blend (reproject.blend.color_disagree): a pixel whose two
