@@ -144,6 +144,8 @@ class PartitionConfig:
     # larger factors stop earlier, with fewer leaves and a larger test error (docs/results).
     noise_factor: float = key(1.1, "also stop a leaf within this factor of its Monte Carlo noise floor; 0: off")
     min_samples: int = key(256, "fewest training samples a leaf needs to split")
+    # rrf.model.ensemble.leaf_errors: such a leaf is judged on its held-out samples against its ancestors' noise floor.
+    holdout_share: float = key(0.0, "share of the training samples no leaf trains on, to judge the leaves with too few validation samples; 0: off")
     # Safety caps. Null derives them from the data and the machine (rrf.model.ensemble.leaf_cap), so the
     # error and the noise end the fit; either way metrics.json fit_report.limits states them.
     max_depth: Optional[int] = key(6, "deepest kd-tree level; null: a safety bound no budgeted tree reaches")

@@ -2,7 +2,10 @@
 
 A starving leaf is above its error target and cannot split because a child would hold fewer than
 ``partition.min_samples`` training samples (``fit_report.starving``: the fit's count in the
-child's grown box). With ``partition.grow_data=true`` each round
+child's grown box). Above its target means above the error threshold and outside its noise
+(``fit_report.leaf.within_noise``): a leaf within its noise is never fed, and with
+``partition.holdout_share`` > 0 that holds for the leaves with too few validation samples too
+(rrf.model.ensemble.leaf_errors), so the rounds end when nothing above its target starves. With ``partition.grow_data=true`` each round
 
 1. takes the fit's starving leaves, less those an earlier round fed without adding a sample to the
    aimed child (no surface there that a view from the camera box sees: ``unfed``);
@@ -65,9 +68,13 @@ def plan(report: dict, tree, width: int, height: int, yields: dict, per_leaf: in
     to its deficit (module doc); ``yields``: node id -> samples per aimed view measured before."""
     st = report.get("starving") or {}
     ids = np.asarray(st.get("leaf_ids") or [], np.int64)
+    child = np.asarray(st.get("child_samples") or [], np.float64)
+    noisy = np.asarray((report.get("leaf") or {}).get("within_noise", np.zeros(tree.num_leaves, bool)), bool)
+    above = ~noisy[ids] if len(ids) else np.zeros(0, bool)  # a leaf within its noise is never fed
+    ids, child = ids[above], child[above]
     if not len(ids):
         return [], [], 0
-    need = np.maximum(int(st["min_samples"]) - np.asarray(st["child_samples"], np.float64), 1.0)
+    need = np.maximum(int(st["min_samples"]) - child, 1.0)
     nodes = np.asarray(tree.leaf_node)[ids]
     first = FIRST_YIELD * int(width) * int(height)
     y = np.array([yields.get(int(n), first) for n in nodes], np.float64)

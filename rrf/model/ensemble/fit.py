@@ -16,7 +16,8 @@ validation samples (``train.per_leaf_noise_floor``). A leaf with err <= noise_fa
 splitting: err^2 = floor^2 + bias^2 / sum(y^2) in expectation, so its remaining model error is at
 most sqrt(noise_factor^2 - 1) times the noise, which a split cannot measurably reduce. Leaves whose
 error is measured on training samples (too few validation samples) have no floor and follow the
-threshold alone.
+threshold alone; with ``FitConfig.holdout_share`` > 0 they are measured on held-out training samples
+against their ancestors' floor instead (``leaf_errors``), and stop (``unjudged``) where too few are held out.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from report.progress import progress as progress_bar
 from rrf.model import features, mlp, normalize, partition, sharding, train
 from rrf.model.ensemble import leaf_cap, leaf_samples
 from rrf.model.ensemble.fit_config import RELATIVE_CHANNEL_MIN, FitConfig
-from rrf.model.ensemble.leaf_errors import leaf_errors
+from rrf.model.ensemble.leaf_errors import MEASURES, leaf_errors
 from rrf.model.ensemble.model import RRFModel
 
 
@@ -71,6 +72,7 @@ class AdaptiveFit:
         self.floor = normalize.input_floor(X, attributes, rlo, rhi, cfg.rel_floor)
         self.out_floor = 1e-3 * float(np.std(Y)) + 1e-12
         self.D = X.shape[1]
+        self.holdout = held_out(len(X), cfg.seed, cfg.holdout_share)
         self.min_samples = mlp.num_params(self.D, hidden) if cfg.min_samples is None else cfg.min_samples
         C = train.round_up(min(len(X), cfg.max_samples_per_leaf or len(X)))
         self.limits = leaf_cap.leaf_limits(cfg, self.D, hidden, len(X), C, (1 + 2 * cfg.overlap) ** 3)
@@ -100,6 +102,10 @@ class AdaptiveFit:
         self.timings = {"train_s": 0.0, "eval_s": 0.0, "data_s": 0.0}
         self.round, self.reverted = 0, 0
 
+    def trainable(self, idx: np.ndarray) -> np.ndarray:
+        """The training-sample indices ``idx`` less the held-out ones (FitConfig.holdout_share)."""
+        return idx if self.holdout is None else idx[~self.holdout[idx]]
+
     def members(self, l: int, lo, hi) -> np.ndarray:
         """Training-sample indices inside the box [lo, hi] (inside leaf l's) expanded by the overlap."""
         return leaf_samples.members_within(self.pos, self.member_sets[l], lo, hi, self.cfg.overlap, self.pad)
@@ -109,7 +115,7 @@ class AdaptiveFit:
                          self.hidden, self.cfg.clip, self.cfg.overlap)
 
     def leaf_errors(self, model) -> dict:
-        return leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv)
+        return leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv, self.holdout)
 
     def within_noise(self, ev: dict) -> np.ndarray:
         """(L,) bool: the leaf's error is within noise_factor of its noise floor (never with the rule off)."""
@@ -126,7 +132,7 @@ class AdaptiveFit:
         """Normalised training data, norms and warm start (None: a fresh network) of leaf l."""
         cfg, X, Y = self.cfg, self.X, self.Y
         node = int(self.tree.leaf_node[l])
-        idx = self.member_sets[l]
+        idx = self.trainable(self.member_sets[l])
         if cfg.max_samples_per_leaf and len(idx) > cfg.max_samples_per_leaf:
             rng = np.random.default_rng([cfg.seed, self.size_idx, node])
             idx = np.sort(rng.choice(idx, cfg.max_samples_per_leaf, replace=False))
@@ -255,8 +261,9 @@ class AdaptiveFit:
     def choose_splits(self, ev: dict) -> list[int]:
         """Failing leaves (above the threshold and not within the noise) to split, worst first; a
         failing leaf at max_depth, beyond max_leaves, with a child holding fewer than min_samples
-        training samples, or beyond what the time budget admits becomes final. The children's
-        sample indices are kept for the next round."""
+        training samples, or beyond what the time budget admits becomes final, and so does one
+        that cannot be judged (``unjudged``: too few validation and held-out samples). The
+        children's sample indices are kept for the next round."""
         tree = self.tree
         L = tree.num_leaves
         err = ev["err"]
@@ -269,6 +276,10 @@ class AdaptiveFit:
             l = int(l)
             if not failing[l]:
                 break
+            if ev["judged_on"][l] == UNJUDGED:
+                self.final[l] = True
+                self.limit[l] = "unjudged"
+                continue
             if depths[l] >= self.max_depth or L + len(split_ids) >= self.max_leaves:
                 self.final[l] = True
                 self.limit[l] = "max_depth" if depths[l] >= self.max_depth else "max_leaves"
@@ -280,10 +291,11 @@ class AdaptiveFit:
             plane = self.split_plane(l)
             (a_lo, a_hi), (b_lo, b_hi) = partition.child_boxes(tree, l, plane)
             ia, ib = self.members(l, a_lo, a_hi), self.members(l, b_lo, b_hi)
-            if len(ia) < self.min_samples or len(ib) < self.min_samples:
+            na, nb = len(self.trainable(ia)), len(self.trainable(ib))
+            if na < self.min_samples or nb < self.min_samples:
                 self.final[l] = True
                 self.limit[l] = "min_samples"
-                self.child_min[l] = min(len(ia), len(ib))
+                self.child_min[l] = min(na, nb)
                 continue
             split_ids.append(l)
             self.planes.append(plane)
@@ -336,7 +348,8 @@ class AdaptiveFit:
         """Why each leaf of the final tree stopped splitting: ``error_threshold`` (met it), ``noise``
         (within noise_factor of its noise floor), or the tree limit that stopped a leaf still above
         both: ``max_depth``, ``max_leaves``, ``min_samples`` (a child's expanded box held fewer
-        training samples), ``time_budget``; ``unsplit`` for a failing leaf no limit stopped (not
+        training samples), ``time_budget``, ``unjudged`` (too few validation and held-out samples
+        to measure it, FitConfig.holdout_share); ``unsplit`` for a failing leaf no limit stopped (not
         expected of a finished fit)."""
         met, noisy = ev["err"] <= self.cfg.error_threshold, self.within_noise(ev)
         return ["error_threshold" if met[l] else "noise" if noisy[l] else (self.limit[l] or "unsplit")
@@ -370,16 +383,44 @@ class AdaptiveFit:
             "limits": self.limits_record(reasons), "starving": self.starving(reasons),
             "leaf": {"err": err, "noise_floor": ev["floor"], "within_noise": self.within_noise(ev),
                      "train_loss": self.train_loss, "depth": self.tree.leaf_depths(), "stopped_by": reasons,
+                     **({} if self.holdout is None else {"judged_on": [MEASURES[int(j)] for j in ev["judged_on"]]}),
                      **{f"val_{k}": v for k, v in ev["val"].items()},
-                     **{f"train_{k}": v for k, v in ev["train"].items()}},
-            **self.timings,
+                     **{f"train_{k}": v for k, v in ev["train"].items()},
+                     **{f"holdout_{k}": v for k, v in (ev["holdout"] or {}).items()}},
+            **self.timings, **self.holdout_report(ev, reasons),
         }
+
+    def holdout_report(self, ev: dict, reasons: list[str]) -> dict:
+        """With a hold-out (FitConfig.holdout_share): its share and samples, how many leaves each
+        measure judged (``leaves_judged_on``) and how many of the noise stops each measure made
+        (``noise_stops_on``; the leaf's measure is ``leaf.judged_on``); nothing without one."""
+        if self.holdout is None:
+            return {}
+        on = [MEASURES[int(j)] for j in ev["judged_on"]]
+        return {"holdout_share": self.cfg.holdout_share, "holdout_samples": int(self.holdout.sum()),
+                "leaves_judged_on": {m: on.count(m) for m in MEASURES},
+                "noise_stops_on": {m: sum(1 for o, r in zip(on, reasons) if o == m and r == "noise")
+                                   for m in ("val", "holdout")}}
 
 
 # why a leaf of a finished fit stopped splitting (AdaptiveFit.stop_reasons), in report order; the
 # optional ones are counted in leaves_stopped_by only where a leaf stopped so
-STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "time_budget", "unsplit")
-OPTIONAL_REASONS = ("time_budget", "unsplit")
+STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "time_budget", "unjudged",
+                "unsplit")
+OPTIONAL_REASONS = ("time_budget", "unjudged", "unsplit")
+#: the judged_on code of a leaf too few validation and held-out samples measure (leaf_errors.MEASURES)
+UNJUDGED = MEASURES.index("unjudged")
+#: the SeedSequence stream of the hold-out draw (after the fit's seed)
+HOLDOUT_STREAM = 35
+
+
+def held_out(n: int, seed: int, share: float) -> np.ndarray | None:
+    """(n,) bool: the training samples no leaf trains on, each drawn with probability ``share``
+    from SeedSequence [seed, HOLDOUT_STREAM] (None at share 0). Sample i's draw does not depend on
+    n, so samples appended later (data growth) leave the earlier ones' draws as they were."""
+    if share <= 0:
+        return None
+    return np.random.default_rng([int(seed), HOLDOUT_STREAM]).random(int(n)) < share
 
 
 def _fit_size(X, Y, Xv, Yv, attributes, hidden, size_idx: int, cfg: FitConfig, init_model, on_round,

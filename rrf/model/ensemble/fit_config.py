@@ -57,7 +57,12 @@ class FitConfig:
       max_samples_per_leaf: a leaf trains on a seeded random subset of at most this many samples
         (None or 0: all).
       min_val_samples: validation samples a leaf needs for its error to be measured on them (else
-        on its training samples).
+        on its held-out samples with holdout_share > 0, or on its training samples).
+      holdout_share: this share of the training samples (a seeded draw per sample) trains no leaf;
+        a leaf with fewer than min_val_samples validation samples is judged on its held-out ones,
+        against its ancestors' noise floor (rrf.model.ensemble.leaf_errors), and one with fewer
+        held-out samples too stops (``unjudged``). 0: off (such a leaf is judged on its training
+        error against the threshold alone).
       warm_start: children start from their parent's function, exactly reparametrised.
       keep_better: with warm_start, a child whose trained network has a larger error than that
         start keeps the start (guards against overfitting small leaves).
@@ -97,6 +102,7 @@ class FitConfig:
     rel_floor: float = 1e-3
     clip: float = normalize.DEFAULT_CLIP
     min_val_samples: int = 16
+    holdout_share: float = 0.0
     seed: int = 0
     devices: object = None
     memory_bytes: int | None = None
@@ -110,6 +116,8 @@ class FitConfig:
             raise ValueError(f"hidden must be a list of widths or of width lists, got {self.hidden!r}")
         if not (np.isfinite(self.noise_factor) and self.noise_factor >= 0):
             raise ValueError(f"noise_factor must be >= 0 (0: off), got {self.noise_factor}")
+        if not 0.0 <= self.holdout_share < 1.0:
+            raise ValueError(f"holdout_share must be in [0, 1) (0: off), got {self.holdout_share}")
         if not (np.isfinite(self.relative_floor) and self.relative_floor >= 0):
             raise ValueError(f"relative_floor must be >= 0 (0: plain MSE), got {self.relative_floor}")
         object.__setattr__(self, "lm_kwargs", dict(self.lm_kwargs or {}))
@@ -123,9 +131,10 @@ class FitConfig:
 
     def fit_key(self) -> dict:
         """The fields that decide the fitted model (all but ``devices`` and ``memory_bytes``), for cache and resume keys;
-        ``relative_floor``, ``relative_channels``, ``time_budget_s`` and ``split_rule`` only when set
+        ``relative_floor``, ``relative_channels``, ``time_budget_s``, ``split_rule`` and ``holdout_share`` only when set
         away from their first meaning (keys of fits made before they existed stay valid)."""
         unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels,
-                 "time_budget_s": self.time_budget_s is None, "split_rule": self.split_rule == "box"}
+                 "time_budget_s": self.time_budget_s is None, "split_rule": self.split_rule == "box",
+                 "holdout_share": self.holdout_share == 0.0}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                 if f.name not in ("devices", "memory_bytes") and not unset.get(f.name, False)}

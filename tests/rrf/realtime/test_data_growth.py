@@ -121,6 +121,17 @@ def test_views_follow_the_deficit_worst_leaf_first():
     assert data_growth.plan({"starving": {"count": 0, "leaf_ids": []}}, tree, 16, 16, {}) == ([], [], 0)
 
 
+def test_a_leaf_within_its_noise_is_never_fed():
+    """A starving leaf whose error is within its noise floor (judged on validation or held-out
+    samples) gets no views; the others keep theirs; all within: nothing to feed."""
+    tree, report = _tree_and_report([900, 0, 500, 990], [0.2, 0.9, 0.5, 0.1])
+    report["leaf"]["within_noise"] = np.array([False, True, False, True])
+    ids, counts, unfed = data_growth.plan(report, tree, 16, 16, {})
+    assert ids == [2, 0] and len(counts) == 2 and unfed == 0
+    report["leaf"]["within_noise"] = np.ones(4, bool)
+    assert data_growth.plan(report, tree, 16, 16, {}) == ([], [], 0)
+
+
 def test_the_caps_cut_the_views():
     assert data_growth.admitted([4, 4, 4], 20) == [4, 4, 4]
     cut = data_growth.admitted([8, 4, 4], 8)
