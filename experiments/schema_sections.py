@@ -143,6 +143,8 @@ class PartitionConfig:
     # The noise floor is estimated from a second independent trace of the validation targets (rrf.model.ensemble);
     # larger factors stop earlier, with fewer leaves and a larger test error (docs/results).
     noise_factor: float = key(1.1, "also stop a leaf within this factor of its Monte Carlo noise floor; 0: off")
+    # rrf.model.ensemble.leaf_errors.excess_se: a leaf on tens of samples cannot tell a small excess from their spread.
+    noise_z: float = key(0.0, "also stop a leaf whose squared error exceeds the noise_factor allowance by at most this many standard errors; 0: off")
     min_samples: int = key(256, "fewest training samples a leaf needs to split")
     # rrf.model.ensemble.leaf_errors: such a leaf is judged on its held-out samples against its ancestors' noise floor.
     holdout_share: float = key(0.0, "share of the training samples no leaf trains on, to judge the leaves with too few validation samples; 0: off")

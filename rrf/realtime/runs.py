@@ -55,8 +55,9 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     # likewise data growth when off
     if key.get("partition", {}).get("grow_data") is False:
         key["partition"] = {k: v for k, v in key["partition"].items() if k != "grow_data"}
-    if key.get("partition", {}).get("holdout_share") == 0.0:  # and the hold-out when off
-        key["partition"] = {k: v for k, v in key["partition"].items() if k != "holdout_share"}
+    for name in ("holdout_share", "noise_z"):  # and the hold-out and the noise test's margin when off
+        if key.get("partition", {}).get(name) == 0.0:
+            key["partition"] = {k: v for k, v in key["partition"].items() if k != name}
     key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"{root}/{resolved['scene']['name']}-{h}"

@@ -67,6 +67,7 @@ def fit_options(cfg) -> ensemble.FitConfig:
         noise_factor=float(cfg.partition.noise_factor),
         min_samples=int(cfg.partition.min_samples),
         holdout_share=float(cfg.partition.get("holdout_share", 0.0)),
+        noise_z=float(cfg.partition.get("noise_z", 0.0)),
         max_depth=_optional_int(cfg.partition, "max_depth", 0),
         max_leaves=_optional_int(cfg.partition, "max_leaves", 1),
         time_budget_s=_time_budget(cfg.partition),

@@ -18,6 +18,9 @@ most sqrt(noise_factor^2 - 1) times the noise, which a split cannot measurably r
 error is measured on training samples (too few validation samples) have no floor and follow the
 threshold alone; with ``FitConfig.holdout_share`` > 0 they are measured on held-out training samples
 against their ancestors' floor instead (``leaf_errors``), and stop (``unjudged``) where too few are held out.
+With ``FitConfig.noise_z`` > 0 a leaf is also within its noise where its err^2 exceeds
+(noise_factor x floor)^2 by at most noise_z standard errors of that excess (``leaf_errors.excess_se``):
+a leaf measured on tens of samples is split or fed only where its excess is more than their spread.
 """
 from __future__ import annotations
 
@@ -118,10 +121,16 @@ class AdaptiveFit:
         return leaf_errors(model, self.X, self.Y, self.Xv, self.Yv, self.cfg.min_val_samples, self.Vv, self.holdout)
 
     def within_noise(self, ev: dict) -> np.ndarray:
-        """(L,) bool: the leaf's error is within noise_factor of its noise floor (never with the rule off)."""
-        f = self.cfg.noise_factor
-        floor = ev["floor"]
-        return (f > 0) & np.isfinite(floor) & (ev["err"] <= f * np.where(np.isfinite(floor), floor, 0.0))
+        """(L,) bool: the leaf's error is within noise_factor of its noise floor, or with noise_z > 0
+        its err^2 exceeds (noise_factor x floor)^2 by at most noise_z standard errors (never with
+        the rule off)."""
+        f, z = self.cfg.noise_factor, self.cfg.noise_z
+        floor = np.where(np.isfinite(ev["floor"]), ev["floor"], 0.0)
+        within = ev["err"] <= f * floor
+        if z > 0:
+            se = np.where(np.isfinite(ev["excess_se"]), ev["excess_se"], 0.0)
+            within |= ev["err"] ** 2 <= (f * floor) ** 2 + z * se
+        return (f > 0) & np.isfinite(ev["floor"]) & within
 
     def meets_target(self, ev: dict) -> np.ndarray:
         """(L,) bool: below the error threshold or within the noise."""
@@ -384,6 +393,7 @@ class AdaptiveFit:
             "leaf": {"err": err, "noise_floor": ev["floor"], "within_noise": self.within_noise(ev),
                      "train_loss": self.train_loss, "depth": self.tree.leaf_depths(), "stopped_by": reasons,
                      **({} if self.holdout is None else {"judged_on": [MEASURES[int(j)] for j in ev["judged_on"]]}),
+                     **({"excess_se": ev["excess_se"]} if self.cfg.noise_z > 0 else {}),
                      **{f"val_{k}": v for k, v in ev["val"].items()},
                      **{f"train_{k}": v for k, v in ev["train"].items()},
                      **{f"holdout_{k}": v for k, v in (ev["holdout"] or {}).items()}},

@@ -42,6 +42,9 @@ class FitConfig:
       noise_factor: a leaf whose validation rel_l2 is at most this factor times its noise floor
         (module docstring) is not split either; 0 switches the rule off. > 0 needs ``val_noise_var``
         in :func:`fit_rrf`; a factor below 1 stops only leaves that beat the noise by chance.
+      noise_z: > 0: a leaf is also within its noise where err^2 - (noise_factor x floor)^2 is at
+        most this many standard errors of err^2 - floor^2 (leaf_errors.excess_se), so a leaf whose
+        excess its few samples cannot tell from their spread stops; 0: off.
       min_samples: training samples each child's expanded box must hold for a split (None: the
         network's parameter count).
       max_depth, max_leaves: limits of the kd-tree; None: derived from the data and the machine
@@ -81,6 +84,7 @@ class FitConfig:
     optimizer: str = "lm"
     error_threshold: float = 0.05
     noise_factor: float = 0.0
+    noise_z: float = 0.0
     min_samples: int | None = None
     max_depth: int | None = 10
     max_leaves: int | None = 256
@@ -116,6 +120,8 @@ class FitConfig:
             raise ValueError(f"hidden must be a list of widths or of width lists, got {self.hidden!r}")
         if not (np.isfinite(self.noise_factor) and self.noise_factor >= 0):
             raise ValueError(f"noise_factor must be >= 0 (0: off), got {self.noise_factor}")
+        if not (np.isfinite(self.noise_z) and self.noise_z >= 0):
+            raise ValueError(f"noise_z must be >= 0 (0: off), got {self.noise_z}")
         if not 0.0 <= self.holdout_share < 1.0:
             raise ValueError(f"holdout_share must be in [0, 1) (0: off), got {self.holdout_share}")
         if not (np.isfinite(self.relative_floor) and self.relative_floor >= 0):
@@ -131,10 +137,10 @@ class FitConfig:
 
     def fit_key(self) -> dict:
         """The fields that decide the fitted model (all but ``devices`` and ``memory_bytes``), for cache and resume keys;
-        ``relative_floor``, ``relative_channels``, ``time_budget_s``, ``split_rule`` and ``holdout_share`` only when set
+        ``relative_floor``, ``relative_channels``, ``time_budget_s``, ``split_rule``, ``holdout_share`` and ``noise_z`` only when set
         away from their first meaning (keys of fits made before they existed stay valid)."""
         unset = {"relative_floor": self.relative_floor == 0.0, "relative_channels": not self.relative_channels,
                  "time_budget_s": self.time_budget_s is None, "split_rule": self.split_rule == "box",
-                 "holdout_share": self.holdout_share == 0.0}
+                 "holdout_share": self.holdout_share == 0.0, "noise_z": self.noise_z == 0.0}
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                 if f.name not in ("devices", "memory_bytes") and not unset.get(f.name, False)}

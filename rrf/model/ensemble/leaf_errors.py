@@ -11,6 +11,12 @@ A leaf holding fewer than ``min_val_samples`` validation samples is measured oth
   (:func:`ancestor_noise_floor`); training and validation targets are traced alike, so the
   ancestor's relative noise stands for the leaf's. A leaf with too few held-out samples too is
   ``unjudged`` (the fit stops it).
+
+``excess_se``: the standard error of err^2 - floor^2 from the spread of its per-sample terms
+(squared residual less the sample's variance estimate on validation samples; the squared residual
+on held-out ones, the pooled floor taken as known), samples taken as independent. FitConfig.noise_z
+uses it to judge a leaf within its noise unless its excess is that many standard errors above what
+noise_factor allows: with tens of samples the excess is measured no better than that.
 """
 from __future__ import annotations
 
@@ -55,8 +61,21 @@ def ancestor_noise_floor(tree, var, ref, leaf, min_count: int) -> np.ndarray:
         return np.where(ok, np.sqrt(sums[node, 1] / np.maximum(sums[node, 2], 1e-30)), np.nan)
 
 
+def excess_se(terms, ref, leaf, num_leaves: int) -> np.ndarray:
+    """(L,) standard error of sum(terms) / sum(ref^2) per leaf: sqrt(n var(terms)) / sum(ref^2) over
+    its n samples (``terms`` (N,), ``ref`` (N, 3)); NaN below 2 samples."""
+    t = np.asarray(terms, np.float64)
+    leaf = np.asarray(leaf)
+    n = np.bincount(leaf, minlength=num_leaves).astype(np.float64)
+    s1, s2 = (np.bincount(leaf, w, minlength=num_leaves) for w in (t, t * t))
+    ss = np.bincount(leaf, (np.asarray(ref, np.float64) ** 2).sum(1), minlength=num_leaves)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        var = np.maximum(s2 - s1 * s1 / n, 0.0) / (n - 1)
+        return np.where(n >= 2, np.sqrt(n * var) / np.maximum(ss, 1e-30), np.nan)
+
+
 def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> dict:
-    """{err, floor (L,), judged_on (L,) indices into MEASURES, val, train, holdout
+    """{err, floor, excess_se (L,), judged_on (L,) indices into MEASURES, val, train, holdout
     (train.per_leaf_errors dicts; holdout None without one), val_rel_l2, val_rel_mse, train_rel_l2}
     of ``model`` on the training (X, Y) and validation (Xv, Yv, may be None) samples."""
     L = model.num_leaves
@@ -64,7 +83,7 @@ def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> 
     lt = np.asarray(partition.lookup(model.tree, X[:, :3]))
     fit_rows = slice(None) if holdout is None else ~holdout
     tr = train.per_leaf_errors(pt[fit_rows], Y[fit_rows], lt[fit_rows], L)
-    floor = np.full(L, np.nan)
+    floor, se_val = np.full(L, np.nan), np.full(L, np.nan)
     if Xv is not None and len(Xv):
         pv = np.asarray(predict_grouped(model, Xv))
         lv = np.asarray(partition.lookup(model.tree, Xv[:, :3]))
@@ -72,6 +91,7 @@ def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> 
         val_rel_l2, val_rel_mse = train.rel_l2(pv, Yv), train.rel_mse(pv, Yv)
         if Vv is not None:
             floor = train.per_leaf_noise_floor(Vv, Yv, lv, L)
+            se_val = excess_se(((pv - Yv) ** 2).sum(1) - np.asarray(Vv, np.float64).sum(1), Yv, lv, L)
     else:
         va = {k: np.full(L, np.nan) for k in tr}
         va["count"] = np.zeros(L, np.int64)
@@ -82,6 +102,7 @@ def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> 
         judged = np.where(on_val, 0, 2)
         err = np.where(on_val, va["rel_l2"], tr["rel_l2"])
         floor = np.where(on_val, floor, np.nan)
+        se = np.where(on_val, se_val, np.nan)
     else:
         ho = train.per_leaf_errors(pt[holdout], Y[holdout], lt[holdout], L)
         on_ho = ~on_val & (ho["count"] >= min_val_samples)
@@ -90,7 +111,9 @@ def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> 
         pooled = (ancestor_noise_floor(model.tree, Vv, Yv, lv, min_val_samples)
                   if Vv is not None and Xv is not None and len(Xv) else np.full(L, np.nan))
         floor = np.where(on_val, floor, np.where(on_ho, pooled, np.nan))
+        se_ho = excess_se(((pt[holdout] - Y[holdout]) ** 2).sum(1), Y[holdout], lt[holdout], L)
+        se = np.where(on_val, se_val, np.where(on_ho, se_ho, np.nan))
     err = np.where(np.isnan(err), 0.0, err)
-    return {"err": err, "floor": floor, "judged_on": judged, "val": va, "train": tr, "holdout": ho,
+    return {"err": err, "floor": floor, "excess_se": se, "judged_on": judged, "val": va, "train": tr, "holdout": ho,
             "val_rel_l2": val_rel_l2, "val_rel_mse": val_rel_mse,
             "train_rel_l2": train.rel_l2(pt[fit_rows], Y[fit_rows])}

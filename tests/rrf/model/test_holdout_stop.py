@@ -152,3 +152,54 @@ def test_a_noise_only_leaf_does_not_starve():
     (off,), (on,) = _right(m_off), _right(m_on)
     assert off in r_off["starving"]["leaf_ids"] and r_off["leaf"]["stopped_by"][off] == "min_samples"
     assert on not in r_on["starving"]["leaf_ids"] and r_on["leaf"]["stopped_by"][on] == "noise"
+
+
+def test_the_excess_test_rarely_fails_a_leaf_that_is_exactly_its_noise():
+    """2,000 leaves of 30 noisy samples each, predicted by the exact function: err^2 exceeds the
+    floor^2 in about half of them (a plain noise_factor 1 fails those), but by more than 2 of its
+    standard errors (excess_se) in few (a one-sided 2-sigma test: about 2.3 %, more for the skew of
+    30 squared terms; bound 6 %). Against a brute-force per-leaf loop too."""
+    from rrf.model import train
+    from rrf.model.ensemble.leaf_errors import excess_se
+
+    rng = np.random.default_rng(7)
+    L, n = 2000, 30
+    leaf = np.repeat(np.arange(L), n)
+    s = rng.uniform(0.2, 1.0, (L * n, 3))
+    a, b = (s + 0.1 * rng.normal(size=s.shape) for _ in range(2))
+    var = noise_variance(a, b)
+    terms = ((s - a) ** 2).sum(1) - var.sum(1)
+    se = excess_se(terms, a, leaf, L)
+    err2 = train.per_leaf_errors(s, a, leaf, L)["rel_l2"] ** 2
+    floor2 = train.per_leaf_noise_floor(var, a, leaf, L) ** 2
+    for l in (0, 17, L - 1):
+        t = terms[leaf == l]
+        want = np.sqrt(n * t.var(ddof=1)) / (a[leaf == l] ** 2).sum()
+        assert se[l] == pytest.approx(want, rel=1e-10)
+        assert err2[l] - floor2[l] == pytest.approx(t.sum() / (a[leaf == l] ** 2).sum(), rel=1e-9)
+    assert 0.3 < np.mean(err2 > floor2) < 0.7
+    assert np.mean(err2 > floor2 + 2 * se) < 0.06
+
+
+def test_noise_z_stops_a_noise_only_leaf_its_few_samples_cannot_clear():
+    """A constant under noise, measured on 24 validation samples, at noise_factor 1: the root's error
+    exceeds its floor by chance (seed chosen so), so the plain rule splits it; with noise_z 2 the
+    excess is within two standard errors and the root stops on the noise. A wave far above the
+    noise still splits with noise_z 2."""
+    kw = {**KW, "noise_factor": 1.0, "max_leaves": 4}
+    rng = np.random.default_rng(11)
+    X = _inputs(rng.uniform(-1, 1, (3000, 3)))
+    Xv = _inputs(rng.uniform(-1, 1, (24, 3)))
+    Y = (1.0 + SIGMA * rng.normal(size=(3000, 3))).astype(np.float32)
+    a, b = (1.0 + SIGMA * rng.normal(size=(24, 3)) for _ in range(2))
+    Yv, Vv = a.astype(np.float32), noise_variance(a, b)
+    m0, r0 = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, val_noise_var=Vv, **{**kw, "max_leaves": 1})
+    assert r0["leaf"]["err"][0] > r0["leaf"]["noise_floor"][0] and r0["leaf"]["stopped_by"] == ["max_leaves"]
+    assert ensemble.fit_rrf(X, Y, Xv, Yv, ATT, val_noise_var=Vv, **kw)[0].num_leaves > 1
+    m2, r2 = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, val_noise_var=Vv, noise_z=2.0, **kw)
+    assert m2.num_leaves == 1 and r2["leaf"]["stopped_by"] == ["noise"]
+    se = r2["leaf"]["excess_se"][0]
+    assert r2["leaf"]["err"][0] ** 2 <= r2["leaf"]["noise_floor"][0] ** 2 + 2 * se
+    Xw, Yw, Xvw, Yvw, Vvw = _data(wavy_right=True)
+    mw, rw = ensemble.fit_rrf(Xw, Yw, Xvw, Yvw, ATT, val_noise_var=Vvw, noise_z=2.0, holdout_share=0.125, **KW)
+    assert mw.num_leaves >= 4
