@@ -176,7 +176,7 @@ def _devices(n):
 STOP_WORDS = {"error_threshold": "met the error threshold", "noise": "within their noise floor",
               "max_depth": "stopped at partition.max_depth", "max_leaves": "stopped at partition.max_leaves",
               "min_samples": "stopped by partition.min_samples", "time_budget": "stopped by partition.time_budget_s",
-              "unsplit": "unsplit"}
+              "unjudged": "unjudged (too few validation and held-out samples)", "unsplit": "unsplit"}
 
 
 def stop_summary(metrics: dict) -> str:

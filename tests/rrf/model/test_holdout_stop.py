@@ -103,6 +103,10 @@ def test_a_leaf_nothing_measures_stops_unjudged():
     (right,) = _right(m)
     assert rep["leaf"]["stopped_by"][right] == "unjudged" and rep["leaf"]["judged_on"][right] == "unjudged"
     assert rep["leaves_stopped_by"]["unjudged"] == 1 and rep["limits"]["limited_by"]["unjudged"] == 1
+    from rrf.realtime.training import stop_summary
+
+    assert "1 unjudged (too few validation and held-out samples)" in stop_summary(
+        {"leaves_stopped_by": rep["leaves_stopped_by"]})
 
 
 def test_held_out_samples_train_no_leaf_and_keep_their_draw_as_data_grows():
