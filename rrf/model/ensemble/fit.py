@@ -397,8 +397,17 @@ class AdaptiveFit:
                      **{f"val_{k}": v for k, v in ev["val"].items()},
                      **{f"train_{k}": v for k, v in ev["train"].items()},
                      **{f"holdout_{k}": v for k, v in (ev["holdout"] or {}).items()}},
-            **self.timings, **self.holdout_report(ev, reasons),
+            **self.timings, **self.holdout_report(ev, reasons), **self.margin_report(ev, reasons),
         }
+
+    def margin_report(self, ev: dict, reasons: list[str]) -> dict:
+        """With noise_z > 0: ``noise_stops_by_margin``, the noise stops above noise_factor x floor
+        that only the margin of noise_z standard errors made; nothing without it."""
+        if self.cfg.noise_z <= 0:
+            return {}
+        above = ev["err"] > self.cfg.noise_factor * np.nan_to_num(ev["floor"])
+        return {"noise_z": self.cfg.noise_z,
+                "noise_stops_by_margin": int(sum(1 for l, r in enumerate(reasons) if r == "noise" and above[l]))}
 
     def holdout_report(self, ev: dict, reasons: list[str]) -> dict:
         """With a hold-out (FitConfig.holdout_share): its share and samples, how many leaves each

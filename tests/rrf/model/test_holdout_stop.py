@@ -201,7 +201,8 @@ def test_noise_z_stops_a_noise_only_leaf_its_few_samples_cannot_clear():
     assert r0["leaf"]["err"][0] > r0["leaf"]["noise_floor"][0] and r0["leaf"]["stopped_by"] == ["max_leaves"]
     assert ensemble.fit_rrf(X, Y, Xv, Yv, ATT, val_noise_var=Vv, **kw)[0].num_leaves > 1
     m2, r2 = ensemble.fit_rrf(X, Y, Xv, Yv, ATT, val_noise_var=Vv, noise_z=2.0, **kw)
-    assert m2.num_leaves == 1 and r2["leaf"]["stopped_by"] == ["noise"]
+    assert m2.num_leaves == 1 and r2["leaf"]["stopped_by"] == ["noise"] and r2["noise_stops_by_margin"] == 1
+    assert "noise_stops_by_margin" not in r0
     se = r2["leaf"]["excess_se"][0]
     assert r2["leaf"]["err"][0] ** 2 <= r2["leaf"]["noise_floor"][0] ** 2 + 2 * se
     Xw, Yw, Xvw, Yvw, Vvw = _data(wavy_right=True)
