@@ -66,6 +66,8 @@ def fit_options(cfg) -> ensemble.FitConfig:
         error_threshold=float(cfg.partition.error_threshold),
         noise_factor=float(cfg.partition.noise_factor),
         min_samples=int(cfg.partition.min_samples),
+        holdout_share=float(cfg.partition.get("holdout_share", 0.0)),
+        noise_z=float(cfg.partition.get("noise_z", 0.0)),
         max_depth=_optional_int(cfg.partition, "max_depth", 0),
         max_leaves=_optional_int(cfg.partition, "max_leaves", 1),
         time_budget_s=_time_budget(cfg.partition),
@@ -174,7 +176,7 @@ def _devices(n):
 STOP_WORDS = {"error_threshold": "met the error threshold", "noise": "within their noise floor",
               "max_depth": "stopped at partition.max_depth", "max_leaves": "stopped at partition.max_leaves",
               "min_samples": "stopped by partition.min_samples", "time_budget": "stopped by partition.time_budget_s",
-              "unsplit": "unsplit"}
+              "unjudged": "unjudged (too few validation and held-out samples)", "unsplit": "unsplit"}
 
 
 def stop_summary(metrics: dict) -> str:
