@@ -231,6 +231,16 @@ def check_job(stage: str, job: int, jobs: int) -> None:
     subtrees.job_share(0, int(jobs), int(job))
 
 
+def check_one_process_only(partition) -> None:
+    """ValueError (one line) for partition settings the split fit does not run: views added to
+    starving leaves (``grow_data``, ``starving_views``) trace data between fit rounds, and the
+    hold-out (``holdout_share``) is drawn over the whole fit's samples, which no subtree job holds."""
+    used = [f"partition.{k}={partition.get(k)}" for k, off in (("grow_data", False), ("starving_views", 0),
+                                                                ("holdout_share", 0.0)) if (partition.get(k) or off) != off]
+    if used:
+        raise ValueError(f"{', '.join(used)}: train_rrf_cluster does not run this (one process only: use train_rrf)")
+
+
 def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=None) -> dict:
     """Run ``cfg.cluster.stage`` for job ``cfg.cluster.job`` of ``cfg.cluster.jobs``; a summary dict
     (the metrics for ``merge`` and ``all``)."""
@@ -240,6 +250,7 @@ def run_stage(scene: LoadedScene, cfg, run_dir, scene_config=None, extra_meta=No
     if int(c.top_depth) < 0:
         raise ValueError(f"cluster.top_depth must be >= 0, got {c.top_depth}")
     subtrees._one_size(fit_options(cfg))  # model.grow is refused before any data is traced
+    check_one_process_only(cfg.partition)  # and so are the rules only one process runs
     check_estimates(td.spec_from_config(cfg.data, int(cfg.seed), (cfg.get("scene") or {}).get("fov_range")),
                     fit_options(cfg))  # so are data and models over the caps
     run_dir = Path(run_dir)

@@ -174,6 +174,8 @@ def _cluster(args, cwd, timeout=900):
     (["cluster.job=2", "cluster.jobs=2"], "job must be in 0..jobs-1"),
     (["cluster.stage=merge", "preset=debug", "data.spp=3"], "data shard(s) missing"),
     (["model.grow=[[30,10]]", "preset=debug", "data.spp=3"], "one network size"),
+    (["partition.grow_data=true", "partition.holdout_share=0.125", "preset=debug", "data.spp=3"], "train_rrf_cluster does not run this"),
+    (["partition.starving_views=2", "preset=debug", "data.spp=3"], "partition.starving_views=2"),
 ])
 def test_bad_stage_input_is_one_line(tmp_path, args, words):
     proc = _cluster([f"cluster.run_dir={tmp_path / 'run'}", f"data.cache_dir={tmp_path / 'cache'}",
