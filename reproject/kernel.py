@@ -143,7 +143,6 @@ def final_lookup(fr: Frame, buf: Buffers, h, w, p, q, s, color_filter: str, refi
     vq = window_lerp(fr.flow, win)
     k_near = window_nearest_index(w, win)
     near = fr.near[k_near]
-    d = q + s * vq - p
     if refine:
         vq, near = materialize((vq, near), s)
         d = q + s * vq - p

@@ -63,7 +63,9 @@ def interval_rounds(frames_dir: Path, scene, model, motion, pivot, plan, rounds:
 
 
 def fixed_cost(scene, model, motion, pivot, rounds: int) -> dict:
-    """{pixels a frame: {"<path>_<back_to_back|after_render>": [ms]}} of tracing three frames' subsets."""
+    """{pixels a frame: {"<path>_<back_to_back|after_render>": [ms]}} of tracing three frames' subsets,
+    the four ways as interleaved rounds (report.timing.interleaved, its warm-up round compiling each)."""
+    from report.timing import interleaved
     from rrf.realtime.renderer import render_frame, trace_subset, trace_subsets_at
     from rrf.scene.motion import apply_state, state_at
 
@@ -72,25 +74,27 @@ def fixed_cost(scene, model, motion, pivot, rounds: int) -> dict:
     sts = [state_at(motion, u, pivot) for u in (0.3, 0.32, 0.34)]
     states = [(s.camera, s.light, s.poses) for s in sts]
     after = state_at(motion, 0.36, pivot)
+
+    def task(path: str, pre: str, px: list):
+        def run(_round) -> float:
+            apply_state(scene, after)
+            if pre == "after_render":
+                render_frame(scene, model, after.camera, after.light[None])
+            t0 = time.perf_counter()
+            if path == "per_frame":
+                for s, p in zip(sts, px):
+                    apply_state(scene, s)
+                    trace_subset(scene, model, s.camera, s.light[None], pixels=p)
+            else:
+                trace_subsets_at(scene, model, states, px)
+            return 1e3 * (time.perf_counter() - t0)
+        return run
+
     out = {}
     for npx in PIXEL_COUNTS:
         px = [np.sort(rng.choice(total, min(npx, total), replace=False)) for _ in sts]
-        trace_subsets_at(scene, model, states, px)
-        res = {f"{path}_{pre}": [] for pre in ("back_to_back", "after_render") for path in ("per_frame", "one_launch")}
-        for r in range(rounds):
-            for key in (list(res) if r % 2 == 0 else list(res)[::-1]):
-                apply_state(scene, after)
-                if key.endswith("after_render"):
-                    render_frame(scene, model, after.camera, after.light[None])
-                t0 = time.perf_counter()
-                if key.startswith("per_frame"):
-                    for s, p in zip(sts, px):
-                        apply_state(scene, s)
-                        trace_subset(scene, model, s.camera, s.light[None], pixels=p)
-                else:
-                    trace_subsets_at(scene, model, states, px)
-                res[key].append(1e3 * (time.perf_counter() - t0))
-        out[npx] = res
+        out[npx] = interleaved({f"{path}_{pre}": task(path, pre, px) for pre in ("back_to_back", "after_render")
+                                for path in ("per_frame", "one_launch")}, rounds)
     return out
 
 

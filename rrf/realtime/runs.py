@@ -41,6 +41,19 @@ def load_run(run_dir: str | Path):
     return scene, ck.model, meta
 
 
+#: partition keys left out of the model's cache key at these values: the behaviour from before each
+#: key existed, so the models made then keep their folders
+UNKEYED_PARTITION = {"split_rule": "box", "grow_data": False, "holdout_share": 0.0, "noise_z": 0.0}
+
+
+def _unkeyed(name: str, value) -> bool:
+    off = UNKEYED_PARTITION.get(name, _UNSET)
+    return off is not _UNSET and isinstance(value, bool) == isinstance(off, bool) and value == off
+
+
+_UNSET = object()
+
+
 def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/models") -> str:
     """Cache folder of the model a resolved config (plain dict) trains: the scene name plus a hash of
     the training sections and the scene's fingerprint."""
@@ -49,15 +62,8 @@ def model_dir_for(resolved: Mapping, fingerprint: str = "", root: str = "runs/mo
     # change the model (one unit point light in the light box; the targets are Mitsuba's)
     key["scene"] = {k: v for k, v in key["scene"].items() if k not in ("movable_lights", "portals")
                     and not (k == "light_boxes" and not v)}  # per-light boxes: in the key when given
-    # the box split rule keys as models made before the rule was a choice
-    if key.get("partition", {}).get("split_rule") == "box":
-        key["partition"] = {k: v for k, v in key["partition"].items() if k != "split_rule"}
-    # likewise data growth when off
-    if key.get("partition", {}).get("grow_data") is False:
-        key["partition"] = {k: v for k, v in key["partition"].items() if k != "grow_data"}
-    for name in ("holdout_share", "noise_z"):  # and the hold-out and the noise test's margin when off
-        if key.get("partition", {}).get(name) == 0.0:
-            key["partition"] = {k: v for k, v in key["partition"].items() if k != name}
+    if "partition" in key:
+        key["partition"] = {k: v for k, v in key["partition"].items() if not _unkeyed(k, v)}
     key["fingerprint"] = fingerprint
     h = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
     return f"{root}/{resolved['scene']['name']}-{h}"

@@ -37,7 +37,7 @@ from report.progress import progress as progress_bar
 from rrf.model import features, mlp, normalize, partition, sharding, train
 from rrf.model.ensemble import leaf_cap, leaf_samples
 from rrf.model.ensemble.fit_config import RELATIVE_CHANNEL_MIN, FitConfig
-from rrf.model.ensemble.leaf_errors import MEASURES, leaf_errors
+from rrf.model.ensemble.leaf_errors import MEASURES, UNJUDGED, leaf_errors
 from rrf.model.ensemble.model import RRFModel
 
 
@@ -427,8 +427,6 @@ class AdaptiveFit:
 STOP_REASONS = ("error_threshold", "noise", "max_depth", "max_leaves", "min_samples", "time_budget", "unjudged",
                 "unsplit")
 OPTIONAL_REASONS = ("time_budget", "unjudged", "unsplit")
-#: the judged_on code of a leaf too few validation and held-out samples measure (leaf_errors.MEASURES)
-UNJUDGED = MEASURES.index("unjudged")
 #: the SeedSequence stream of the hold-out draw (after the fit's seed)
 HOLDOUT_STREAM = 35
 

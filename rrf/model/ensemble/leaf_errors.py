@@ -27,6 +27,7 @@ from rrf.model.ensemble.grouped import predict_grouped
 
 #: what a leaf's error was measured on (``judged_on`` codes, in this order)
 MEASURES = ("val", "holdout", "train", "unjudged")
+ON_VAL, ON_HOLDOUT, ON_TRAIN, UNJUDGED = range(len(MEASURES))
 
 
 def node_parents(tree) -> np.ndarray:
@@ -99,14 +100,14 @@ def leaf_errors(model, X, Y, Xv, Yv, min_val_samples, Vv=None, holdout=None) -> 
     on_val = va["count"] >= min_val_samples
     ho = None
     if holdout is None:
-        judged = np.where(on_val, 0, 2)
+        judged = np.where(on_val, ON_VAL, ON_TRAIN)
         err = np.where(on_val, va["rel_l2"], tr["rel_l2"])
         floor = np.where(on_val, floor, np.nan)
         se = np.where(on_val, se_val, np.nan)
     else:
         ho = train.per_leaf_errors(pt[holdout], Y[holdout], lt[holdout], L)
         on_ho = ~on_val & (ho["count"] >= min_val_samples)
-        judged = np.where(on_val, 0, np.where(on_ho, 1, 3))
+        judged = np.where(on_val, ON_VAL, np.where(on_ho, ON_HOLDOUT, UNJUDGED))
         err = np.where(on_val, va["rel_l2"], np.where(on_ho, ho["rel_l2"], tr["rel_l2"]))
         pooled = (ancestor_noise_floor(model.tree, Vv, Yv, lv, min_val_samples)
                   if Vv is not None and Xv is not None and len(Xv) else np.full(L, np.nan))
