@@ -28,13 +28,6 @@ class SplitRule(enum.StrEnum):
     samples = "samples"
 
 
-class GrowViews(enum.StrEnum):
-    """Where partition.grow_data's added views look (rrf.realtime.data_growth, uniform_growth)."""
-
-    aimed = "aimed"
-    uniform = "uniform"
-
-
 class Optimizer(enum.StrEnum):
     """Leaf network fitting: Adam (full batch) or Levenberg-Marquardt (the paper's)."""
 
@@ -166,9 +159,7 @@ class PartitionConfig:
     # rrf.realtime.starving: views aimed at each starving leaf, bounded by the data cap and the time budget.
     starving_views: int = key(0, "training views added per starving leaf (too few samples to split), then the fit resumed; 0: off")
     # rrf.realtime.data_growth: rounds of views sized to each starving leaf's deficit, bounded by the data and time caps.
-    grow_data: bool = key(False, "add training views where a split would starve a leaf, in rounds, until they split or the caps end it")
-    # rrf.realtime.uniform_growth: whole lights of the training split's own draw, as many as the starving leaves' median deficit asks.
-    grow_views: GrowViews = key(GrowViews.aimed, "grow_data's views: aimed (at each starving leaf) or uniform (more of the training split's own views)")
+    grow_data: bool = key(False, "add training views aimed at the leaves a split would starve, in rounds, until they split or the caps end it")
 
 
 @dataclass

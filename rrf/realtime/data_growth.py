@@ -62,22 +62,16 @@ class GrowthRun(NamedTuple):
     data_fits: Callable
 
 
-def starving_above_target(report: dict, num_leaves: int) -> tuple[np.ndarray, np.ndarray]:
-    """(leaf ids, their smaller child's training samples) of the starving leaves outside their noise."""
-    st = report.get("starving") or {}
-    ids = np.asarray(st.get("leaf_ids") or [], np.int64)
-    child = np.asarray(st.get("child_samples") or [], np.float64)
-    noisy = np.asarray((report.get("leaf") or {}).get("within_noise", np.zeros(num_leaves, bool)), bool)
-    keep = ~noisy[ids] if len(ids) else np.zeros(0, bool)
-    return ids[keep], child[keep]
-
-
 def plan(report: dict, tree, width: int, height: int, yields: dict, per_leaf: int | None = None):
     """(leaf ids, views per leaf, unfed leaf count) of one round, worst leaf first: the starving
     leaves of ``report`` that can still be fed, each with ``per_leaf`` views or (None) views sized
     to its deficit (module doc); ``yields``: node id -> samples per aimed view measured before."""
     st = report.get("starving") or {}
-    ids, child = starving_above_target(report, tree.num_leaves)
+    ids = np.asarray(st.get("leaf_ids") or [], np.int64)
+    child = np.asarray(st.get("child_samples") or [], np.float64)
+    noisy = np.asarray((report.get("leaf") or {}).get("within_noise", np.zeros(tree.num_leaves, bool)), bool)
+    above = ~noisy[ids] if len(ids) else np.zeros(0, bool)  # a leaf within its noise is never fed
+    ids, child = ids[above], child[above]
     if not len(ids):
         return [], [], 0
     need = np.maximum(int(st["min_samples"]) - child, 1.0)

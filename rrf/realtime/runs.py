@@ -43,8 +43,7 @@ def load_run(run_dir: str | Path):
 
 #: partition keys left out of the model's cache key at these values: the behaviour from before each
 #: key existed, so the models made then keep their folders
-UNKEYED_PARTITION = {"split_rule": "box", "grow_data": False, "holdout_share": 0.0, "noise_z": 0.0,
-                     "grow_views": "aimed"}
+UNKEYED_PARTITION = {"split_rule": "box", "grow_data": False, "holdout_share": 0.0, "noise_z": 0.0}
 
 
 def _unkeyed(name: str, value) -> bool:

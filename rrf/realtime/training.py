@@ -7,7 +7,6 @@ interrupted run resumes when started again with the same configuration.
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -20,8 +19,8 @@ from frames.metrics import relmse
 from frames.atomic import write_json_atomic
 
 from rrf.model import checkpoint, ensemble, features, partition
-from rrf.scene.training_data import (Dataset, coverage, dataset_root, generate_split, noise_variance,
-                                     reuse_prefix_shards, spec_from_config, spec_views)
+from rrf.scene.training_data import (Dataset, coverage, dataset_root, generate_split, noise_variance, spec_from_config,
+                                     spec_views)
 from rrf.scene.load import LoadedScene
 
 MODEL_FILE = "model.npz"
@@ -268,23 +267,15 @@ def train_scene(scene: LoadedScene, cfg, run_dir: str | os.PathLike, scene_confi
     return metrics
 
 
-#: where partition.grow_data's views look: rrf.realtime.data_growth (aimed), uniform_growth (uniform)
-GROW_VIEWS = ("aimed", "uniform")
-
-
-def growth_options(section) -> tuple[int, bool, str]:
-    """(partition.starving_views, partition.grow_data, partition.grow_views), validated: one of the
-    first two at most, the views aimed or uniform."""
+def growth_options(section) -> tuple[int, bool]:
+    """(partition.starving_views, partition.grow_data), validated: one of them at most."""
     per_leaf = int(section.get("starving_views", 0) or 0)
     grow = bool(section.get("grow_data", False))
-    views = str(section.get("grow_views", "aimed") or "aimed")
     if per_leaf < 0:
         raise ValueError(f"partition.starving_views must be >= 0 (0: off), got {per_leaf}")
     if grow and per_leaf:
         raise ValueError("partition.grow_data sizes the views to the leaves itself: set partition.starving_views=0 with it")
-    if views not in GROW_VIEWS:
-        raise ValueError(f"partition.grow_views must be one of {', '.join(GROW_VIEWS)}, got {views!r}")
-    return per_leaf, grow, views
+    return per_leaf, grow
 
 
 def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, attributes, refit, fit_s: float):
@@ -293,9 +284,9 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
     views per leaf. (model, report, training split, its design matrix); unchanged when both are off
     or no leaf starves. The report records it: ``data_growth`` (every round and why they stopped),
     ``views_added`` (the round of starving_views)."""
-    from rrf.realtime import data_growth, uniform_growth
+    from rrf.realtime import data_growth
 
-    per_leaf, grow, views = growth_options(cfg.partition)
+    per_leaf, grow = growth_options(cfg.partition)
     if not (grow or (per_leaf and (report.get("starving") or {}).get("count"))):
         return model, report, splits["train"], X["train"]  # with grow_data the record says why nothing was added
 
@@ -309,17 +300,8 @@ def _fed_starving_leaves(scene, cfg, spec, fit_cfg, model, report, splits, X, at
     run = data_growth.GrowthRun(scene, spec, fit_cfg, int(cfg.seed),
                                 dataset_root(scene, spec, cfg.data.cache_dir) / data_growth.CACHE_FOLDER,
                                 lambda ds: design_matrix(ds, attributes), refit, data_fits)
-    if grow and views == "uniform":
-        def split_of(grown):
-            reuse_prefix_shards(scene, spec, grown, "train", cfg.data.cache_dir)
-            return generate_split(scene, grown, "train", cfg.data.cache_dir)
-
-        model2, report2, train, X_train, record = uniform_growth.grow(run, split_of, model, report, splits["train"],
-                                                                      X["train"], fit_s)
-    else:
-        model2, report2, train, X_train, record = data_growth.grow(run, model, report, splits["train"], X["train"],
-                                                                   fit_s, per_leaf or None,
-                                                                   data_growth.MAX_ROUNDS if grow else 1)
+    model2, report2, train, X_train, record = data_growth.grow(run, model, report, splits["train"], X["train"], fit_s,
+                                                               per_leaf or None, data_growth.MAX_ROUNDS if grow else 1)
     if grow:
         report2["data_growth"] = record
     elif record["rounds"]:
@@ -384,7 +366,7 @@ def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: 
         "views": {s: int(spec.lights[s] * spec.cameras[s]) + (added_views(report) if s == "train" else 0)
                   for s in splits},
         # distinct lights, cameras and fovs of each split beside its sample count (data.layout)
-        "coverage": {s: {"layout": spec.layout, **coverage(spec_views(scene, _grown_spec(spec, report, s), s), ds.size)}
+        "coverage": {s: {"layout": spec.layout, **coverage(spec_views(scene, spec, s), ds.size)}
                      for s, ds in splits.items()},
         "spp": spec.spp,
         "resumed": resumed,
@@ -395,14 +377,6 @@ def run_metrics(scene: LoadedScene, model, report: dict, fit_cfg, spec, splits: 
         metrics["fit_report"]["starving"] = starving_views(model, report["starving"], X["train"],
                                                            splits["train"].view_id)
     return metrics
-
-
-def _grown_spec(spec, report: dict, split: str):
-    """``spec`` with the training lights uniform data growth ended at (``data_growth.train_lights``)."""
-    lights = (report.get("data_growth") or {}).get("train_lights")
-    if split != "train" or not lights:
-        return spec
-    return dataclasses.replace(spec, lights={**spec.lights, "train": int(lights)})
 
 
 def starving_views(model, starving: dict, X_train: np.ndarray, view_id: np.ndarray, top: int = 8) -> dict:

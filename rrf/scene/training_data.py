@@ -38,7 +38,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -370,50 +369,6 @@ def load_or_make_shard(scene: LoadedScene, spec: DataSpec, split: str, k: int, c
     shard["seconds"] = np.array(time.perf_counter() - t0)
     save_npz_atomic(path, shard)
     return shard, float(shard["seconds"])
-
-
-def same_views(a: list[View], b: list[View]) -> bool:
-    """Whether two view lists are the same views (lights, cameras, indices), element by element."""
-    if len(a) != len(b):
-        return False
-    for u, v in zip(a, b):
-        cu, cv = u.camera, v.camera
-        if (u.light_index, u.camera_index, cu.fov, cu.width, cu.height) != (v.light_index, v.camera_index, cv.fov,
-                                                                             cv.width, cv.height):
-            return False
-        if not all(np.array_equal(x, y) for x, y in ((u.light, v.light), (cu.origin, cv.origin),
-                                                       (cu.target, cv.target), (cu.up, cv.up))):
-            return False
-    return True
-
-
-def reuse_prefix_shards(scene: LoadedScene, base: DataSpec, grown: DataSpec, split: str,
-                        cache_dir: str | os.PathLike) -> int:
-    """Hard-link (copy where links fail) ``base``'s complete shards of ``split`` into ``grown``'s
-    cache folder where ``grown``'s split begins with the same views: a split of more lights from
-    the same stream draws its first views as the smaller one did, and a shard's samples depend only
-    on its views and their ids (``_view_seed``), so those shards need no second trace. Only specs
-    that differ in that split's light or camera counts qualify. Returns the shards linked."""
-    other = lambda s: {**s.__dict__, "lights": {**s.lights, split: 0}, "cameras": {**s.cameras, split: 0}}
-    if other(base) != other(grown):
-        return 0
-    per = max(1, base.views_per_shard)
-    old, new = spec_views(scene, base, split), spec_views(scene, grown, split)
-    full = min(len(old), len(new)) // per
-    if not full or not same_views(old[: full * per], new[: full * per]):
-        return 0
-    src, dst = dataset_root(scene, base, cache_dir), dataset_root(scene, grown, cache_dir)
-    linked = 0
-    for k in range(full):
-        a, b = shard_path(src, split, k), shard_path(dst, split, k)
-        if b.exists() or not a.exists():  # a damaged shard linked is traced again (and replaced, not written through)
-            continue
-        try:
-            os.link(a, b)
-        except OSError:
-            shutil.copyfile(a, b)
-        linked += 1
-    return linked
 
 
 def generate_split(scene: LoadedScene, spec: DataSpec, split: str, cache_dir: str | os.PathLike, progress: bool = True,
