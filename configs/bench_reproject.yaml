@@ -33,6 +33,7 @@ data:
 model:
   hidden: [20, 10]
 partition:
+  split_rule: box
   max_depth: 3
   max_leaves: 8
   min_samples: 128

@@ -2,8 +2,8 @@
 # Schema: experiments/bench_schemas.py BenchRrfConfig (the sections it reads, spp, resume and bench.*).
 # _self_ comes before the preset so preset=debug also shrinks the sizes set here; preset_bench_rrf/<preset>
 # shrinks the bench section with it. bench.budget_sections.debug: the debug preset as Hydra composes it
-# (the training budget "debug" is its data, model, partition and train sections); bench.budget_sections.deep:
-# preset=deep's (configs/preset/deep.yaml), e.g. bench.budgets=[deep]; adaptive: preset=adaptive's.
+# (the training budget "debug" is its data, model, partition and train sections); bench.budget_sections.fixed:
+# preset=fixed's (configs/preset/fixed.yaml), e.g. bench.budgets=[fixed]; adaptive: preset=adaptive's.
 defaults:
   - bench_rrf_schema
   - scene: cornell_box
@@ -20,8 +20,9 @@ defaults:
   - preset_section/model@bench.budget_sections.debug.model: debug
   - preset_section/partition@bench.budget_sections.debug.partition: debug
   - preset_section/train@bench.budget_sections.debug.train: debug
-  - preset_section/data@bench.budget_sections.deep.data: deep
-  - preset_section/partition@bench.budget_sections.deep.partition: deep
+  - preset_section/data@bench.budget_sections.fixed.data: fixed
+  - preset_section/partition@bench.budget_sections.fixed.partition: fixed
+  - preset_section/data@bench.budget_sections.adaptive.data: adaptive
   - preset_section/partition@bench.budget_sections.adaptive.partition: adaptive
   - override hydra/job_logging: stdout
 

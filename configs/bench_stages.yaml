@@ -2,8 +2,8 @@
 # Schema: experiments/bench_schemas.py BenchStagesConfig. Per scene its model (the model cache, trained now
 # when missing) at bench.budgets' budget, then every scene's 512x512 frame in motion in interleaved rounds.
 # bench.budget_sections.debug: the debug preset as Hydra composes it; reduced: a smaller training (fewer
-# views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long; deep:
-# preset=deep's training (configs/preset/deep.yaml), e.g. '+bench.budgets={kitchen:deep}'; adaptive: preset=adaptive's.
+# views, fewer samples per pixel, fewer Adam steps) for a machine where the default takes too long; fixed:
+# preset=fixed's training (configs/preset/fixed.yaml), e.g. '+bench.budgets={kitchen:fixed}'; adaptive: preset=adaptive's.
 defaults:
   - bench_stages_schema
   - scene: cornell_box
@@ -20,8 +20,9 @@ defaults:
   - preset_section/model@bench.budget_sections.debug.model: debug
   - preset_section/partition@bench.budget_sections.debug.partition: debug
   - preset_section/train@bench.budget_sections.debug.train: debug
-  - preset_section/data@bench.budget_sections.deep.data: deep
-  - preset_section/partition@bench.budget_sections.deep.partition: deep
+  - preset_section/data@bench.budget_sections.fixed.data: fixed
+  - preset_section/partition@bench.budget_sections.fixed.partition: fixed
+  - preset_section/data@bench.budget_sections.adaptive.data: adaptive
   - preset_section/partition@bench.budget_sections.adaptive.partition: adaptive
   - override hydra/job_logging: stdout
 
@@ -33,7 +34,7 @@ render:
 bench:
   budgets: {}      # every scene at the default training; e.g. '+bench.budgets={kitchen:reduced}' on a small machine
   budget_sections:
-    reduced:       # a third of the default views, a quarter of the spp, a third of the Adam steps
+    reduced:       # a sixth of the default views, a quarter of the spp, a third of the Adam steps
       data:
         train_lights: 12
         train_cameras: 4

@@ -111,7 +111,7 @@ class DataConfig:
     """Training data: lights x cameras views of width x height pixel-centre samples (cached)."""
 
     layout: ViewLayout = key(ViewLayout.independent, "independent: every view its own light, camera and fov; grid: lights x cameras")
-    train_lights: int = key(24, "lights of the training views")
+    train_lights: int = key(48, "lights of the training views")
     train_cameras: int = key(6, "cameras of the training views")
     val_lights: int = key(4, "lights of the validation views")
     val_cameras: int = key(2, "cameras of the validation views")
@@ -145,17 +145,17 @@ class PartitionConfig:
     noise_factor: float = key(1.1, "also stop a leaf within this factor of its Monte Carlo noise floor; 0: off")
     # rrf.model.ensemble.leaf_errors.excess_se: a leaf on tens of samples cannot tell a small excess from their spread.
     noise_z: float = key(0.0, "also stop a leaf whose squared error exceeds the noise_factor allowance by at most this many standard errors; 0: off")
-    min_samples: int = key(256, "fewest training samples a leaf needs to split")
+    min_samples: int = key(1024, "fewest training samples each child of a split must keep")
     # rrf.model.ensemble.leaf_errors: such a leaf is judged on its held-out samples against its ancestors' noise floor.
     holdout_share: float = key(0.0, "share of the training samples no leaf trains on, to judge the leaves with too few validation samples; 0: off")
     # Safety caps. Null derives them from the data and the machine (rrf.model.ensemble.leaf_cap), so the
     # error and the noise end the fit; either way metrics.json fit_report.limits states them.
-    max_depth: Optional[int] = key(6, "deepest kd-tree level; null: a safety bound no budgeted tree reaches")
-    max_leaves: Optional[int] = key(64, "most leaves; null: what half the available memory holds")
+    max_depth: Optional[int] = key(None, "deepest kd-tree level; null: a safety bound no budgeted tree reaches")
+    max_leaves: Optional[int] = key(None, "most leaves; null: what half the available memory holds")
     time_budget_s: Optional[float] = key(3600.0, "no partition round starts that the measured time per leaf projects past this many fit seconds; null: no limit")
     overlap: float = key(0.1, "a leaf's training box grows by this fraction of its extent per side")
     # rrf.model.partition.SPLIT_RULES; docs/results/training.md measures both.
-    split_rule: SplitRule = key(SplitRule.box, "where a leaf splits: box (its box's middle) or samples (the middle of its samples' bounding box)")
+    split_rule: SplitRule = key(SplitRule.samples, "where a leaf splits: box (its box's middle) or samples (the middle of its samples' bounding box)")
     # rrf.realtime.starving: views aimed at each starving leaf, bounded by the data cap and the time budget.
     starving_views: int = key(0, "training views added per starving leaf (too few samples to split), then the fit resumed; 0: off")
     # rrf.realtime.data_growth: rounds of views sized to each starving leaf's deficit, bounded by the data and time caps.

@@ -71,12 +71,24 @@ def test_each_command_has_only_the_keys_it_reads(composed, command):
 # train on demand. They change only when a training section's keys or defaults change on purpose (the last
 # time: partition.time_budget_s and the nullable leaf caps); a change here retrains every cached model once.
 CACHE_DIRS = {
-    ("train_rrf", False): "cornell_box-431c046a7c", ("train_rrf", True): "cornell_box-5d51de7d57",
-    ("animate", False): "cornell_box-369fb5e056", ("animate", True): "cornell_box-78fcaadab2",
+    ("train_rrf", False): "cornell_box-8569cc4d07", ("train_rrf", True): "cornell_box-be2c6c34bf",
+    ("animate", False): "cornell_box-1c34ecdf54", ("animate", True): "cornell_box-00e579dd65",
     ("bench_reproject", False): "cornell_box-8ecde3e82c", ("bench_reproject", True): "cornell_box-5d51de7d57",
-    ("bench_rrf", False): "cornell_box-431c046a7c", ("bench_rrf", True): "cornell_box-5d51de7d57",
-    ("bench_stages", False): "cornell_box-431c046a7c", ("bench_stages", True): "cornell_box-5d51de7d57",
+    ("bench_rrf", False): "cornell_box-8569cc4d07", ("bench_rrf", True): "cornell_box-be2c6c34bf",
+    ("bench_stages", False): "cornell_box-8569cc4d07", ("bench_stages", True): "cornell_box-be2c6c34bf",
 }
+#: preset=fixed's model folders: the fixed budget's models, which the figures marked "fixed" were made with
+FIXED_CACHE_DIRS = {"train_rrf": "cornell_box-431c046a7c", "animate": "cornell_box-369fb5e056",
+                    "bench_rrf": "cornell_box-431c046a7c", "bench_stages": "cornell_box-431c046a7c"}
+
+
+@pytest.mark.parametrize("command", sorted(FIXED_CACHE_DIRS))
+def test_the_fixed_budget_keeps_its_model_folders(command):
+    from report.provenance import resolved_config
+    from rrf.realtime.runs import model_dir_for
+
+    cfg = resolved_config(_compose(command, ["preset=fixed"]))
+    assert model_dir_for(cfg, "fp") == "runs/models/" + FIXED_CACHE_DIRS[command]
 
 
 @pytest.mark.parametrize("command, debug", sorted(CACHE_DIRS))
@@ -103,7 +115,7 @@ def test_the_model_cache_key_is_unchanged(composed, command, debug):
     ("bench_reproject", ["bench.timing_scenario=light"], "bad value for bench.timing_scenario"),
     ("bench_scaling", ["scaling.costs=[memory]"], "bad value for scaling.costs[0]"),
     ("bench_rrf", ["-m", "bench.rate_repeats=2,x"], "bad value for bench.rate_repeats"),  # every sweep job is composed
-    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of adaptive, debug, deep, none"),
+    ("reference", ["preset=tiny"], "unknown preset 'tiny'; choose one of adaptive, debug, fixed, none"),
     # a key of a section the command does not read, whatever the section, names the whole key
     ("train_rrf", ["animate.n=0"], "unknown config key 'animate.n'"),
     ("train_rrf", ["camera.width=0"], "unknown config key 'camera.width'"),
@@ -239,15 +251,18 @@ def test_the_reprojection_keys_are_described_by_their_one_definition():
     assert all("(" not in h or ")" in h for h in helps.values())
 
 
-def test_the_deep_preset_and_the_deep_budget_are_one_definition():
-    """preset=deep (any training command) and the benchmarks' ``deep`` budget compose the same files:
-    the samples' split, derived caps, 1,024 samples a child and twice the default views."""
-    train = _compose("train_rrf", ["preset=deep"])
+def test_the_fixed_preset_and_the_fixed_budget_are_one_definition():
+    """preset=fixed (any training command) and the benchmarks' ``fixed`` budget compose the same files:
+    the box's middle, at most 64 leaves and depth 6, 256 samples to split and half the default views."""
+    train = _compose("train_rrf", ["preset=fixed"])
     plain = _compose("train_rrf")
-    assert train.partition.split_rule == "samples" and train.partition.max_leaves is None
-    assert train.partition.max_depth is None and train.partition.min_samples == 1024
-    assert train.data.train_lights == 2 * plain.data.train_lights and train.model == plain.model
+    assert train.partition.split_rule == "box" and train.partition.max_leaves == 64
+    assert train.partition.max_depth == 6 and train.partition.min_samples == 256
+    assert 2 * train.data.train_lights == plain.data.train_lights and train.model == plain.model
+    assert plain.partition.max_leaves is None and plain.partition.max_depth is None
     for command in ("bench_rrf", "bench_stages"):
-        budget = _compose(command).bench.budget_sections.deep
+        budget = _compose(command).bench.budget_sections.fixed
         assert OmegaConf.to_container(budget.partition) == {k: train.partition[k] for k in budget.partition}
         assert OmegaConf.to_container(budget.data) == {"train_lights": train.data.train_lights}
+
+
