@@ -14,6 +14,7 @@ data:              # a little more data than the debug preset: 12 x 3 views of 3
   width: 32
   height: 32
 partition:
+  split_rule: box  # the box's middle, as preset=fixed (docs/results/sweeps.md's figures)
   max_depth: 4     # room for 16 leaves
   min_samples: 64
   error_threshold: 0.02
