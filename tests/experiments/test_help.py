@@ -90,7 +90,7 @@ def test_help_section_forms_and_a_nested_section():
     a, b = _run("experiments.train_rrf", "--help", "data"), _run("experiments.train_rrf", "--help=data")
     c = _run("experiments.train_rrf", "-h", "data")
     assert a.returncode == b.returncode == c.returncode == 0 and a.stdout == b.stdout == c.stdout
-    assert a.stdout.startswith("data: ") and "spp = 512" in a.stdout and "train_lights = 24" in a.stdout
+    assert a.stdout.startswith("data: ") and "spp = 512" in a.stdout and "train_lights = 48" in a.stdout
     nested = help_page("bench_rrf", "bench.optim")
     assert nested.startswith("bench.optim: ") and "adam_steps = 1500" in nested
     assert help_page("reference", "spp").startswith("spp = 256  samples per pixel")

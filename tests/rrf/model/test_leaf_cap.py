@@ -147,13 +147,14 @@ def _train_cfg(overrides):
         return compose(config_name="train_rrf", overrides=overrides)
 
 
-def test_train_rrf_limits_are_explicit_by_default_and_null_derives_them():
+def test_train_rrf_limits_are_derived_by_default_and_explicit_at_the_fixed_budget():
     from rrf.realtime.training import fit_options
 
     cfg = fit_options(_train_cfg([]))
-    assert (cfg.max_leaves, cfg.max_depth, cfg.time_budget_s) == (64, 6, 3600.0)  # docs/results/training.md
-    cfg = fit_options(_train_cfg(["partition.max_leaves=null", "partition.max_depth=null"]))
-    assert cfg.max_leaves is None and cfg.max_depth is None
+    assert (cfg.max_leaves, cfg.max_depth, cfg.time_budget_s) == (None, None, 3600.0)  # docs/results/training.md
+    assert (cfg.split_rule, cfg.min_samples) == ("samples", 1024)
+    fixed = fit_options(_train_cfg(["preset=fixed"]))
+    assert (fixed.max_leaves, fixed.max_depth, fixed.split_rule, fixed.min_samples) == (64, 6, "box", 256)
     cfg = fit_options(_train_cfg(["partition.max_leaves=8", "partition.max_depth=3", "partition.time_budget_s=null"]))
     assert (cfg.max_leaves, cfg.max_depth, cfg.time_budget_s) == (8, 3, None)
     debug = fit_options(_train_cfg(["preset=debug"]))
