@@ -120,16 +120,15 @@ def test_coarse_levels_zero_is_bit_identical():
 
 
 def test_infinite_depth_stays_finite():
-    """Background at +inf depth and a moving foreground box: finite colours, no NaN in the coarse start
-    (the smooth scene's size and the settings above: their compiled programs serve, +inf is data)."""
-    scene = LayeredScene(height=64, width=96, bg_shift=(3.0, -1.0), bg_depth=np.inf, fg_box=(18.0, 15.0, 45.0, 42.0),
+    """Background at +inf depth and a moving foreground box: finite colours, no NaN in the coarse start."""
+    scene = LayeredScene(height=20, width=30, bg_shift=(3.0, -1.0), bg_depth=np.inf, fg_box=(6.0, 5.0, 15.0, 14.0),
                          fg_velocity=(5.0, 2.0), light_change=0.2)
     prev, nxt = scene.frames()
     _, z0, vf, _, _, _ = check_pair(prev, nxt)
-    for levels, finish in ((1, 1), (2, 2), (3, 1)):
+    for levels in (1, 2, 3):
         disp = coarse.start_displacement(jnp.asarray(vf[..., :2]), jnp.asarray(z0), 0.5, levels, 3, 0.05)
         assert np.isfinite(np.asarray(disp)).all()
-        out = _run(prev, nxt, 4, SearchParams(coarse_levels=levels, coarse_finish_iterations=finish))
+        out = _run(prev, nxt, 4, SearchParams(coarse_levels=levels))
         assert np.isfinite(out.rgb).all()
 
 

@@ -108,8 +108,7 @@ def test_coarse_only_with_an_occluder_stays_near_the_default(levels, near_only, 
 def test_coarse_only_compiles_once_for_new_frames(near_only):
     """Two different frame pairs of one size and different alphas: the B-frame programs trace once."""
     params = SearchParams(coarse_levels=2, coarse_only=True, coarse_near_only=near_only)
-    # the smooth scene's size and settings: the first call may reuse the programs the tests above compiled
-    a = LayeredScene(height=64, width=96, bg_shift=(2.0, 1.0), fg_box=(24.0, 18.0, 54.0, 54.0), fg_velocity=(5.0, 2.0))
+    a = LayeredScene(height=24, width=40, bg_shift=(2.0, 1.0), fg_box=(8.0, 6.0, 18.0, 18.0), fg_velocity=(5.0, 2.0))
     b = dataclasses.replace(a, bg_shift=(-3.0, 0.5), fg_velocity=(-4.0, 3.0), light_change=0.2)
     _run(*a.frames(), 4, params)
     before = kernel.TRACES["interval"]
@@ -119,9 +118,7 @@ def test_coarse_only_compiles_once_for_new_frames(near_only):
 
 
 def test_coarse_only_stays_finite_at_infinite_depth():
-    """Background at +inf depth and a moving foreground box: finite colours at every level, with and without
-    ``coarse_near_only`` (the smooth scene's size: the programs compiled above serve, +inf is data)."""
-    scene = LayeredScene(height=64, width=96, bg_shift=(3.0, -1.0), bg_depth=np.inf, fg_box=(18.0, 15.0, 45.0, 42.0),
+    scene = LayeredScene(height=20, width=30, bg_shift=(3.0, -1.0), bg_depth=np.inf, fg_box=(6.0, 5.0, 15.0, 14.0),
                          fg_velocity=(5.0, 2.0), light_change=0.2)
     for levels in (1, 2, 3):
         for near_only in (False, True):

@@ -83,45 +83,35 @@ def test_silhouette_modes_equal_the_dense_kernel(case, mode):
     assert flagged > 0  # the rule acts on these cases
 
 
-def _where_needed_frame(rgb0, z0, vf, rgb1, z1, vb, a, disp_f, disp_b, sf, sb, params):
-    """One frame of the where_needed rule composed from the dense pieces: per direction the first enabled
-    seed's search and the all-seeds search, both at every pixel; the all-seeds one kept where the first
-    seed's two searches did not both converge on one surface; then blend.shade."""
+def _where_needed_reference(arrs, alphas, params):
+    """The where_needed rule composed from the dense pieces: per direction the first enabled seed's search
+    and the all-seeds search, both at every pixel; the all-seeds one kept where the first seed's two
+    searches did not both converge on one surface; then blend.shade."""
+    rgb0, z0, vf, rgb1, z1, vb = arrs
     h, w = z0.shape
     p = pixel_centers(h, w)
     kinds = [k for k in ("plain", "dual", "latest") if getattr(params, k)]
     only_first = {k: k == kinds[0] for k in ("plain", "dual", "latest")}
     flags = tuple(getattr(params, k) for k in ("plain", "dual", "latest"))
-    res = {}
-    for name, fl in (("first", tuple(only_first[k] for k in ("plain", "dual", "latest"))), ("all", flags)):
-        seeds_f = build_seeds(p, vb, a, disp_f, sf, *fl)
-        seeds_b = build_seeds(p, vf, 1.0 - a, disp_b, sb, *fl)
-        res[name] = (search(vf, z0, a, seeds_f, params.iterations, params.eps1, params.eps2),
-                     search(vb, z1, 1.0 - a, seeds_b, params.iterations, params.eps1, params.eps2))
-    (f1, b1), (fa, ba) = res["first"], res["all"]
-    need = ~(blend.converged(f1, params.eps1) & blend.converged(b1, params.eps1)
-             & blend.depth_agree(f1.depth, b1.depth, params.eps2))
-    pick = lambda x, y: type(x)(*(jnp.where(need.reshape(need.shape + (1,) * (u.ndim - 2)), v, u) for u, v in zip(x, y)))
-    fwd, bwd = pick(f1, fa), pick(b1, ba)
-    sh = blend.shade(blend.IFrameSide(rgb0, None, vf, fwd), blend.IFrameSide(rgb1, None, vb, bwd), a, params)
-    return sh.rgb, sh.fail, sh.source, need.sum(), p - fwd.pos, p - bwd.pos
-
-
-#: the reference frame as one program per settings (run op by op it took most of the test's time)
-_where_needed_frame_fn = jax.jit(_where_needed_frame)
-
-
-def _where_needed_reference(arrs, alphas, params):
-    """The where_needed rule's frames of an interval, each frame's displacements seeding the next one's
-    latest seed."""
-    h, w = arrs[1].shape
     disp_f = disp_b = jnp.zeros((h, w, 2))
     sfs, sbs = kernel.latest_scales(alphas)
     out = []
     for a, sf, sb in zip(alphas, sfs, sbs):
-        rgb, fail, src, count, disp_f, disp_b = _where_needed_frame_fn(*arrs, jnp.float32(a), disp_f, disp_b,
-                                                                       jnp.float32(sf), jnp.float32(sb), params)
-        out.append((np.asarray(rgb), np.asarray(fail), np.asarray(src), int(count)))
+        a = jnp.float32(a)
+        res = {}
+        for name, fl in (("first", tuple(only_first[k] for k in ("plain", "dual", "latest"))), ("all", flags)):
+            seeds_f = build_seeds(p, vb, a, disp_f, sf, *fl)
+            seeds_b = build_seeds(p, vf, 1.0 - a, disp_b, sb, *fl)
+            res[name] = (search(vf, z0, a, seeds_f, params.iterations, params.eps1, params.eps2),
+                         search(vb, z1, 1.0 - a, seeds_b, params.iterations, params.eps1, params.eps2))
+        (f1, b1), (fa, ba) = res["first"], res["all"]
+        need = ~(blend.converged(f1, params.eps1) & blend.converged(b1, params.eps1)
+                 & blend.depth_agree(f1.depth, b1.depth, params.eps2))
+        pick = lambda x, y: type(x)(*(jnp.where(need.reshape(need.shape + (1,) * (u.ndim - 2)), v, u) for u, v in zip(x, y)))
+        fwd, bwd = pick(f1, fa), pick(b1, ba)
+        sh = blend.shade(blend.IFrameSide(rgb0, None, vf, fwd), blend.IFrameSide(rgb1, None, vb, bwd), a, params)
+        out.append((np.asarray(sh.rgb), np.asarray(sh.fail), np.asarray(sh.source), int(need.sum())))
+        disp_f, disp_b = p - fwd.pos, p - bwd.pos
     return out
 
 
@@ -161,15 +151,11 @@ def test_extra_seed_trips_equal_one_trip(monkeypatch):
     one, _, _ = _kernel(prev, nxt, 4, SearchParams())
     counts = one.extra_count.tolist()
     monkeypatch.setattr(kernel, "extra_chunk", lambda n: 64)
-    # A jit of a new function (jax caches traces by function) traces the per-frame program again with the
-    # small chunk and leaves the shared one's compiled programs (the other tests') in place.
-    def small_chunk_frame(buf, a, disp_f, disp_b, sf, sb, h, w, params, chained):
-        return kernel._frame(buf, a, disp_f, disp_b, sf, sb, h, w, params, chained)
-
-    monkeypatch.setattr(kernel, "frame_fn", jax.jit(small_chunk_frame, static_argnames=("h", "w", "chained")))
-    traces = kernel.TRACES["interval"]
-    many, _, _ = _kernel(prev, nxt, 4, SearchParams())
-    assert kernel.TRACES["interval"] == traces + 2  # both per-frame programs traced with the small chunk
+    kernel.interval_fn.clear_cache()
+    try:
+        many, _, _ = _kernel(prev, nxt, 4, SearchParams())
+    finally:
+        kernel.interval_fn.clear_cache()
     assert all(c > 64 and c % 64 for c in counts), counts
     for a, b in zip(one, many):
         np.testing.assert_array_equal(a, b)

@@ -32,16 +32,14 @@ def test_first_frame_without_the_latest_seed_is_bit_identical(scene):
     prev, nxt = (demo_scene(24, 32) if scene == "demo" else
                  LayeredScene(height=24, width=32, fg_box=(8.0, 6.0, 18.0, 18.0), fg_velocity=(9.0, 2.0))).frames()
     arrs = [jnp.asarray(x) for x in check_pair(prev, nxt)]
-    # Through the jitted per-frame program the interval kernel runs (not op by op): at this size and these
-    # settings the other reprojection tests compile it too.
     h, w = arrs[1].shape
     buf = kernel.pack_fn(*arrs)
     zero = jnp.zeros((h * w, 2), jnp.float32)
+    lat = kernel.Latest(zero, zero, jnp.float32(0), jnp.float32(0))
     params = SearchParams()
     for a in (0.25, 0.5):
-        run = lambda chained: jax.device_get(kernel.frame_fn(buf, jnp.float32(a), zero, zero, jnp.float32(0),  # noqa: E731
-                                                             jnp.float32(0), h=h, w=w, params=params, chained=chained))
-        full, skip = run(True), run(False)
+        full = jax.device_get(kernel.frame(buf, h, w, jnp.float32(a), lat, params, chained=True))
+        skip = jax.device_get(kernel.frame(buf, h, w, jnp.float32(a), lat, params, chained=False))
         for x, y in zip(full[:4], skip[:4]):
             np.testing.assert_array_equal(x, y)
         assert int(skip.extra_count) == int(full.extra_count) > 0  # the same pixels ran their extra seeds

@@ -9,8 +9,6 @@ import sys
 
 import numpy as np
 
-from tests.rrf.realtime.tiny_runs import TINY
-
 
 
 def test_main_job_debug_writes_the_contract(tmp_path):
@@ -83,7 +81,7 @@ def test_main_job_on_a_scene_in_millimetres_moves_its_declared_object(tmp_path):
     """The declared crate of the millimetre room moves (its pose a model input), the camera and light
     move by the default sweeps in scene units (1,010 mm), and metrics.json and the report say by how
     many pixels: the same figures rrf.scene.motion.pixel_motion gives for the run's motion."""
-    out, proc = _animate_mm(tmp_path, *TINY[1:])  # the smallest training: the checks are of motion, not of the model
+    out, proc = _animate_mm(tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["moving"] == {"camera": True, "light": True, "object": "crate", "objects": ["crate"]}

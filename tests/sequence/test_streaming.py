@@ -42,11 +42,11 @@ def test_a_long_sequence_holds_two_iframes_and_writes_every_frame(scene_model_mo
         return fr
 
     monkeypatch.setattr(seq_run, "render_frame", counting_render)
-    frames, n = 9, 2  # 5 I-frames: a third one alive at any time would show
+    frames, n = 17, 2  # 9 I-frames
     out = seq_run.render_sequence(scene, model, motion, frames, n, tmp_path, seq_run.BFrameSettings(SearchParams()),
                                   seq_run.ReferenceChecks(every=100, spp=2), progress=False)
     F = out["num_frames"]
-    assert F == 9 and len(out["i_frames"]) == 5
+    assert F == 17 and len(out["i_frames"]) == 9
     assert peak[0] <= 2, f"{peak[0]} full frames alive at once"  # the two I-frames of an interval
     assert sorted(out["shown"]) == out["reference_frames"]  # only the checked frames' images are kept
     for f in range(F):

@@ -140,11 +140,10 @@ def _host_slots(pairs, L, plan, num_rows):
 
 def test_stable_ranks_equal_a_stable_sort():
     rng = np.random.default_rng(11)
-    ranks = jax.jit(blending._stable_ranks, static_argnums=1)  # jitted as where it runs (op by op its scan is slow)
     for K, P in ((5, 64), (58, 4096), (300, 2048)):
         key = rng.integers(0, K, P).astype(np.int32)
         key[: P // 3] = K - 1  # a long run of one key across blocks
-        rank, counts = (np.asarray(a) for a in ranks(jax.numpy.asarray(key), K))
+        rank, counts = (np.asarray(a) for a in blending._stable_ranks(jax.numpy.asarray(key), K))
         order = np.argsort(key, kind="stable")
         ref = np.empty(P, np.int64)
         ref[order] = np.arange(P) - (np.cumsum(np.bincount(key, minlength=K)) - np.bincount(key, minlength=K))[key[order]]

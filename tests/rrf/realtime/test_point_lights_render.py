@@ -141,18 +141,7 @@ def test_two_light_indirect_against_mitsuba(mi, tmp_path):
 COOL_BOX = "{cool:[[300,420,280],[356,470,360]]}"  # cool's own box, inside the sidecar's light box
 
 
-@pytest.fixture(scope="module")
-def cool_box_run(tmp_path_factory):
-    """One tiny training of the two-point scene with cool in its own box, shared by the main job and the
-    render_rrf refusal below (the main job's own training path: tests/sequence/test_main_job.py)."""
-    d = tmp_path_factory.mktemp("cool_box")
-    proc = run_command("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", f"scene.light_boxes={COOL_BOX}", *TINY,
-                       f"data.cache_dir={d / 'cache'}", f"hydra.run.dir={d / 'run'}", cwd=d)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return d / "run"
-
-
-def test_main_job_moves_one_light_in_its_own_box(cool_box_run, tmp_path):
+def test_main_job_moves_one_light_in_its_own_box(tmp_path):
     """The main job on the two-point scene with ``cool`` movable in its own box: cool crosses its box
     (the one light's path, clipped to that box), warm stays; every frame's indirect light is the model
     at both lights, the references Mitsuba's with both on; metrics.json and the report say which light
@@ -162,7 +151,7 @@ def test_main_job_moves_one_light_in_its_own_box(cool_box_run, tmp_path):
 
     out = tmp_path / "anim"
     proc = run_command("animate", "scene=xml", f"scene.path={TWO_POINT}", f"scene.light_boxes={COOL_BOX}", *TINY,
-                       f"run_dir={cool_box_run}", f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}",
+                       f"animate.out_dir={out}", f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}",
                        "camera.width=24", "camera.height=24", "animate.frames=4", "animate.n=4", "animate.reference_every=4",
                        cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -178,10 +167,13 @@ def test_main_job_moves_one_light_in_its_own_box(cool_box_run, tmp_path):
     assert f"point light cool moves {moved['world']:.4g} world units" in text and "point light warm stays" in text
 
 
-def test_render_rrf_refuses_a_light_outside_its_own_box(cool_box_run, tmp_path):
+def test_render_rrf_refuses_a_light_outside_its_own_box(tmp_path):
     """A light trained in the shared light box but given its own box: ``render_rrf`` renders it inside
     that box and refuses a position outside it (yet inside the training region) in one line."""
-    run = cool_box_run
+    run = tmp_path / "run"
+    proc = run_command("train_rrf", "scene=xml", f"scene.path={TWO_POINT}", f"scene.light_boxes={COOL_BOX}", *TINY,
+                       f"data.cache_dir={tmp_path / 'cache'}", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
     cam = ["camera.width=12", "camera.height=12", "render.repeats=1"]
     good = tmp_path / "in.exr"
     proc = run_command("render_rrf", f"run_dir={run}", *cam, "light=[310,430,300]", f"out={good}", cwd=tmp_path)
